@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.25)
+
+file(STRINGS "${CMAKE_CURRENT_SOURCE_DIR}/VERSION" DISHMOTION_VERSION LIMIT_COUNT 1)
+project(dishmotion VERSION ${DISHMOTION_VERSION}
+        DESCRIPTION "Positioning of actuator-driven radio-telescope mechanisms: subreflectors, primary-focus receivers, XY mounts"
+        LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DISHMOTION_WERROR "Treat compiler warnings as errors (CI)" OFF)
+option(DISHMOTION_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(DISHMOTION_BUILD_TESTS "Build the tests" ON)
+option(DISHMOTION_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(DISHMOTION_BUILD_CLI "Build the dishmotion command-line tool" ON)
+
+include(GNUInstallDirs)
+include(cmake/Warnings.cmake)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+if(DISHMOTION_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+add_subdirectory(src)
+if(DISHMOTION_BUILD_CLI)
+  add_subdirectory(cli)
+endif()
+if(DISHMOTION_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(DISHMOTION_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+
+# ---- install and export the CMake package --------------------------------------------------------
+include(CMakePackageConfigHelpers)
+install(DIRECTORY include/dishmotion DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/include/dishmotion/version.hpp
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/dishmotion)
+install(DIRECTORY presets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/presets)
+install(TARGETS dishmotion EXPORT dishmotionTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT dishmotionTargets NAMESPACE dishmotion::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/dishmotion)
+configure_package_config_file(cmake/dishmotionConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/dishmotionConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/dishmotion)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/dishmotionConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/dishmotionConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/dishmotionConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/dishmotion)

@@ -1,0 +1,17 @@
+#pragma once
+// The command-line tool's commands. Each add_* registers subcommands on `app`; a parsed leaf stores what it
+// will do in `action`, which main() runs after parsing and whose return value is the exit code.
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace dishmotion::cli {
+
+using Action = std::function<int()>;
+
+/// `dishmotion subreflector inverse|forward|feed-table|errors`.
+void add_subreflector_commands(CLI::App& app, Action& action);
+/// `dishmotion summary`: the main job on the built-in presets.
+void add_summary_command(CLI::App& app, Action& action);
+
+}  // namespace dishmotion::cli

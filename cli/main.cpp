@@ -1,0 +1,30 @@
+// dishmotion: the command-line front of the dishmotion library.
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "commands.hpp"
+#include "dishmotion/version.hpp"
+#include "output.hpp"
+
+int main(int argc, char** argv) {
+  using namespace dishmotion::cli;
+  CLI::App app{fmt::format("dishmotion {}: positioning of the actuator-driven mechanisms of radio telescopes.\n"
+                           "Units are in the flag names (mm, deg); exit codes: 0 success, 2 usage or bad input, "
+                           "3 outside the limits or unreachable, 4 not converged.",
+                           dishmotion::kVersion),
+               "dishmotion"};
+  app.set_version_flag("--version", fmt::format("dishmotion {}", dishmotion::kVersion));
+  app.require_subcommand(1);
+  Action action;
+  add_summary_command(app, action);
+  add_subreflector_commands(app, action);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kOk : kUsage;
+  }
+  if (!action) return kOk;
+  return guarded(action);
+}

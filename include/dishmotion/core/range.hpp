@@ -1,0 +1,29 @@
+#pragma once
+/// @file
+/// A closed interval of admissible values, and the check that names the value and the limit when it fails.
+
+#include <cmath>
+#include <string_view>
+
+#include "dishmotion/core/units.hpp"
+
+namespace dishmotion {
+
+/// Closed interval [lower, upper] in SI units. Invariant: lower <= upper, both finite.
+struct Range {
+  double lower = 0.0;
+  double upper = 0.0;
+
+  constexpr bool contains(double v) const { return v >= lower && v <= upper; }
+};
+
+/// Throws InputError if `value` is not finite: "<name> = nan: not a finite number".
+void require_finite(std::string_view name, double value);
+
+/// Throws LimitError if `value` (SI) is outside `range`; the message shows both in the unit of the edge, for
+/// example "AZ1 = 184.205 mm is outside its stroke limit [-125, 125] mm". `what` names the limit ("stroke
+/// limit", "virtual-axis limit"). A NaN is reported by require_finite first.
+void require_within(std::string_view name, double value, const Range& range, units::Quantity quantity,
+                    std::string_view what);
+
+}  // namespace dishmotion

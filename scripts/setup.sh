@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages that dishmotion's build, tests and benchmarks need.
+# Idempotent: packages already present are left as they are. Run as root (or with sudo available).
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build pkg-config git
+  libeigen3-dev          # linear algebra
+  libcli11-dev           # command line
+  libtomlplusplus-dev    # configuration files
+  nlohmann-json3-dev     # JSON output
+  libfmt-dev             # formatting (GCC 12 has no <format>)
+  libgtest-dev libgmock-dev googletest
+  libbenchmark-dev       # Google Benchmark
+  libgsl-dev             # reference root finder for the forward-kinematics benchmark
+  clang-format
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if ((${#missing[@]} == 0)); then
+  echo "setup: all ${#packages[@]} packages already installed"
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+echo "setup: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

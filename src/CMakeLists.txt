@@ -1,0 +1,43 @@
+# The dishmotion library. Folders follow the concepts: core (units, errors, rotations), subreflector
+# (kinematics of the mirror), config (reading configuration files), presets (built-in configurations).
+
+set(generated ${PROJECT_BINARY_DIR}/generated)
+configure_file(${PROJECT_SOURCE_DIR}/cmake/version.hpp.in ${generated}/include/dishmotion/version.hpp @ONLY)
+
+# Presets embedded in the binary: regenerated whenever the .toml changes.
+set(embedded_sources)
+function(dishmotion_embed input name)
+  set(output ${generated}/src/embedded_${name}.cpp)
+  add_custom_command(OUTPUT ${output}
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${input} -DOUTPUT=${output} -DNAME=${name}
+            -DNAMESPACE=dishmotion::presets::embedded -P ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    DEPENDS ${input} ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    COMMENT "Embedding ${input}")
+  set(embedded_sources ${embedded_sources} ${output} PARENT_SCOPE)
+endfunction()
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-subreflector.toml medicina_subreflector)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/examples/hexapod.toml hexapod_example)
+
+add_library(dishmotion
+  core/range.cpp
+  core/rotation.cpp
+  subreflector/pose.cpp
+  subreflector/linear_model.cpp
+  subreflector/mechanism.cpp
+  subreflector/pivot.cpp
+  subreflector/arc.cpp
+  subreflector/subreflector.cpp
+  subreflector/feed_table.cpp
+  subreflector/figures.cpp
+  config/subreflector_config.cpp
+  presets/presets.cpp
+  ${embedded_sources})
+add_library(dishmotion::dishmotion ALIAS dishmotion)
+target_include_directories(dishmotion PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<BUILD_INTERFACE:${generated}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_features(dishmotion PUBLIC cxx_std_20)
+target_link_libraries(dishmotion PUBLIC Eigen3::Eigen PRIVATE fmt::fmt tomlplusplus::tomlplusplus)
+set_target_properties(dishmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
+dishmotion_warnings(dishmotion)

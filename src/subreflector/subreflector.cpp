@@ -1,0 +1,113 @@
+#include "dishmotion/subreflector/subreflector.hpp"
+
+#include <fmt/format.h>
+
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/subreflector/pivot.hpp"
+
+namespace dishmotion::subreflector {
+namespace {
+
+[[noreturn]] void invalid(const std::string& name, const std::string& what) {
+  throw Error(ErrorKind::kConfig, fmt::format("subreflector '{}': {}", name, what));
+}
+
+}  // namespace
+
+std::string_view model_name(Model m) { return m == Model::kLinear ? "linear" : "exact"; }
+
+Subreflector::Subreflector(SubreflectorDescription description)
+    : d_(std::move(description)), exact_(d_.mechanism) {
+  const auto& names = exact_.actuator_names();
+  if (d_.actuators.size() != names.size())
+    invalid(d_.name, fmt::format("{} actuators described, the mechanism has {}", d_.actuators.size(), names.size()));
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    const Actuator& a = d_.actuators[i];
+    if (a.name != names[i])
+      invalid(d_.name, fmt::format("actuator {} is '{}' but the mechanism's is '{}'", i + 1, a.name, names[i]));
+    if (!(std::isfinite(a.stroke.lower) && std::isfinite(a.stroke.upper) && a.stroke.lower <= a.stroke.upper))
+      invalid(d_.name, fmt::format("actuator '{}': stroke limit [{}, {}] mm is not an interval", a.name,
+                                   units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
+    if (!std::isfinite(a.home)) invalid(d_.name, fmt::format("actuator '{}': home reading is not finite", a.name));
+  }
+  for (Dof dof : exact_.dofs()) {
+    const Range& r = d_.pose_limits[static_cast<int>(dof)];
+    if (!(std::isfinite(r.lower) && std::isfinite(r.upper) && r.lower <= r.upper))
+      invalid(d_.name, fmt::format("virtual axis '{}': limit is not an interval", dof_name(dof)));
+  }
+  if (d_.linear) {
+    if (exact_.axis_count() != 5 || exact_.description().free_rotations[2])
+      invalid(d_.name, "the report's linear model applies to a five-axis mechanism (x, y, z, θx, θy) only");
+    linear_.emplace(*d_.linear);
+  }
+}
+
+const LinearModel& Subreflector::linear() const {
+  if (!linear_) invalid(d_.name, "this configuration has no linear model ([linear_model] section)");
+  return *linear_;
+}
+
+Pose Subreflector::resolve(const Pose& request, PivotChoice pivot, Model model) const {
+  if (pivot == PivotChoice::kOrigin) return request;
+  if (model == Model::kLinear) return report_rotate_about_focus(request, d_.focus_distance);
+  return rotate_about(request, focus());
+}
+
+void Subreflector::check_pose(const Pose& pose) const {
+  for (int i = 0; i < 6; ++i) require_finite(dof_name(static_cast<Dof>(i)), pose[static_cast<Dof>(i)]);
+  const auto& free = exact_.description().free_rotations;
+  const Dof rot[3] = {Dof::kThetaX, Dof::kThetaY, Dof::kThetaZ};
+  for (int i = 0; i < 3; ++i)
+    if (!free[i] && pose[rot[i]] != 0.0)
+      throw InputError(fmt::format("{} = {} deg: the mechanism '{}' has no {} axis", dof_name(rot[i]),
+                                   units::rad_to_deg(pose[rot[i]]), d_.mechanism.name, dof_name(rot[i])));
+  for (Dof dof : exact_.dofs())
+    require_within(dof_name(dof), pose[dof], d_.pose_limits[static_cast<int>(dof)],
+                   is_angle(dof) ? units::Quantity::kAngle : units::Quantity::kLength, "virtual-axis limit");
+}
+
+void Subreflector::check_readings(const ActuatorVector& readings) const {
+  if (readings.size() != axis_count())
+    throw InputError(fmt::format("'{}' has {} actuators, {} readings were given", d_.name, axis_count(),
+                                 readings.size()));
+  for (int i = 0; i < readings.size(); ++i)
+    require_within(d_.actuators[i].name, readings[i], d_.actuators[i].stroke, units::Quantity::kLength,
+                   "stroke limit");
+}
+
+ActuatorVector Subreflector::readings_from_strokes(const ActuatorVector& strokes) const {
+  ActuatorVector a = strokes;
+  for (int i = 0; i < a.size(); ++i) a[i] += d_.actuators[i].home;
+  return a;
+}
+
+ActuatorVector Subreflector::strokes_from_readings(const ActuatorVector& readings) const {
+  ActuatorVector s = readings;
+  for (int i = 0; i < s.size(); ++i) s[i] -= d_.actuators[i].home;
+  return s;
+}
+
+ActuatorVector Subreflector::inverse(const Pose& pose, Model model) const {
+  check_pose(pose);
+  const ActuatorVector strokes = model == Model::kLinear ? linear().strokes(pose) : exact_.strokes(pose);
+  const ActuatorVector readings = readings_from_strokes(strokes);
+  check_readings(readings);
+  return readings;
+}
+
+ForwardSolution Subreflector::forward(const ActuatorVector& readings, Model model, const Pose& initial,
+                                      const SolverOptions& options) const {
+  check_readings(readings);
+  const ActuatorVector strokes = strokes_from_readings(readings);
+  ForwardSolution out;
+  if (model == Model::kLinear) {
+    out.pose = linear().pose(strokes);
+    out.converged = true;
+  } else {
+    out = exact_.solve(strokes, initial, options);
+  }
+  if (out.converged) check_pose(out.pose);
+  return out;
+}
+
+}  // namespace dishmotion::subreflector

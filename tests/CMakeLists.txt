@@ -1,0 +1,37 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Seeded random tests: the count of random cases is a run-time argument (DISHMOTION_RANDOM_CASES), so that
+# CI can run them by the million; the default is what the issue asks for (100 000).
+set(DISHMOTION_RANDOM_CASES 100000 CACHE STRING "Random cases per seeded round-trip test")
+
+add_executable(dishmotion_tests
+  test_linear_model.cpp
+  test_exact_model.cpp
+  test_figures.cpp
+  test_limits.cpp
+  test_config.cpp)
+target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion GTest::gtest_main fmt::fmt)
+target_compile_definitions(dishmotion_tests PRIVATE
+  DISHMOTION_RANDOM_CASES=${DISHMOTION_RANDOM_CASES}
+  DISHMOTION_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+dishmotion_warnings(dishmotion_tests)
+gtest_discover_tests(dishmotion_tests DISCOVERY_TIMEOUT 60)
+
+# Its own executable: it replaces the global operator new to count allocations.
+add_executable(dishmotion_alloc_tests test_no_allocation.cpp)
+target_link_libraries(dishmotion_alloc_tests PRIVATE dishmotion::dishmotion GTest::gtest_main)
+dishmotion_warnings(dishmotion_alloc_tests)
+gtest_discover_tests(dishmotion_alloc_tests DISCOVERY_TIMEOUT 60)
+
+if(TARGET dishmotion_cli)
+  find_package(nlohmann_json 3 REQUIRED)
+  add_executable(dishmotion_cli_tests test_cli.cpp)
+  target_link_libraries(dishmotion_cli_tests PRIVATE GTest::gtest_main nlohmann_json::nlohmann_json fmt::fmt)
+  target_compile_definitions(dishmotion_cli_tests PRIVATE
+    DISHMOTION_CLI="$<TARGET_FILE:dishmotion_cli>"
+    DISHMOTION_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(dishmotion_cli_tests dishmotion_cli)
+  dishmotion_warnings(dishmotion_cli_tests)
+  gtest_discover_tests(dishmotion_cli_tests DISCOVERY_TIMEOUT 60)
+endif()

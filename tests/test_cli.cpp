@@ -1,0 +1,157 @@
+// The command-line tool, run as a user would: names of commands, flags and JSON keys, exit codes, and results
+// equal to the library's.
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <sys/wait.h>
+
+namespace {
+
+struct CliRun {
+  int code = -1;
+  std::string out;  // stdout and stderr together
+};
+
+CliRun run(const std::string& args) {
+  const std::string cmd = std::string(DISHMOTION_CLI) + " " + args + " 2>&1";
+  CliRun r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return r;
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+nlohmann::json json_of(const CliRun& r) {
+  EXPECT_EQ(r.code, 0) << r.out;
+  return nlohmann::json::parse(r.out);
+}
+
+const std::string kPose = "--x-mm 10 --y-mm -20 --z-mm 15 --theta-x-deg 1.5 --theta-y-deg -2";
+
+}  // namespace
+
+TEST(Cli, VersionIsTheVersionFile) {
+  std::ifstream f(std::string(DISHMOTION_SOURCE_DIR) + "/VERSION");
+  std::string version;
+  f >> version;
+  const CliRun r = run("--version");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find(version), std::string::npos) << r.out;
+}
+
+TEST(Cli, InverseJsonKeys) {
+  for (const char* model : {"linear", "exact"}) {
+    const auto j = json_of(run("subreflector inverse " + kPose + " --json --model " + std::string(model)));
+    for (const char* k : {"AX_mm", "AY_mm", "AZ1_mm", "AZ2_mm", "AZ3_mm"}) EXPECT_TRUE(j.contains(k)) << k;
+    EXPECT_DOUBLE_EQ(j["AX_mm"].get<double>(), 10.0);
+  }
+}
+
+TEST(Cli, ForwardJsonKeysAndRoundTrip) {
+  const auto inv = json_of(run("subreflector inverse " + kPose + " --json"));
+  char args[512];
+  std::snprintf(args, sizeof args, "--ax-mm %.17g --ay-mm %.17g --az1-mm %.17g --az2-mm %.17g --az3-mm %.17g",
+                inv["AX_mm"].get<double>(), inv["AY_mm"].get<double>(), inv["AZ1_mm"].get<double>(),
+                inv["AZ2_mm"].get<double>(), inv["AZ3_mm"].get<double>());
+  const auto fwd = json_of(run("subreflector forward " + std::string(args) + " --json"));
+  for (const char* k : {"x_mm", "y_mm", "z_mm", "theta_x_deg", "theta_y_deg", "iterations", "residual_mm", "converged"})
+    EXPECT_TRUE(fwd.contains(k)) << k;
+  EXPECT_TRUE(fwd["converged"].get<bool>());
+  EXPECT_NEAR(fwd["x_mm"].get<double>(), 10.0, 1e-9);
+  EXPECT_NEAR(fwd["y_mm"].get<double>(), -20.0, 1e-9);
+  EXPECT_NEAR(fwd["z_mm"].get<double>(), 15.0, 1e-9);
+  EXPECT_NEAR(fwd["theta_x_deg"].get<double>(), 1.5, 1e-10);
+  EXPECT_NEAR(fwd["theta_y_deg"].get<double>(), -2.0, 1e-10);
+  const auto lin = json_of(run("subreflector forward " + std::string(args) + " --json --model linear"));
+  EXPECT_FALSE(lin.contains("iterations"));
+}
+
+TEST(Cli, PivotFocusMovesTheMirrorAboutTheFocus) {
+  const auto j = json_of(run("subreflector inverse --x-mm 0 --y-mm 0 --z-mm 0 --theta-x-deg 4 --theta-y-deg 0 "
+                             "--pivot focus --json"));
+  // O moves to z = D(1 − cos 4°) = 0.757 mm and y = D sin 4° = 21.673 mm.
+  EXPECT_NEAR(j["pose"]["z_mm"].get<double>(), 0.757, 0.0005);
+  EXPECT_NEAR(j["pose"]["y_mm"].get<double>(), 21.673, 0.0005);
+}
+
+TEST(Cli, ExitCodes) {
+  EXPECT_EQ(run("subreflector inverse --x-mm 1").code, 2);                                  // missing flags
+  EXPECT_EQ(run("subreflector inverse " + kPose + " --model quadratic").code, 2);            // bad value
+  EXPECT_EQ(run("subreflector nonsense").code, 2);
+  EXPECT_EQ(run("subreflector inverse --x-mm nan --y-mm 0 --z-mm 0 --theta-x-deg 0 --theta-y-deg 0").code, 2);
+  const CliRun lim = run("subreflector inverse --x-mm 75 --y-mm 0 --z-mm 0 --theta-x-deg 0 --theta-y-deg 0");
+  EXPECT_EQ(lim.code, 3);
+  EXPECT_NE(lim.out.find("x = 75 mm is outside its virtual-axis limit [-70, 70] mm"), std::string::npos) << lim.out;
+  EXPECT_EQ(run("subreflector forward --ax-mm 0 --ay-mm 0 --az1-mm 130 --az2-mm 0 --az3-mm 0").code, 3);
+  const CliRun nc = run("subreflector forward --ax-mm 10 --ay-mm 20 --az1-mm 30 --az2-mm 5 --az3-mm 1 "
+                     "--max-iterations 1 --tolerance-mm 1e-12 --json");
+  EXPECT_EQ(nc.code, 4) << nc.out;
+  EXPECT_NE(nc.out.find("\"converged\": false"), std::string::npos) << nc.out;
+  EXPECT_EQ(run("subreflector feed-table --theta-deg 6").code, 3);
+  EXPECT_EQ(run("subreflector feed-table --csv --json").code, 2);
+}
+
+TEST(Cli, BadConfigurationFileGivesItsLine) {
+  const std::string path = testing::TempDir() + "/bad.toml";
+  std::ofstream(path) << "name = \"x\"\n[pivots]\nfocus_distance_mm = [\n";
+  const CliRun r = run("subreflector errors --config " + path);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find(path + ":"), std::string::npos) << r.out;
+}
+
+TEST(Cli, HexapodConfiguration) {
+  const std::string cfg = " --config " + std::string(DISHMOTION_SOURCE_DIR) + "/presets/examples/hexapod.toml";
+  const auto inv = json_of(run("subreflector inverse " + kPose + " --theta-z-deg 0.5 --json" + cfg));
+  EXPECT_TRUE(inv.contains("L6_mm"));
+  const auto fwd = json_of(run("subreflector forward --strokes-mm 1,2,3,4,5,6 --json" + cfg));
+  EXPECT_TRUE(fwd.contains("theta_z_deg"));
+  EXPECT_EQ(run("subreflector forward --ax-mm 1" + cfg).code, 2);
+  EXPECT_EQ(run("subreflector inverse " + kPose + " --model linear" + cfg).code, 2);  // no linear model
+}
+
+TEST(Cli, FeedTableFormats) {
+  const CliRun csv = run("subreflector feed-table --csv");
+  EXPECT_EQ(csv.code, 0);
+  EXPECT_EQ(std::count(csv.out.begin(), csv.out.end(), '\n'), 1 + 1 + 36);  // convention, header, rows
+  EXPECT_NE(csv.out.find("phi_deg,theta_x_deg,theta_y_deg"), std::string::npos);
+  const auto j = json_of(run("subreflector feed-table --json --step-deg 30"));
+  EXPECT_EQ(j["rows"].size(), 12u);
+  EXPECT_TRUE(j.contains("convention"));
+  const CliRun text = run("subreflector feed-table");
+  EXPECT_NE(text.out.find("Table 2"), std::string::npos);
+  EXPECT_NE(text.out.find("Table 1"), std::string::npos);
+}
+
+TEST(Cli, ErrorsJsonNamesEachFigureWithTheReportsValue) {
+  const auto j = json_of(run("subreflector errors --json"));
+  bool found = false;
+  for (const auto& f : j) {
+    EXPECT_TRUE(f.contains("name") && f.contains("value") && f.contains("report"));
+    if (f["name"] == "arc_y_mm") {
+      found = true;
+      EXPECT_NEAR(f["value"].get<double>(), 0.596, 0.0005);
+      EXPECT_DOUBLE_EQ(f["report"].get<double>(), 0.6);
+    }
+  }
+  EXPECT_TRUE(found);
+}
+
+TEST(Cli, SummaryAndHelp) {
+  EXPECT_EQ(run("summary").code, 0);
+  for (const char* cmd : {"subreflector inverse", "subreflector forward", "subreflector feed-table",
+                          "subreflector errors", "summary"}) {
+    const CliRun r = run(std::string(cmd) + " --help");
+    EXPECT_EQ(r.code, 0) << cmd;
+  }
+  EXPECT_NE(run("subreflector inverse --help").out.find("[mm]"), std::string::npos);
+  EXPECT_NE(run("subreflector inverse --help").out.find("[deg]"), std::string::npos);
+}

@@ -1,0 +1,213 @@
+// The exact model (spec subreflector.md §4): closed-form inverse, Newton forward with analytic Jacobian.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dishmotion/core/rotation.hpp"
+#include "dishmotion/core/units.hpp"
+#include "dishmotion/presets.hpp"
+#include "dishmotion/subreflector/mechanism.hpp"
+#include "test_support.hpp"
+
+using namespace dishmotion;
+using namespace dishmotion::subreflector;
+
+namespace {
+
+const Subreflector& medicina() {
+  static const Subreflector s = presets::medicina_subreflector();
+  return s;
+}
+const Subreflector& hexapod() {
+  static const Subreflector s = presets::hexapod_example();
+  return s;
+}
+
+// Central finite differences of the closed-form inverse; step 1e-6 m or rad gives ~1e-10 truncation error.
+Jacobian numeric_jacobian(const ExactModel& m, const Pose& p) {
+  const int n = m.axis_count();
+  Jacobian J(n, n);
+  const double h = 1e-6;
+  for (int j = 0; j < n; ++j) {
+    Pose a = p, b = p;
+    a[m.dofs()[j]] += h;
+    b[m.dofs()[j]] -= h;
+    J.col(j) = (m.strokes(a) - m.strokes(b)) / (2 * h);
+  }
+  return J;
+}
+
+struct RoundTripStats {
+  double worst_position = 0, worst_angle = 0;
+  int worst_iterations = 0;
+  double mean_iterations = 0;
+  int failures = 0;
+};
+
+RoundTripStats round_trip(const Subreflector& s, std::uint64_t seed, int cases) {
+  std::mt19937_64 rng(seed);
+  RoundTripStats st;
+  const ExactModel& m = s.exact();
+  for (int k = 0; k < cases; ++k) {
+    const Pose p = test::random_pose(s, rng);
+    const ForwardSolution sol = m.solve(m.strokes(p));
+    if (!sol.converged) {
+      ++st.failures;
+      continue;
+    }
+    st.worst_position = std::max(st.worst_position, (sol.pose.position() - p.position()).cwiseAbs().maxCoeff());
+    st.worst_angle = std::max({st.worst_angle, std::abs(sol.pose.theta_x - p.theta_x),
+                               std::abs(sol.pose.theta_y - p.theta_y), std::abs(sol.pose.theta_z - p.theta_z)});
+    st.worst_iterations = std::max(st.worst_iterations, sol.iterations);
+    st.mean_iterations += sol.iterations;
+  }
+  st.mean_iterations /= cases;
+  return st;
+}
+
+}  // namespace
+
+TEST(ExactModel, MedicinaLayoutIsFiveAxis) {
+  const ExactModel& m = medicina().exact();
+  ASSERT_EQ(m.axis_count(), 5);
+  EXPECT_EQ(m.actuator_names(), (std::vector<std::string>{"AX", "AY", "AZ1", "AZ2", "AZ3"}));
+  EXPECT_EQ(m.dofs().back(), Dof::kThetaY);
+  // AY inclined 8° towards −z.
+  const Eigen::Vector3d ay = m.description().stages[1].direction;
+  EXPECT_NEAR(ay.y(), std::cos(units::deg_to_rad(8)), 1e-15);
+  EXPECT_NEAR(ay.z(), -std::sin(units::deg_to_rad(8)), 1e-15);
+}
+
+TEST(ExactModel, AlignmentPositionHasZeroStrokes) {
+  EXPECT_LT(medicina().exact().strokes(Pose{}).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_LT(hexapod().exact().strokes(Pose{}).cwiseAbs().maxCoeff(), 1e-15);
+}
+
+TEST(ExactModel, LinearisedAtAlignmentEqualsTheLinearModel) {
+  const Jacobian J = medicina().exact().jacobian(Pose{});
+  const auto& M = medicina().linear().inverse_matrix();
+  for (int j = 0; j < 5; ++j) {
+    const double scale = M.col(j).cwiseAbs().maxCoeff();
+    for (int i = 0; i < 5; ++i)
+      EXPECT_LE(std::abs(J(i, j) - M(i, j)), 1e-9 * scale) << "row " << i << " column " << j;
+  }
+}
+
+TEST(ExactModel, AnalyticJacobianMatchesFiniteDifferences) {
+  for (const Subreflector* s : {&medicina(), &hexapod()}) {
+    std::mt19937_64 rng(7);
+    for (int k = 0; k < 2000; ++k) {
+      const Pose p = test::random_pose(*s, rng);
+      const Jacobian Ja = s->exact().jacobian(p), Jn = numeric_jacobian(s->exact(), p);
+      // Central differences: error ~h²·|third derivative| plus 1e-16/h rounding, well below 1e-8.
+      EXPECT_LT((Ja - Jn).cwiseAbs().maxCoeff(), 1e-8) << s->name() << " case " << k;
+    }
+  }
+}
+
+TEST(ExactModel, EvaluateAgreesWithStrokes) {
+  std::mt19937_64 rng(3);
+  for (int k = 0; k < 1000; ++k) {
+    const Pose p = test::random_pose(hexapod(), rng);
+    ActuatorVector s;
+    Jacobian J;
+    hexapod().exact().evaluate(p, s, J);
+    EXPECT_LT((s - hexapod().exact().strokes(p)).cwiseAbs().maxCoeff(), 1e-16);
+  }
+}
+
+TEST(ExactModel, MedicinaRoundTripOverRandomPoses) {
+  const RoundTripStats st = round_trip(medicina(), 20261213, test::kRandomCases);
+  EXPECT_EQ(st.failures, 0);
+  EXPECT_LT(units::m_to_mm(st.worst_position), 1e-9) << "position, mm";
+  EXPECT_LT(st.worst_angle, 1e-12) << "angle, rad";
+  EXPECT_LE(st.worst_iterations, 5);
+  RecordProperty("mean_iterations", std::to_string(st.mean_iterations));
+  RecordProperty("worst_iterations", st.worst_iterations);
+}
+
+TEST(ExactModel, HexapodRoundTripOverRandomPoses) {
+  const RoundTripStats st = round_trip(hexapod(), 42, test::kRandomCases);
+  EXPECT_EQ(st.failures, 0);
+  EXPECT_LT(units::m_to_mm(st.worst_position), 1e-9) << "position, mm";
+  EXPECT_LT(st.worst_angle, 1e-12) << "angle, rad";
+  EXPECT_LE(st.worst_iterations, 6);
+}
+
+TEST(ExactModel, ForwardConvergesFromAlignmentOverTheWholeStrokeRange) {
+  // Random readings anywhere within the stroke limits (most such poses are outside the virtual axes).
+  std::mt19937_64 rng(11);
+  const ExactModel& m = medicina().exact();
+  for (int k = 0; k < 20000; ++k) {
+    const ActuatorVector a = test::random_readings(medicina(), rng);
+    const ForwardSolution sol = m.solve(a);
+    ASSERT_TRUE(sol.converged) << "case " << k << ": residual " << sol.residual;
+    EXPECT_LT((m.strokes(sol.pose) - a).cwiseAbs().maxCoeff(), 1e-12);
+  }
+}
+
+TEST(ExactModel, ForwardFromThePreviousAnswerTakesFewerSteps) {
+  const ExactModel& m = medicina().exact();
+  const Pose p{0.01, -0.02, 0.03, 0.02, -0.03, 0};
+  Pose q = p;
+  q.theta_x += 1e-6;  // the next control-loop sample
+  const ForwardSolution cold = m.solve(m.strokes(q));
+  const ForwardSolution warm = m.solve(m.strokes(q), p);
+  ASSERT_TRUE(cold.converged && warm.converged);
+  EXPECT_LT(warm.iterations, cold.iterations);
+}
+
+TEST(ExactModel, NonConvergenceIsReportedNotHidden) {
+  const ExactModel& m = medicina().exact();
+  const Pose p{0.05, 0.05, 0.05, 0.08, 0.08, 0};
+  const ForwardSolution sol = m.solve(m.strokes(p), Pose{}, SolverOptions{1e-12, 1});
+  EXPECT_FALSE(sol.converged);
+  EXPECT_EQ(sol.iterations, 1);
+  EXPECT_GT(sol.residual, 1e-12);
+}
+
+TEST(ExactModel, GuidesHoldTheMirrorOriginOverTheCarriage) {
+  // Medicina: the carriage follows AX, AY; the mirror origin's x, y stay over it, whatever the tilt.
+  const ExactModel& m = medicina().exact();
+  const Pose p{0.02, 0.03, -0.01, 0.04, -0.05, 0};
+  const ActuatorVector s = m.strokes(p);
+  const Eigen::Vector3d carriage = s[0] * m.description().stages[0].direction + s[1] * m.description().stages[1].direction;
+  EXPECT_NEAR(carriage.x(), p.x, 1e-15);
+  EXPECT_NEAR(carriage.y(), p.y, 1e-15);
+}
+
+TEST(ExactModel, LegStrokeIsTheChangeOfLegLength) {
+  const ExactModel& m = hexapod().exact();
+  const Pose p{0.01, -0.02, 0.03, 0.01, 0.02, -0.015};
+  const ActuatorVector s = m.strokes(p);
+  const Eigen::Matrix3d R = rotation_xyz(p.theta_x, p.theta_y, p.theta_z);
+  for (int i = 0; i < 6; ++i) {
+    const Leg& l = m.description().legs[i];
+    const double len = (p.position() + R * l.joint - l.pivot).norm();
+    EXPECT_NEAR(s[i], len - m.home_leg_lengths()[i], 1e-15);
+  }
+}
+
+TEST(ExactModel, InconsistentMechanismsAreRejected) {
+  MechanismDescription d = medicina().exact().description();
+  d.legs.pop_back();
+  EXPECT_THROW(ExactModel{d}, Error);  // 4 actuators for 5 degrees of freedom
+  d = medicina().exact().description();
+  d.guides.pop_back();
+  EXPECT_THROW(ExactModel{d}, Error);  // 2 stages, 1 guide
+  d = medicina().exact().description();
+  d.stages[1].direction = {1, 0, 0};
+  EXPECT_THROW(ExactModel{d}, Error);  // both stages along x: y cannot be guided
+  d = medicina().exact().description();
+  d.stages[0].direction = {2, 0, 0};
+  EXPECT_THROW(ExactModel{d}, Error);  // not a unit vector
+  d = medicina().exact().description();
+  d.legs[0].pivot = d.legs[0].joint;
+  EXPECT_THROW(ExactModel{d}, Error);  // zero-length leg
+  d = medicina().exact().description();
+  d.legs[1].pivot = d.legs[1].joint - 1.2 * Eigen::Vector3d(1, 0, 0);
+  d.legs[2].pivot = d.legs[2].joint - 1.2 * Eigen::Vector3d(1, 0, 0);
+  d.legs[0].pivot = d.legs[0].joint - 1.2 * Eigen::Vector3d(1, 0, 0);
+  EXPECT_THROW(ExactModel{d}, Error);  // all legs along x: z and tilts are not fixed
+}
