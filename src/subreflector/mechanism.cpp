@@ -18,7 +18,6 @@ constexpr Dof kRotationDofs[3] = {Dof::kThetaX, Dof::kThetaY, Dof::kThetaZ};
   throw Error(ErrorKind::kConfig, fmt::format("mechanism '{}': {}", mechanism, what));
 }
 
-double max_abs(const ActuatorVector& v) { return v.size() == 0 ? 0.0 : v.cwiseAbs().maxCoeff(); }
 
 }  // namespace
 
@@ -64,6 +63,11 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
                        "projected on the guided axes are singular)");
     guide_solve_ = lu.inverse();
   }
+  for (int axis = 0; axis < 3; ++axis) {
+    bool guided = false;
+    for (const auto& g : d_.guides) guided = guided || g.axis == axis;
+    if (!guided) unguided_axes_.push_back(axis);
+  }
   for (const auto& l : d_.legs) {
     const double len = (l.joint - l.pivot).norm();
     if (!(len > 1e-6)) invalid(d_.name, fmt::format("leg '{}': pivot and joint coincide", l.name));
@@ -76,6 +80,7 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
   const auto& sv = svd.singularValues();
   if (!(sv[sv.size() - 1] > 1e-9 * sv[0]))
     invalid(d_.name, "singular in the alignment position: the legs and guides do not fix every free coordinate");
+  home_inverse_ = Eigen::MatrixXd(j0d.inverse());
 }
 
 PoseVector ExactModel::to_vector(const Pose& pose) const {
@@ -90,80 +95,124 @@ Pose ExactModel::from_vector(const PoseVector& v) const {
   return p;
 }
 
-ActuatorVector ExactModel::strokes(const Pose& pose) const {
-  const double tz = d_.free_rotations[2] ? pose.theta_z : 0.0;
-  const double tx = d_.free_rotations[0] ? pose.theta_x : 0.0;
-  const double ty = d_.free_rotations[1] ? pose.theta_y : 0.0;
-  const Eigen::Matrix3d R = rotation_xyz(tx, ty, tz);
-  const Eigen::Vector3d t = pose.position();
+template <int N>
+void ExactModel::kernel(const double* pv, double* s_out, double* J_out) const {
+  using VecN = Eigen::Matrix<double, N, 1>;
+  // Rotation R = Rx·Ry·Rz and its derivatives along the free rotations only.
+  double ang[3] = {0.0, 0.0, 0.0};
+  int free_index[3] = {-1, -1, -1};
+  for (int i = 0, k = 3; i < 3; ++i)
+    if (d_.free_rotations[i]) {
+      free_index[i] = k;
+      ang[i] = pv[k++];
+    }
+  const double sx = std::sin(ang[0]), cx = std::cos(ang[0]);
+  const double sy = std::sin(ang[1]), cy = std::cos(ang[1]);
+  Eigen::Matrix3d X, Y, dX, dY;
+  X << 1, 0, 0, 0, cx, -sx, 0, sx, cx;
+  Y << cy, 0, sy, 0, 1, 0, -sy, 0, cy;
+  dX << 0, 0, 0, 0, -sx, -cx, 0, cx, -sx;
+  dY << -sy, 0, cy, 0, 0, 0, -cy, 0, -sy;
+  Eigen::Matrix3d R = X * Y;
+  Eigen::Matrix3d dR[3];
+  const bool want_j = J_out != nullptr;
+  if (d_.free_rotations[2]) {
+    const double sz = std::sin(ang[2]), cz = std::cos(ang[2]);
+    Eigen::Matrix3d Z, dZ;
+    Z << cz, -sz, 0, sz, cz, 0, 0, 0, 1;
+    dZ << -sz, -cz, 0, cz, -sz, 0, 0, 0, 0;
+    if (want_j) {
+      dR[0] = dX * Y * Z;
+      dR[1] = X * dY * Z;
+      dR[2] = R * dZ;
+    }
+    R = R * Z;
+  } else if (want_j) {
+    dR[0] = dX * Y;
+    dR[1] = X * dY;
+  }
+  const Eigen::Vector3d t(pv[0], pv[1], pv[2]);
   const int ns = static_cast<int>(d_.stages.size());
-  ActuatorVector out(n_);
+  Eigen::Map<VecN> s(s_out);
+  Eigen::Map<Eigen::Matrix<double, N, N>> J(J_out ? J_out : s_out, N, N);  // used only if want_j
+
+  // Carriage c and ∂c/∂p through the guides: G·(t + R·g) − g_home = G·U·q.
   Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  Eigen::Matrix<double, 3, N> dc = Eigen::Matrix<double, 3, N>::Zero();
   if (ns > 0) {
-    Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, 3, 1> w(ns);
+    double w[3] = {0, 0, 0};
+    Eigen::Matrix<double, 3, N> dw = Eigen::Matrix<double, 3, N>::Zero();
     for (int g = 0; g < ns; ++g) {
       const Guide& gd = d_.guides[g];
       w[g] = t[gd.axis] + R.row(gd.axis).dot(gd.point) - guide_home_[g];
+      if (want_j) {
+        dw(g, gd.axis) = 1.0;
+        for (int i = 0; i < 3; ++i)
+          if (free_index[i] >= 0) dw(g, free_index[i]) = dR[i].row(gd.axis).dot(gd.point);
+      }
     }
-    const auto q = (guide_solve_ * w).eval();
-    out.head(ns) = q;
-    c = stage_dirs_ * q;
-  }
-  for (std::size_t i = 0; i < d_.legs.size(); ++i) {
-    const Leg& l = d_.legs[i];
-    out[ns + static_cast<int>(i)] = (t + R * l.joint - c - l.pivot).norm() - home_length_[i];
-  }
-  return out;
-}
-
-void ExactModel::evaluate(const Pose& pose, ActuatorVector& strokes, Jacobian& J) const {
-  const double tz = d_.free_rotations[2] ? pose.theta_z : 0.0;
-  const double tx = d_.free_rotations[0] ? pose.theta_x : 0.0;
-  const double ty = d_.free_rotations[1] ? pose.theta_y : 0.0;
-  const RotationXYZ rot = rotation_xyz_with_derivatives(tx, ty, tz);
-  const Eigen::Matrix3d* dR[3] = {&rot.dR_dx, &rot.dR_dy, &rot.dR_dz};
-  const Eigen::Matrix3d* dRfree[3] = {nullptr, nullptr, nullptr};
-  int nrot = 0;
-  for (int i = 0; i < 3; ++i)
-    if (d_.free_rotations[i]) dRfree[nrot++] = dR[i];
-
-  const Eigen::Vector3d t = pose.position();
-  const int ns = static_cast<int>(d_.stages.size());
-  strokes.resize(n_);
-  J.resize(n_, n_);
-
-  // Carriage position c and its derivative dc (3 × n) through the guides: G·(t + R·g) − g_home = G·U·q.
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxAxes> dc(3, n_);
-  dc.setZero();
-  if (ns > 0) {
-    Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, 3, 1> w(ns);
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, 3, kMaxAxes> dw(ns, n_);
-    dw.setZero();
-    for (int g = 0; g < ns; ++g) {
-      const Guide& gd = d_.guides[g];
-      w[g] = t[gd.axis] + rot.R.row(gd.axis).dot(gd.point) - guide_home_[g];
-      dw(g, gd.axis) = 1.0;
-      for (int k = 0; k < nrot; ++k) dw(g, 3 + k) = dRfree[k]->row(gd.axis).dot(gd.point);
+    for (int k = 0; k < ns; ++k) {
+      double q = 0.0;
+      for (int g = 0; g < ns; ++g) q += guide_solve_(k, g) * w[g];
+      s[k] = q;
+      c += q * stage_dirs_.col(k);
+      if (want_j) {
+        Eigen::Matrix<double, 1, N> dq = Eigen::Matrix<double, 1, N>::Zero();
+        for (int g = 0; g < ns; ++g) dq += guide_solve_(k, g) * dw.row(g);
+        J.row(k) = dq;
+        dc += stage_dirs_.col(k) * dq;
+      }
     }
-    const auto q = (guide_solve_ * w).eval();
-    const auto dq = (guide_solve_ * dw).eval();
-    strokes.head(ns) = q;
-    J.topRows(ns) = dq;
-    c = stage_dirs_ * q;
-    dc = stage_dirs_ * dq;
   }
   // Legs: s = |v| − L0 with v = t + R·b − c − p; ∂s/∂pose = v̂ᵀ·(∂(t + R·b)/∂pose − ∂c/∂pose).
   for (std::size_t i = 0; i < d_.legs.size(); ++i) {
     const Leg& l = d_.legs[i];
     const int row = ns + static_cast<int>(i);
-    const Eigen::Vector3d v = t + rot.R * l.joint - c - l.pivot;
+    const Eigen::Vector3d v = t + R * l.joint - c - l.pivot;
     const double len = v.norm();
-    const Eigen::Vector3d u = v / len;
-    strokes[row] = len - home_length_[i];
-    for (int k = 0; k < 3; ++k) J(row, k) = u[k] - u.dot(dc.col(k));
-    for (int k = 0; k < nrot; ++k) J(row, 3 + k) = u.dot(*dRfree[k] * l.joint) - u.dot(dc.col(3 + k));
+    s[row] = len - home_length_[i];
+    if (want_j) {
+      const Eigen::Vector3d u = v / len;
+      Eigen::Matrix<double, 1, N> jr = u.transpose() * (-dc);
+      jr(0) += u.x();
+      jr(1) += u.y();
+      jr(2) += u.z();
+      for (int k = 0; k < 3; ++k)
+        if (free_index[k] >= 0) jr(free_index[k]) += u.dot(dR[k] * l.joint);
+      J.row(row) = jr;
+    }
   }
+}
+
+namespace {
+// Calls f.template operator()<N>() for the model's N (3 to 6 free coordinates).
+template <class F>
+decltype(auto) dispatch(int n, F&& f) {
+  switch (n) {
+    case 3: return f.template operator()<3>();
+    case 4: return f.template operator()<4>();
+    case 5: return f.template operator()<5>();
+    default: return f.template operator()<6>();
+  }
+}
+}  // namespace
+
+ActuatorVector ExactModel::strokes(const Pose& pose) const {
+  ActuatorVector out(n_);
+  const PoseVector p = to_vector(pose);
+  dispatch(n_, [&]<int N>() { kernel<N>(p.data(), out.data(), nullptr); });
+  return out;
+}
+
+void ExactModel::evaluate(const Pose& pose, ActuatorVector& strokes, Jacobian& J) const {
+  strokes.resize(n_);
+  J.resize(n_, n_);
+  const PoseVector p = to_vector(pose);
+  dispatch(n_, [&]<int N>() {
+    Eigen::Matrix<double, N, N> Jn;
+    kernel<N>(p.data(), strokes.data(), Jn.data());
+    J = Jn;
+  });
 }
 
 Jacobian ExactModel::jacobian(const Pose& pose) const {
@@ -173,33 +222,122 @@ Jacobian ExactModel::jacobian(const Pose& pose) const {
   return J;
 }
 
-ForwardSolution ExactModel::solve(const ActuatorVector& target, const Pose& initial,
-                                  const SolverOptions& options) const {
-  if (target.size() != n_)
-    throw InputError(fmt::format("mechanism '{}' has {} actuators, {} strokes were given", d_.name, n_, target.size()));
+template <int M>
+void ExactModel::leg_kernel(const double* u, const Eigen::Vector3d& c, double* s_out, double* J_out) const {
+  const int nu = static_cast<int>(unguided_axes_.size());
+  double ang[3] = {0.0, 0.0, 0.0};
+  int free_index[3] = {-1, -1, -1};
+  for (int i = 0, k = nu; i < 3; ++i)
+    if (d_.free_rotations[i]) {
+      free_index[i] = k;
+      ang[i] = u[k++];
+    }
+  const double sx = std::sin(ang[0]), cx = std::cos(ang[0]);
+  const double sy = std::sin(ang[1]), cy = std::cos(ang[1]);
+  Eigen::Matrix3d X, Y;
+  X << 1, 0, 0, 0, cx, -sx, 0, sx, cx;
+  Y << cy, 0, sy, 0, 1, 0, -sy, 0, cy;
+  Eigen::Matrix3d R = X * Y;
+  Eigen::Matrix3d dR[3];
+  const bool want_j = J_out != nullptr;
+  if (want_j) {
+    Eigen::Matrix3d dX, dY;
+    dX << 0, 0, 0, 0, -sx, -cx, 0, cx, -sx;
+    dY << -sy, 0, cy, 0, 0, 0, -cy, 0, -sy;
+    dR[0] = dX * Y;
+    dR[1] = X * dY;
+  }
+  if (d_.free_rotations[2]) {
+    const double sz = std::sin(ang[2]), cz = std::cos(ang[2]);
+    Eigen::Matrix3d Z;
+    Z << cz, -sz, 0, sz, cz, 0, 0, 0, 1;
+    if (want_j) {
+      Eigen::Matrix3d dZ;
+      dZ << -sz, -cz, 0, cz, -sz, 0, 0, 0, 0;
+      dR[0] = dR[0] * Z;
+      dR[1] = dR[1] * Z;
+      dR[2] = R * dZ;
+    }
+    R = R * Z;
+  }
+  // Position: unguided coordinates are unknowns; guided ones follow from the guides:
+  // t_a = c_a + g_home − (R·g)_a, so ∂t_a/∂θ = −(∂R/∂θ·g)_a.
+  Eigen::Vector3d t;
+  Eigen::Matrix<double, 3, M> dt = Eigen::Matrix<double, 3, M>::Zero();
+  for (int k = 0; k < nu; ++k) {
+    t[unguided_axes_[k]] = u[k];
+    dt(unguided_axes_[k], k) = 1.0;
+  }
+  for (std::size_t g = 0; g < d_.guides.size(); ++g) {
+    const Guide& gd = d_.guides[g];
+    t[gd.axis] = c[gd.axis] + guide_home_[g] - R.row(gd.axis).dot(gd.point);
+    if (want_j)
+      for (int i = 0; i < 3; ++i)
+        if (free_index[i] >= 0) dt(gd.axis, free_index[i]) = -dR[i].row(gd.axis).dot(gd.point);
+  }
+  Eigen::Map<Eigen::Matrix<double, M, 1>> s(s_out);
+  Eigen::Map<Eigen::Matrix<double, M, M>> J(J_out ? J_out : s_out, M, M);
+  for (int i = 0; i < M; ++i) {
+    const Leg& l = d_.legs[static_cast<std::size_t>(i)];
+    const Eigen::Vector3d v = t + R * l.joint - c - l.pivot;
+    const double len = v.norm();
+    s[i] = len - home_length_[static_cast<std::size_t>(i)];
+    if (want_j) {
+      const Eigen::Vector3d e = v / len;
+      Eigen::Matrix<double, 1, M> jr = e.transpose() * dt;
+      for (int k = 0; k < 3; ++k)
+        if (free_index[k] >= 0) jr(free_index[k]) += e.dot(dR[k] * l.joint);
+      J.row(i) = jr;
+    }
+  }
+}
+
+template <int M>
+ForwardSolution ExactModel::solve_m(const ActuatorVector& target, const Pose& initial,
+                                    const SolverOptions& options) const {
+  using VecM = Eigen::Matrix<double, M, 1>;
+  using MatM = Eigen::Matrix<double, M, M>;
+  const int ns = static_cast<int>(d_.stages.size());
+  const int nu = static_cast<int>(unguided_axes_.size());
+  // The stages are given: the carriage is known.
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (int k = 0; k < ns; ++k) c += target[k] * stage_dirs_.col(k);
+  const VecM legs = target.tail(M);
+
+  // Start: the given pose, or from the alignment position the first Newton step of the full system, whose
+  // Jacobian there is precomputed (the strokes are zero there, so the step is J⁻¹·strokes).
   ForwardSolution out;
-  PoseVector p = to_vector(initial);
-  ActuatorVector s;
-  Jacobian J;
-  evaluate(from_vector(p), s, J);
-  ActuatorVector r = s - target;
-  double res = max_abs(r);
+  const PoseVector p0 = to_vector(initial);
+  PoseVector start = p0;
+  if (p0.isZero(0.0)) {
+    start = home_inverse_ * target;
+    out.iterations = 1;
+  }
+  VecM u;
+  for (int k = 0; k < nu; ++k) u[k] = start[unguided_axes_[k]];
+  for (int k = 0; k < M - nu; ++k) u[nu + k] = start[3 + k];
+
+  VecM s, r;
+  MatM J;
+  leg_kernel<M>(u.data(), c, s.data(), J.data());
+  r = s - legs;
+  double res = r.cwiseAbs().maxCoeff();
   while (!(res <= options.tolerance) && out.iterations < options.max_iterations) {
-    const PoseVector dp = J.partialPivLu().solve(-r);
-    if (!dp.allFinite()) break;
+    const VecM du = J.partialPivLu().solve(-r);
+    if (!du.allFinite()) break;
     // Full Newton step, halved while it does not reduce the residual (never needed near the alignment
     // position; it keeps a far start from diverging).
     bool accepted = false;
     double step = 1.0;
     for (int h = 0; h < 12 && !accepted; ++h, step *= 0.5) {
-      const PoseVector trial = p + step * dp;
-      ActuatorVector s_try;
-      Jacobian J_try;
-      evaluate(from_vector(trial), s_try, J_try);
-      const ActuatorVector r_try = s_try - target;
-      const double res_try = max_abs(r_try);
+      const VecM trial = u + step * du;
+      VecM s_try;
+      MatM J_try;
+      leg_kernel<M>(trial.data(), c, s_try.data(), J_try.data());
+      const VecM r_try = s_try - legs;
+      const double res_try = r_try.cwiseAbs().maxCoeff();
       if (res_try < res) {
-        p = trial;
+        u = trial;
         J = J_try;
         r = r_try;
         res = res_try;
@@ -209,10 +347,35 @@ ForwardSolution ExactModel::solve(const ActuatorVector& target, const Pose& init
     ++out.iterations;
     if (!accepted) break;
   }
-  out.pose = from_vector(p);
+  // The pose: unknowns, plus the guided coordinates from the guides.
+  Pose pose;
+  for (int k = 0; k < nu; ++k) pose[static_cast<Dof>(unguided_axes_[k])] = u[k];
+  for (int k = 0; k < M - nu; ++k) pose[dofs_[static_cast<std::size_t>(3 + k)]] = u[nu + k];
+  if (!d_.guides.empty()) {
+    const Eigen::Matrix3d R = rotation_xyz(pose.theta_x, pose.theta_y, pose.theta_z);
+    for (std::size_t g = 0; g < d_.guides.size(); ++g) {
+      const Guide& gd = d_.guides[g];
+      pose[static_cast<Dof>(gd.axis)] = c[gd.axis] + guide_home_[g] - R.row(gd.axis).dot(gd.point);
+    }
+  }
+  out.pose = pose;
   out.residual = res;
   out.converged = res <= options.tolerance;
   return out;
+}
+
+ForwardSolution ExactModel::solve(const ActuatorVector& target, const Pose& initial,
+                                  const SolverOptions& options) const {
+  if (target.size() != n_)
+    throw InputError(fmt::format("mechanism '{}' has {} actuators, {} strokes were given", d_.name, n_, target.size()));
+  switch (d_.legs.size()) {
+    case 1: return solve_m<1>(target, initial, options);
+    case 2: return solve_m<2>(target, initial, options);
+    case 3: return solve_m<3>(target, initial, options);
+    case 4: return solve_m<4>(target, initial, options);
+    case 5: return solve_m<5>(target, initial, options);
+    default: return solve_m<6>(target, initial, options);
+  }
 }
 
 }  // namespace dishmotion::subreflector

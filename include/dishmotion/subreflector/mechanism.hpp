@@ -101,8 +101,10 @@ class ExactModel {
 
   /// Forward kinematics: the pose whose strokes are `strokes` [m], by Newton's method with the analytic
   /// Jacobian and a halving line search, started from `initial` (the alignment position by default, or the
-  /// previous answer in a control loop). Converges in 3 to 5 steps from the alignment position over the whole
-  /// stroke range of the presets.
+  /// previous answer in a control loop). The stage strokes fix the carriage and, through the guides, the
+  /// guided coordinates; Newton runs on the leg equations alone (3 × 3 for Medicina). From the alignment
+  /// position the first step uses the precomputed Jacobian there. Converges in 3 to 5 steps from the
+  /// alignment position over the whole stroke range of the presets.
   ForwardSolution solve(const ActuatorVector& strokes, const Pose& initial = {}, const SolverOptions& options = {}) const;
 
   /// Free pose coordinates as a vector, and back (the others are zero).
@@ -118,6 +120,20 @@ class ExactModel {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, 3, 3> guide_solve_;  // (G·U)⁻¹
   Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, 3> stage_dirs_;             // U (3 × stages)
   std::vector<double> guide_home_;  // guided coordinate of each guide point in the alignment position [m]
+  Jacobian home_inverse_;           // J⁻¹ at the alignment position: Newton's first step from there is free
+
+  // The kernel, for N free coordinates: strokes (and, if J is not null, the Jacobian, column-major N×N)
+  // at the pose vector p. Fixed sizes let the compiler unroll everything.
+  template <int N>
+  void kernel(const double* p, double* strokes, double* J) const;
+  // The forward solve works on the legs alone: the stage strokes fix the carriage, the guides then give the
+  // guided position coordinates explicitly from the rotation, and the M = legs unknowns left (unguided
+  // positions, then free rotations) are found by Newton on the M leg equations.
+  template <int M>
+  void leg_kernel(const double* u, const Eigen::Vector3d& carriage, double* leg_strokes, double* J) const;
+  template <int M>
+  ForwardSolution solve_m(const ActuatorVector& strokes, const Pose& initial, const SolverOptions& options) const;
+  std::vector<int> unguided_axes_;  // position axes (0, 1, 2) that no guide holds, in order
 };
 
 }  // namespace dishmotion::subreflector
