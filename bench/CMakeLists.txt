@@ -6,3 +6,5 @@ pkg_check_modules(GSL REQUIRED IMPORTED_TARGET gsl)
 add_executable(dishmotion_bench bench_main.cpp bench_subreflector.cpp)
 target_link_libraries(dishmotion_bench PRIVATE dishmotion::dishmotion benchmark::benchmark PkgConfig::GSL fmt::fmt)
 dishmotion_warnings(dishmotion_bench)
+# The replacement new/delete (allocation counter) pair malloc/free on purpose.
+target_compile_options(dishmotion_bench PRIVATE -Wno-mismatched-new-delete)

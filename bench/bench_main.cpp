@@ -30,10 +30,14 @@ class RecordingReporter : public benchmark::ConsoleReporter {
   }
   static double multiplier(benchmark::TimeUnit u) {
     switch (u) {
-      case benchmark::kNanosecond: return 1.0;
-      case benchmark::kMicrosecond: return 1e3;
-      case benchmark::kMillisecond: return 1e6;
-      case benchmark::kSecond: return 1e9;
+      case benchmark::kNanosecond:
+        return 1.0;
+      case benchmark::kMicrosecond:
+        return 1e3;
+      case benchmark::kMillisecond:
+        return 1e6;
+      case benchmark::kSecond:
+        return 1e9;
     }
     return 1.0;
   }
@@ -46,12 +50,20 @@ void* operator new(std::size_t n) {
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
 
 namespace dishmotion::bench {
-long allocations() { return g_allocations.load(); }
-void compare(const std::string& name, const std::string& baseline) { comparisons().emplace_back(name, baseline); }
+long allocations() {
+  return g_allocations.load();
+}
+void compare(const std::string& name, const std::string& baseline) {
+  comparisons().emplace_back(name, baseline);
+}
 }  // namespace dishmotion::bench
 
 int main(int argc, char** argv) {
@@ -63,7 +75,8 @@ int main(int argc, char** argv) {
   for (const auto& [name, baseline] : comparisons()) {
     const auto a = reporter.times.find(name), b = reporter.times.find(baseline);
     if (a == reporter.times.end() || b == reporter.times.end()) continue;
-    if (!header) fmt::print("\nRatios in this run (baseline time / time; > 1 means faster than the baseline):\n");
+    if (!header)
+      fmt::print("\nRatios in this run (baseline time / time; > 1 means faster than the baseline):\n");
     header = true;
     fmt::print("  {:<52} vs {:<44} {:8.2f}x\n", name, baseline, b->second / a->second);
   }

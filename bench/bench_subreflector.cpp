@@ -55,8 +55,8 @@ const Inputs& inputs(const Subreflector& s) {
 }
 
 void allocation_counter(benchmark::State& state, long before) {
-  state.counters["allocs_per_call"] =
-      benchmark::Counter(static_cast<double>(bench::allocations() - before) / static_cast<double>(state.iterations()));
+  state.counters["allocs_per_call"] = benchmark::Counter(static_cast<double>(bench::allocations() - before) /
+                                                         static_cast<double>(state.iterations()));
 }
 
 void BM_LinearInverse(benchmark::State& state) {
@@ -77,8 +77,12 @@ void exact_inverse(benchmark::State& state, const Subreflector& s) {
   for (auto _ : state) benchmark::DoNotOptimize(m.strokes(in.poses[k++ & (kPoses - 1)]));
   allocation_counter(state, before);
 }
-void BM_ExactInverse_Medicina(benchmark::State& state) { exact_inverse(state, medicina()); }
-void BM_ExactInverse_Hexapod(benchmark::State& state) { exact_inverse(state, hexapod()); }
+void BM_ExactInverse_Medicina(benchmark::State& state) {
+  exact_inverse(state, medicina());
+}
+void BM_ExactInverse_Hexapod(benchmark::State& state) {
+  exact_inverse(state, hexapod());
+}
 BENCHMARK(BM_ExactInverse_Medicina);
 BENCHMARK(BM_ExactInverse_Hexapod);
 
@@ -112,11 +116,16 @@ void exact_forward(benchmark::State& state, const Subreflector& s) {
     benchmark::DoNotOptimize(sol);
   }
   allocation_counter(state, before);
-  state.counters["newton_steps"] = benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
+  state.counters["newton_steps"] =
+      benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
   state.counters["failures"] = static_cast<double>(failures);
 }
-void BM_ExactForward_Medicina_FromAlignment(benchmark::State& state) { exact_forward(state, medicina()); }
-void BM_ExactForward_Hexapod_FromAlignment(benchmark::State& state) { exact_forward(state, hexapod()); }
+void BM_ExactForward_Medicina_FromAlignment(benchmark::State& state) {
+  exact_forward(state, medicina());
+}
+void BM_ExactForward_Hexapod_FromAlignment(benchmark::State& state) {
+  exact_forward(state, hexapod());
+}
 BENCHMARK(BM_ExactForward_Medicina_FromAlignment);
 BENCHMARK(BM_ExactForward_Hexapod_FromAlignment);
 
@@ -142,7 +151,8 @@ void BM_ExactForward_Medicina_WarmStart(benchmark::State& state) {
     benchmark::DoNotOptimize(sol);
   }
   allocation_counter(state, before);
-  state.counters["newton_steps"] = benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
+  state.counters["newton_steps"] =
+      benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
 }
 BENCHMARK(BM_ExactForward_Medicina_WarmStart);
 
@@ -166,7 +176,8 @@ int gsl_df(const gsl_vector* x, void* params, gsl_matrix* J) {
   for (int i = 0; i < v.size(); ++i) v[i] = gsl_vector_get(x, static_cast<std::size_t>(i));
   const Jacobian Jm = p->model->jacobian(p->model->from_vector(v));
   for (int i = 0; i < v.size(); ++i)
-    for (int j = 0; j < v.size(); ++j) gsl_matrix_set(J, static_cast<std::size_t>(i), static_cast<std::size_t>(j), Jm(i, j));
+    for (int j = 0; j < v.size(); ++j)
+      gsl_matrix_set(J, static_cast<std::size_t>(i), static_cast<std::size_t>(j), Jm(i, j));
   return GSL_SUCCESS;
 }
 int gsl_fdf(const gsl_vector* x, void* params, gsl_vector* f, gsl_matrix* J) {
@@ -174,8 +185,8 @@ int gsl_fdf(const gsl_vector* x, void* params, gsl_vector* f, gsl_matrix* J) {
   return gsl_df(x, params, J);
 }
 
-// GSL's residual test is on Σ|fᵢ|; ours on max |fᵢ|: with the same 1e-13 m, GSL's is the stricter by at most a
-// factor of n. Both are far below 1e-9 mm in the pose.
+// GSL's residual test is on Σ|fᵢ|; ours on max |fᵢ|: with the same 1e-13 m, GSL's is the stricter by at most
+// a factor of n. Both are far below 1e-9 mm in the pose.
 constexpr double kTolerance = 1e-13;
 
 void BM_GslHybrids_Medicina_FromAlignment(benchmark::State& state) {
@@ -204,7 +215,8 @@ void BM_GslHybrids_Medicina_FromAlignment(benchmark::State& state) {
     failures += status != GSL_SUCCESS;
     benchmark::DoNotOptimize(solver->x);
   }
-  state.counters["steps"] = benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
+  state.counters["steps"] =
+      benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
   state.counters["failures"] = static_cast<double>(failures);
   gsl_vector_free(x0);
   gsl_multiroot_fsolver_free(solver);
@@ -237,7 +249,8 @@ void BM_GslHybridsj_Medicina_FromAlignment(benchmark::State& state) {
     failures += status != GSL_SUCCESS;
     benchmark::DoNotOptimize(solver->x);
   }
-  state.counters["steps"] = benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
+  state.counters["steps"] =
+      benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
   state.counters["failures"] = static_cast<double>(failures);
   gsl_vector_free(x0);
   gsl_multiroot_fdfsolver_free(solver);

@@ -1,7 +1,7 @@
 // dishmotion: the command-line front of the dishmotion library.
 
-#include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <CLI/CLI.hpp>
 
 #include "commands.hpp"
 #include "dishmotion/version.hpp"
@@ -9,11 +9,12 @@
 
 int main(int argc, char** argv) {
   using namespace dishmotion::cli;
-  CLI::App app{fmt::format("dishmotion {}: positioning of the actuator-driven mechanisms of radio telescopes.\n"
-                           "Units are in the flag names (mm, deg); exit codes: 0 success, 2 usage or bad input, "
-                           "3 outside the limits or unreachable, 4 not converged.",
-                           dishmotion::kVersion),
-               "dishmotion"};
+  CLI::App app{
+      fmt::format("dishmotion {}: positioning of the actuator-driven mechanisms of radio telescopes.\n"
+                  "Units are in the flag names (mm, deg); exit codes: 0 success, 2 usage or bad input, "
+                  "3 outside the limits or unreachable, 4 not converged.",
+                  dishmotion::kVersion),
+      "dishmotion"};
   app.set_version_flag("--version", fmt::format("dishmotion {}", dishmotion::kVersion));
   app.require_subcommand(1);
   Action action;

@@ -6,6 +6,8 @@
 
 namespace dishmotion::cli {
 
-void print_error(const std::string& message) { fmt::print(stderr, "dishmotion: error: {}\n", message); }
+void print_error(const std::string& message) {
+  fmt::print(stderr, "dishmotion: error: {}\n", message);
+}
 
 }  // namespace dishmotion::cli

@@ -30,9 +30,11 @@ int guarded(F&& body) {
     print_error(e.what());
     switch (e.kind()) {
       case ErrorKind::kLimit:
-      case ErrorKind::kSingularity: return kLimit;
+      case ErrorKind::kSingularity:
+        return kLimit;
       case ErrorKind::kInput:
-      case ErrorKind::kConfig: return kUsage;
+      case ErrorKind::kConfig:
+        return kUsage;
     }
     return kInternal;
   } catch (const std::exception& e) {

@@ -45,7 +45,9 @@ void add_config_option(CLI::App* cmd, std::string& config) {
       ->check(CLI::ExistingFile);
 }
 
-Model parse_model(const std::string& s) { return s == "linear" ? Model::kLinear : Model::kExact; }
+Model parse_model(const std::string& s) {
+  return s == "linear" ? Model::kLinear : Model::kExact;
+}
 
 /// What a model assumes, for the output header (spec §4: stated in the output).
 std::string model_assumptions(const Subreflector& s, Model m) {
@@ -60,27 +62,36 @@ std::string model_assumptions(const Subreflector& s, Model m) {
                      d.free_rotations[2] ? "" : " with θz = 0");
 }
 
-std::string key_of(Dof d) { return fmt::format("{}_{}", subreflector::dof_name(d), is_angle(d) ? "deg" : "mm"); }
-double display(Dof d, double si) { return is_angle(d) ? rad_to_deg(si) : m_to_mm(si); }
+std::string key_of(Dof d) {
+  return fmt::format("{}_{}", subreflector::dof_name(d), is_angle(d) ? "deg" : "mm");
+}
+double display(Dof d, double si) {
+  return is_angle(d) ? rad_to_deg(si) : m_to_mm(si);
+}
 /// For printed tables: a value that rounds to zero is shown as 0, not -0.
-double tidy(double v) { return std::abs(v) < 5e-10 ? 0.0 : v; }
+double tidy(double v) {
+  return std::abs(v) < 5e-10 ? 0.0 : v;
+}
 
 void put_pose(ordered_json& j, const Subreflector& s, const Pose& p, const std::string& prefix = "") {
   for (Dof d : s.dofs()) j[prefix + key_of(d)] = display(d, p[d]);
 }
-void put_readings(ordered_json& j, const Subreflector& s, const ActuatorVector& a, const std::string& prefix = "") {
+void put_readings(ordered_json& j, const Subreflector& s, const ActuatorVector& a,
+                  const std::string& prefix = "") {
   for (int i = 0; i < a.size(); ++i) j[prefix + s.actuator_names()[i] + "_mm"] = m_to_mm(a[i]);
 }
 
 std::string pose_text(const Subreflector& s, const Pose& p) {
   std::string out;
   for (Dof d : s.dofs())
-    out += fmt::format("  {:<12} {:>16.9f} {}\n", subreflector::dof_name(d), display(d, p[d]), is_angle(d) ? "deg" : "mm");
+    out += fmt::format("  {:<12} {:>16.9f} {}\n", subreflector::dof_name(d), display(d, p[d]),
+                       is_angle(d) ? "deg" : "mm");
   return out;
 }
 std::string readings_text(const Subreflector& s, const ActuatorVector& a) {
   std::string out;
-  for (int i = 0; i < a.size(); ++i) out += fmt::format("  {:<12} {:>16.9f} mm\n", s.actuator_names()[i], m_to_mm(a[i]));
+  for (int i = 0; i < a.size(); ++i)
+    out += fmt::format("  {:<12} {:>16.9f} mm\n", s.actuator_names()[i], m_to_mm(a[i]));
   return out;
 }
 
@@ -94,7 +105,8 @@ struct InverseOptions {
 int run_inverse(const InverseOptions& o) {
   const Subreflector s = load(o.config);
   const Model model = parse_model(o.model);
-  const auto pivot = o.pivot == "focus" ? subreflector::PivotChoice::kFocus : subreflector::PivotChoice::kOrigin;
+  const auto pivot =
+      o.pivot == "focus" ? subreflector::PivotChoice::kFocus : subreflector::PivotChoice::kOrigin;
   const Pose request{mm_to_m(o.x_mm),           mm_to_m(o.y_mm),           mm_to_m(o.z_mm),
                      deg_to_rad(o.theta_x_deg), deg_to_rad(o.theta_y_deg), deg_to_rad(o.theta_z_deg)};
   for (int i = 0; i < 6; ++i) require_finite(key_of(static_cast<Dof>(i)), request[static_cast<Dof>(i)]);
@@ -110,7 +122,8 @@ int run_inverse(const InverseOptions& o) {
     j["pose"] = jp;
     fmt::print("{}\n", j.dump(2));
   } else {
-    fmt::print("{}: inverse, {}\npivot: {}\npose of O:\n{}actuator readings:\n{}", s.name(), model_assumptions(s, model),
+    fmt::print("{}: inverse, {}\npivot: {}\npose of O:\n{}actuator readings:\n{}", s.name(),
+               model_assumptions(s, model),
                o.pivot == "focus" ? fmt::format("primary focus F = (0, 0, {} mm)", m_to_mm(s.focus().z()))
                                   : std::string("O (the pose as given)"),
                pose_text(s, pose), readings_text(s, a));
@@ -136,31 +149,35 @@ int run_forward(const ForwardOptions& o) {
   if (!o.strokes_mm.empty()) {
     if (!o.named.empty()) throw InputError("give either --strokes-mm or the per-actuator flags, not both");
     if (static_cast<int>(o.strokes_mm.size()) != s.axis_count())
-      throw InputError(fmt::format("--strokes-mm: {} values given, '{}' has {} actuators ({})", o.strokes_mm.size(),
-                                   s.name(), s.axis_count(), fmt::join(names, ", ")));
+      throw InputError(fmt::format("--strokes-mm: {} values given, '{}' has {} actuators ({})",
+                                   o.strokes_mm.size(), s.name(), s.axis_count(), fmt::join(names, ", ")));
     for (int i = 0; i < a.size(); ++i) a[i] = mm_to_m(o.strokes_mm[i]);
   } else {
     std::vector<std::string> missing;
     for (int i = 0; i < a.size(); ++i) {
       const auto it = o.named.find(names[i]);
-      if (it == o.named.end()) missing.push_back(names[i]);
-      else a[i] = mm_to_m(it->second);
+      if (it == o.named.end())
+        missing.push_back(names[i]);
+      else
+        a[i] = mm_to_m(it->second);
     }
     for (const auto& [k, v] : o.named)
       if (std::find(names.begin(), names.end(), k) == names.end())
-        throw InputError(fmt::format("'{}' has no actuator {} (its actuators: {}); use --strokes-mm", s.name(), k,
-                                     fmt::join(names, ", ")));
-    if (!missing.empty())
-    {
+        throw InputError(fmt::format("'{}' has no actuator {} (its actuators: {}); use --strokes-mm",
+                                     s.name(), k, fmt::join(names, ", ")));
+    if (!missing.empty()) {
       std::string flag = missing.front();
       for (auto& ch : flag) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-      throw InputError(fmt::format("missing readings for {} (give --{}-mm ..., or --strokes-mm with {} values)",
-                                   fmt::join(missing, ", "), flag, s.axis_count()));
+      throw InputError(
+          fmt::format("missing readings for {} (give --{}-mm ..., or --strokes-mm with {} values)",
+                      fmt::join(missing, ", "), flag, s.axis_count()));
     }
   }
   for (int i = 0; i < a.size(); ++i) require_finite(names[i], a[i]);
-  if (!(o.tolerance_mm > 0)) throw InputError(fmt::format("--tolerance-mm = {}: must be > 0", o.tolerance_mm));
-  if (o.max_iterations < 0) throw InputError(fmt::format("--max-iterations = {}: must be >= 0", o.max_iterations));
+  if (!(o.tolerance_mm > 0))
+    throw InputError(fmt::format("--tolerance-mm = {}: must be > 0", o.tolerance_mm));
+  if (o.max_iterations < 0)
+    throw InputError(fmt::format("--max-iterations = {}: must be >= 0", o.max_iterations));
   const subreflector::ForwardSolution sol =
       s.forward(a, model, Pose{}, subreflector::SolverOptions{mm_to_m(o.tolerance_mm), o.max_iterations});
   if (o.json) {
@@ -188,7 +205,8 @@ int run_forward(const ForwardOptions& o) {
   return kOk;
 }
 
-// ---- feed-table --------------------------------------------------------------------------------------------
+// ---- feed-table
+// --------------------------------------------------------------------------------------------
 struct FeedTableCliOptions {
   std::string config;
   double theta_deg = 4.0, step_deg = 10.0;
@@ -202,14 +220,17 @@ constexpr const char* kConvention =
     "and the exact mechanism";
 
 // All columns of one row, in order, with unit-named keys (shared by CSV and JSON).
-std::vector<std::pair<std::string, double>> feed_columns(const Subreflector& s, const subreflector::FeedRow& r) {
+std::vector<std::pair<std::string, double>> feed_columns(const Subreflector& s,
+                                                         const subreflector::FeedRow& r) {
   std::vector<std::pair<std::string, double>> c;
   const auto& names = s.actuator_names();
   c.emplace_back("phi_deg", rad_to_deg(r.phi));
   c.emplace_back("theta_x_deg", rad_to_deg(r.theta_x));
   c.emplace_back("theta_y_deg", rad_to_deg(r.theta_y));
-  for (int i = 0; i < r.simple_x.size(); ++i) c.emplace_back("simple_x_" + names[i] + "_mm", m_to_mm(r.simple_x[i]));
-  for (int i = 0; i < r.simple_y.size(); ++i) c.emplace_back("simple_y_" + names[i] + "_mm", m_to_mm(r.simple_y[i]));
+  for (int i = 0; i < r.simple_x.size(); ++i)
+    c.emplace_back("simple_x_" + names[i] + "_mm", m_to_mm(r.simple_x[i]));
+  for (int i = 0; i < r.simple_y.size(); ++i)
+    c.emplace_back("simple_y_" + names[i] + "_mm", m_to_mm(r.simple_y[i]));
   for (int i = 0; i < r.combined.size(); ++i) c.emplace_back(names[i] + "_mm", m_to_mm(r.combined[i]));
   for (Dof d : s.dofs()) c.emplace_back("direct_" + key_of(d), display(d, r.direct_pose[d]));
   c.emplace_back("direct_simple_theta_x_deg", rad_to_deg(r.simple_theta_x));
@@ -270,15 +291,16 @@ void print_feed_text(const Subreflector& s, const subreflector::FeedTable& t) {
   h += fmt::format(" | {:>10}", "max diff");
   fmt::print("{}\n", h);
   for (const auto& r : t.rows) {
-    std::string line = fmt::format("{:7.1f} | {:9.4f} {:9.4f} {:9.4f} |", rad_to_deg(r.phi), m_to_mm(r.exact_pose.x),
-                                   m_to_mm(r.exact_pose.y), m_to_mm(r.exact_pose.z));
+    std::string line = fmt::format("{:7.1f} | {:9.4f} {:9.4f} {:9.4f} |", rad_to_deg(r.phi),
+                                   m_to_mm(r.exact_pose.x), m_to_mm(r.exact_pose.y), m_to_mm(r.exact_pose.z));
     for (int i = 0; i < n; ++i) line += fmt::format(" {:9.4f}", tidy(m_to_mm(r.exact[i])));
     line += fmt::format(" | {:10.4f}", m_to_mm((r.exact - r.combined).cwiseAbs().maxCoeff()));
     fmt::print("{}\n", line);
   }
-  fmt::print("\nTables 1 and 2 agree to {:.3g} mm and {:.3g} deg; the exact method differs from the report's by up "
-             "to {:.4f} mm of stroke.\n",
-             m_to_mm(t.position_disagreement), rad_to_deg(t.angle_disagreement), m_to_mm(t.max_exact_difference));
+  fmt::print(
+      "\nTables 1 and 2 agree to {:.3g} mm and {:.3g} deg; the exact method differs from the report's by up "
+      "to {:.4f} mm of stroke.\n",
+      m_to_mm(t.position_disagreement), rad_to_deg(t.angle_disagreement), m_to_mm(t.max_exact_difference));
 }
 
 int run_feed_table(const FeedTableCliOptions& o) {
@@ -323,7 +345,8 @@ int run_feed_table(const FeedTableCliOptions& o) {
   return kOk;
 }
 
-// ---- errors ------------------------------------------------------------------------------------------------
+// ---- errors
+// ------------------------------------------------------------------------------------------------
 int run_errors(const std::string& config, bool json) {
   const Subreflector s = load(config);
   const auto figures = subreflector::section5_figures(s);
@@ -343,15 +366,16 @@ int run_errors(const std::string& config, bool json) {
   fmt::print("{}: error figures of the report's chapter 3 (spec subreflector.md §3-5)\n", s.name());
   fmt::print("{:<38} {:>14} {:>12}  {}\n", "figure", "computed", "report", "what");
   for (const auto& f : figures)
-    fmt::print("{:<38} {:>14.6g} {:>12}  {}\n", f.name, f.value, f.report ? fmt::format("{:.6g}", *f.report) : "-",
-               f.description);
+    fmt::print("{:<38} {:>14.6g} {:>12}  {}\n", f.name, f.value,
+               f.report ? fmt::format("{:.6g}", *f.report) : "-", f.description);
   return kOk;
 }
 
 }  // namespace
 
 void add_subreflector_commands(CLI::App& app, Action& action) {
-  CLI::App* sub = app.add_subcommand("subreflector", "Kinematics of the subreflector (Medicina preset by default)");
+  CLI::App* sub =
+      app.add_subcommand("subreflector", "Kinematics of the subreflector (Medicina preset by default)");
   sub->require_subcommand(1);
 
   {
@@ -380,8 +404,9 @@ void add_subreflector_commands(CLI::App& app, Action& action) {
     for (const char* name : {"AX", "AY", "AZ1", "AZ2", "AZ3"}) {
       std::string flag = std::string("--") + name + "-mm";
       for (auto& ch : flag) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-      c->add_option_function<double>(flag, [values, n = std::string(name)](double v) { (*values)[n] = v; },
-                                     fmt::format("reading of {} [mm]", name));
+      c->add_option_function<double>(
+          flag, [values, n = std::string(name)](double v) { (*values)[n] = v; },
+          fmt::format("reading of {} [mm]", name));
     }
     c->add_option("--strokes-mm", o->strokes_mm, "all readings in actuator order [mm] (any configuration)")
         ->delimiter(',');
@@ -390,8 +415,10 @@ void add_subreflector_commands(CLI::App& app, Action& action) {
         ->capture_default_str();
     c->add_option("--tolerance-mm", o->tolerance_mm, "exact model: largest stroke residual [mm]")
         ->capture_default_str();
-    c->add_option("--max-iterations", o->max_iterations, "exact model: most Newton steps")->capture_default_str();
-    c->add_flag("--json", o->json, "print JSON (keys x_mm … theta_y_deg, iterations, residual_mm, converged)");
+    c->add_option("--max-iterations", o->max_iterations, "exact model: most Newton steps")
+        ->capture_default_str();
+    c->add_flag("--json", o->json,
+                "print JSON (keys x_mm … theta_y_deg, iterations, residual_mm, converged)");
     add_config_option(c, o->config);
     c->callback([o, values, &action] {
       o->named = *values;
@@ -400,8 +427,10 @@ void add_subreflector_commands(CLI::App& app, Action& action) {
   }
   {
     auto o = std::make_shared<FeedTableCliOptions>();
-    CLI::App* c = sub->add_subcommand("feed-table", "Tables 1 and 2 of the report: pointing vertex-room feeds");
-    c->add_option("--theta-deg", o->theta_deg, "angular radius Θ of the feed circle [deg]")->capture_default_str();
+    CLI::App* c =
+        sub->add_subcommand("feed-table", "Tables 1 and 2 of the report: pointing vertex-room feeds");
+    c->add_option("--theta-deg", o->theta_deg, "angular radius Θ of the feed circle [deg]")
+        ->capture_default_str();
     c->add_option("--step-deg", o->step_deg, "step of the feed's polar angle [deg]")->capture_default_str();
     auto* csv = c->add_flag("--csv", o->csv, "print CSV, one row per feed, unit-named columns");
     auto* json = c->add_flag("--json", o->json, "print JSON");
@@ -412,7 +441,8 @@ void add_subreflector_commands(CLI::App& app, Action& action) {
   {
     auto config = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false);
-    CLI::App* c = sub->add_subcommand("errors", "The report's error figures (spec §3-5), computed and as printed");
+    CLI::App* c =
+        sub->add_subcommand("errors", "The report's error figures (spec §3-5), computed and as printed");
     c->add_flag("--json", *json, "print JSON: [{name, value, report, description}]");
     add_config_option(c, *config);
     c->callback([config, json, &action] { action = [config, json] { return run_errors(*config, *json); }; });
@@ -421,8 +451,9 @@ void add_subreflector_commands(CLI::App& app, Action& action) {
 
 void add_summary_command(CLI::App& app, Action& action) {
   auto config = std::make_shared<std::string>();
-  CLI::App* c = app.add_subcommand("summary", "The main job on the built-in presets: the Medicina subreflector's "
-                                              "feed tables and error figures");
+  CLI::App* c = app.add_subcommand("summary",
+                                   "The main job on the built-in presets: the Medicina subreflector's "
+                                   "feed tables and error figures");
   add_config_option(c, *config);
   c->callback([config, &action] {
     action = [config] {

@@ -18,11 +18,16 @@ target_compile_definitions(dishmotion_tests PRIVATE
 dishmotion_warnings(dishmotion_tests)
 gtest_discover_tests(dishmotion_tests DISCOVERY_TIMEOUT 60)
 
-# Its own executable: it replaces the global operator new to count allocations.
-add_executable(dishmotion_alloc_tests test_no_allocation.cpp)
-target_link_libraries(dishmotion_alloc_tests PRIVATE dishmotion::dishmotion GTest::gtest_main)
-dishmotion_warnings(dishmotion_alloc_tests)
-gtest_discover_tests(dishmotion_alloc_tests DISCOVERY_TIMEOUT 60)
+# Its own executable: it replaces the global operator new to count allocations. Not under the sanitizers,
+# which replace operator new themselves.
+if(NOT DISHMOTION_SANITIZE)
+  add_executable(dishmotion_alloc_tests test_no_allocation.cpp)
+  target_link_libraries(dishmotion_alloc_tests PRIVATE dishmotion::dishmotion GTest::gtest_main)
+  dishmotion_warnings(dishmotion_alloc_tests)
+  # The replacement new/delete pair malloc/free on purpose.
+  target_compile_options(dishmotion_alloc_tests PRIVATE -Wno-mismatched-new-delete)
+  gtest_discover_tests(dishmotion_alloc_tests DISCOVERY_TIMEOUT 60)
+endif()
 
 if(TARGET dishmotion_cli)
   find_package(nlohmann_json 3 REQUIRED)

@@ -3,12 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <array>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
-#include <sys/wait.h>
 
 namespace {
 
@@ -63,7 +63,8 @@ TEST(Cli, ForwardJsonKeysAndRoundTrip) {
                 inv["AX_mm"].get<double>(), inv["AY_mm"].get<double>(), inv["AZ1_mm"].get<double>(),
                 inv["AZ2_mm"].get<double>(), inv["AZ3_mm"].get<double>());
   const auto fwd = json_of(run("subreflector forward " + std::string(args) + " --json"));
-  for (const char* k : {"x_mm", "y_mm", "z_mm", "theta_x_deg", "theta_y_deg", "iterations", "residual_mm", "converged"})
+  for (const char* k :
+       {"x_mm", "y_mm", "z_mm", "theta_x_deg", "theta_y_deg", "iterations", "residual_mm", "converged"})
     EXPECT_TRUE(fwd.contains(k)) << k;
   EXPECT_TRUE(fwd["converged"].get<bool>());
   EXPECT_NEAR(fwd["x_mm"].get<double>(), 10.0, 1e-9);
@@ -76,24 +77,27 @@ TEST(Cli, ForwardJsonKeysAndRoundTrip) {
 }
 
 TEST(Cli, PivotFocusMovesTheMirrorAboutTheFocus) {
-  const auto j = json_of(run("subreflector inverse --x-mm 0 --y-mm 0 --z-mm 0 --theta-x-deg 4 --theta-y-deg 0 "
-                             "--pivot focus --json"));
+  const auto j =
+      json_of(run("subreflector inverse --x-mm 0 --y-mm 0 --z-mm 0 --theta-x-deg 4 --theta-y-deg 0 "
+                  "--pivot focus --json"));
   // O moves to z = D(1 − cos 4°) = 0.757 mm and y = D sin 4° = 21.673 mm.
   EXPECT_NEAR(j["pose"]["z_mm"].get<double>(), 0.757, 0.0005);
   EXPECT_NEAR(j["pose"]["y_mm"].get<double>(), 21.673, 0.0005);
 }
 
 TEST(Cli, ExitCodes) {
-  EXPECT_EQ(run("subreflector inverse --x-mm 1").code, 2);                                  // missing flags
-  EXPECT_EQ(run("subreflector inverse " + kPose + " --model quadratic").code, 2);            // bad value
+  EXPECT_EQ(run("subreflector inverse --x-mm 1").code, 2);                         // missing flags
+  EXPECT_EQ(run("subreflector inverse " + kPose + " --model quadratic").code, 2);  // bad value
   EXPECT_EQ(run("subreflector nonsense").code, 2);
   EXPECT_EQ(run("subreflector inverse --x-mm nan --y-mm 0 --z-mm 0 --theta-x-deg 0 --theta-y-deg 0").code, 2);
   const CliRun lim = run("subreflector inverse --x-mm 75 --y-mm 0 --z-mm 0 --theta-x-deg 0 --theta-y-deg 0");
   EXPECT_EQ(lim.code, 3);
-  EXPECT_NE(lim.out.find("x = 75 mm is outside its virtual-axis limit [-70, 70] mm"), std::string::npos) << lim.out;
+  EXPECT_NE(lim.out.find("x = 75 mm is outside its virtual-axis limit [-70, 70] mm"), std::string::npos)
+      << lim.out;
   EXPECT_EQ(run("subreflector forward --ax-mm 0 --ay-mm 0 --az1-mm 130 --az2-mm 0 --az3-mm 0").code, 3);
-  const CliRun nc = run("subreflector forward --ax-mm 10 --ay-mm 20 --az1-mm 30 --az2-mm 5 --az3-mm 1 "
-                     "--max-iterations 1 --tolerance-mm 1e-12 --json");
+  const CliRun nc =
+      run("subreflector forward --ax-mm 10 --ay-mm 20 --az1-mm 30 --az2-mm 5 --az3-mm 1 "
+          "--max-iterations 1 --tolerance-mm 1e-12 --json");
   EXPECT_EQ(nc.code, 4) << nc.out;
   EXPECT_NE(nc.out.find("\"converged\": false"), std::string::npos) << nc.out;
   EXPECT_EQ(run("subreflector feed-table --theta-deg 6").code, 3);
@@ -109,7 +113,8 @@ TEST(Cli, BadConfigurationFileGivesItsLine) {
 }
 
 TEST(Cli, HexapodConfiguration) {
-  const std::string cfg = " --config " + std::string(DISHMOTION_SOURCE_DIR) + "/presets/examples/hexapod.toml";
+  const std::string cfg =
+      " --config " + std::string(DISHMOTION_SOURCE_DIR) + "/presets/examples/hexapod.toml";
   const auto inv = json_of(run("subreflector inverse " + kPose + " --theta-z-deg 0.5 --json" + cfg));
   EXPECT_TRUE(inv.contains("L6_mm"));
   const auto fwd = json_of(run("subreflector forward --strokes-mm 1,2,3,4,5,6 --json" + cfg));

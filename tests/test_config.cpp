@@ -14,7 +14,9 @@ using namespace dishmotion::subreflector;
 
 namespace {
 
-std::string preset() { return std::string(presets::medicina_subreflector_toml()); }
+std::string preset() {
+  return std::string(presets::medicina_subreflector_toml());
+}
 
 std::string replaced(std::string text, const std::string& from, const std::string& to) {
   const auto at = text.find(from);
@@ -81,7 +83,8 @@ TEST(Config, SyntaxErrorGivesTheLine) {
 TEST(Config, MissingKeyNamesTheKeyAndTable) {
   const std::string text = replaced(preset(), "focus_distance_mm = 310.7", "");
   const ConfigError e = error_of(text);
-  EXPECT_NE(std::string(e.what()).find("missing key 'pivots.focus_distance_mm'"), std::string::npos) << e.what();
+  EXPECT_NE(std::string(e.what()).find("missing key 'pivots.focus_distance_mm'"), std::string::npos)
+      << e.what();
   EXPECT_EQ(e.line(), line_of(text, "[pivots]"));
 }
 
@@ -97,17 +100,21 @@ TEST(Config, WrongUnitIsAnUnknownKeyWithAHint) {
 TEST(Config, UnknownKeyInALegGivesTheLine) {
   const std::string text = replaced(preset(), "name = \"AZ2\"", "name = \"AZ2\"\ncolour = \"red\"");
   const ConfigError e = error_of(text);
-  EXPECT_NE(std::string(e.what()).find("unknown key 'mechanism.leg[2].colour'"), std::string::npos) << e.what();
+  EXPECT_NE(std::string(e.what()).find("unknown key 'mechanism.leg[2].colour'"), std::string::npos)
+      << e.what();
   EXPECT_EQ(e.line(), line_of(text, "colour"));
 }
 
 TEST(Config, WrongTypesAndNonFiniteValues) {
-  EXPECT_NE(std::string(error_of(replaced(preset(), "focus_distance_mm = 310.7", "focus_distance_mm = \"310.7\"")).what())
-                .find("must be a number"),
-            std::string::npos);
-  EXPECT_NE(std::string(error_of(replaced(preset(), "focus_distance_mm = 310.7", "focus_distance_mm = nan")).what())
-                .find("not a finite number"),
-            std::string::npos);
+  EXPECT_NE(
+      std::string(
+          error_of(replaced(preset(), "focus_distance_mm = 310.7", "focus_distance_mm = \"310.7\"")).what())
+          .find("must be a number"),
+      std::string::npos);
+  EXPECT_NE(
+      std::string(error_of(replaced(preset(), "focus_distance_mm = 310.7", "focus_distance_mm = nan")).what())
+          .find("not a finite number"),
+      std::string::npos);
   EXPECT_NE(std::string(error_of(replaced(preset(), "x_mm = [-70, 70]", "x_mm = [70, -70]")).what())
                 .find("lower <= upper"),
             std::string::npos);
@@ -117,9 +124,11 @@ TEST(Config, WrongTypesAndNonFiniteValues) {
   EXPECT_NE(std::string(error_of(replaced(preset(), "axis = \"x\"", "axis = \"w\"")).what())
                 .find("must be \"x\", \"y\" or \"z\""),
             std::string::npos);
-  EXPECT_NE(std::string(error_of(replaced(preset(), "triangle_height_mm = 1791", "triangle_height_mm = -1791")).what())
-                .find("must be > 0"),
-            std::string::npos);
+  EXPECT_NE(
+      std::string(
+          error_of(replaced(preset(), "triangle_height_mm = 1791", "triangle_height_mm = -1791")).what())
+          .find("must be > 0"),
+      std::string::npos);
 }
 
 TEST(Config, InconsistentMechanismIsAConfigError) {
@@ -130,11 +139,13 @@ TEST(Config, InconsistentMechanismIsAConfigError) {
 }
 
 TEST(Config, RotationAboutZForAFiveAxisMechanismIsRefused) {
-  const std::string text = replaced(preset(), "theta_y_deg = [-5, 5]", "theta_y_deg = [-5, 5]\ntheta_z_deg = [-1, 1]");
+  const std::string text =
+      replaced(preset(), "theta_y_deg = [-5, 5]", "theta_y_deg = [-5, 5]\ntheta_z_deg = [-1, 1]");
   EXPECT_NE(std::string(error_of(text).what()).find("not among mechanism.free_rotations"), std::string::npos);
 }
 
 TEST(Config, InclinationNeedsAPerpendicularDirection) {
-  const std::string text = replaced(preset(), "inclined_towards = [0, 0, -1]", "inclined_towards = [0, 1, 0]");
+  const std::string text =
+      replaced(preset(), "inclined_towards = [0, 0, -1]", "inclined_towards = [0, 1, 0]");
   EXPECT_NE(std::string(error_of(text).what()).find("perpendicular"), std::string::npos);
 }

@@ -56,9 +56,11 @@ RoundTripStats round_trip(const Subreflector& s, std::uint64_t seed, int cases) 
       ++st.failures;
       continue;
     }
-    st.worst_position = std::max(st.worst_position, (sol.pose.position() - p.position()).cwiseAbs().maxCoeff());
-    st.worst_angle = std::max({st.worst_angle, std::abs(sol.pose.theta_x - p.theta_x),
-                               std::abs(sol.pose.theta_y - p.theta_y), std::abs(sol.pose.theta_z - p.theta_z)});
+    st.worst_position =
+        std::max(st.worst_position, (sol.pose.position() - p.position()).cwiseAbs().maxCoeff());
+    st.worst_angle =
+        std::max({st.worst_angle, std::abs(sol.pose.theta_x - p.theta_x),
+                  std::abs(sol.pose.theta_y - p.theta_y), std::abs(sol.pose.theta_z - p.theta_z)});
     st.worst_iterations = std::max(st.worst_iterations, sol.iterations);
     st.mean_iterations += sol.iterations;
   }
@@ -172,7 +174,8 @@ TEST(ExactModel, GuidesHoldTheMirrorOriginOverTheCarriage) {
   const ExactModel& m = medicina().exact();
   const Pose p{0.02, 0.03, -0.01, 0.04, -0.05, 0};
   const ActuatorVector s = m.strokes(p);
-  const Eigen::Vector3d carriage = s[0] * m.description().stages[0].direction + s[1] * m.description().stages[1].direction;
+  const Eigen::Vector3d carriage =
+      s[0] * m.description().stages[0].direction + s[1] * m.description().stages[1].direction;
   EXPECT_NEAR(carriage.x(), p.x, 1e-15);
   EXPECT_NEAR(carriage.y(), p.y, 1e-15);
 }

@@ -38,7 +38,8 @@ TEST(Limits, PresetHasTheMedicinaLimits) {
 }
 
 TEST(Limits, NonFiniteInputIsAnInputError) {
-  for (double bad : {std::nan(""), std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()}) {
+  for (double bad :
+       {std::nan(""), std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()}) {
     Pose p;
     p.theta_y = bad;
     EXPECT_THROW((void)medicina().inverse(p), InputError);

@@ -23,13 +23,15 @@ const Subreflector& medicina() {
 // Relative agreement to four significant figures: |a − b| ≤ 0.5 unit of the 4th figure of b.
 void expect_4sf(double computed, double printed, const char* what) {
   const double unit = std::pow(10.0, std::floor(std::log10(std::abs(printed))) - 3);
-  EXPECT_LE(std::abs(computed - printed), 0.5 * unit) << what << ": computed " << computed << ", printed " << printed;
+  EXPECT_LE(std::abs(computed - printed), 0.5 * unit)
+      << what << ": computed " << computed << ", printed " << printed;
 }
 
 }  // namespace
 
 TEST(LinearModel, DirectCoefficientsMatchTheReportToFourFigures) {
-  const auto& M = medicina().linear().direct_matrix();  // per m; the report's per mm: same for dimensionless rows
+  const auto& M =
+      medicina().linear().direct_matrix();  // per m; the report's per mm: same for dimensionless rows
   expect_4sf(M(1, 1), 0.9903, "y/ΔAY = cos 8°");
   expect_4sf(M(2, 1), -0.1392, "z/ΔAY = −sin 8°");
   expect_4sf(M(2, 2), 0.3333, "z/ΔAZ1 = f/r");
@@ -44,7 +46,8 @@ TEST(LinearModel, DirectCoefficientsMatchTheReportToFourFigures) {
 }
 
 TEST(LinearModel, InverseCoefficientsMatchTheReportToFourFigures) {
-  const auto& N = medicina().linear().inverse_matrix();  // m per rad for the θ columns; the report's mm per rad
+  const auto& N =
+      medicina().linear().inverse_matrix();  // m per rad for the θ columns; the report's mm per rad
   expect_4sf(N(1, 1), 1.0098, "ΔAY/y = 1/cos 8°");
   expect_4sf(N(2, 1), 0.1405, "ΔAZ/y = tan 8°");
   expect_4sf(N(2, 3) * 1e3, 1194, "ΔAZ1/θx = r − f");

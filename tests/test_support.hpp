@@ -21,7 +21,8 @@ inline subreflector::Pose random_pose(const subreflector::Subreflector& s, std::
 }
 
 /// Uniform random readings within the stroke limits of `s`.
-inline subreflector::ActuatorVector random_readings(const subreflector::Subreflector& s, std::mt19937_64& rng) {
+inline subreflector::ActuatorVector random_readings(const subreflector::Subreflector& s,
+                                                    std::mt19937_64& rng) {
   subreflector::ActuatorVector a(s.axis_count());
   for (int i = 0; i < a.size(); ++i) {
     const Range& r = s.description().actuators[i].stroke;

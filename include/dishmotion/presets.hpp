@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// The configurations that are built into the library (from presets/), so that the tool works from any folder.
+/// The configurations that are built into the library (from presets/), so that the tool works from any
+/// folder.
 
 #include <string_view>
 

@@ -15,8 +15,12 @@ using subreflector::Dof;
 using units::deg_to_rad;
 using units::mm_to_m;
 
-Eigen::Vector3d vec(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
-Eigen::Vector3d vec_mm(const std::vector<double>& v) { return vec(v) * units::kMetrePerMillimetre; }
+Eigen::Vector3d vec(const std::vector<double>& v) {
+  return {v[0], v[1], v[2]};
+}
+Eigen::Vector3d vec_mm(const std::vector<double>& v) {
+  return vec(v) * units::kMetrePerMillimetre;
+}
 
 // A range [lower, upper] from a two-number array, converted by `to_si`.
 Range range_of(TableReader& r, std::string_view key, double (*to_si)(double)) {
@@ -108,7 +112,8 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
     TableReader r(*lt, "linear_model", src);
     subreflector::LinearModelParameters p;
     const double height = r.number("triangle_height_mm");
-    if (!(height > 0)) r.fail(r.line(), fmt::format("'linear_model.triangle_height_mm' = {}: must be > 0", height));
+    if (!(height > 0))
+      r.fail(r.line(), fmt::format("'linear_model.triangle_height_mm' = {}: must be > 0", height));
     p.triangle_height = mm_to_m(height);
     const double incl = r.number("y_inclination_deg");
     if (!(std::abs(incl) < 90))
@@ -127,17 +132,23 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
   TableReader mech(top.table("mechanism"), "mechanism", src);
   const toml::node* order = mech.node("rotation_order");
   if (mech.string("rotation_order") != "xyz")
-    mech.fail_at(*order, "'mechanism.rotation_order': only \"xyz\" (R = Rx(theta_x)·Ry(theta_y)·Rz(theta_z)) is "
-                         "supported");
+    mech.fail_at(*order,
+                 "'mechanism.rotation_order': only \"xyz\" (R = Rx(theta_x)·Ry(theta_y)·Rz(theta_z)) is "
+                 "supported");
   d.mechanism.name = d.name;
   d.mechanism.free_rotations = {false, false, false};
   const toml::node* fr = mech.node("free_rotations");
   for (const std::string& s : mech.strings("free_rotations")) {
-    if (s == "theta_x") d.mechanism.free_rotations[0] = true;
-    else if (s == "theta_y") d.mechanism.free_rotations[1] = true;
-    else if (s == "theta_z") d.mechanism.free_rotations[2] = true;
-    else mech.fail_at(*fr, fmt::format("'mechanism.free_rotations': unknown rotation \"{}\" (theta_x, theta_y, "
-                                       "theta_z)", s));
+    if (s == "theta_x")
+      d.mechanism.free_rotations[0] = true;
+    else if (s == "theta_y")
+      d.mechanism.free_rotations[1] = true;
+    else if (s == "theta_z")
+      d.mechanism.free_rotations[2] = true;
+    else
+      mech.fail_at(*fr, fmt::format("'mechanism.free_rotations': unknown rotation \"{}\" (theta_x, theta_y, "
+                                    "theta_z)",
+                                    s));
   }
   int index = 0;
   for (const toml::table* t : mech.tables("stage")) {
@@ -168,19 +179,22 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
     l.joint = *joint;
     if (const auto pivot = point_of(r, "pivot")) {
       if (r.has("length_mm"))
-        r.fail(r.line(), fmt::format("'{}': give the pivot (pivot_mm / pivot_polar) or length_mm with direction, "
-                                     "not both", r.path()));
+        r.fail(r.line(),
+               fmt::format("'{}': give the pivot (pivot_mm / pivot_polar) or length_mm with direction, "
+                           "not both",
+                           r.path()));
       l.pivot = *pivot;
     } else {
       const toml::node* ln = r.node("length_mm");
-      if (!ln) r.missing("pivot_mm", "the carriage pivot: pivot_mm, pivot_polar, or length_mm with direction");
+      if (!ln)
+        r.missing("pivot_mm", "the carriage pivot: pivot_mm, pivot_polar, or length_mm with direction");
       const double len = r.number("length_mm");
       if (!(len > 0)) r.fail_at(*ln, fmt::format("'{}' = {}: must be > 0", r.where("length_mm"), len));
       l.pivot = l.joint - mm_to_m(len) * direction_of(r);
     }
     d.actuators.push_back(actuator_of(r, l.name));
-    r.finish({"name", "joint_mm", "joint_polar", "pivot_mm", "pivot_polar", "length_mm", "direction", "stroke_mm",
-              "home_mm"});
+    r.finish({"name", "joint_mm", "joint_polar", "pivot_mm", "pivot_polar", "length_mm", "direction",
+              "stroke_mm", "home_mm"});
     d.mechanism.legs.push_back(std::move(l));
   }
   mech.finish({"rotation_order", "free_rotations", "stage", "guide", "leg"});

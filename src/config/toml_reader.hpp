@@ -4,11 +4,11 @@
 
 #include <fmt/format.h>
 
+#include <toml++/toml.h>
 #include <optional>
 #include <set>
 #include <string>
 #include <string_view>
-#include <toml++/toml.h>
 #include <vector>
 
 #include "dishmotion/core/error.hpp"
@@ -16,7 +16,9 @@
 namespace dishmotion::config::detail {
 
 /// Line of a node, or 0 when toml++ does not know it.
-inline int line_of(const toml::node& n) { return static_cast<int>(n.source().begin.line); }
+inline int line_of(const toml::node& n) {
+  return static_cast<int>(n.source().begin.line);
+}
 
 /// A view of one table that records which keys were read; finish() rejects the others.
 class TableReader {
@@ -27,11 +29,15 @@ class TableReader {
   [[noreturn]] void fail(int line, const std::string& message) const {
     throw ConfigError(fmt::format("{}:{}: {}", source_, line, message), source_, line);
   }
-  [[noreturn]] void fail_at(const toml::node& n, const std::string& message) const { fail(line_of(n), message); }
+  [[noreturn]] void fail_at(const toml::node& n, const std::string& message) const {
+    fail(line_of(n), message);
+  }
   int line() const { return line_of(t_); }
   const std::string& path() const { return path_; }
   const std::string& source() const { return source_; }
-  std::string where(std::string_view key) const { return path_.empty() ? std::string(key) : path_ + "." + std::string(key); }
+  std::string where(std::string_view key) const {
+    return path_.empty() ? std::string(key) : path_ + "." + std::string(key);
+  }
 
   bool has(std::string_view key) const { return t_.contains(key); }
   const toml::node* node(std::string_view key) {
@@ -125,7 +131,8 @@ class TableReader {
           break;
         }
       }
-      if (hint.empty() && !expected.empty()) hint = fmt::format("; expected one of: {}", fmt::join(expected, ", "));
+      if (hint.empty() && !expected.empty())
+        hint = fmt::format("; expected one of: {}", fmt::join(expected, ", "));
       fail(static_cast<int>(k.source().begin.line ? k.source().begin.line : v.source().begin.line),
            fmt::format("unknown key '{}'{}", where(key), hint));
     }
@@ -139,8 +146,8 @@ class TableReader {
       const std::string have(k.str());
       if (have != wanted && have.substr(0, have.rfind('_')) == stem)
         fail(static_cast<int>(k.source().begin.line ? k.source().begin.line : v.source().begin.line),
-             fmt::format("unknown key '{}'; did you mean '{}'? (units are part of the key: {})", where(have), wanted,
-                         unit_note(wanted)));
+             fmt::format("unknown key '{}'; did you mean '{}'? (units are part of the key: {})", where(have),
+                         wanted, unit_note(wanted)));
     }
     fail(line(), fmt::format("missing key '{}' ({}) in {}", where(key), what,
                              path_.empty() ? std::string("the top level") : "[" + path_ + "]"));

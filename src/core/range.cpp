@@ -17,11 +17,11 @@ void require_within(std::string_view name, double value, const Range& range, uni
   require_finite(name, value);
   if (range.contains(value)) return;
   const char* unit = units::display_unit(quantity);
-  throw LimitError(fmt::format("{} = {:.6g} {} is outside its {} [{:.6g}, {:.6g}] {}", name,
-                               units::to_display(quantity, value), unit, what,
-                               units::to_display(quantity, range.lower), units::to_display(quantity, range.upper),
-                               unit),
-                   std::string(name), value, range.lower, range.upper);
+  throw LimitError(
+      fmt::format("{} = {:.6g} {} is outside its {} [{:.6g}, {:.6g}] {}", name,
+                  units::to_display(quantity, value), unit, what, units::to_display(quantity, range.lower),
+                  units::to_display(quantity, range.upper), unit),
+      std::string(name), value, range.lower, range.upper);
 }
 
 }  // namespace dishmotion

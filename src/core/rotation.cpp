@@ -6,12 +6,24 @@ namespace dishmotion {
 namespace {
 
 // Elementary right-hand rotations about the fixed axes and their derivatives, from (sin, cos).
-Eigen::Matrix3d rx(double s, double c) { return (Eigen::Matrix3d() << 1, 0, 0, 0, c, -s, 0, s, c).finished(); }
-Eigen::Matrix3d ry(double s, double c) { return (Eigen::Matrix3d() << c, 0, s, 0, 1, 0, -s, 0, c).finished(); }
-Eigen::Matrix3d rz(double s, double c) { return (Eigen::Matrix3d() << c, -s, 0, s, c, 0, 0, 0, 1).finished(); }
-Eigen::Matrix3d drx(double s, double c) { return (Eigen::Matrix3d() << 0, 0, 0, 0, -s, -c, 0, c, -s).finished(); }
-Eigen::Matrix3d dry(double s, double c) { return (Eigen::Matrix3d() << -s, 0, c, 0, 0, 0, -c, 0, -s).finished(); }
-Eigen::Matrix3d drz(double s, double c) { return (Eigen::Matrix3d() << -s, -c, 0, c, -s, 0, 0, 0, 0).finished(); }
+Eigen::Matrix3d rx(double s, double c) {
+  return (Eigen::Matrix3d() << 1, 0, 0, 0, c, -s, 0, s, c).finished();
+}
+Eigen::Matrix3d ry(double s, double c) {
+  return (Eigen::Matrix3d() << c, 0, s, 0, 1, 0, -s, 0, c).finished();
+}
+Eigen::Matrix3d rz(double s, double c) {
+  return (Eigen::Matrix3d() << c, -s, 0, s, c, 0, 0, 0, 1).finished();
+}
+Eigen::Matrix3d drx(double s, double c) {
+  return (Eigen::Matrix3d() << 0, 0, 0, 0, -s, -c, 0, c, -s).finished();
+}
+Eigen::Matrix3d dry(double s, double c) {
+  return (Eigen::Matrix3d() << -s, 0, c, 0, 0, 0, -c, 0, -s).finished();
+}
+Eigen::Matrix3d drz(double s, double c) {
+  return (Eigen::Matrix3d() << -s, -c, 0, c, -s, 0, 0, 0, 0).finished();
+}
 
 }  // namespace
 

@@ -10,8 +10,12 @@ extern const std::string_view hexapod_example;
 
 namespace dishmotion::presets {
 
-std::string_view medicina_subreflector_toml() { return embedded::medicina_subreflector; }
-std::string_view hexapod_example_toml() { return embedded::hexapod_example; }
+std::string_view medicina_subreflector_toml() {
+  return embedded::medicina_subreflector;
+}
+std::string_view hexapod_example_toml() {
+  return embedded::hexapod_example;
+}
 
 subreflector::Subreflector medicina_subreflector() {
   return subreflector::Subreflector(
@@ -19,7 +23,8 @@ subreflector::Subreflector medicina_subreflector() {
 }
 
 subreflector::Subreflector hexapod_example() {
-  return subreflector::Subreflector(config::parse_subreflector(hexapod_example_toml(), "preset:examples/hexapod.toml"));
+  return subreflector::Subreflector(
+      config::parse_subreflector(hexapod_example_toml(), "preset:examples/hexapod.toml"));
 }
 
 }  // namespace dishmotion::presets

@@ -44,12 +44,13 @@ FeedTable feed_table(const Subreflector& s, const FeedTableOptions& options) {
     row.exact = s.inverse(row.exact_pose, Model::kExact);
 
     const double dp = (row.direct_pose.position() - report_pose.position()).cwiseAbs().maxCoeff();
-    const double da = std::max({std::abs(row.direct_pose.theta_x - row.theta_x),
-                                std::abs(row.direct_pose.theta_y - row.theta_y),
-                                std::abs(row.simple_theta_x - row.theta_x), std::abs(row.simple_theta_y - row.theta_y)});
+    const double da = std::max(
+        {std::abs(row.direct_pose.theta_x - row.theta_x), std::abs(row.direct_pose.theta_y - row.theta_y),
+         std::abs(row.simple_theta_x - row.theta_x), std::abs(row.simple_theta_y - row.theta_y)});
     table.position_disagreement = std::max(table.position_disagreement, dp);
     table.angle_disagreement = std::max(table.angle_disagreement, da);
-    table.max_exact_difference = std::max(table.max_exact_difference, (row.exact - row.combined).cwiseAbs().maxCoeff());
+    table.max_exact_difference =
+        std::max(table.max_exact_difference, (row.exact - row.combined).cwiseAbs().maxCoeff());
     table.rows.push_back(std::move(row));
   }
   return table;

@@ -18,7 +18,6 @@ constexpr Dof kRotationDofs[3] = {Dof::kThetaX, Dof::kThetaY, Dof::kThetaZ};
   throw Error(ErrorKind::kConfig, fmt::format("mechanism '{}': {}", mechanism, what));
 }
 
-
 }  // namespace
 
 ExactModel::ExactModel(MechanismDescription description) : d_(std::move(description)) {
@@ -28,9 +27,10 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
   const int n_legs = static_cast<int>(d_.legs.size());
   n_ = 3 + n_rot;
   if (n_stages != n_guides)
-    invalid(d_.name, fmt::format("{} prismatic stages but {} guides: each stage must be matched by a guide that "
-                                 "holds one coordinate of the mirror relative to the carriage",
-                                 n_stages, n_guides));
+    invalid(d_.name,
+            fmt::format("{} prismatic stages but {} guides: each stage must be matched by a guide that "
+                        "holds one coordinate of the mirror relative to the carriage",
+                        n_stages, n_guides));
   if (n_guides > 3) invalid(d_.name, fmt::format("{} guides: at most 3 (x, y, z)", n_guides));
   if (n_legs != 3 - n_guides + n_rot)
     invalid(d_.name, fmt::format("{} legs, but {} free pose coordinates (3 positions + {} rotations) less {} "
@@ -39,7 +39,8 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
 
   for (const auto& s : d_.stages) {
     if (!s.direction.allFinite() || std::abs(s.direction.norm() - 1.0) > 1e-9)
-      invalid(d_.name, fmt::format("stage '{}': direction must be a unit vector (norm {})", s.name, s.direction.norm()));
+      invalid(d_.name, fmt::format("stage '{}': direction must be a unit vector (norm {})", s.name,
+                                   s.direction.norm()));
     names_.push_back(s.name);
   }
   for (const auto& l : d_.legs) names_.push_back(l.name);
@@ -53,14 +54,16 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, 3, 3> gu(n_guides, n_stages);
     for (int g = 0; g < n_guides; ++g) {
       const int axis = d_.guides[g].axis;
-      if (axis < 0 || axis > 2) invalid(d_.name, fmt::format("guide {}: axis {} is not x, y or z", g + 1, axis));
+      if (axis < 0 || axis > 2)
+        invalid(d_.name, fmt::format("guide {}: axis {} is not x, y or z", g + 1, axis));
       gu.row(g) = stage_dirs_.row(axis);
       guide_home_.push_back(d_.guides[g].point[axis]);
     }
     const Eigen::FullPivLU<decltype(gu)> lu(gu);
     if (!lu.isInvertible() || std::abs(gu.determinant()) < 1e-9)
-      invalid(d_.name, "the stages cannot move the carriage along the guided coordinates (stage directions "
-                       "projected on the guided axes are singular)");
+      invalid(d_.name,
+              "the stages cannot move the carriage along the guided coordinates (stage directions "
+              "projected on the guided axes are singular)");
     guide_solve_ = lu.inverse();
   }
   for (int axis = 0; axis < 3; ++axis) {
@@ -79,7 +82,8 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(j0d);
   const auto& sv = svd.singularValues();
   if (!(sv[sv.size() - 1] > 1e-9 * sv[0]))
-    invalid(d_.name, "singular in the alignment position: the legs and guides do not fix every free coordinate");
+    invalid(d_.name,
+            "singular in the alignment position: the legs and guides do not fix every free coordinate");
   home_inverse_ = Eigen::MatrixXd(j0d.inverse());
 }
 
@@ -189,10 +193,14 @@ namespace {
 template <class F>
 decltype(auto) dispatch(int n, F&& f) {
   switch (n) {
-    case 3: return f.template operator()<3>();
-    case 4: return f.template operator()<4>();
-    case 5: return f.template operator()<5>();
-    default: return f.template operator()<6>();
+    case 3:
+      return f.template operator()<3>();
+    case 4:
+      return f.template operator()<4>();
+    case 5:
+      return f.template operator()<5>();
+    default:
+      return f.template operator()<6>();
   }
 }
 }  // namespace
@@ -367,14 +375,21 @@ ForwardSolution ExactModel::solve_m(const ActuatorVector& target, const Pose& in
 ForwardSolution ExactModel::solve(const ActuatorVector& target, const Pose& initial,
                                   const SolverOptions& options) const {
   if (target.size() != n_)
-    throw InputError(fmt::format("mechanism '{}' has {} actuators, {} strokes were given", d_.name, n_, target.size()));
+    throw InputError(
+        fmt::format("mechanism '{}' has {} actuators, {} strokes were given", d_.name, n_, target.size()));
   switch (d_.legs.size()) {
-    case 1: return solve_m<1>(target, initial, options);
-    case 2: return solve_m<2>(target, initial, options);
-    case 3: return solve_m<3>(target, initial, options);
-    case 4: return solve_m<4>(target, initial, options);
-    case 5: return solve_m<5>(target, initial, options);
-    default: return solve_m<6>(target, initial, options);
+    case 1:
+      return solve_m<1>(target, initial, options);
+    case 2:
+      return solve_m<2>(target, initial, options);
+    case 3:
+      return solve_m<3>(target, initial, options);
+    case 4:
+      return solve_m<4>(target, initial, options);
+    case 5:
+      return solve_m<5>(target, initial, options);
+    default:
+      return solve_m<6>(target, initial, options);
   }
 }
 

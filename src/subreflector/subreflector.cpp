@@ -14,21 +14,26 @@ namespace {
 
 }  // namespace
 
-std::string_view model_name(Model m) { return m == Model::kLinear ? "linear" : "exact"; }
+std::string_view model_name(Model m) {
+  return m == Model::kLinear ? "linear" : "exact";
+}
 
 Subreflector::Subreflector(SubreflectorDescription description)
     : d_(std::move(description)), exact_(d_.mechanism) {
   const auto& names = exact_.actuator_names();
   if (d_.actuators.size() != names.size())
-    invalid(d_.name, fmt::format("{} actuators described, the mechanism has {}", d_.actuators.size(), names.size()));
+    invalid(d_.name,
+            fmt::format("{} actuators described, the mechanism has {}", d_.actuators.size(), names.size()));
   for (std::size_t i = 0; i < names.size(); ++i) {
     const Actuator& a = d_.actuators[i];
     if (a.name != names[i])
-      invalid(d_.name, fmt::format("actuator {} is '{}' but the mechanism's is '{}'", i + 1, a.name, names[i]));
+      invalid(d_.name,
+              fmt::format("actuator {} is '{}' but the mechanism's is '{}'", i + 1, a.name, names[i]));
     if (!(std::isfinite(a.stroke.lower) && std::isfinite(a.stroke.upper) && a.stroke.lower <= a.stroke.upper))
       invalid(d_.name, fmt::format("actuator '{}': stroke limit [{}, {}] mm is not an interval", a.name,
                                    units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
-    if (!std::isfinite(a.home)) invalid(d_.name, fmt::format("actuator '{}': home reading is not finite", a.name));
+    if (!std::isfinite(a.home))
+      invalid(d_.name, fmt::format("actuator '{}': home reading is not finite", a.name));
   }
   for (Dof dof : exact_.dofs()) {
     const Range& r = d_.pose_limits[static_cast<int>(dof)];
@@ -68,8 +73,8 @@ void Subreflector::check_pose(const Pose& pose) const {
 
 void Subreflector::check_readings(const ActuatorVector& readings) const {
   if (readings.size() != axis_count())
-    throw InputError(fmt::format("'{}' has {} actuators, {} readings were given", d_.name, axis_count(),
-                                 readings.size()));
+    throw InputError(
+        fmt::format("'{}' has {} actuators, {} readings were given", d_.name, axis_count(), readings.size()));
   for (int i = 0; i < readings.size(); ++i)
     require_within(d_.actuators[i].name, readings[i], d_.actuators[i].stroke, units::Quantity::kLength,
                    "stroke limit");

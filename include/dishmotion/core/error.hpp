@@ -37,7 +37,11 @@ class InputError : public Error {
 class LimitError : public Error {
  public:
   LimitError(const std::string& message, std::string quantity, double value, double lower, double upper)
-      : Error(ErrorKind::kLimit, message), quantity_(std::move(quantity)), value_(value), lower_(lower), upper_(upper) {}
+      : Error(ErrorKind::kLimit, message),
+        quantity_(std::move(quantity)),
+        value_(value),
+        lower_(lower),
+        upper_(upper) {}
   const std::string& quantity() const noexcept { return quantity_; }
   double value() const noexcept { return value_; }  ///< SI
   double lower() const noexcept { return lower_; }  ///< SI

@@ -17,12 +17,24 @@ inline constexpr double kMetrePerInch = 0.0254;
 /// [rad] per [deg].
 inline constexpr double kRadianPerDegree = kPi / 180.0;
 
-constexpr double mm_to_m(double mm) { return mm * kMetrePerMillimetre; }
-constexpr double m_to_mm(double m) { return m / kMetrePerMillimetre; }
-constexpr double in_to_m(double in) { return in * kMetrePerInch; }
-constexpr double m_to_in(double m) { return m / kMetrePerInch; }
-constexpr double deg_to_rad(double deg) { return deg * kRadianPerDegree; }
-constexpr double rad_to_deg(double rad) { return rad / kRadianPerDegree; }
+constexpr double mm_to_m(double mm) {
+  return mm * kMetrePerMillimetre;
+}
+constexpr double m_to_mm(double m) {
+  return m / kMetrePerMillimetre;
+}
+constexpr double in_to_m(double in) {
+  return in * kMetrePerInch;
+}
+constexpr double m_to_in(double m) {
+  return m / kMetrePerInch;
+}
+constexpr double deg_to_rad(double deg) {
+  return deg * kRadianPerDegree;
+}
+constexpr double rad_to_deg(double rad) {
+  return rad / kRadianPerDegree;
+}
 
 /// What kind of quantity a value is, so that a message or a table can show it in the unit of the edge.
 enum class Quantity {
@@ -31,10 +43,16 @@ enum class Quantity {
 };
 
 /// The unit in which a quantity is shown at the edges: "mm" or "deg".
-constexpr const char* display_unit(Quantity q) { return q == Quantity::kLength ? "mm" : "deg"; }
+constexpr const char* display_unit(Quantity q) {
+  return q == Quantity::kLength ? "mm" : "deg";
+}
 /// SI value to the unit of the edge (m → mm, rad → deg).
-constexpr double to_display(Quantity q, double si) { return q == Quantity::kLength ? m_to_mm(si) : rad_to_deg(si); }
+constexpr double to_display(Quantity q, double si) {
+  return q == Quantity::kLength ? m_to_mm(si) : rad_to_deg(si);
+}
 /// Value in the unit of the edge to SI (mm → m, deg → rad).
-constexpr double from_display(Quantity q, double v) { return q == Quantity::kLength ? mm_to_m(v) : deg_to_rad(v); }
+constexpr double from_display(Quantity q, double v) {
+  return q == Quantity::kLength ? mm_to_m(v) : deg_to_rad(v);
+}
 
 }  // namespace dishmotion::units

@@ -29,12 +29,12 @@ struct FeedRow {
   ActuatorVector simple_y;  ///< for θy alone
   ActuatorVector combined;  ///< for (θx, θy): equals simple_x + simple_y (superposition)
   // Table 1 (direct): the strokes above through the direct equations.
-  Pose direct_pose;             ///< from `combined`: must equal the §3.5 pose (−D·tan θy, D·tan θx, 0, θx, θy)
+  Pose direct_pose;  ///< from `combined`: must equal the §3.5 pose (−D·tan θy, D·tan θx, 0, θx, θy)
   double simple_theta_x = 0.0;  ///< θx from `simple_x` alone [rad]
   double simple_theta_y = 0.0;  ///< θy from `simple_y` alone [rad]
   // The exact method.
-  Pose exact_pose;        ///< exact rigid rotation about F
-  ActuatorVector exact;   ///< readings of the exact mechanism for exact_pose [m]
+  Pose exact_pose;       ///< exact rigid rotation about F
+  ActuatorVector exact;  ///< readings of the exact mechanism for exact_pose [m]
 };
 
 struct FeedTable {
@@ -42,7 +42,7 @@ struct FeedTable {
   std::vector<FeedRow> rows;
   double position_disagreement = 0.0;  ///< max |table 1 − what table 2 imposed| over x, y, z [m]
   double angle_disagreement = 0.0;     ///< the same over θx, θy, and the simple rotations [rad]
-  double max_exact_difference = 0.0;    ///< max |exact − combined| reading [m]
+  double max_exact_difference = 0.0;   ///< max |exact − combined| reading [m]
 };
 
 /// Builds the tables. Throws LimitError if a feed cannot be pointed within the limits (for example Θ = 6°);

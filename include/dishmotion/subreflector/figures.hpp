@@ -13,10 +13,10 @@
 namespace dishmotion::subreflector {
 
 struct Figure {
-  std::string name;               ///< key, ending with its unit, e.g. "arc_y_mm"
-  std::string description;        ///< what it is, with the report section
-  double value = 0.0;             ///< computed, in the unit of the name
-  std::optional<double> report;   ///< the report's printed value, in the same unit, where it gives one
+  std::string name;              ///< key, ending with its unit, e.g. "arc_y_mm"
+  std::string description;       ///< what it is, with the report section
+  double value = 0.0;            ///< computed, in the unit of the name
+  std::optional<double> report;  ///< the report's printed value, in the same unit, where it gives one
 };
 
 /// The figures, computed for `s` (which must have a linear model): the §3.4 arc, the §3.5 pivot and

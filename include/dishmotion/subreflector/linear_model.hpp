@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// The report's linear model of the Medicina subreflector (IRA 260/98 vol. 4 §3.2–3.3; spec subreflector.md §3).
+/// The report's linear model of the Medicina subreflector (IRA 260/98 vol. 4 §3.2–3.3; spec subreflector.md
+/// §3).
 ///
 /// Assumptions (the report's): superposition of single-actuator effects; tan θ = sin θ = θ; the Z actuators
 /// move parallel to z; AY carries the Z assembly, inclined by δ from y in the y–z plane. The coefficients are
@@ -27,10 +28,10 @@ class LinearModel {
   /// Throws InputError unless r > 0 and |δ| < 90°.
   explicit LinearModel(const LinearModelParameters& p);
 
-  double r() const { return r_; }            ///< triangle height [m]
-  double f() const { return r_ / 3.0; }      ///< distance from O to the side Z2–Z3 [m]
-  double l() const { return l_; }            ///< side of the triangle, 2r/√3 [m]
-  double delta() const { return delta_; }    ///< inclination of AY [rad]
+  double r() const { return r_; }          ///< triangle height [m]
+  double f() const { return r_ / 3.0; }    ///< distance from O to the side Z2–Z3 [m]
+  double l() const { return l_; }          ///< side of the triangle, 2r/√3 [m]
+  double delta() const { return delta_; }  ///< inclination of AY [rad]
 
   /// Inverse (§3.3): pose (x, y, z [m], θx, θy [rad]) to strokes ΔAX … ΔAZ3 [m].
   ActuatorVector strokes(const Pose& pose) const;

@@ -4,7 +4,8 @@
 /// stages carrying a carriage, and on the carriage a parallel stage of straight legs, each between a pivot on
 /// the carriage and a ball joint on the mirror. Guides hold the degrees of freedom that no leg fixes.
 ///
-/// - Medicina: stages AX along x and AY along (0, cos δ, −sin δ); three Z legs to the triangle; guides hold the
+/// - Medicina: stages AX along x and AY along (0, cos δ, −sin δ); three Z legs to the triangle; guides hold
+/// the
 ///   mirror origin's x and y relative to the carriage; θz is not free.
 /// - Hexapod: no stages, no guides, six legs, θx, θy, θz all free.
 ///
@@ -105,7 +106,8 @@ class ExactModel {
   /// guided coordinates; Newton runs on the leg equations alone (3 × 3 for Medicina). From the alignment
   /// position the first step uses the precomputed Jacobian there. Converges in 3 to 5 steps from the
   /// alignment position over the whole stroke range of the presets.
-  ForwardSolution solve(const ActuatorVector& strokes, const Pose& initial = {}, const SolverOptions& options = {}) const;
+  ForwardSolution solve(const ActuatorVector& strokes, const Pose& initial = {},
+                        const SolverOptions& options = {}) const;
 
   /// Free pose coordinates as a vector, and back (the others are zero).
   PoseVector to_vector(const Pose& pose) const;
@@ -118,9 +120,9 @@ class ExactModel {
   std::vector<Dof> dofs_;
   std::vector<double> home_length_;
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, 3, 3> guide_solve_;  // (G·U)⁻¹
-  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, 3> stage_dirs_;             // U (3 × stages)
+  Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, 3> stage_dirs_;  // U (3 × stages)
   std::vector<double> guide_home_;  // guided coordinate of each guide point in the alignment position [m]
-  Jacobian home_inverse_;           // J⁻¹ at the alignment position: Newton's first step from there is free
+  Jacobian home_inverse_;  // J⁻¹ at the alignment position: Newton's first step from there is free
 
   // The kernel, for N free coordinates: strokes (and, if J is not null, the Jacobian, column-major N×N)
   // at the pose vector p. Fixed sizes let the compiler unroll everything.
@@ -132,7 +134,8 @@ class ExactModel {
   template <int M>
   void leg_kernel(const double* u, const Eigen::Vector3d& carriage, double* leg_strokes, double* J) const;
   template <int M>
-  ForwardSolution solve_m(const ActuatorVector& strokes, const Pose& initial, const SolverOptions& options) const;
+  ForwardSolution solve_m(const ActuatorVector& strokes, const Pose& initial,
+                          const SolverOptions& options) const;
   std::vector<int> unguided_axes_;  // position axes (0, 1, 2) that no guide holds, in order
 };
 

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// Rotating the mirror about a pivot other than O (report §3.5; spec subreflector.md §5). Off-axis feeds in the
-/// vertex room are pointed by rotating the subreflector about the primary focus F = (0, 0, D).
+/// Rotating the mirror about a pivot other than O (report §3.5; spec subreflector.md §5). Off-axis feeds in
+/// the vertex room are pointed by rotating the subreflector about the primary focus F = (0, 0, D).
 
 #include <Eigen/Core>
 

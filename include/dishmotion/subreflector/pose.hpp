@@ -2,9 +2,9 @@
 /// @file
 /// The pose of the mirror and the vector of actuator strokes, the two sides of the subreflector's kinematics.
 ///
-/// Frame (spec subreflector.md §1): origin O at the centre of the triangle of the Z ball joints in the alignment
-/// position (antenna at 45° elevation, all strokes zero); with the antenna in stow, +x East (along AX), +y South
-/// (along the horizontal projection of AY), +z towards the primary mirror; right-handed.
+/// Frame (spec subreflector.md §1): origin O at the centre of the triangle of the Z ball joints in the
+/// alignment position (antenna at 45° elevation, all strokes zero); with the antenna in stow, +x East (along
+/// AX), +y South (along the horizontal projection of AY), +z towards the primary mirror; right-handed.
 
 #include <Eigen/Core>
 #include <array>
@@ -28,7 +28,9 @@ enum class Dof : int { kX = 0, kY = 1, kZ = 2, kThetaX = 3, kThetaY = 4, kThetaZ
 /// Name of a pose coordinate as used in keys and messages: "x", "y", "z", "theta_x", "theta_y", "theta_z".
 std::string_view dof_name(Dof d);
 /// True for θx, θy, θz.
-constexpr bool is_angle(Dof d) { return static_cast<int>(d) >= 3; }
+constexpr bool is_angle(Dof d) {
+  return static_cast<int>(d) >= 3;
+}
 
 /// Pose of the mirror frame in the alignment frame.
 ///

@@ -2,8 +2,8 @@
 /// @file
 /// A configured subreflector (or any parallel positioner): its exact mechanism, the report's linear model
 /// where one applies, its limits and its pivots. This is the checked interface: every input and every result
-/// is checked against the limits (spec subreflector.md §7), and a value outside them is a LimitError that names
-/// the value and the limit. Nothing is clamped.
+/// is checked against the limits (spec subreflector.md §7), and a value outside them is a LimitError that
+/// names the value and the limit. Nothing is clamped.
 ///
 /// Actuator readings are A = A0 + ΔA: the stroke ΔA from the alignment position plus the reading A0 there
 /// (the "home" reading, zero by default). Stroke limits apply to A.
@@ -49,10 +49,10 @@ struct SubreflectorDescription {
   std::string source;                           ///< where the numbers come from
   std::optional<LinearModelParameters> linear;  ///< the report's linear model, where it applies (five axes)
   MechanismDescription mechanism;
-  std::vector<Actuator> actuators;           ///< in the mechanism's actuator order (stages, then legs)
-  std::array<Range, 6> pose_limits{};        ///< x, y, z [m]; θx, θy, θz [rad] (only free ones are used)
-  double focus_distance = 0.0;               ///< D: the primary focus is at (0, 0, D) [m]
-  double vertex_circle_distance = 0.0;       ///< L_v: distance to the vertex-room feed circle [m]
+  std::vector<Actuator> actuators;      ///< in the mechanism's actuator order (stages, then legs)
+  std::array<Range, 6> pose_limits{};   ///< x, y, z [m]; θx, θy, θz [rad] (only free ones are used)
+  double focus_distance = 0.0;          ///< D: the primary focus is at (0, 0, D) [m]
+  double vertex_circle_distance = 0.0;  ///< L_v: distance to the vertex-room feed circle [m]
 };
 
 class Subreflector {
@@ -81,9 +81,10 @@ class Subreflector {
   ActuatorVector inverse(const Pose& pose, Model model = Model::kExact) const;
 
   /// Checked forward: readings A [m] → pose. Throws as inverse() for bad readings, and LimitError when the
-  /// converged pose is outside the virtual-axis limits. Non-convergence (exact model) is returned, not thrown.
-  ForwardSolution forward(const ActuatorVector& readings, Model model = Model::kExact, const Pose& initial = {},
-                          const SolverOptions& options = {}) const;
+  /// converged pose is outside the virtual-axis limits. Non-convergence (exact model) is returned, not
+  /// thrown.
+  ForwardSolution forward(const ActuatorVector& readings, Model model = Model::kExact,
+                          const Pose& initial = {}, const SolverOptions& options = {}) const;
 
   /// Throws unless the pose is finite, within the virtual-axis limits, and zero in the coordinates the
   /// mechanism does not have.

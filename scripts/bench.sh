@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Builds in Release and runs the benchmarks with repetitions; the figures in the README come from this.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cmake -S . -B build/release -DCMAKE_BUILD_TYPE=Release > /dev/null
+cmake --build build/release -j "$(nproc)" --target dishmotion_bench
+build/release/bench/dishmotion_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true "$@"

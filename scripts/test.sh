@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Builds and runs every test of dishmotion, as CI does:
+#   1. a Release build with warnings as errors, its unit tests (ctest) and a short benchmark smoke run;
+#   2. the tests again under AddressSanitizer and UndefinedBehaviorSanitizer;
+#   3. an install, and a small program built against the installed package with find_package(dishmotion).
+# Run scripts/setup.sh first on a fresh machine (the README's command does). Build folders: build/ci-*.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs=$(nproc)
+gen=()
+command -v ninja >/dev/null && gen=(-G Ninja)
+
+echo "== 1/3 Release build, -Werror, tests"
+cmake -S . -B build/ci-release "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DDISHMOTION_WERROR=ON
+cmake --build build/ci-release -j "$jobs"
+ctest --test-dir build/ci-release --output-on-failure -j "$jobs"
+# The benchmarks must run (their figures are measured by hand: scripts/bench.sh).
+build/ci-release/bench/dishmotion_bench --benchmark_min_time=0.01 > build/ci-release/bench-smoke.txt
+echo "benchmark smoke run: ok"
+
+echo "== 2/3 AddressSanitizer + UndefinedBehaviorSanitizer"
+cmake -S . -B build/ci-sanitize "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDISHMOTION_WERROR=ON \
+      -DDISHMOTION_SANITIZE=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF
+cmake --build build/ci-sanitize -j "$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build/ci-sanitize --output-on-failure -j "$jobs"
+
+echo "== 3/3 install, and find_package(dishmotion) from a separate project"
+prefix="$PWD/build/ci-install"
+rm -rf "$prefix" build/ci-consumer
+cmake --install build/ci-release --prefix "$prefix"
+cmake -S examples/find-package -B build/ci-consumer "${gen[@]}" -DCMAKE_PREFIX_PATH="$prefix"
+cmake --build build/ci-consumer -j "$jobs"
+build/ci-consumer/point_feed
+"$prefix/bin/dishmotion" --version
+echo "all tests passed"
