@@ -25,7 +25,7 @@ class RecordingReporter : public benchmark::ConsoleReporter {
   void ReportRuns(const std::vector<Run>& runs) override {
     for (const Run& r : runs)
       if (r.run_type == Run::RT_Iteration || r.aggregate_name == "mean")
-        times[r.benchmark_name()] = r.GetAdjustedRealTime() * multiplier(r.time_unit);
+        times[r.run_name.str()] = r.GetAdjustedRealTime() * multiplier(r.time_unit);
     ConsoleReporter::ReportRuns(runs);
   }
   static double multiplier(benchmark::TimeUnit u) {
