@@ -189,26 +189,22 @@ int gsl_fdf(const gsl_vector* x, void* params, gsl_vector* f, gsl_matrix* J) {
 // a factor of n. Both are far below 1e-9 mm in the pose.
 constexpr double kTolerance = 1e-13;
 
-void BM_GslHybrids_Medicina_FromAlignment(benchmark::State& state) {
-  // The derivative-free hybrid solver (finite-difference Jacobian), the approach of the older controller.
+// One GSL solve per iteration, from the alignment position, on cycling targets; counts steps and failures.
+template <class Solver, class Function>
+void gsl_solves(benchmark::State& state, Solver* solver, Function* fn, GslProblem& prob,
+                int (*set)(Solver*, Function*, const gsl_vector*), int (*iterate)(Solver*)) {
   const auto& in = inputs(medicina());
-  const ExactModel& m = medicina().exact();
-  gsl_set_error_handler_off();  // failures are counted, not aborted on
-  const std::size_t n = static_cast<std::size_t>(m.axis_count());
-  GslProblem prob{&m, nullptr};
-  gsl_multiroot_function fn{&gsl_f, n, &prob};
-  gsl_multiroot_fsolver* solver = gsl_multiroot_fsolver_alloc(gsl_multiroot_fsolver_hybrids, n);
-  gsl_vector* x0 = gsl_vector_calloc(n);
+  gsl_vector* x0 = gsl_vector_calloc(static_cast<std::size_t>(prob.model->axis_count()));
   std::size_t k = 0;
   long steps = 0, failures = 0;
   for (auto _ : state) {
     prob.target = &in.strokes[k++ & (kPoses - 1)];
     gsl_vector_set_zero(x0);
-    gsl_multiroot_fsolver_set(solver, &fn, x0);
+    set(solver, fn, x0);
     int status = GSL_CONTINUE, iter = 0;
     while (status == GSL_CONTINUE && iter < 100) {
       ++iter;
-      if (gsl_multiroot_fsolver_iterate(solver)) break;
+      if (iterate(solver)) break;
       status = gsl_multiroot_test_residual(solver->f, kTolerance);
     }
     steps += iter;
@@ -219,40 +215,30 @@ void BM_GslHybrids_Medicina_FromAlignment(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
   state.counters["failures"] = static_cast<double>(failures);
   gsl_vector_free(x0);
+}
+
+void BM_GslHybrids_Medicina_FromAlignment(benchmark::State& state) {
+  // The derivative-free hybrid solver (finite-difference Jacobian), the approach of the older controller.
+  gsl_set_error_handler_off();  // failures are counted, not aborted on
+  const ExactModel& m = medicina().exact();
+  const std::size_t n = static_cast<std::size_t>(m.axis_count());
+  GslProblem prob{&m, nullptr};
+  gsl_multiroot_function fn{&gsl_f, n, &prob};
+  gsl_multiroot_fsolver* solver = gsl_multiroot_fsolver_alloc(gsl_multiroot_fsolver_hybrids, n);
+  gsl_solves(state, solver, &fn, prob, &gsl_multiroot_fsolver_set, &gsl_multiroot_fsolver_iterate);
   gsl_multiroot_fsolver_free(solver);
 }
 BENCHMARK(BM_GslHybrids_Medicina_FromAlignment);
 
 void BM_GslHybridsj_Medicina_FromAlignment(benchmark::State& state) {
   // The hybrid solver given our analytic Jacobian.
-  const auto& in = inputs(medicina());
+  gsl_set_error_handler_off();
   const ExactModel& m = medicina().exact();
-  gsl_set_error_handler_off();  // failures are counted, not aborted on
   const std::size_t n = static_cast<std::size_t>(m.axis_count());
   GslProblem prob{&m, nullptr};
   gsl_multiroot_function_fdf fn{&gsl_f, &gsl_df, &gsl_fdf, n, &prob};
   gsl_multiroot_fdfsolver* solver = gsl_multiroot_fdfsolver_alloc(gsl_multiroot_fdfsolver_hybridsj, n);
-  gsl_vector* x0 = gsl_vector_calloc(n);
-  std::size_t k = 0;
-  long steps = 0, failures = 0;
-  for (auto _ : state) {
-    prob.target = &in.strokes[k++ & (kPoses - 1)];
-    gsl_vector_set_zero(x0);
-    gsl_multiroot_fdfsolver_set(solver, &fn, x0);
-    int status = GSL_CONTINUE, iter = 0;
-    while (status == GSL_CONTINUE && iter < 100) {
-      ++iter;
-      if (gsl_multiroot_fdfsolver_iterate(solver)) break;
-      status = gsl_multiroot_test_residual(solver->f, kTolerance);
-    }
-    steps += iter;
-    failures += status != GSL_SUCCESS;
-    benchmark::DoNotOptimize(solver->x);
-  }
-  state.counters["steps"] =
-      benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
-  state.counters["failures"] = static_cast<double>(failures);
-  gsl_vector_free(x0);
+  gsl_solves(state, solver, &fn, prob, &gsl_multiroot_fdfsolver_set, &gsl_multiroot_fdfsolver_iterate);
   gsl_multiroot_fdfsolver_free(solver);
 }
 BENCHMARK(BM_GslHybridsj_Medicina_FromAlignment);
