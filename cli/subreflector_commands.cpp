@@ -265,8 +265,8 @@ void print_feed_text(const Subreflector& s, const subreflector::FeedTable& t) {
   for (int i = 0; i < n; ++i) h += fmt::format(" {:>9}", names[i]);
   fmt::print("{}\n", h);
   for (const auto& r : t.rows) {
-    std::string line = fmt::format("{:7.1f} {:8.4f} {:8.4f} |", rad_to_deg(r.phi), rad_to_deg(r.theta_x),
-                                   rad_to_deg(r.theta_y));
+    std::string line = fmt::format("{:7.1f} {:8.4f} {:8.4f} |", rad_to_deg(r.phi),
+                                   tidy(rad_to_deg(r.theta_x)), tidy(rad_to_deg(r.theta_y)));
     for (int i : moves_x) line += fmt::format(" {:9.4f}", tidy(m_to_mm(r.simple_x[i])));
     line += " |";
     for (int i : moves_y) line += fmt::format(" {:9.4f}", tidy(m_to_mm(r.simple_y[i])));
@@ -282,7 +282,8 @@ void print_feed_text(const Subreflector& s, const subreflector::FeedTable& t) {
   for (const auto& r : t.rows) {
     std::string line = fmt::format("{:7.1f} |", rad_to_deg(r.phi));
     for (Dof d : s.dofs()) line += fmt::format(" {:10.4f}", tidy(display(d, r.direct_pose[d])));
-    line += fmt::format(" | {:10.4f} {:10.4f}", rad_to_deg(r.simple_theta_x), rad_to_deg(r.simple_theta_y));
+    line += fmt::format(" | {:10.4f} {:10.4f}", tidy(rad_to_deg(r.simple_theta_x)),
+                        tidy(rad_to_deg(r.simple_theta_y)));
     fmt::print("{}\n", line);
   }
   fmt::print("\nExact method: O after the rigid rotation about F, and the exact mechanism's readings [mm]\n");
@@ -291,8 +292,9 @@ void print_feed_text(const Subreflector& s, const subreflector::FeedTable& t) {
   h += fmt::format(" | {:>10}", "max diff");
   fmt::print("{}\n", h);
   for (const auto& r : t.rows) {
-    std::string line = fmt::format("{:7.1f} | {:9.4f} {:9.4f} {:9.4f} |", rad_to_deg(r.phi),
-                                   m_to_mm(r.exact_pose.x), m_to_mm(r.exact_pose.y), m_to_mm(r.exact_pose.z));
+    std::string line =
+        fmt::format("{:7.1f} | {:9.4f} {:9.4f} {:9.4f} |", rad_to_deg(r.phi), tidy(m_to_mm(r.exact_pose.x)),
+                    tidy(m_to_mm(r.exact_pose.y)), tidy(m_to_mm(r.exact_pose.z)));
     for (int i = 0; i < n; ++i) line += fmt::format(" {:9.4f}", tidy(m_to_mm(r.exact[i])));
     line += fmt::format(" | {:10.4f}", m_to_mm((r.exact - r.combined).cwiseAbs().maxCoeff()));
     fmt::print("{}\n", line);
