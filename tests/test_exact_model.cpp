@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 
 #include "dishmotion/core/rotation.hpp"
@@ -213,4 +214,18 @@ TEST(ExactModel, InconsistentMechanismsAreRejected) {
   d.legs[2].pivot = d.legs[2].joint - 1.2 * Eigen::Vector3d(1, 0, 0);
   d.legs[0].pivot = d.legs[0].joint - 1.2 * Eigen::Vector3d(1, 0, 0);
   EXPECT_THROW(ExactModel{d}, Error);  // all legs along x: z and tilts are not fixed
+}
+
+TEST(Rotation, ProductOfRightHandRotationsAboutTheFixedAxes) {
+  const double a = 0.3, b = -0.2, c = 0.1;
+  const Eigen::Matrix3d R = rotation_xyz(a, b, c);
+  EXPECT_LT((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-15);
+  EXPECT_NEAR(R.determinant(), 1.0, 1e-15);
+  const Eigen::Matrix3d expected = (Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) *
+                                    Eigen::AngleAxisd(b, Eigen::Vector3d::UnitY()) *
+                                    Eigen::AngleAxisd(c, Eigen::Vector3d::UnitZ()))
+                                       .toRotationMatrix();
+  EXPECT_LT((R - expected).cwiseAbs().maxCoeff(), 1e-15);
+  // +θx turns +y towards +z (spec §1: +θx raises Z1, which lies on +y).
+  EXPECT_GT((rotation_xyz(0.1, 0, 0) * Eigen::Vector3d::UnitY()).z(), 0.0);
 }
