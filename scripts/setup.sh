@@ -13,6 +13,8 @@ packages=(
   libgtest-dev libgmock-dev googletest
   libbenchmark-dev       # Google Benchmark
   libgsl-dev             # reference root finder for the forward-kinematics benchmark
+  liberfa-dev            # astronomy: ICRS to observed az/el (IAU SOFA algorithms)
+  gnuplot-nox            # figures (xy figures)
   clang-format
 )
 

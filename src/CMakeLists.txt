@@ -1,3 +1,6 @@
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ERFA REQUIRED IMPORTED_TARGET erfa)
+
 # The dishmotion library. Folders follow the concepts: core (units, errors, rotations), subreflector
 # (kinematics of the mirror), config (reading configuration files), presets (built-in configurations).
 
@@ -17,6 +20,8 @@ function(dishmotion_embed input name)
 endfunction()
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-subreflector.toml medicina_subreflector)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/examples/hexapod.toml hexapod_example)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/rpa-xy-mount.toml rpa_xy_mount)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/sites.toml sites)
 
 add_library(dishmotion
   core/range.cpp
@@ -29,7 +34,14 @@ add_library(dishmotion
   subreflector/subreflector.cpp
   subreflector/feed_table.cpp
   subreflector/figures.cpp
+  sky/time.cpp
+  sky/observer.cpp
+  xy/actuator_triangle.cpp
+  xy/xy_mount.cpp
+  xy/sky_map.cpp
+  xy/track.cpp
   config/subreflector_config.cpp
+  config/xy_config.cpp
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)
@@ -38,6 +50,6 @@ target_include_directories(dishmotion PUBLIC
   $<BUILD_INTERFACE:${generated}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_features(dishmotion PUBLIC cxx_std_20)
-target_link_libraries(dishmotion PUBLIC Eigen3::Eigen PRIVATE fmt::fmt tomlplusplus::tomlplusplus)
+target_link_libraries(dishmotion PUBLIC Eigen3::Eigen PRIVATE fmt::fmt tomlplusplus::tomlplusplus PkgConfig::ERFA)
 set_target_properties(dishmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
 dishmotion_warnings(dishmotion)

@@ -10,7 +10,9 @@ add_executable(dishmotion_tests
   test_exact_model.cpp
   test_figures.cpp
   test_limits.cpp
-  test_config.cpp)
+  test_config.cpp
+  test_xy_mount.cpp
+  test_sky.cpp)
 target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion GTest::gtest_main fmt::fmt)
 target_compile_definitions(dishmotion_tests PRIVATE
   DISHMOTION_RANDOM_CASES=${DISHMOTION_RANDOM_CASES}

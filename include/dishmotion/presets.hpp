@@ -5,7 +5,9 @@
 
 #include <string_view>
 
+#include "dishmotion/sky/observer.hpp"
 #include "dishmotion/subreflector/subreflector.hpp"
+#include "dishmotion/xy/xy_mount.hpp"
 
 namespace dishmotion::presets {
 
@@ -13,6 +15,15 @@ namespace dishmotion::presets {
 std::string_view medicina_subreflector_toml();
 /// Text of presets/examples/hexapod.toml.
 std::string_view hexapod_example_toml();
+
+/// Text of presets/rpa-xy-mount.toml and presets/sites.toml.
+std::string_view rpa_xy_mount_toml();
+std::string_view sites_toml();
+
+/// The RPA XY mount, parsed from the built-in preset.
+xy::XyMount rpa_xy_mount();
+/// A built-in site by name ("hcro", "medicina"); throws InputError naming the known ones.
+sky::Site site(std::string_view name);
 
 /// The Medicina 32 m subreflector, parsed from the built-in preset.
 subreflector::Subreflector medicina_subreflector();

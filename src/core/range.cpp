@@ -14,14 +14,17 @@ void require_finite(std::string_view name, double value) {
 
 void require_within(std::string_view name, double value, const Range& range, units::Quantity quantity,
                     std::string_view what) {
+  require_within(name, value, range, units::to_display(quantity, 1.0), units::display_unit(quantity), what);
+}
+
+void require_within(std::string_view name, double value, const Range& range, double scale, std::string_view unit,
+                    std::string_view what) {
   require_finite(name, value);
   if (range.contains(value)) return;
-  const char* unit = units::display_unit(quantity);
-  throw LimitError(
-      fmt::format("{} = {:.6g} {} is outside its {} [{:.6g}, {:.6g}] {}", name,
-                  units::to_display(quantity, value), unit, what, units::to_display(quantity, range.lower),
-                  units::to_display(quantity, range.upper), unit),
-      std::string(name), value, range.lower, range.upper);
+  const std::string u = unit.empty() ? std::string() : fmt::format(" {}", unit);
+  throw LimitError(fmt::format("{} = {:.6g}{} is outside its {} [{:.6g}, {:.6g}]{}", name, value * scale, u, what,
+                               range.lower * scale, range.upper * scale, u),
+                   std::string(name), value, range.lower, range.upper);
 }
 
 }  // namespace dishmotion

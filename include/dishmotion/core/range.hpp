@@ -26,4 +26,9 @@ void require_finite(std::string_view name, double value);
 void require_within(std::string_view name, double value, const Range& range, units::Quantity quantity,
                     std::string_view what);
 
+/// The same for any quantity: shown as value·display_scale in `unit` (for example 0.01, "hPa" for a
+/// pressure in Pa; 1, "" for a number without unit).
+void require_within(std::string_view name, double value, const Range& range, double display_scale,
+                    std::string_view unit, std::string_view what);
+
 }  // namespace dishmotion

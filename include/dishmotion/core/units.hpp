@@ -17,42 +17,50 @@ inline constexpr double kMetrePerInch = 0.0254;
 /// [rad] per [deg].
 inline constexpr double kRadianPerDegree = kPi / 180.0;
 
-constexpr double mm_to_m(double mm) {
-  return mm * kMetrePerMillimetre;
-}
-constexpr double m_to_mm(double m) {
-  return m / kMetrePerMillimetre;
-}
-constexpr double in_to_m(double in) {
-  return in * kMetrePerInch;
-}
-constexpr double m_to_in(double m) {
-  return m / kMetrePerInch;
-}
-constexpr double deg_to_rad(double deg) {
-  return deg * kRadianPerDegree;
-}
-constexpr double rad_to_deg(double rad) {
-  return rad / kRadianPerDegree;
-}
+/// [Pa] per [hPa].
+inline constexpr double kPascalPerHectopascal = 100.0;
+/// [K] at 0 °C.
+inline constexpr double kZeroCelsius = 273.15;
+/// [rad] per [arcsec] and per [mas].
+inline constexpr double kRadianPerArcsec = kRadianPerDegree / 3600.0;
+inline constexpr double kRadianPerMas = kRadianPerArcsec / 1000.0;
+/// [s] in a Julian year and in a day.
+inline constexpr double kSecondsPerJulianYear = 365.25 * 86400.0;
+inline constexpr double kSecondsPerDay = 86400.0;
+
+constexpr double mm_to_m(double mm) { return mm * kMetrePerMillimetre; }
+constexpr double m_to_mm(double m) { return m / kMetrePerMillimetre; }
+constexpr double in_to_m(double in) { return in * kMetrePerInch; }
+constexpr double m_to_in(double m) { return m / kMetrePerInch; }
+constexpr double deg_to_rad(double deg) { return deg * kRadianPerDegree; }
+constexpr double rad_to_deg(double rad) { return rad / kRadianPerDegree; }
+constexpr double hpa_to_pa(double hpa) { return hpa * kPascalPerHectopascal; }
+constexpr double pa_to_hpa(double pa) { return pa / kPascalPerHectopascal; }
+constexpr double celsius_to_kelvin(double c) { return c + kZeroCelsius; }
+constexpr double kelvin_to_celsius(double k) { return k - kZeroCelsius; }
+constexpr double mas_to_rad(double mas) { return mas * kRadianPerMas; }
+constexpr double rad_to_mas(double rad) { return rad / kRadianPerMas; }
+/// Proper motion [mas/yr] (Julian year) to [rad/s].
+constexpr double mas_per_year_to_rad_per_s(double v) { return mas_to_rad(v) / kSecondsPerJulianYear; }
 
 /// What kind of quantity a value is, so that a message or a table can show it in the unit of the edge.
 enum class Quantity {
-  kLength,  ///< SI [m], shown in [mm]
-  kAngle,   ///< SI [rad], shown in [deg]
+  kLength,      ///< SI [m], shown in [mm]
+  kAngle,       ///< SI [rad], shown in [deg]
+  kLengthInch,  ///< SI [m], shown in [in] (the RPA's XY mount is dimensioned in inches)
 };
 
-/// The unit in which a quantity is shown at the edges: "mm" or "deg".
+/// The unit in which a quantity is shown at the edges: "mm", "deg" or "in".
 constexpr const char* display_unit(Quantity q) {
-  return q == Quantity::kLength ? "mm" : "deg";
+  return q == Quantity::kLength ? "mm" : q == Quantity::kAngle ? "deg" : "in";
 }
-/// SI value to the unit of the edge (m → mm, rad → deg).
+/// SI value to the unit of the edge (m → mm or in, rad → deg).
 constexpr double to_display(Quantity q, double si) {
-  return q == Quantity::kLength ? m_to_mm(si) : rad_to_deg(si);
+  return q == Quantity::kLength ? m_to_mm(si) : q == Quantity::kAngle ? rad_to_deg(si) : m_to_in(si);
 }
-/// Value in the unit of the edge to SI (mm → m, deg → rad).
+/// Value in the unit of the edge to SI (mm or in → m, deg → rad).
 constexpr double from_display(Quantity q, double v) {
-  return q == Quantity::kLength ? mm_to_m(v) : deg_to_rad(v);
+  return q == Quantity::kLength ? mm_to_m(v) : q == Quantity::kAngle ? deg_to_rad(v) : in_to_m(v);
 }
 
 }  // namespace dishmotion::units

@@ -1,0 +1,182 @@
+// ICRS → observed with ERFA: the fast path against eraAtco13, time parsing, and XY tracks of real sources.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dishmotion/core/units.hpp"
+#include "dishmotion/presets.hpp"
+#include "dishmotion/sky/observer.hpp"
+#include "dishmotion/xy/track.hpp"
+
+using namespace dishmotion;
+using namespace dishmotion::sky;
+using units::deg_to_rad;
+
+namespace {
+
+double separation(double a1, double e1, double a2, double e2) {
+  const double x1 = std::cos(e1) * std::sin(a1), y1 = std::cos(e1) * std::cos(a1), z1 = std::sin(e1);
+  const double x2 = std::cos(e2) * std::sin(a2), y2 = std::cos(e2) * std::cos(a2), z2 = std::sin(e2);
+  const double cx = y1 * z2 - z1 * y2, cy = z1 * x2 - x1 * z2, cz = x1 * y2 - y1 * x2;
+  return std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2);
+}
+
+Weather hcro_weather() {
+  Weather w;
+  w.pressure = standard_pressure(1043);
+  w.temperature = units::celsius_to_kelvin(5);
+  w.relative_humidity = 0.4;
+  w.wavelength = 0.21;
+  return w;
+}
+
+}  // namespace
+
+TEST(Time, ParseAndFormat) {
+  const UtcInstant t = parse_utc("2026-12-13T20:00:00");
+  EXPECT_EQ(format_utc(t), "2026-12-13T20:00:00.000Z");
+  EXPECT_EQ(format_utc(parse_utc("2026-12-13T20:00:01.250Z")), "2026-12-13T20:00:01.250Z");
+  EXPECT_EQ(format_utc(add_seconds(t, 90)), "2026-12-13T20:01:30.000Z");
+  for (const char* bad : {"2026-13-01T00:00:00", "yesterday", "2026-12-13 20:00:00", "2026-12-13T20:00:00junk",
+                          "2026-02-30T00:00:00"})
+    EXPECT_THROW((void)parse_utc(bad), InputError) << bad;
+  EXPECT_DOUBLE_EQ(tai_minus_utc(t), 37.0);
+}
+
+TEST(Observer, FastPathAgreesWithAtco13ToBetterThanOneMas) {
+  const Site site = presets::site("hcro");
+  const Weather w = hcro_weather();
+  const EarthOrientation eo{0.1, 0.0, 0.0};
+  Observer fast(site, w, eo);
+  struct Case {
+    double ra_deg, dec_deg;
+  } cases[] = {{83.633, 22.0145}, {279.2347, 38.7837}, {37.95, 89.26}, {10.0, -20.0}};
+  const UtcInstant start = parse_utc("2026-12-13T20:00:00");
+  double worst = 0;
+  for (const Case& c : cases) {
+    Source s;
+    s.ra = deg_to_rad(c.ra_deg);
+    s.dec = deg_to_rad(c.dec_deg);
+    s.pm_ra = units::mas_per_year_to_rad_per_s(50);
+    s.pm_dec = units::mas_per_year_to_rad_per_s(-30);
+    s.parallax = units::mas_to_rad(10);
+    for (int k = 0; k < 4 * 3600; k += 37) {  // four hours, every 37 s: across many 60 s refreshes
+      const UtcInstant t = add_seconds(start, k);
+      const Observed a = fast.observe(s, t), b = observe_reference(s, site, w, eo, t);
+      if (b.elevation < deg_to_rad(-1)) continue;  // ERFA's refraction is meaningless far below the horizon
+      worst = std::max(worst, separation(a.azimuth, a.elevation, b.azimuth, b.elevation));
+    }
+  }
+  EXPECT_LT(units::rad_to_mas(worst), 1.0) << "mas";
+  RecordProperty("worst_mas", std::to_string(units::rad_to_mas(worst)));
+  EXPECT_GT(fast.refreshes(), 100);
+}
+
+TEST(Observer, BadInput) {
+  Site site = presets::site("hcro");
+  Weather w = hcro_weather();
+  w.relative_humidity = 1.5;
+  EXPECT_THROW(Observer(site, w, EarthOrientation{}), LimitError);
+  w = hcro_weather();
+  site.latitude = std::nan("");
+  EXPECT_THROW(Observer(site, w, EarthOrientation{}), InputError);
+  EXPECT_THROW((void)presets::site("atlantis"), InputError);
+  Source s;
+  s.dec = deg_to_rad(95);
+  EXPECT_THROW(check_source(s), LimitError);
+}
+
+TEST(Track, ASourceThroughTheMeridian) {
+  // Crab-like source at dec 22°: transits at HCRO around 07:00 UTC on 2026-12-14 (local midnight).
+  const xy::XyMount mount = presets::rpa_xy_mount();
+  Observer obs(presets::site("hcro"), hcro_weather(), EarthOrientation{});
+  Source s;
+  s.ra = deg_to_rad(83.633);
+  s.dec = deg_to_rad(22.0145);
+  const xy::Track t = xy::track_source(mount, obs, s, parse_utc("2026-12-14T05:00:00"), 4 * 3600.0, 10.0);
+  ASSERT_EQ(t.samples.size(), 4u * 360u + 1u);
+  bool east = false, west = false;
+  double max_el = 0;
+  for (const auto& p : t.samples) {
+    east = east || p.azimuth < units::kPi;
+    west = west || p.azimuth > units::kPi;
+    max_el = std::max(max_el, p.elevation);
+  }
+  EXPECT_TRUE(east && west) << "crosses the meridian";
+  // Transit elevation 90° − φ + δ = 71.2° (plus refraction).
+  EXPECT_NEAR(units::rad_to_deg(max_el), 90 - 40.8174 + 22.0145, 0.05);
+  // Speeds from the Earth's rotation equal the central differences of the lengths.
+  for (std::size_t k = 1; k + 1 < t.samples.size(); k += 50) {
+    const auto &a = t.samples[k - 1], &b = t.samples[k + 1], &c = t.samples[k];
+    EXPECT_NEAR(c.xdot, (b.x - a.x) / 20.0, 1e-3 * std::abs(c.xdot) + 1e-9);
+    EXPECT_NEAR(c.ydot, (b.y - a.y) / 20.0, 1e-3 * std::abs(c.ydot) + 1e-9);
+  }
+}
+
+TEST(Track, ASourceNearThePole) {
+  const xy::XyMount mount = presets::rpa_xy_mount();
+  Observer obs(presets::site("hcro"), hcro_weather(), EarthOrientation{});
+  Source s;
+  s.ra = deg_to_rad(37.95);
+  s.dec = deg_to_rad(89.26);  // Polaris
+  const xy::Track t = xy::track_source(mount, obs, s, parse_utc("2026-12-13T20:00:00"), 6 * 3600.0, 60.0);
+  for (const auto& p : t.samples) {
+    EXPECT_NEAR(units::rad_to_deg(p.elevation), 40.8174, 1.0);
+    EXPECT_LT(std::abs(p.xdot), units::in_to_m(0.01));  // a few thousandths of an inch per second
+    EXPECT_EQ(p.flags & xy::kNoSolution, 0u);
+  }
+}
+
+TEST(Track, SettingSourceIsFlaggedBelowTheElevationLimit) {
+  const xy::XyMount mount = presets::rpa_xy_mount();
+  Observer obs(presets::site("hcro"), hcro_weather(), EarthOrientation{});
+  Source s;
+  s.ra = deg_to_rad(83.633);
+  s.dec = deg_to_rad(22.0145);
+  const xy::Track t = xy::track_source(mount, obs, s, parse_utc("2026-12-14T07:00:00"), 8 * 3600.0, 300.0);
+  EXPECT_TRUE(t.flags & xy::kBelowElevationLimit);
+  for (const auto& p : t.samples)
+    EXPECT_EQ(bool(p.flags & xy::kBelowElevationLimit), p.elevation < mount.description().elevation_limit);
+  EXPECT_EQ(xy::flag_names(xy::kBelowElevationLimit | xy::kSpeedExceeded), "below_elevation_limit|speed_exceeded");
+  EXPECT_THROW((void)xy::track_source(mount, obs, s, parse_utc("2026-12-14T07:00:00"), 10, 0), InputError);
+}
+
+TEST(TrackFile, GoodRows) {
+  const auto rows = xy::parse_azel_track(
+      "# pass of a satellite\ntime,az_deg,el_deg\n2026-12-13T20:00:00Z, 100.0, 10.0\n"
+      "2026-12-13T20:00:01Z 101.0 12.0\n\n2026-12-13T20:00:02Z\t102.0\t14.0  # comment\n",
+      "pass.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[1].line, 4);
+  const xy::Track t = xy::track_azel(presets::rpa_xy_mount(), rows);
+  // dt from the two-part Julian dates: good to ~1e-11 s.
+  EXPECT_NEAR(t.samples[1].xdot, (t.samples[2].x - t.samples[0].x) / 2.0, 1e-9 * std::abs(t.samples[1].xdot));
+}
+
+TEST(TrackFile, EachBadRowIsRejectedWithItsLine) {
+  struct Bad {
+    const char* text;
+    int line;
+    const char* says;
+  } cases[] = {
+      {"2026-12-13T20:00:00 100 10\n2026-12-13T20:00:01 abc 10\n", 2, "must be numbers"},
+      {"2026-12-13T20:00:00 100\n", 1, "three fields"},
+      {"2026-12-13T20:00:00 100 10 5\n", 1, "fourth field"},
+      {"2026-12-13T25:00:00 100 10\n", 1, "valid UTC"},
+      {"2026-12-13T20:00:01 100 10\n2026-12-13T20:00:00 100 10\n", 2, "does not follow"},
+      {"2026-12-13T20:00:00 100 95\n", 1, "outside [-90, 90]"},
+      {"2026-12-13T20:00:00 100 nan\n", 1, "finite"},
+  };
+  for (const Bad& b : cases) {
+    try {
+      (void)xy::parse_azel_track(b.text, "f.txt");
+      ADD_FAILURE() << "accepted: " << b.text;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.line(), b.line) << e.what();
+      EXPECT_NE(std::string(e.what()).find(b.says), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind("f.txt:" + std::to_string(b.line) + ":", 0), 0u) << e.what();
+    }
+  }
+  EXPECT_THROW((void)xy::parse_azel_track("# nothing\n", "f.txt"), ConfigError);
+}
