@@ -11,6 +11,10 @@ using Action = std::function<int()>;
 
 /// `dishmotion subreflector inverse|forward|feed-table|errors`.
 void add_subreflector_commands(CLI::App& app, Action& action);
+/// `dishmotion xy inverse|forward|map|figures|track`.
+void add_xy_commands(CLI::App& app, Action& action);
+/// The RPA part of `summary`.
+int xy_summary();
 /// `dishmotion summary`: the main job on the built-in presets.
 void add_summary_command(CLI::App& app, Action& action);
 

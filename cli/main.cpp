@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   Action action;
   add_summary_command(app, action);
   add_subreflector_commands(app, action);
+  add_xy_commands(app, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -464,7 +464,10 @@ void add_summary_command(CLI::App& app, Action& action) {
       const int rc = run_feed_table(o);
       if (rc != kOk) return rc;
       fmt::print("\n");
-      return run_errors(*config, false);
+      const int rc2 = run_errors(*config, false);
+      if (rc2 != kOk) return rc2;
+      fmt::print("\n");
+      return xy_summary();
     };
   });
 }

@@ -41,10 +41,9 @@ XyMount variant(Orientation o, int sa, int sb) {
 }  // namespace
 
 TEST(ActuatorTriangle, ZenithLengthsAreTheMemos) {
-  // Memo §3 / spec §1: x = 40.181 in, y = 21.628 in at the zenith. The memo's table rounds C to 5 decimals;
-  // with it we get 40.1836 in, so the tolerance is 0.005 in.
+  // Memo §3 / spec §1: x = 40.181 in, y = 21.628 in at the zenith (to the memo's three decimals).
   const XyPoint p = rpa().inverse(0.0, units::kPi / 2);
-  EXPECT_NEAR(m_to_in(p.x), 40.181, 0.005);
+  EXPECT_NEAR(m_to_in(p.x), 40.181, 0.0005);
   EXPECT_NEAR(m_to_in(p.y), 21.628, 0.0005);
   EXPECT_NEAR(p.alpha, 0.0, 1e-15);
   EXPECT_NEAR(p.beta, 0.0, 1e-15);
@@ -180,7 +179,7 @@ TEST(XyMount, BadInput) {
     rpa().check_strokes(units::in_to_m(60), units::in_to_m(20));
     FAIL();
   } catch (const LimitError& e) {
-    EXPECT_EQ(std::string(e.what()), "x actuator length = 60 in is outside its stroke [29, 55] in");
+    EXPECT_EQ(std::string(e.what()), "x actuator length = 60 in is outside its stroke [27.8, 56] in");
   }
   XyMountDescription d = rpa().description();
   d.alpha_sign = 2;

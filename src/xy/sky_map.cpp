@@ -25,8 +25,9 @@ EncoderRequirement encoder_resolution(const XyMount& mount, double spec, const S
   if (!(spec > 0)) throw InputError("pointing specification must be > 0");
   EncoderRequirement r;
   r.x_resolution = r.y_resolution = std::numeric_limits<double>::infinity();
+  const auto& d = mount.description();
   for_each_direction(mount, grid, false, [&](double az, double el, PointStatus st, const XyPoint& p) {
-    if (st != PointStatus::kOk) return;
+    if (st != PointStatus::kOk || !d.x_stroke.contains(p.x) || !d.y_stroke.contains(p.y)) return;
     const double cos_beta = std::sin(p.keyhole_distance);  // distance to the keyhole is 90° − |β|
     const double rx = spec * std::abs(p.dx_dalpha) / cos_beta;
     const double ry = spec * std::abs(p.dy_dbeta);

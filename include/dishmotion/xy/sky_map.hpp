@@ -59,7 +59,8 @@ struct EncoderRequirement {
   double x_worst_azimuth = 0.0, x_worst_elevation = 0.0;  ///< where the x requirement is set [rad]
   double y_worst_azimuth = 0.0, y_worst_elevation = 0.0;
 };
-/// Throws InputError unless spec > 0; keyholes and directions outside the triangles are skipped.
+/// Over the directions reachable within the strokes (elsewhere the mount cannot point). Throws InputError
+/// unless spec > 0. Both are infinite when no direction of the grid is reachable.
 EncoderRequirement encoder_resolution(const XyMount& mount, double spec, const SkyGrid& grid);
 
 /// The sky reachable within the stroke limits.
