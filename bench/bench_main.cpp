@@ -50,17 +50,11 @@ void* operator new(std::size_t n) {
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 namespace dishmotion::bench {
-long allocations() {
-  return g_allocations.load();
-}
+long allocations() { return g_allocations.load(); }
 void compare(const std::string& name, const std::string& baseline) {
   comparisons().emplace_back(name, baseline);
 }

@@ -77,12 +77,8 @@ void exact_inverse(benchmark::State& state, const Subreflector& s) {
   for (auto _ : state) benchmark::DoNotOptimize(m.strokes(in.poses[k++ & (kPoses - 1)]));
   allocation_counter(state, before);
 }
-void BM_ExactInverse_Medicina(benchmark::State& state) {
-  exact_inverse(state, medicina());
-}
-void BM_ExactInverse_Hexapod(benchmark::State& state) {
-  exact_inverse(state, hexapod());
-}
+void BM_ExactInverse_Medicina(benchmark::State& state) { exact_inverse(state, medicina()); }
+void BM_ExactInverse_Hexapod(benchmark::State& state) { exact_inverse(state, hexapod()); }
 BENCHMARK(BM_ExactInverse_Medicina);
 BENCHMARK(BM_ExactInverse_Hexapod);
 
@@ -120,12 +116,8 @@ void exact_forward(benchmark::State& state, const Subreflector& s) {
       benchmark::Counter(static_cast<double>(steps) / static_cast<double>(state.iterations()));
   state.counters["failures"] = static_cast<double>(failures);
 }
-void BM_ExactForward_Medicina_FromAlignment(benchmark::State& state) {
-  exact_forward(state, medicina());
-}
-void BM_ExactForward_Hexapod_FromAlignment(benchmark::State& state) {
-  exact_forward(state, hexapod());
-}
+void BM_ExactForward_Medicina_FromAlignment(benchmark::State& state) { exact_forward(state, medicina()); }
+void BM_ExactForward_Hexapod_FromAlignment(benchmark::State& state) { exact_forward(state, hexapod()); }
 BENCHMARK(BM_ExactForward_Medicina_FromAlignment);
 BENCHMARK(BM_ExactForward_Hexapod_FromAlignment);
 

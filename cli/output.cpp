@@ -6,8 +6,6 @@
 
 namespace dishmotion::cli {
 
-void print_error(const std::string& message) {
-  fmt::print(stderr, "dishmotion: error: {}\n", message);
-}
+void print_error(const std::string& message) { fmt::print(stderr, "dishmotion: error: {}\n", message); }
 
 }  // namespace dishmotion::cli

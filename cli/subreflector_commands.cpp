@@ -45,9 +45,7 @@ void add_config_option(CLI::App* cmd, std::string& config) {
       ->check(CLI::ExistingFile);
 }
 
-Model parse_model(const std::string& s) {
-  return s == "linear" ? Model::kLinear : Model::kExact;
-}
+Model parse_model(const std::string& s) { return s == "linear" ? Model::kLinear : Model::kExact; }
 
 /// What a model assumes, for the output header (spec §4: stated in the output).
 std::string model_assumptions(const Subreflector& s, Model m) {
@@ -65,13 +63,9 @@ std::string model_assumptions(const Subreflector& s, Model m) {
 std::string key_of(Dof d) {
   return fmt::format("{}_{}", subreflector::dof_name(d), is_angle(d) ? "deg" : "mm");
 }
-double display(Dof d, double si) {
-  return is_angle(d) ? rad_to_deg(si) : m_to_mm(si);
-}
+double display(Dof d, double si) { return is_angle(d) ? rad_to_deg(si) : m_to_mm(si); }
 /// For printed tables: a value that rounds to zero is shown as 0, not -0.
-double tidy(double v) {
-  return std::abs(v) < 5e-10 ? 0.0 : v;
-}
+double tidy(double v) { return std::abs(v) < 5e-10 ? 0.0 : v; }
 
 void put_pose(ordered_json& j, const Subreflector& s, const Pose& p, const std::string& prefix = "") {
   for (Dof d : s.dofs()) j[prefix + key_of(d)] = display(d, p[d]);

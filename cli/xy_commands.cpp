@@ -46,10 +46,14 @@ void add_mount_option(CLI::App* c, std::string& config) {
 
 const char* status_name(PointStatus s) {
   switch (s) {
-    case PointStatus::kOk: return "ok";
-    case PointStatus::kKeyhole: return "keyhole";
-    case PointStatus::kOutsideAxisX: return "outside_x_axis";
-    case PointStatus::kOutsideAxisY: return "outside_y_axis";
+    case PointStatus::kOk:
+      return "ok";
+    case PointStatus::kKeyhole:
+      return "keyhole";
+    case PointStatus::kOutsideAxisX:
+      return "outside_x_axis";
+    case PointStatus::kOutsideAxisY:
+      return "outside_y_axis";
   }
   return "?";
 }
@@ -74,7 +78,8 @@ ordered_json point_json(const XyPoint& p) {
   return j;
 }
 
-// ---- inverse / forward --------------------------------------------------------------------------------------
+// ---- inverse / forward
+// --------------------------------------------------------------------------------------
 int run_inverse(const std::string& config, double az_deg, double el_deg, bool json) {
   const XyMount m = load_mount(config);
   const XyPoint p = m.inverse(deg_to_rad(az_deg), deg_to_rad(el_deg));
@@ -87,10 +92,12 @@ int run_inverse(const std::string& config, double az_deg, double el_deg, bool js
              m.description().orientation == xy::Orientation::kEastWest ? "XYEW" : "XYNS", az_deg, el_deg);
   fmt::print("  alpha {:>14.9f} deg      beta {:>14.9f} deg\n", rad_to_deg(p.alpha), rad_to_deg(p.beta));
   fmt::print("  x     {:>14.9f} in       y    {:>14.9f} in\n", m_to_in(p.x), m_to_in(p.y));
-  fmt::print("  dalpha/daz {:>12.6f}  dalpha/del {:>12.6f}  dbeta/daz {:>12.6f}  dbeta/del {:>12.6f}  [deg/deg]\n",
-             p.dalpha_dA, p.dalpha_dE, p.dbeta_dA, p.dbeta_dE);
-  fmt::print("  dx/daz     {:>12.6f}  dx/del     {:>12.6f}  dy/daz    {:>12.6f}  dy/del    {:>12.6f}  [in/deg]\n",
-             in_per_deg(p.dx_dA), in_per_deg(p.dx_dE), in_per_deg(p.dy_dA), in_per_deg(p.dy_dE));
+  fmt::print(
+      "  dalpha/daz {:>12.6f}  dalpha/del {:>12.6f}  dbeta/daz {:>12.6f}  dbeta/del {:>12.6f}  [deg/deg]\n",
+      p.dalpha_dA, p.dalpha_dE, p.dbeta_dA, p.dbeta_dE);
+  fmt::print(
+      "  dx/daz     {:>12.6f}  dx/del     {:>12.6f}  dy/daz    {:>12.6f}  dy/del    {:>12.6f}  [in/deg]\n",
+      in_per_deg(p.dx_dA), in_per_deg(p.dx_dE), in_per_deg(p.dy_dA), in_per_deg(p.dy_dE));
   fmt::print("  nearest keyhole {:.6f} deg away\n", rad_to_deg(p.keyhole_distance));
   return kOk;
 }
@@ -115,7 +122,8 @@ int run_forward(const std::string& config, std::optional<double> x_in, std::opti
   return kOk;
 }
 
-// ---- map ----------------------------------------------------------------------------------------------------
+// ---- map
+// ----------------------------------------------------------------------------------------------------
 constexpr const char* kMapHeader =
     "az_deg,el_deg,status,alpha_deg,beta_deg,x_in,y_in,dalpha_daz_deg_per_deg,dalpha_del_deg_per_deg,"
     "dbeta_daz_deg_per_deg,dbeta_del_deg_per_deg,dx_daz_in_per_deg,dx_del_in_per_deg,dy_daz_in_per_deg,"
@@ -133,11 +141,13 @@ std::array<long, 4> write_map_csv(const XyMount& m, const xy::SkyGrid& g, std::F
       return;
     }
     const bool within = d.x_stroke.contains(p.x) && d.y_stroke.contains(p.y);
-    fmt::print(out, "{:.6g},{:.6g},ok,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},"
+    fmt::print(out,
+               "{:.6g},{:.6g},ok,{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g},{:.9g}"
+               ",{:.9g},"
                "{:.9g},{:.9g},{:.9g},{}\n",
-               rad_to_deg(A), rad_to_deg(E), rad_to_deg(p.alpha), rad_to_deg(p.beta), m_to_in(p.x), m_to_in(p.y),
-               p.dalpha_dA, p.dalpha_dE, p.dbeta_dA, p.dbeta_dE, in_per_deg(p.dx_dA), in_per_deg(p.dx_dE),
-               in_per_deg(p.dy_dA), in_per_deg(p.dy_dE), 1.0 / in_per_deg(p.dx_dalpha),
+               rad_to_deg(A), rad_to_deg(E), rad_to_deg(p.alpha), rad_to_deg(p.beta), m_to_in(p.x),
+               m_to_in(p.y), p.dalpha_dA, p.dalpha_dE, p.dbeta_dA, p.dbeta_dE, in_per_deg(p.dx_dA),
+               in_per_deg(p.dx_dE), in_per_deg(p.dy_dA), in_per_deg(p.dy_dE), 1.0 / in_per_deg(p.dx_dalpha),
                1.0 / in_per_deg(p.dy_dbeta), rad_to_deg(p.keyhole_distance), within ? 1 : 0);
   });
   return counts;
@@ -156,11 +166,13 @@ void print_map_summary(const XyMount& m, const xy::SkyGrid& g, const std::array<
              100 * reach.fraction, rad_to_deg(g.el_min), rad_to_deg(reach.full_coverage_elevation));
   for (double spec_arcsec : {60.0, 10.0}) {
     const xy::EncoderRequirement r = xy::encoder_resolution(m, spec_arcsec * units::kRadianPerArcsec, above);
-    fmt::print("  encoder resolution for {} arcsec per count above {} deg: x {:.3g} in (set at az {:.0f}, el {:.0f}), "
-               "y {:.3g} in (az {:.0f}, el {:.0f})\n",
-               spec_arcsec, rad_to_deg(above.el_min), m_to_in(r.x_resolution), rad_to_deg(r.x_worst_azimuth),
-               rad_to_deg(r.x_worst_elevation), m_to_in(r.y_resolution), rad_to_deg(r.y_worst_azimuth),
-               rad_to_deg(r.y_worst_elevation));
+    fmt::print(
+        "  encoder resolution for {} arcsec per count above {} deg: x {:.3g} in (set at az {:.0f}, el "
+        "{:.0f}), "
+        "y {:.3g} in (az {:.0f}, el {:.0f})\n",
+        spec_arcsec, rad_to_deg(above.el_min), m_to_in(r.x_resolution), rad_to_deg(r.x_worst_azimuth),
+        rad_to_deg(r.x_worst_elevation), m_to_in(r.y_resolution), rad_to_deg(r.y_worst_azimuth),
+        rad_to_deg(r.y_worst_elevation));
   }
 }
 
@@ -185,7 +197,8 @@ int run_map(const std::string& config, double step_deg, const std::string& csv) 
   return kOk;
 }
 
-// ---- figures ------------------------------------------------------------------------------------------------
+// ---- figures
+// ------------------------------------------------------------------------------------------------
 int run_figures(const std::string& config, const std::string& dir) {
   const XyMount m = load_mount(config);
   namespace fs = std::filesystem;
@@ -212,8 +225,8 @@ int run_figures(const std::string& config, const std::string& dir) {
         f << "NaN NaN NaN NaN NaN NaN 0\n";
         return;
       }
-      f << m_to_in(p.x) << ' ' << m_to_in(p.y) << ' ' << in_per_deg(p.dx_dA) << ' ' << in_per_deg(p.dx_dE) << ' '
-        << in_per_deg(p.dy_dA) << ' ' << in_per_deg(p.dy_dE) << ' '
+      f << m_to_in(p.x) << ' ' << m_to_in(p.y) << ' ' << in_per_deg(p.dx_dA) << ' ' << in_per_deg(p.dx_dE)
+        << ' ' << in_per_deg(p.dy_dA) << ' ' << in_per_deg(p.dy_dE) << ' '
         << (d.x_stroke.contains(p.x) && d.y_stroke.contains(p.y) ? 1 : 0) << '\n';
     });
   }
@@ -231,7 +244,8 @@ int run_figures(const std::string& config, const std::string& dir) {
     }
   }
   const auto& d = m.description();
-  const std::string script = fmt::format(R"(# Generated by dishmotion xy figures; data in sky_grid.dat (= sky_map.csv) and axis_rates.csv.
+  const std::string script = fmt::format(
+      R"(# Generated by dishmotion xy figures; data in sky_grid.dat (= sky_map.csv) and axis_rates.csv.
 set terminal pngcairo size 1400,600 font 'DejaVu Sans,11'
 set xlabel 'azimuth A [deg]'
 set ylabel 'elevation E [deg]'
@@ -290,8 +304,8 @@ set title 'upper axis'
 plot 'axis_rates.csv' every ::1 using ((strcol(1) eq 'y') ? $2 : NaN):4 with lines lw 2 notitle
 unset multiplot
 )",
-                                         d.name, m_to_in(d.x_stroke.lower), m_to_in(d.x_stroke.upper),
-                                         m_to_in(d.y_stroke.lower), m_to_in(d.y_stroke.upper));
+      d.name, m_to_in(d.x_stroke.lower), m_to_in(d.x_stroke.upper), m_to_in(d.y_stroke.lower),
+      m_to_in(d.y_stroke.upper));
   {
     std::ofstream f(fs::path(dir) / "figures.gp");
     f << script;
@@ -301,14 +315,16 @@ unset multiplot
     throw Error(ErrorKind::kInput, fmt::format("gnuplot failed on {}/figures.gp (is gnuplot installed? "
                                                "scripts/setup.sh installs gnuplot-nox)",
                                                dir));
-  fmt::print("wrote {0}/fig2_actuator_lengths.png, fig3_sky_angle_per_length.png, "
-             "fig4_actuator_speed_per_sky_rate.png, reachable_sky.png, with their data sky_map.csv, sky_grid.dat, "
-             "axis_rates.csv and the script figures.gp\n",
-             dir);
+  fmt::print(
+      "wrote {0}/fig2_actuator_lengths.png, fig3_sky_angle_per_length.png, "
+      "fig4_actuator_speed_per_sky_rate.png, reachable_sky.png, with their data sky_map.csv, sky_grid.dat, "
+      "axis_rates.csv and the script figures.gp\n",
+      dir);
   return kOk;
 }
 
-// ---- track --------------------------------------------------------------------------------------------------
+// ---- track
+// --------------------------------------------------------------------------------------------------
 struct TrackOptions {
   std::string config, site = "hcro", start, track_file, csv;
   std::optional<double> ra_deg, dec_deg, duration_s, step_s;
@@ -347,10 +363,11 @@ void print_track(const xy::Track& t, const TrackOptions& o) {
     f << "utc,az_deg,el_deg,alpha_deg,beta_deg,x_m,y_m,xdot_m_s,ydot_m_s,flags\n";
     for (const auto& s : t.samples) {
       const bool ok = !(s.flags & xy::kNoSolution);
-      f << fmt::format("{},{:.9f},{:.9f},", sky::format_utc(s.utc), rad_to_deg(s.azimuth), rad_to_deg(s.elevation));
+      f << fmt::format("{},{:.9f},{:.9f},", sky::format_utc(s.utc), rad_to_deg(s.azimuth),
+                       rad_to_deg(s.elevation));
       if (ok)
-        f << fmt::format("{:.9f},{:.9f},{:.9g},{:.9g},{:.6g},{:.6g},", rad_to_deg(s.alpha), rad_to_deg(s.beta), s.x,
-                         s.y, s.xdot, s.ydot);
+        f << fmt::format("{:.9f},{:.9f},{:.9g},{:.9g},{:.6g},{:.6g},", rad_to_deg(s.alpha),
+                         rad_to_deg(s.beta), s.x, s.y, s.xdot, s.ydot);
       else
         f << ",,,,,,";
       f << xy::flag_names(s.flags) << '\n';
@@ -363,8 +380,9 @@ void print_track(const xy::Track& t, const TrackOptions& o) {
              "alpha_deg", "beta_deg", "x_in", "y_in", "xdot_in_s", "ydot_in_s", "flags");
   for (const auto& s : t.samples) {
     if (s.flags & xy::kNoSolution) {
-      fmt::print("{:<25} {:>10.4f} {:>9.4f} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10}  {}\n", sky::format_utc(s.utc),
-                 rad_to_deg(s.azimuth), rad_to_deg(s.elevation), "-", "-", "-", "-", "-", "-", xy::flag_names(s.flags));
+      fmt::print("{:<25} {:>10.4f} {:>9.4f} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10}  {}\n",
+                 sky::format_utc(s.utc), rad_to_deg(s.azimuth), rad_to_deg(s.elevation), "-", "-", "-", "-",
+                 "-", "-", xy::flag_names(s.flags));
       continue;
     }
     fmt::print("{:<25} {:>10.4f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f} {:>9.4f} {:>10.6f} {:>10.6f}  {}\n",
@@ -379,13 +397,15 @@ int run_track(const TrackOptions& o) {
   const XyMount m = load_mount(o.config);
   if (!o.track_file.empty()) {
     if (o.ra_deg || o.dec_deg || !o.start.empty())
-      throw InputError("--track-file takes the times and directions from the file: give no --ra-deg, --dec-deg, --start");
+      throw InputError(
+          "--track-file takes the times and directions from the file: give no --ra-deg, --dec-deg, --start");
     const xy::Track t = xy::track_azel(m, xy::read_azel_track_file(o.track_file));
     print_track(t, o);
     return kOk;
   }
   if (!o.ra_deg || !o.dec_deg || o.start.empty() || !o.duration_s || !o.step_s)
-    throw InputError("track a source with --ra-deg, --dec-deg, --start, --duration-s and --step-s (or give --track-file)");
+    throw InputError(
+        "track a source with --ra-deg, --dec-deg, --start, --duration-s and --step-s (or give --track-file)");
   const sky::Site site = presets::site(o.site);
   sky::Weather w;
   w.pressure = o.pressure_hpa ? units::hpa_to_pa(*o.pressure_hpa) : sky::standard_pressure(site.height);
@@ -402,7 +422,9 @@ int run_track(const TrackOptions& o) {
   s.radial_velocity = o.rv_km_s * 1e3;
   const xy::Track t = xy::track_source(m, obs, s, sky::parse_utc(o.start), *o.duration_s, *o.step_s);
   if (t.dubious_year)
-    fmt::print(stderr, "dishmotion: warning: ERFA reports a dubious year (the date is beyond its leap-second table)\n");
+    fmt::print(
+        stderr,
+        "dishmotion: warning: ERFA reports a dubious year (the date is beyond its leap-second table)\n");
   print_track(t, o);
   return kOk;
 }
@@ -412,8 +434,8 @@ int run_track(const TrackOptions& o) {
 int xy_summary() {
   const XyMount m = presets::rpa_xy_mount();
   const XyPoint z = m.inverse(0.0, units::kPi / 2);
-  fmt::print("{}: at the zenith x = {:.3f} in, y = {:.3f} in (memo: 40.181 in, 21.628 in)\n", m.description().name,
-             m_to_in(z.x), m_to_in(z.y));
+  fmt::print("{}: at the zenith x = {:.3f} in, y = {:.3f} in (memo: 40.181 in, 21.628 in)\n",
+             m.description().name, m_to_in(z.x), m_to_in(z.y));
   const xy::SkyGrid g;
   std::array<long, 4> counts{};
   xy::for_each_direction(m, g, false, [&](double, double, PointStatus st, const XyPoint&) {
@@ -449,12 +471,14 @@ void add_xy_commands(CLI::App& app, Action& action) {
     c->add_option("--y-m", *y_m, "y actuator length [m]");
     c->add_flag("--json", *json, "print JSON (az_deg, el_deg)");
     add_mount_option(c, *config);
-    c->callback([=, &action] { action = [=] { return run_forward(*config, *x_in, *y_in, *x_m, *y_m, *json); }; });
+    c->callback(
+        [=, &action] { action = [=] { return run_forward(*config, *x_in, *y_in, *x_m, *y_m, *json); }; });
   }
   {
     auto config = std::make_shared<std::string>(), csv = std::make_shared<std::string>();
     auto step = std::make_shared<double>(1.0);
-    CLI::App* c = sub->add_subcommand("map", "Lengths and partials over the sky; encoder resolution; reachable sky");
+    CLI::App* c =
+        sub->add_subcommand("map", "Lengths and partials over the sky; encoder resolution; reachable sky");
     c->add_option("--step-deg", *step, "grid step in azimuth and elevation [deg]")->capture_default_str();
     c->add_option("--csv", *csv, "write the map to this CSV file (unit-named columns)");
     add_mount_option(c, *config);
@@ -462,14 +486,17 @@ void add_xy_commands(CLI::App& app, Action& action) {
   }
   {
     auto config = std::make_shared<std::string>(), out = std::make_shared<std::string>();
-    CLI::App* c = sub->add_subcommand("figures", "The memo's figures 2, 3 and 4 and the reachable sky (gnuplot)");
-    c->add_option("--out", *out, "folder for the PNG figures, their CSV data and the gnuplot script")->required();
+    CLI::App* c =
+        sub->add_subcommand("figures", "The memo's figures 2, 3 and 4 and the reachable sky (gnuplot)");
+    c->add_option("--out", *out, "folder for the PNG figures, their CSV data and the gnuplot script")
+        ->required();
     add_mount_option(c, *config);
     c->callback([=, &action] { action = [=] { return run_figures(*config, *out); }; });
   }
   {
     auto o = std::make_shared<TrackOptions>();
-    CLI::App* c = sub->add_subcommand("track", "Track an ICRS source (ERFA) or an az/el file: lengths, speeds, flags");
+    CLI::App* c =
+        sub->add_subcommand("track", "Track an ICRS source (ERFA) or an az/el file: lengths, speeds, flags");
     c->add_option("--ra-deg", o->ra_deg, "ICRS right ascension [deg]");
     c->add_option("--dec-deg", o->dec_deg, "ICRS declination [deg]");
     c->add_option("--pm-ra-mas-yr", o->pm_ra_mas_yr, "proper motion dRA/dt [mas/yr] (not × cos dec)");
@@ -481,15 +508,18 @@ void add_xy_commands(CLI::App& app, Action& action) {
     c->add_option("--step-s", o->step_s, "step [s]");
     c->add_option("--site", o->site, "built-in site (hcro, medicina)")->capture_default_str();
     c->add_option("--dut1-s", o->dut1_s, "UT1 − UTC [s]")->capture_default_str();
-    c->add_option("--pressure-hpa", o->pressure_hpa, "pressure [hPa] (default: standard at the site's height)");
+    c->add_option("--pressure-hpa", o->pressure_hpa,
+                  "pressure [hPa] (default: standard at the site's height)");
     c->add_option("--temperature-c", o->temperature_c, "temperature [°C]")->capture_default_str();
     c->add_option("--humidity", o->humidity, "relative humidity, 0 to 1")->capture_default_str();
     c->add_option("--wavelength-m", o->wavelength_m, "observing wavelength [m]")->capture_default_str();
-    c->add_option("--track-file", o->track_file, "rows 'UTC az_deg el_deg' (satellite-pass export) instead of a source")
+    c->add_option("--track-file", o->track_file,
+                  "rows 'UTC az_deg el_deg' (satellite-pass export) instead of a source")
         ->check(CLI::ExistingFile);
     auto* csv = c->add_option("--csv", o->csv, "write the track to this CSV file");
-    auto* json = c->add_flag("--json", o->json, "print JSON: samples with utc, az_deg, el_deg, alpha_deg, beta_deg, "
-                                                "x_m, y_m, xdot_m_s, ydot_m_s, flags");
+    auto* json = c->add_flag("--json", o->json,
+                             "print JSON: samples with utc, az_deg, el_deg, alpha_deg, beta_deg, "
+                             "x_m, y_m, xdot_m_s, ydot_m_s, flags");
     csv->excludes(json);
     add_mount_option(c, o->config);
     c->callback([o, &action] { action = [o] { return run_track(*o); }; });

@@ -4,9 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
+#include <algorithm>
 #include <array>
 #include <cstdio>
-#include <algorithm>
 #include <fstream>
 #include <iterator>
 #include <nlohmann/json.hpp>
@@ -166,8 +166,8 @@ TEST(Cli, SummaryAndHelp) {
 TEST(CliXy, InverseJsonKeysAndTheZenith) {
   const auto j = json_of(run("xy inverse --az-deg 0 --el-deg 90 --json"));
   for (const char* k : {"alpha_deg", "beta_deg", "x_m", "y_m", "x_in", "y_in", "dalpha_daz_deg_per_deg",
-                        "dalpha_del_deg_per_deg", "dbeta_daz_deg_per_deg", "dbeta_del_deg_per_deg", "dx_daz_in_per_deg",
-                        "dx_del_in_per_deg", "dy_daz_in_per_deg", "dy_del_in_per_deg"})
+                        "dalpha_del_deg_per_deg", "dbeta_daz_deg_per_deg", "dbeta_del_deg_per_deg",
+                        "dx_daz_in_per_deg", "dx_del_in_per_deg", "dy_daz_in_per_deg", "dy_del_in_per_deg"})
     EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_NEAR(j["x_in"].get<double>(), 40.181, 0.0005);
   EXPECT_NEAR(j["y_in"].get<double>(), 21.628, 0.0005);
@@ -200,12 +200,13 @@ TEST(CliXy, MapCsvAndTrack) {
   std::ifstream f(csv);
   const long lines = std::count(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>(), '\n');
   EXPECT_EQ(lines, 1 + 36 * 10);
-  const auto t = json_of(run("xy track --ra-deg 83.633 --dec-deg 22.0145 --start 2026-12-14T06:00:00 "
-                             "--duration-s 600 --step-s 60 --json --site hcro --dut1-s 0.1 --pressure-hpa 880 "
-                             "--temperature-c 5 --humidity 0.3 --wavelength-m 0.03"));
+  const auto t =
+      json_of(run("xy track --ra-deg 83.633 --dec-deg 22.0145 --start 2026-12-14T06:00:00 "
+                  "--duration-s 600 --step-s 60 --json --site hcro --dut1-s 0.1 --pressure-hpa 880 "
+                  "--temperature-c 5 --humidity 0.3 --wavelength-m 0.03"));
   ASSERT_EQ(t.size(), 11u);
-  for (const char* k : {"utc", "az_deg", "el_deg", "alpha_deg", "beta_deg", "x_m", "y_m", "xdot_m_s", "ydot_m_s",
-                        "flags"})
+  for (const char* k :
+       {"utc", "az_deg", "el_deg", "alpha_deg", "beta_deg", "x_m", "y_m", "xdot_m_s", "ydot_m_s", "flags"})
     EXPECT_TRUE(t[0].contains(k)) << k;
   EXPECT_EQ(t[1]["utc"], "2026-12-14T06:01:00.000Z");
   const std::string bad = testing::TempDir() + "/pass.txt";
@@ -215,15 +216,18 @@ TEST(CliXy, MapCsvAndTrack) {
   EXPECT_NE(r.out.find(bad + ":2:"), std::string::npos) << r.out;
   EXPECT_EQ(run("xy track --ra-deg 10 --start 2026-12-14T06:00:00").code, 2);  // incomplete
   EXPECT_EQ(run("xy track --ra-deg 10 --dec-deg 20 --start 2026-12-14T06:00:00 --duration-s 60 --step-s 10 "
-                "--site atlantis").code, 2);
+                "--site atlantis")
+                .code,
+            2);
 }
 
 TEST(CliXy, Figures) {
   const std::string dir = testing::TempDir() + "/figs";
   const CliRun r = run("xy figures --out " + dir);
   ASSERT_EQ(r.code, 0) << r.out;
-  for (const char* f : {"fig2_actuator_lengths.png", "fig3_sky_angle_per_length.png",
-                        "fig4_actuator_speed_per_sky_rate.png", "reachable_sky.png", "sky_map.csv", "axis_rates.csv"}) {
+  for (const char* f :
+       {"fig2_actuator_lengths.png", "fig3_sky_angle_per_length.png", "fig4_actuator_speed_per_sky_rate.png",
+        "reachable_sky.png", "sky_map.csv", "axis_rates.csv"}) {
     std::ifstream in(dir + "/" + f, std::ios::binary);
     EXPECT_TRUE(in.good()) << f;
     in.seekg(0, std::ios::end);

@@ -14,9 +14,7 @@ using namespace dishmotion::subreflector;
 
 namespace {
 
-std::string preset() {
-  return std::string(presets::medicina_subreflector_toml());
-}
+std::string preset() { return std::string(presets::medicina_subreflector_toml()); }
 
 std::string replaced(std::string text, const std::string& from, const std::string& to) {
   const auto at = text.find(from);

@@ -221,10 +221,10 @@ TEST(Rotation, ProductOfRightHandRotationsAboutTheFixedAxes) {
   const Eigen::Matrix3d R = rotation_xyz(a, b, c);
   EXPECT_LT((R * R.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-15);
   EXPECT_NEAR(R.determinant(), 1.0, 1e-15);
-  const Eigen::Matrix3d expected = (Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) *
-                                    Eigen::AngleAxisd(b, Eigen::Vector3d::UnitY()) *
-                                    Eigen::AngleAxisd(c, Eigen::Vector3d::UnitZ()))
-                                       .toRotationMatrix();
+  const Eigen::Matrix3d expected =
+      (Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(b, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(c, Eigen::Vector3d::UnitZ()))
+          .toRotationMatrix();
   EXPECT_LT((R - expected).cwiseAbs().maxCoeff(), 1e-15);
   // +θx turns +y towards +z (spec §1: +θx raises Z1, which lies on +y).
   EXPECT_GT((rotation_xyz(0.1, 0, 0) * Eigen::Vector3d::UnitY()).z(), 0.0);

@@ -38,8 +38,8 @@ TEST(Time, ParseAndFormat) {
   EXPECT_EQ(format_utc(t), "2026-12-13T20:00:00.000Z");
   EXPECT_EQ(format_utc(parse_utc("2026-12-13T20:00:01.250Z")), "2026-12-13T20:00:01.250Z");
   EXPECT_EQ(format_utc(add_seconds(t, 90)), "2026-12-13T20:01:30.000Z");
-  for (const char* bad : {"2026-13-01T00:00:00", "yesterday", "2026-12-13 20:00:00", "2026-12-13T20:00:00junk",
-                          "2026-02-30T00:00:00"})
+  for (const char* bad : {"2026-13-01T00:00:00", "yesterday", "2026-12-13 20:00:00",
+                          "2026-12-13T20:00:00junk", "2026-02-30T00:00:00"})
     EXPECT_THROW((void)parse_utc(bad), InputError) << bad;
   EXPECT_DOUBLE_EQ(tai_minus_utc(t), 37.0);
 }
@@ -61,7 +61,7 @@ TEST(Observer, FastPathAgreesWithAtco13ToBetterThanOneMas) {
     s.pm_ra = units::mas_per_year_to_rad_per_s(50);
     s.pm_dec = units::mas_per_year_to_rad_per_s(-30);
     s.parallax = units::mas_to_rad(10);
-    for (int k = 0; k < 4 * 3600; k += 37) {  // four hours, every 37 s: across many 60 s refreshes
+    for (int k = 0; k < 6 * 3600; k += 37) {  // six hours, every 37 s: across many 300 s refreshes
       const UtcInstant t = add_seconds(start, k);
       const Observed a = fast.observe(s, t), b = observe_reference(s, site, w, eo, t);
       if (b.elevation < deg_to_rad(-1)) continue;  // ERFA's refraction is meaningless far below the horizon
@@ -138,7 +138,8 @@ TEST(Track, SettingSourceIsFlaggedBelowTheElevationLimit) {
   EXPECT_TRUE(t.flags & xy::kBelowElevationLimit);
   for (const auto& p : t.samples)
     EXPECT_EQ(bool(p.flags & xy::kBelowElevationLimit), p.elevation < mount.description().elevation_limit);
-  EXPECT_EQ(xy::flag_names(xy::kBelowElevationLimit | xy::kSpeedExceeded), "below_elevation_limit|speed_exceeded");
+  EXPECT_EQ(xy::flag_names(xy::kBelowElevationLimit | xy::kSpeedExceeded),
+            "below_elevation_limit|speed_exceeded");
   EXPECT_THROW((void)xy::track_source(mount, obs, s, parse_utc("2026-12-14T07:00:00"), 10, 0), InputError);
 }
 

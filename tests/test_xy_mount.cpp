@@ -80,8 +80,9 @@ TEST(XyMount, TheMemosSphericalTriangle) {
 }
 
 TEST(XyMount, RoundTripOverRandomDirectionsAboveTheHorizon) {
-  for (const XyMount& m : {variant(Orientation::kEastWest, 1, 1), variant(Orientation::kNorthSouth, 1, 1),
-                           variant(Orientation::kEastWest, -1, 1), variant(Orientation::kNorthSouth, 1, -1)}) {
+  for (const XyMount& m :
+       {variant(Orientation::kEastWest, 1, 1), variant(Orientation::kNorthSouth, 1, 1),
+        variant(Orientation::kEastWest, -1, 1), variant(Orientation::kNorthSouth, 1, -1)}) {
     std::mt19937_64 rng(2000);
     std::uniform_real_distribution<double> az(0, 2 * units::kPi), el(deg_to_rad(0.5), units::kPi / 2);
     double worst = 0;
@@ -113,9 +114,11 @@ TEST(XyMount, AnalyticPartialsMatchFiniteDifferences) {
     for (int k = 0; k < 20000; ++k) {
       const double A = az(rng), E = el(rng), h = 1e-6;
       XyPoint p;
-      if (m.evaluate(std::sin(A), std::cos(A), std::sin(E), std::cos(E), true, p) != PointStatus::kOk) continue;
+      if (m.evaluate(std::sin(A), std::cos(A), std::sin(E), std::cos(E), true, p) != PointStatus::kOk)
+        continue;
       if (p.keyhole_distance < deg_to_rad(2)) continue;
-      if (!m.x_axis().angle_range().contains(p.alpha - 0.01) || !m.x_axis().angle_range().contains(p.alpha + 0.01))
+      if (!m.x_axis().angle_range().contains(p.alpha - 0.01) ||
+          !m.x_axis().angle_range().contains(p.alpha + 0.01))
         continue;  // too close to the end of the x triangle for central differences
       const XyPoint a1 = m.inverse(A + h, E), a0 = m.inverse(A - h, E);
       const XyPoint e1 = m.inverse(A, E + h), e0 = m.inverse(A, E - h);
@@ -211,7 +214,8 @@ TEST(SkyMap, GridAndValuesEqualThePointwiseInverse) {
   EXPECT_EQ(count, 360 * 91);
   EXPECT_EQ(keyholes, 2);  // az 90° and 270° on the horizon
   EXPECT_GT(outside, 0);
-  EXPECT_THROW(for_each_direction(rpa(), SkyGrid{0.0, 0.1, 0, 1}, false, [](double, double, PointStatus, const XyPoint&) {}),
+  EXPECT_THROW(for_each_direction(rpa(), SkyGrid{0.0, 0.1, 0, 1}, false,
+                                  [](double, double, PointStatus, const XyPoint&) {}),
                InputError);
 }
 
@@ -224,7 +228,8 @@ TEST(SkyMap, EncoderResolutionIsSetAtLowElevation) {
   EXPECT_GT(r.y_resolution, 0);
   // Check the x requirement by brute force at its worst direction.
   const XyPoint p = rpa().inverse(r.x_worst_azimuth, r.x_worst_elevation);
-  EXPECT_NEAR(r.x_resolution, units::kRadianPerArcsec * std::abs(p.dx_dalpha) / std::sin(p.keyhole_distance), 1e-15);
+  EXPECT_NEAR(r.x_resolution, units::kRadianPerArcsec * std::abs(p.dx_dalpha) / std::cos(p.beta), 1e-15);
+  EXPECT_NEAR(std::sin(p.keyhole_distance), std::cos(p.beta), 1e-12);  // the keyhole is 90° − |β| away
   EXPECT_THROW((void)encoder_resolution(rpa(), 0.0, g), InputError);
 }
 

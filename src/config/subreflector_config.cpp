@@ -15,12 +15,8 @@ using subreflector::Dof;
 using units::deg_to_rad;
 using units::mm_to_m;
 
-Eigen::Vector3d vec(const std::vector<double>& v) {
-  return {v[0], v[1], v[2]};
-}
-Eigen::Vector3d vec_mm(const std::vector<double>& v) {
-  return vec(v) * units::kMetrePerMillimetre;
-}
+Eigen::Vector3d vec(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+Eigen::Vector3d vec_mm(const std::vector<double>& v) { return vec(v) * units::kMetrePerMillimetre; }
 
 // A range [lower, upper] from a two-number array, converted by `to_si`.
 Range range_of(TableReader& r, std::string_view key, double (*to_si)(double)) {

@@ -16,9 +16,7 @@
 namespace dishmotion::config::detail {
 
 /// Line of a node, or 0 when toml++ does not know it.
-inline int line_of(const toml::node& n) {
-  return static_cast<int>(n.source().begin.line);
-}
+inline int line_of(const toml::node& n) { return static_cast<int>(n.source().begin.line); }
 
 /// A view of one table that records which keys were read; finish() rejects the others.
 class TableReader {

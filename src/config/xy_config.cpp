@@ -70,9 +70,12 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
   d.source = top.optional_string("source").value_or("");
   const toml::node* on = top.node("orientation");
   const std::string o = top.string("orientation");
-  if (o == "XYEW") d.orientation = xy::Orientation::kEastWest;
-  else if (o == "XYNS") d.orientation = xy::Orientation::kNorthSouth;
-  else top.fail_at(*on, fmt::format("'orientation' = \"{}\": must be \"XYEW\" or \"XYNS\"", o));
+  if (o == "XYEW")
+    d.orientation = xy::Orientation::kEastWest;
+  else if (o == "XYNS")
+    d.orientation = xy::Orientation::kNorthSouth;
+  else
+    top.fail_at(*on, fmt::format("'orientation' = \"{}\": must be \"XYEW\" or \"XYNS\"", o));
   d.alpha_sign = sign_of(top, "alpha_sign");
   d.beta_sign = sign_of(top, "beta_sign");
   {
@@ -93,11 +96,13 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
     TableReader r(top.table("limits"), "limits", src);
     const toml::node* en = r.node("elevation_limit_deg");
     const double el = r.number("elevation_limit_deg");
-    if (el < 0 || el > 90) r.fail_at(*en, fmt::format("'limits.elevation_limit_deg' = {}: must lie in [0, 90]", el));
+    if (el < 0 || el > 90)
+      r.fail_at(*en, fmt::format("'limits.elevation_limit_deg' = {}: must lie in [0, 90]", el));
     d.elevation_limit = units::deg_to_rad(el);
     const toml::node* kn = r.node("keyhole_warning_deg");
     const double kw = r.number("keyhole_warning_deg");
-    if (kw < 0 || kw > 90) r.fail_at(*kn, fmt::format("'limits.keyhole_warning_deg' = {}: must lie in [0, 90]", kw));
+    if (kw < 0 || kw > 90)
+      r.fail_at(*kn, fmt::format("'limits.keyhole_warning_deg' = {}: must lie in [0, 90]", kw));
     d.keyhole_warning = units::deg_to_rad(kw);
     r.finish({"elevation_limit_deg", "keyhole_warning_deg"});
   }
@@ -133,7 +138,8 @@ std::vector<sky::Site> parse_sites(std::string_view text, std::string_view sourc
     (void)r.optional_string("description");
     const toml::node* ln = r.node("latitude_deg");
     const double lat = r.number("latitude_deg");
-    if (lat < -90 || lat > 90) r.fail_at(*ln, fmt::format("'{}' = {}: must lie in [-90, 90]", r.where("latitude_deg"), lat));
+    if (lat < -90 || lat > 90)
+      r.fail_at(*ln, fmt::format("'{}' = {}: must lie in [-90, 90]", r.where("latitude_deg"), lat));
     s.latitude = units::deg_to_rad(lat);
     s.longitude = units::deg_to_rad(r.number("longitude_deg"));
     s.height = r.number("height_m");

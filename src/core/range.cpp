@@ -17,13 +17,13 @@ void require_within(std::string_view name, double value, const Range& range, uni
   require_within(name, value, range, units::to_display(quantity, 1.0), units::display_unit(quantity), what);
 }
 
-void require_within(std::string_view name, double value, const Range& range, double scale, std::string_view unit,
-                    std::string_view what) {
+void require_within(std::string_view name, double value, const Range& range, double scale,
+                    std::string_view unit, std::string_view what) {
   require_finite(name, value);
   if (range.contains(value)) return;
   const std::string u = unit.empty() ? std::string() : fmt::format(" {}", unit);
-  throw LimitError(fmt::format("{} = {:.6g}{} is outside its {} [{:.6g}, {:.6g}]{}", name, value * scale, u, what,
-                               range.lower * scale, range.upper * scale, u),
+  throw LimitError(fmt::format("{} = {:.6g}{} is outside its {} [{:.6g}, {:.6g}]{}", name, value * scale, u,
+                               what, range.lower * scale, range.upper * scale, u),
                    std::string(name), value, range.lower, range.upper);
 }
 

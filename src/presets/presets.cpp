@@ -15,17 +15,15 @@ extern const std::string_view sites;
 
 namespace dishmotion::presets {
 
-std::string_view medicina_subreflector_toml() {
-  return embedded::medicina_subreflector;
-}
-std::string_view hexapod_example_toml() {
-  return embedded::hexapod_example;
-}
+std::string_view medicina_subreflector_toml() { return embedded::medicina_subreflector; }
+std::string_view hexapod_example_toml() { return embedded::hexapod_example; }
 
 std::string_view rpa_xy_mount_toml() { return embedded::rpa_xy_mount; }
 std::string_view sites_toml() { return embedded::sites; }
 
-xy::XyMount rpa_xy_mount() { return xy::XyMount(config::parse_xy_mount(rpa_xy_mount_toml(), "preset:rpa-xy-mount.toml")); }
+xy::XyMount rpa_xy_mount() {
+  return xy::XyMount(config::parse_xy_mount(rpa_xy_mount_toml(), "preset:rpa-xy-mount.toml"));
+}
 
 sky::Site site(std::string_view name) {
   const auto all = config::parse_sites(sites_toml(), "preset:sites.toml");

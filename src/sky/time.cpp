@@ -17,10 +17,12 @@ UtcInstant parse_utc(std::string_view iso) {
   if (!s.empty() && (s.back() == 'Z' || s.back() == 'z')) s.pop_back();
   int y, mo, d, h, mi, consumed = 0;
   double sec;
-  const bool ok = std::sscanf(s.c_str(), "%4d-%2d-%2dT%2d:%2d:%lf%n", &y, &mo, &d, &h, &mi, &sec, &consumed) == 6 &&
-                  consumed == static_cast<int>(s.size());
+  const bool ok =
+      std::sscanf(s.c_str(), "%4d-%2d-%2dT%2d:%2d:%lf%n", &y, &mo, &d, &h, &mi, &sec, &consumed) == 6 &&
+      consumed == static_cast<int>(s.size());
   if (!ok)
-    throw InputError(fmt::format("'{}': not an ISO 8601 UTC time (expected YYYY-MM-DDTHH:MM:SS[.sss][Z])", iso));
+    throw InputError(
+        fmt::format("'{}': not an ISO 8601 UTC time (expected YYYY-MM-DDTHH:MM:SS[.sss][Z])", iso));
   UtcInstant t;
   const int st = eraDtf2d("UTC", y, mo, d, h, mi, sec, &t.jd1, &t.jd2);
   if (st < 0)

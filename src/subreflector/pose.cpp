@@ -38,8 +38,6 @@ double& Pose::operator[](Dof d) {
   return theta_z;
 }
 
-double Pose::operator[](Dof d) const {
-  return const_cast<Pose&>(*this)[d];
-}
+double Pose::operator[](Dof d) const { return const_cast<Pose&>(*this)[d]; }
 
 }  // namespace dishmotion::subreflector

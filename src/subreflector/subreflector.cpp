@@ -14,9 +14,7 @@ namespace {
 
 }  // namespace
 
-std::string_view model_name(Model m) {
-  return m == Model::kLinear ? "linear" : "exact";
-}
+std::string_view model_name(Model m) { return m == Model::kLinear ? "linear" : "exact"; }
 
 Subreflector::Subreflector(SubreflectorDescription description)
     : d_(std::move(description)), exact_(d_.mechanism) {

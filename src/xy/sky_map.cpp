@@ -12,8 +12,8 @@ namespace dishmotion::xy {
 void check_grid(const SkyGrid& g) {
   for (double v : {g.az_step, g.el_step, g.el_min, g.el_max}) require_finite("sky grid", v);
   if (!(g.az_step > 0 && g.el_step > 0))
-    throw InputError(fmt::format("sky grid: steps must be > 0 (az {} deg, el {} deg)", units::rad_to_deg(g.az_step),
-                                 units::rad_to_deg(g.el_step)));
+    throw InputError(fmt::format("sky grid: steps must be > 0 (az {} deg, el {} deg)",
+                                 units::rad_to_deg(g.az_step), units::rad_to_deg(g.el_step)));
   const Range sky{0.0, units::kPi / 2};
   require_within("el_min", g.el_min, sky, units::Quantity::kAngle, "range");
   require_within("el_max", g.el_max, sky, units::Quantity::kAngle, "range");
@@ -28,8 +28,7 @@ EncoderRequirement encoder_resolution(const XyMount& mount, double spec, const S
   const auto& d = mount.description();
   for_each_direction(mount, grid, false, [&](double az, double el, PointStatus st, const XyPoint& p) {
     if (st != PointStatus::kOk || !d.x_stroke.contains(p.x) || !d.y_stroke.contains(p.y)) return;
-    const double cos_beta = std::sin(p.keyhole_distance);  // distance to the keyhole is 90° − |β|
-    const double rx = spec * std::abs(p.dx_dalpha) / cos_beta;
+    const double rx = spec * std::abs(p.dx_dalpha) / p.cos_beta;
     const double ry = spec * std::abs(p.dy_dbeta);
     if (rx < r.x_resolution) {
       r.x_resolution = rx;
@@ -50,14 +49,16 @@ ReachableSky reachable_sky(const XyMount& mount, const SkyGrid& grid) {
   const auto& d = mount.description();
   double total = 0.0, reached = 0.0;
   out.full_coverage_elevation = grid.el_min;
-  out.reachable.reserve(static_cast<std::size_t>(grid.az_count()) * static_cast<std::size_t>(grid.el_count()));
+  out.reachable.reserve(static_cast<std::size_t>(grid.az_count()) *
+                        static_cast<std::size_t>(grid.el_count()));
   for_each_direction(mount, grid, false, [&](double, double el, PointStatus st, const XyPoint& p) {
     // A keyhole (two points of the horizon) has no α: it is not reachable, and is left out of the coverage.
     bool ok = false;
     if (st == PointStatus::kOk) ok = d.x_stroke.contains(p.x) && d.y_stroke.contains(p.y);
     const double w = std::cos(el);  // solid-angle weight of the row
     total += w;
-    if (ok) reached += w;
+    if (ok)
+      reached += w;
     else if (st != PointStatus::kKeyhole)
       out.full_coverage_elevation = std::max(out.full_coverage_elevation, el);
     out.reachable.push_back(ok ? 1.0f : 0.0f);

@@ -19,34 +19,39 @@ XyMount::XyMount(XyMountDescription d) : d_(std::move(d)), x_(d_.lower, "x"), y_
     throw InputError(fmt::format("XY mount '{}': alpha_sign and beta_sign must be +1 or -1", d_.name));
   for (const auto& [name, r] : {std::pair{"x", d_.x_stroke}, std::pair{"y", d_.y_stroke}})
     if (!(std::isfinite(r.lower) && std::isfinite(r.upper) && r.lower <= r.upper))
-      throw Error(ErrorKind::kConfig, fmt::format("XY mount '{}': {} stroke is not an interval", d_.name, name));
+      throw Error(ErrorKind::kConfig,
+                  fmt::format("XY mount '{}': {} stroke is not an interval", d_.name, name));
 }
 
 XyPoint XyMount::inverse(double azimuth, double elevation) const {
   require_finite("az", azimuth);
-  require_within("el", elevation, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range (above the horizon)");
+  require_within("el", elevation, Range{0.0, units::kPi / 2}, units::Quantity::kAngle,
+                 "range (above the horizon)");
   XyPoint p;
   const PointStatus st =
       evaluate(std::sin(azimuth), std::cos(azimuth), std::sin(elevation), std::cos(elevation), true, p);
   switch (st) {
-    case PointStatus::kOk: return p;
+    case PointStatus::kOk:
+      return p;
     case PointStatus::kKeyhole:
-      throw Error(ErrorKind::kSingularity,
-                  fmt::format("az = {:.6g} deg, el = {:.6g} deg is a keyhole of the {} mount: the lower axis angle "
-                              "α is undefined there",
-                              units::rad_to_deg(azimuth), units::rad_to_deg(elevation),
-                              orientation_name(d_.orientation)));
+      throw Error(
+          ErrorKind::kSingularity,
+          fmt::format("az = {:.6g} deg, el = {:.6g} deg is a keyhole of the {} mount: the lower axis angle "
+                      "α is undefined there",
+                      units::rad_to_deg(azimuth), units::rad_to_deg(elevation),
+                      orientation_name(d_.orientation)));
     case PointStatus::kOutsideAxisX:
     case PointStatus::kOutsideAxisY: {
       const bool is_x = st == PointStatus::kOutsideAxisX;
       const ActuatorTriangle& t = is_x ? x_ : y_;
       const double angle = is_x ? p.alpha : p.beta;
-      throw LimitError(fmt::format("az = {:.6g} deg, el = {:.6g} deg needs {} = {:.6g} deg, outside the {} "
-                                   "triangle's range [{:.6g}, {:.6g}] deg",
-                                   units::rad_to_deg(azimuth), units::rad_to_deg(elevation), is_x ? "α" : "β",
-                                   units::rad_to_deg(angle), t.name(), units::rad_to_deg(t.angle_range().lower),
-                                   units::rad_to_deg(t.angle_range().upper)),
-                       is_x ? "alpha" : "beta", angle, t.angle_range().lower, t.angle_range().upper);
+      throw LimitError(
+          fmt::format("az = {:.6g} deg, el = {:.6g} deg needs {} = {:.6g} deg, outside the {} "
+                      "triangle's range [{:.6g}, {:.6g}] deg",
+                      units::rad_to_deg(azimuth), units::rad_to_deg(elevation), is_x ? "α" : "β",
+                      units::rad_to_deg(angle), t.name(), units::rad_to_deg(t.angle_range().lower),
+                      units::rad_to_deg(t.angle_range().upper)),
+          is_x ? "alpha" : "beta", angle, t.angle_range().lower, t.angle_range().upper);
     }
   }
   return p;

@@ -1,7 +1,8 @@
 #pragma once
 /// @file
-/// Reading an XY mount configuration (TOML; `_in`, `_deg`, `_rad`, `_in_s` keys) and the sites file, strictly,
-/// as for the subreflector (errors "<source>:<line>: …"). Formats: presets/rpa-xy-mount.toml, presets/sites.toml.
+/// Reading an XY mount configuration (TOML; `_in`, `_deg`, `_rad`, `_in_s` keys) and the sites file,
+/// strictly, as for the subreflector (errors "<source>:<line>: …"). Formats: presets/rpa-xy-mount.toml,
+/// presets/sites.toml.
 
 #include <string>
 #include <string_view>

@@ -4,10 +4,13 @@
 /// algorithms as provided by ERFA (spec xy-mount.md §4).
 ///
 /// Two ways: `observe_reference` calls eraAtco13 for each instant (about 50 µs: it recomputes the whole
-/// astrometry context); `Observer` is the fast path that eraAtco13 is built from: eraApco13 once per
-/// refresh interval, then for each instant eraAper13 (Earth rotation only), eraAtciq (ICRS → CIRS) and eraAtioq
-/// (CIRS → observed). With the default 60 s refresh it agrees with eraAtco13 to better than 1 mas (tested):
-/// aberration, precession and nutation change by well under 1 mas a minute.
+/// astrometry context); `Observer` is the fast path that eraAtco13 is built from. Once per refresh interval
+/// it does the slow steps of eraApco13 (Earth ephemeris eraEpv00, precession-nutation eraPnm06a, eraS06,
+/// refraction constants); for each instant it rebuilds the context with eraApco at that instant's Earth
+/// rotation angle, with the Earth's barycentric position and velocity moved on under the Sun's attraction,
+/// then eraAtciq (ICRS → CIRS) and eraAtioq (CIRS → observed). The per-instant eraApco keeps the diurnal
+/// aberration exact (it turns by ~1 mas a minute; eraAper13 alone would freeze it). With the default 300 s
+/// refresh it agrees with eraAtco13 to 0.3 mas (tested to better than 1 mas; 0.05 mas at 60 s).
 ///
 /// Units are SI: angles [rad], pressure [Pa], temperature [K], wavelength [m], proper motion [rad/s],
 /// radial velocity [m/s]; converted to ERFA's units (hPa, °C, µm, rad/yr, km/s) here only. Polar motion is
@@ -75,7 +78,7 @@ Observed observe_reference(const Source& source, const Site& site, const Weather
 class Observer {
  public:
   /// refresh_interval [s]: how old the astrometry context may grow before eraApco13 is called again.
-  Observer(Site site, Weather weather, EarthOrientation eo, double refresh_interval = 60.0);
+  Observer(Site site, Weather weather, EarthOrientation eo, double refresh_interval = 300.0);
   ~Observer();
   Observer(Observer&&) noexcept;
   Observer& operator=(Observer&&) noexcept;

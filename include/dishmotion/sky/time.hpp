@@ -1,7 +1,8 @@
 #pragma once
 /// @file
 /// UTC instants as ERFA's two-part Julian dates, from and to ISO 8601 text ("2026-12-13T20:00:00", with or
-/// without a trailing "Z", fractional seconds allowed). Leap seconds are handled by ERFA (eraDtf2d, eraD2dtf).
+/// without a trailing "Z", fractional seconds allowed). Leap seconds are handled by ERFA (eraDtf2d,
+/// eraD2dtf).
 
 #include <string>
 #include <string_view>

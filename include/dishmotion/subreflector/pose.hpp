@@ -28,9 +28,7 @@ enum class Dof : int { kX = 0, kY = 1, kZ = 2, kThetaX = 3, kThetaY = 4, kThetaZ
 /// Name of a pose coordinate as used in keys and messages: "x", "y", "z", "theta_x", "theta_y", "theta_z".
 std::string_view dof_name(Dof d);
 /// True for θx, θy, θz.
-constexpr bool is_angle(Dof d) {
-  return static_cast<int>(d) >= 3;
-}
+constexpr bool is_angle(Dof d) { return static_cast<int>(d) >= 3; }
 
 /// Pose of the mirror frame in the alignment frame.
 ///

@@ -2,13 +2,14 @@
 /// @file
 /// One actuator axis of a jack-screw mechanism (spec xy-mount.md §1; D. Bock 2000, eqs. 1-2): a triangle in a
 /// vertical plane with side a fixed to the ground, side b fixed to the moving part, and side c of variable
-/// length opposite the angle angle + C (C: that angle when the axis angle is zero). The actuator is one leg of
-/// a right triangle whose hypotenuse is c and whose other, fixed, leg is m:
+/// length opposite the angle angle + C (C: that angle when the axis angle is zero). The actuator is one leg
+/// of a right triangle whose hypotenuse is c and whose other, fixed, leg is m:
 ///
 ///     c² = a² + b² − 2·a·b·cos(angle + C),    x = √(c² − m²),    dx/d(angle) = a·b·sin(angle + C)/x.
 ///
-/// The inverse is unique while angle + C stays in [θ_min, π], θ_min ≥ 0 being where c = m (0 when |a − b| > m).
-/// The same concept describes any linear-actuator axis (an XY mount's two axes, a jack-screw elevation drive).
+/// The inverse is unique while angle + C stays in [θ_min, π], θ_min ≥ 0 being where c = m (0 when |a − b| >
+/// m). The same concept describes any linear-actuator axis (an XY mount's two axes, a jack-screw elevation
+/// drive).
 
 #include <cmath>
 #include <string>

@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// The XY mount over the whole sky (spec xy-mount.md §3): lengths and partials on a grid of directions
-/// (memo figures 2-4), the encoder resolution a pointing specification needs, and the sky reachable within the
-/// actuators' strokes.
+/// (memo figures 2-4), the encoder resolution a pointing specification needs, and the sky reachable within
+/// the actuators' strokes.
 
 #include <cmath>
 #include <vector>
@@ -26,8 +26,8 @@ struct SkyGrid {
 /// Throws InputError unless the steps are positive and the elevations within [0, 90°], min ≤ max.
 void check_grid(const SkyGrid& grid);
 
-/// Calls f(azimuth, elevation, status, point) for every direction of the grid, elevation outer, azimuth inner.
-/// sin and cos of the grid angles are computed once per row and column, so the loop itself makes no
+/// Calls f(azimuth, elevation, status, point) for every direction of the grid, elevation outer, azimuth
+/// inner. sin and cos of the grid angles are computed once per row and column, so the loop itself makes no
 /// trigonometric call unless `with_angles`.
 template <class F>
 void for_each_direction(const XyMount& mount, const SkyGrid& grid, bool with_angles, F&& f) {
@@ -54,8 +54,8 @@ void for_each_direction(const XyMount& mount, const SkyGrid& grid, bool with_ang
 /// on the sky, everywhere on the grid (above its el_min). One count δx of the x actuator moves the beam by
 /// cos β·δx/|dx/dα| (α turns the beam on a circle of radius cos β), one count δy by δy/|dy/dβ|.
 struct EncoderRequirement {
-  double x_resolution = 0.0;  ///< largest admissible count of the x actuator [m]
-  double y_resolution = 0.0;  ///< [m]
+  double x_resolution = 0.0;                              ///< largest admissible count of the x actuator [m]
+  double y_resolution = 0.0;                              ///< [m]
   double x_worst_azimuth = 0.0, x_worst_elevation = 0.0;  ///< where the x requirement is set [rad]
   double y_worst_azimuth = 0.0, y_worst_elevation = 0.0;
 };
@@ -65,7 +65,7 @@ EncoderRequirement encoder_resolution(const XyMount& mount, double spec, const S
 
 /// The sky reachable within the stroke limits.
 struct ReachableSky {
-  double fraction = 0.0;        ///< of the solid angle above the grid's el_min
+  double fraction = 0.0;  ///< of the solid angle above the grid's el_min
   /// Every direction above this elevation is reachable [rad] (the grid's el_min when all of it is).
   double full_coverage_elevation = 0.0;
   std::vector<float> reachable;  ///< 1 or 0 per grid direction, elevation outer, azimuth inner

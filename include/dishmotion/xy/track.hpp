@@ -2,8 +2,8 @@
 /// @file
 /// Tracking with an XY mount (spec xy-mount.md §4): a time series of az/el commands, from an ICRS source
 /// (through ERFA, sky/observer.hpp) or from a file of (time, az, el) rows as satellite-pass software exports
-/// them, to axis angles, actuator lengths and actuator speeds, each sample flagged where a limit is exceeded or
-/// a keyhole is near.
+/// them, to axis angles, actuator lengths and actuator speeds, each sample flagged where a limit is exceeded
+/// or a keyhole is near.
 
 #include <string>
 #include <string_view>
@@ -44,9 +44,10 @@ struct Track {
 /// [rad/s]: the rate of the Earth rotation angle, with which a sidereal source turns about the pole.
 inline constexpr double kEarthRotationRate = 7.292115855306589e-5;
 
-/// Tracks an ICRS source from `start` for `duration` [s] every `step` [s] (the end included when it falls on a
-/// step). Speeds are geometric: the pointing turns about the Earth's axis at kEarthRotationRate (refraction's
-/// change of rate is neglected), so they are exact at the zenith too. Throws InputError for a bad span.
+/// Tracks an ICRS source from `start` for `duration` [s] every `step` [s] (the end included when it falls on
+/// a step). Speeds are geometric: the pointing turns about the Earth's axis at kEarthRotationRate
+/// (refraction's change of rate is neglected), so they are exact at the zenith too. Throws InputError for a
+/// bad span.
 Track track_source(const XyMount& mount, sky::Observer& observer, const sky::Source& source,
                    const sky::UtcInstant& start, double duration, double step);
 

@@ -16,7 +16,8 @@
 /// directions beyond are outside the axes (PointStatus, LimitError), not folded back.
 ///
 /// Everything is computed from the pointing vector: the lengths and all eight partials need only sin and cos
-/// of A and E, square roots and divisions (no inverse trigonometry), which is what makes a full-sky map cheap.
+/// of A and E, square roots and divisions (no inverse trigonometry), which is what makes a full-sky map
+/// cheap.
 
 #include <cmath>
 #include <cstdint>
@@ -39,14 +40,14 @@ struct XyMountDescription {
   TriangleParameters lower;  ///< the x actuator, which sets α [m, rad]
   TriangleParameters upper;  ///< the y actuator, which sets β [m, rad]
   Orientation orientation = Orientation::kEastWest;
-  int alpha_sign = +1;  ///< +1 or −1
-  int beta_sign = +1;   ///< +1 or −1
-  Range x_stroke;       ///< admissible x actuator lengths [m]
-  Range y_stroke;       ///< admissible y actuator lengths [m]
-  double max_speed_x = 0.0;         ///< [m/s]
-  double max_speed_y = 0.0;         ///< [m/s]
-  double elevation_limit = 0.0;     ///< lowest elevation for observing [rad]
-  double keyhole_warning = 0.0;     ///< distance to a keyhole below which a track is flagged [rad]
+  int alpha_sign = +1;           ///< +1 or −1
+  int beta_sign = +1;            ///< +1 or −1
+  Range x_stroke;                ///< admissible x actuator lengths [m]
+  Range y_stroke;                ///< admissible y actuator lengths [m]
+  double max_speed_x = 0.0;      ///< [m/s]
+  double max_speed_y = 0.0;      ///< [m/s]
+  double elevation_limit = 0.0;  ///< lowest elevation for observing [rad]
+  double keyhole_warning = 0.0;  ///< distance to a keyhole below which a track is flagged [rad]
 };
 
 /// Everything at one direction. Angles [rad], lengths [m], partials [rad/rad] and [m/rad].
@@ -56,15 +57,16 @@ struct XyPoint {
   double dalpha_dA = 0.0, dalpha_dE = 0.0, dbeta_dA = 0.0, dbeta_dE = 0.0;
   double dx_dA = 0.0, dx_dE = 0.0, dy_dA = 0.0, dy_dE = 0.0;
   double dx_dalpha = 0.0, dy_dbeta = 0.0;  ///< actuator length per axis angle [m/rad]
-  double keyhole_distance = 0.0;           ///< angle to the nearest keyhole [rad]
+  double cos_beta = 0.0;                   ///< cos β: the radius of the circle α turns the beam on
+  double keyhole_distance = 0.0;           ///< angle to the nearest keyhole [rad] (set only with the angles)
 };
 
 /// Outcome of XyMount::evaluate at one direction.
 enum class PointStatus : std::uint8_t {
   kOk = 0,
-  kKeyhole,        ///< at a keyhole: α and the partials do not exist
-  kOutsideAxisX,   ///< α outside the x triangle's range: no actuator length
-  kOutsideAxisY,   ///< β outside the y triangle's range
+  kKeyhole,       ///< at a keyhole: α and the partials do not exist
+  kOutsideAxisX,  ///< α outside the x triangle's range: no actuator length
+  kOutsideAxisY,  ///< β outside the y triangle's range
 };
 
 class XyMount {
@@ -96,7 +98,8 @@ class XyMount {
 
   /// The unchecked kernel, from sin and cos of A and E. `with_angles` also computes α and β (atan2, asin).
   /// Fills `out` and returns kOk, or returns why it could not.
-  PointStatus evaluate(double sin_A, double cos_A, double sin_E, double cos_E, bool with_angles, XyPoint& out) const {
+  PointStatus evaluate(double sin_A, double cos_A, double sin_E, double cos_E, bool with_angles,
+                       XyPoint& out) const {
     const double nE = cos_E * sin_A, nN = cos_E * cos_A, nU = sin_E;
     const bool ew = d_.orientation == Orientation::kEastWest;
     const double n1 = ew ? nN : nE, n2 = ew ? nE : nN;
@@ -109,9 +112,11 @@ class XyMount {
     const double cb = std::sqrt(cb2);
     const double sa_s = n1 / cb, ca_s = nU / cb;  // sin, cos of the unsigned α
     const double sa = d_.alpha_sign * sa_s, sb = d_.beta_sign * n2;
+    out.cos_beta = cb;
     if (with_angles) {
       out.alpha = std::atan2(sa, ca_s);
       out.beta = std::asin(sb);
+      out.keyhole_distance = std::atan2(cb, std::abs(n2));
     }
     // β = s_b·asin(n₂): ∂β = s_b·∂n₂/cos β.  α = s_a·atan2(n₁, n_U): ∂α = s_a·(n_U·∂n₁ − n₁·∂n_U)/cos² β.
     out.dbeta_dA = d_.beta_sign * dn2_dA / cb;
@@ -124,7 +129,6 @@ class XyMount {
     out.dx_dE = out.dx_dalpha * out.dalpha_dE;
     out.dy_dA = out.dy_dbeta * out.dbeta_dA;
     out.dy_dE = out.dy_dbeta * out.dbeta_dE;
-    out.keyhole_distance = std::atan2(cb, std::abs(n2));
     return PointStatus::kOk;
   }
 
