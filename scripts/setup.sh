@@ -15,6 +15,7 @@ packages=(
   libgsl-dev             # reference root finder for the forward-kinematics benchmark
   liberfa-dev            # astronomy: ICRS to observed az/el (IAU SOFA algorithms)
   gnuplot-nox            # figures (xy figures)
+  fonts-dejavu-core      # the font the figures use
   clang-format
 )
 
