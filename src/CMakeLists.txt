@@ -26,6 +26,7 @@ dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/sites.toml sites)
 add_library(dishmotion
   core/range.cpp
   core/rotation.cpp
+  core/text_file.cpp
   subreflector/pose.cpp
   subreflector/linear_model.cpp
   subreflector/mechanism.cpp

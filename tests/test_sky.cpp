@@ -8,19 +8,13 @@
 #include "dishmotion/presets.hpp"
 #include "dishmotion/sky/observer.hpp"
 #include "dishmotion/xy/track.hpp"
+#include "test_support.hpp"
 
 using namespace dishmotion;
 using namespace dishmotion::sky;
 using units::deg_to_rad;
 
 namespace {
-
-double separation(double a1, double e1, double a2, double e2) {
-  const double x1 = std::cos(e1) * std::sin(a1), y1 = std::cos(e1) * std::cos(a1), z1 = std::sin(e1);
-  const double x2 = std::cos(e2) * std::sin(a2), y2 = std::cos(e2) * std::cos(a2), z2 = std::sin(e2);
-  const double cx = y1 * z2 - z1 * y2, cy = z1 * x2 - x1 * z2, cz = x1 * y2 - y1 * x2;
-  return std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2);
-}
 
 Weather hcro_weather() {
   Weather w;
@@ -65,7 +59,7 @@ TEST(Observer, FastPathAgreesWithAtco13ToBetterThanOneMas) {
       const UtcInstant t = add_seconds(start, k);
       const Observed a = fast.observe(s, t), b = observe_reference(s, site, w, eo, t);
       if (b.elevation < deg_to_rad(-1)) continue;  // ERFA's refraction is meaningless far below the horizon
-      worst = std::max(worst, separation(a.azimuth, a.elevation, b.azimuth, b.elevation));
+      worst = std::max(worst, test::angular_separation(a.azimuth, a.elevation, b.azimuth, b.elevation));
     }
   }
   EXPECT_LT(units::rad_to_mas(worst), 1.0) << "mas";

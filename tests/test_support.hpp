@@ -1,6 +1,7 @@
 #pragma once
 // Shared helpers of the tests: seeded random poses across the virtual-axis ranges.
 
+#include <cmath>
 #include <random>
 
 #include "dishmotion/subreflector/subreflector.hpp"
@@ -29,6 +30,14 @@ inline subreflector::ActuatorVector random_readings(const subreflector::Subrefle
     a[i] = std::uniform_real_distribution<double>(r.lower, r.upper)(rng);
   }
   return a;
+}
+
+/// Angle between two directions given as (azimuth, elevation) [rad], accurate at all separations.
+inline double angular_separation(double a1, double e1, double a2, double e2) {
+  const double x1 = std::cos(e1) * std::sin(a1), y1 = std::cos(e1) * std::cos(a1), z1 = std::sin(e1);
+  const double x2 = std::cos(e2) * std::sin(a2), y2 = std::cos(e2) * std::cos(a2), z2 = std::sin(e2);
+  const double cx = y1 * z2 - z1 * y2, cy = z1 * x2 - x1 * z2, cz = x1 * y2 - y1 * x2;
+  return std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2);
 }
 
 }  // namespace dishmotion::test

@@ -9,6 +9,7 @@
 #include "dishmotion/presets.hpp"
 #include "dishmotion/xy/sky_map.hpp"
 #include "dishmotion/xy/xy_mount.hpp"
+#include "test_support.hpp"
 
 using namespace dishmotion;
 using namespace dishmotion::xy;
@@ -20,14 +21,6 @@ namespace {
 const XyMount& rpa() {
   static const XyMount m = presets::rpa_xy_mount();
   return m;
-}
-
-// Angle between two directions given as (az, el) [rad].
-double separation(double a1, double e1, double a2, double e2) {
-  const double x1 = std::cos(e1) * std::sin(a1), y1 = std::cos(e1) * std::cos(a1), z1 = std::sin(e1);
-  const double x2 = std::cos(e2) * std::sin(a2), y2 = std::cos(e2) * std::cos(a2), z2 = std::sin(e2);
-  const double cx = y1 * z2 - z1 * y2, cy = z1 * x2 - x1 * z2, cz = x1 * y2 - y1 * x2;
-  return std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), x1 * x2 + y1 * y2 + z1 * z2);
 }
 
 XyMount variant(Orientation o, int sa, int sb) {
@@ -97,9 +90,9 @@ TEST(XyMount, RoundTripOverRandomDirectionsAboveTheHorizon) {
       }
       p = m.inverse(A, E);
       const XyMount::Sky s = m.forward(p.x, p.y);
-      worst = std::max(worst, separation(A, E, s.azimuth, s.elevation));
+      worst = std::max(worst, test::angular_separation(A, E, s.azimuth, s.elevation));
       const XyMount::Sky s2 = m.sky_from_axes(p.alpha, p.beta);
-      EXPECT_LT(separation(A, E, s2.azimuth, s2.elevation), 1e-12);
+      EXPECT_LT(test::angular_separation(A, E, s2.azimuth, s2.elevation), 1e-12);
     }
     EXPECT_LT(worst, 1e-9) << "rad";  // through acos of lengths: ~1e-16 / sin(angle + C)
     EXPECT_LT(outside, 20000);

@@ -1,9 +1,8 @@
 #include "dishmotion/config/subreflector_config.hpp"
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
+#include "../core/text_file.hpp"
 #include "dishmotion/core/units.hpp"
 #include "toml_reader.hpp"
 
@@ -226,11 +225,7 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
 }
 
 subreflector::SubreflectorDescription load_subreflector_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(fmt::format("{}: cannot open the configuration file", path), path, 0);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_subreflector(ss.str(), path);
+  return parse_subreflector(dishmotion::detail::read_text_file(path, "configuration file"), path);
 }
 
 }  // namespace dishmotion::config

@@ -1,8 +1,6 @@
 #include "dishmotion/config/xy_config.hpp"
 
-#include <fstream>
-#include <sstream>
-
+#include "../core/text_file.hpp"
 #include "dishmotion/core/units.hpp"
 #include "toml_reader.hpp"
 
@@ -118,11 +116,7 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
 }
 
 xy::XyMountDescription load_xy_mount_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(fmt::format("{}: cannot open the configuration file", path), path, 0);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_xy_mount(ss.str(), path);
+  return parse_xy_mount(dishmotion::detail::read_text_file(path, "configuration file"), path);
 }
 
 std::vector<sky::Site> parse_sites(std::string_view text, std::string_view source) {

@@ -3,9 +3,9 @@
 #include <fmt/format.h>
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
+#include "../core/text_file.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/units.hpp"
 
@@ -157,11 +157,7 @@ std::vector<AzElRow> parse_azel_track(std::string_view text, std::string_view so
 }
 
 std::vector<AzElRow> read_azel_track_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(fmt::format("{}: cannot open the track file", path), path, 0);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_azel_track(ss.str(), path);
+  return parse_azel_track(dishmotion::detail::read_text_file(path, "track file"), path);
 }
 
 Track track_azel(const XyMount& mount, const std::vector<AzElRow>& rows) {
