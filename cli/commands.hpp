@@ -13,6 +13,8 @@ using Action = std::function<int()>;
 void add_subreflector_commands(CLI::App& app, Action& action);
 /// `dishmotion xy inverse|forward|map|figures|track`.
 void add_xy_commands(CLI::App& app, Action& action);
+/// `dishmotion drives report|fit-friction|select|plot`.
+void add_drives_commands(CLI::App& app, Action& action);
 /// The RPA part of `summary`.
 int xy_summary();
 /// `dishmotion summary`: the main job on the built-in presets.

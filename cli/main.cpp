@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   add_summary_command(app, action);
   add_subreflector_commands(app, action);
   add_xy_commands(app, action);
+  add_drives_commands(app, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -22,6 +22,8 @@ dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-subreflector.toml medici
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/examples/hexapod.toml hexapod_example)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/rpa-xy-mount.toml rpa_xy_mount)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/sites.toml sites)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-drives.toml medicina_drives)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/motor-catalog.toml motor_catalog)
 
 add_library(dishmotion
   core/range.cpp
@@ -41,8 +43,16 @@ add_library(dishmotion
   xy/xy_mount.cpp
   xy/sky_map.cpp
   xy/track.cpp
+  drives/friction.cpp
+  drives/drivetrain.cpp
+  drives/cycle.cpp
+  drives/thermal.cpp
+  drives/checks.cpp
+  drives/selection.cpp
+  drives/profile.cpp
   config/subreflector_config.cpp
   config/xy_config.cpp
+  config/drives_config.cpp
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)

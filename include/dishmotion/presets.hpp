@@ -20,6 +20,10 @@ std::string_view hexapod_example_toml();
 std::string_view rpa_xy_mount_toml();
 std::string_view sites_toml();
 
+/// Text of presets/medicina-drives.toml and presets/motor-catalog.toml (both illustrative).
+std::string_view medicina_drives_toml();
+std::string_view motor_catalog_toml();
+
 /// The RPA XY mount, parsed from the built-in preset.
 xy::XyMount rpa_xy_mount();
 /// A built-in site by name ("hcro", "medicina"); throws InputError naming the known ones.

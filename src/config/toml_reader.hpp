@@ -53,6 +53,12 @@ class TableReader {
     if (auto v = optional_number(key)) return *v;
     missing(key, "a number");
   }
+  std::optional<bool> optional_bool(std::string_view key) {
+    const toml::node* n = node(key);
+    if (!n) return std::nullopt;
+    if (!n->is_boolean()) fail_at(*n, fmt::format("'{}' must be true or false", where(key)));
+    return *n->value<bool>();
+  }
   std::optional<std::string> optional_string(std::string_view key) {
     const toml::node* n = node(key);
     if (!n) return std::nullopt;

@@ -11,6 +11,8 @@ extern const std::string_view medicina_subreflector;
 extern const std::string_view hexapod_example;
 extern const std::string_view rpa_xy_mount;
 extern const std::string_view sites;
+extern const std::string_view medicina_drives;
+extern const std::string_view motor_catalog;
 }  // namespace dishmotion::presets::embedded
 
 namespace dishmotion::presets {
@@ -20,6 +22,8 @@ std::string_view hexapod_example_toml() { return embedded::hexapod_example; }
 
 std::string_view rpa_xy_mount_toml() { return embedded::rpa_xy_mount; }
 std::string_view sites_toml() { return embedded::sites; }
+std::string_view medicina_drives_toml() { return embedded::medicina_drives; }
+std::string_view motor_catalog_toml() { return embedded::motor_catalog; }
 
 xy::XyMount rpa_xy_mount() {
   return xy::XyMount(config::parse_xy_mount(rpa_xy_mount_toml(), "preset:rpa-xy-mount.toml"));

@@ -1,0 +1,84 @@
+#include "dishmotion/drives/drivetrain.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/core/range.hpp"
+
+namespace dishmotion::drives {
+namespace {
+
+void positive(const std::string& who, const char* field, double v) {
+  require_finite(who + " " + field, v);
+  if (!(v > 0)) throw InputError(fmt::format("{}: {} = {}: must be > 0", who, field, v));
+}
+void non_negative(const std::string& who, const char* field, double v) {
+  require_finite(who + " " + field, v);
+  if (v < 0) throw InputError(fmt::format("{}: {} = {}: must not be negative", who, field, v));
+}
+void efficiency(const std::string& who, const char* field, double v) {
+  require_finite(who + " " + field, v);
+  if (!(v > 0 && v <= 1)) throw InputError(fmt::format("{}: {} = {}: an efficiency lies in (0, 1]", who, field, v));
+}
+
+}  // namespace
+
+double transmission(const Actuator& a) { return a.screw.lead / (2.0 * 3.141592653589793 * a.reducer.ratio); }
+
+void validate(const Motor& m) {
+  const std::string who = "motor '" + m.name + "'";
+  positive(who, "torque constant", m.torque_constant);
+  positive(who, "back-EMF constant", m.back_emf_constant);
+  positive(who, "resistance", m.resistance);
+  non_negative(who, "inductance", m.inductance);
+  positive(who, "rotor inertia", m.rotor_inertia);
+  positive(who, "continuous torque", m.continuous_torque);
+  positive(who, "peak torque", m.peak_torque);
+  positive(who, "continuous current", m.continuous_current);
+  positive(who, "peak current", m.peak_current);
+  positive(who, "maximum speed", m.max_speed);
+  positive(who, "rated temperature rise", m.rated_temperature_rise);
+  positive(who, "rated ambient", m.rated_ambient);
+  positive(who, "thermal time constant", m.thermal_time_constant);
+  positive(who, "maximum winding temperature", m.max_winding_temperature);
+  if (m.peak_torque < m.continuous_torque)
+    throw InputError(fmt::format("{}: peak torque {} N·m is below the continuous torque {} N·m", who, m.peak_torque,
+                                 m.continuous_torque));
+}
+
+void validate(const Actuator& a) {
+  validate(a.motor);
+  const std::string who = "actuator '" + a.name + "'";
+  positive(who, "reducer ratio", a.reducer.ratio);
+  efficiency(who, "reducer efficiency", a.reducer.efficiency);
+  require_finite(who + " reducer reverse efficiency", a.reducer.reverse_efficiency);
+  if (a.reducer.reverse_efficiency > 1)
+    throw InputError(fmt::format("{}: reducer reverse efficiency = {}: above one", who, a.reducer.reverse_efficiency));
+  if (a.reducer.self_locking != (a.reducer.reverse_efficiency <= 0))
+    throw InputError(fmt::format("{}: self_locking = {} contradicts the reverse efficiency {} (a self-locking gear "
+                                 "has a reverse efficiency <= 0)",
+                                 who, a.reducer.self_locking, a.reducer.reverse_efficiency));
+  non_negative(who, "reducer inertia", a.reducer.inertia);
+  positive(who, "screw lead", a.screw.lead);
+  efficiency(who, "screw efficiency", a.screw.efficiency);
+  non_negative(who, "screw inertia", a.screw.inertia);
+  non_negative(who, "moving mass", a.load.mass);
+  require_finite(who + " external force", a.load.external_force);
+  require_finite(who + " gravity_sin", a.load.gravity_sin);
+  require_finite(who + " gravity_cos", a.load.gravity_cos);
+  positive(who, "drive peak current", a.drive.peak_current);
+  positive(who, "drive bus voltage", a.drive.bus_voltage);
+  non_negative(who, "limit switch gap", a.limits.gap);
+  non_negative(who, "reaction time", a.limits.reaction_time);
+  non_negative(who, "friction c0", a.friction.c0);
+  non_negative(who, "friction c1", a.friction.c1);
+  non_negative(who, "friction c2", a.friction.c2);
+  positive(who, "friction reference temperature", a.friction.reference_temperature);
+  non_negative(who, "viscosity exponent", a.friction_model.viscosity_exponent);
+  non_negative(who, "encoder counts", a.encoder_counts);
+  positive(who, "maximum inertia ratio", a.max_inertia_ratio);
+}
+
+}  // namespace dishmotion::drives
