@@ -27,11 +27,13 @@ using units::celsius_to_kelvin;
 using units::kelvin_to_celsius;
 
 config::DriveSet load_set(const std::string& path) {
-  if (path.empty()) return config::parse_drives(presets::medicina_drives_toml(), "preset:medicina-drives.toml");
+  if (path.empty())
+    return config::parse_drives(presets::medicina_drives_toml(), "preset:medicina-drives.toml");
   return config::load_drives_file(path);
 }
 std::vector<drives::Motor> load_catalog(const std::string& path) {
-  if (path.empty()) return config::parse_motor_catalog(presets::motor_catalog_toml(), "preset:motor-catalog.toml");
+  if (path.empty())
+    return config::parse_motor_catalog(presets::motor_catalog_toml(), "preset:motor-catalog.toml");
   return config::load_motor_catalog_file(path);
 }
 const config::DriveActuator& find(const config::DriveSet& s, const std::string& name) {
@@ -61,9 +63,11 @@ std::vector<double> ambients(const std::string& spec) {
   if (c1 == std::string::npos) return {celsius_to_kelvin(num(spec))};
   const auto c2 = spec.find(':', c1 + 1);
   if (c2 == std::string::npos) throw InputError(fmt::format("--ambient-c '{}': FROM:TO:STEP", spec));
-  const double from = num(spec.substr(0, c1)), to = num(spec.substr(c1 + 1, c2 - c1 - 1)), step = num(spec.substr(c2 + 1));
+  const double from = num(spec.substr(0, c1)), to = num(spec.substr(c1 + 1, c2 - c1 - 1)),
+               step = num(spec.substr(c2 + 1));
   if (!(step > 0) || to < from || (to - from) / step > 1000)
-    throw InputError(fmt::format("--ambient-c '{}': needs FROM <= TO and a positive STEP (at most 1000 values)", spec));
+    throw InputError(
+        fmt::format("--ambient-c '{}': needs FROM <= TO and a positive STEP (at most 1000 values)", spec));
   std::vector<double> out;
   for (double t = from; t <= to + 1e-9; t += step) out.push_back(celsius_to_kelvin(t));
   return out;
@@ -110,7 +114,8 @@ ordered_json report_json(const drives::ActuatorReport& r) {
   j["checks"] = checks;
   j["rms_torque_nm"] = r.rms_torque;
   j["max_temperature_c"] = kelvin_to_celsius(r.max_temperature);
-  j["overload_time_s"] = std::isfinite(r.overload_time) ? ordered_json(r.overload_time) : ordered_json(nullptr);
+  j["overload_time_s"] =
+      std::isfinite(r.overload_time) ? ordered_json(r.overload_time) : ordered_json(nullptr);
   j["supply_voltage_v"] = r.supply_voltage;
   j["move_time_s"] = r.move_time;
   j["linear_resolution_um"] = r.linear_resolution * 1e6;
@@ -133,22 +138,27 @@ int run_report(const std::string& config, const std::string& ambient, bool json,
         continue;
       }
       if (markdown) {
-        fmt::print("\n### {} ({}, {}): {}\n\n| check | value | limit | unit | margin | |\n|---|---:|---:|---|---:|---|\n",
-                   r.actuator, r.motor, drives::duty_name(r.duty), r.pass ? "passes" : "FAILS: " + std::string(r.first_failure));
+        fmt::print(
+            "\n### {} ({}, {}): {}\n\n| check | value | limit | unit | margin | "
+            "|\n|---|---:|---:|---|---:|---|\n",
+            r.actuator, r.motor, drives::duty_name(r.duty),
+            r.pass ? "passes" : "FAILS: " + std::string(r.first_failure));
         for (const auto& c : r.checks)
-          fmt::print("| {} | {:.4g} | {:.4g} | {} | {:+.0f} % | {} |\n", c.name, shown(c), shown_limit(c), shown_unit(c),
-                     100 * c.margin, c.pass ? "ok" : "**fail**");
+          fmt::print("| {} | {:.4g} | {:.4g} | {} | {:+.0f} % | {} |\n", c.name, shown(c), shown_limit(c),
+                     shown_unit(c), 100 * c.margin, c.pass ? "ok" : "**fail**");
       } else {
         fmt::print("{:<4} {:<12} {}  {}\n", r.actuator, r.motor, drives::duty_name(r.duty),
                    r.pass ? "passes" : "FAILS (" + std::string(r.first_failure) + ")");
         for (const auto& c : r.checks)
-          fmt::print("     {:<24} {:>10.4g} {:<4} limit {:>10.4g}  margin {:>+6.0f} %  {}\n", c.name, shown(c),
-                     shown_unit(c), shown_limit(c), 100 * c.margin, c.pass ? "ok" : "FAIL");
-        fmt::print("     supply voltage {:.1f} V of {:.0f} V; move {:.2f} s; overload time at this rms {}; "
-                   "resolution {:.3f} µm/count\n",
-                   r.supply_voltage, r.bus_voltage, r.move_time,
-                   std::isfinite(r.overload_time) ? fmt::format("{:.0f} s", r.overload_time) : std::string("unlimited"),
-                   r.linear_resolution * 1e6);
+          fmt::print("     {:<24} {:>10.4g} {:<4} limit {:>10.4g}  margin {:>+6.0f} %  {}\n", c.name,
+                     shown(c), shown_unit(c), shown_limit(c), 100 * c.margin, c.pass ? "ok" : "FAIL");
+        fmt::print(
+            "     supply voltage {:.1f} V of {:.0f} V; move {:.2f} s; overload time at this rms {}; "
+            "resolution {:.3f} µm/count\n",
+            r.supply_voltage, r.bus_voltage, r.move_time,
+            std::isfinite(r.overload_time) ? fmt::format("{:.0f} s", r.overload_time)
+                                           : std::string("unlimited"),
+            r.linear_resolution * 1e6);
       }
     }
   }
@@ -164,7 +174,9 @@ int run_fit(const std::string& csv, double oil_c, const std::string& config, con
   const double k_t = kt ? *kt : da.actuator.motor.torque_constant;
   const drives::FrictionFit fit = drives::fit_friction(samples, k_t, celsius_to_kelvin(oil_c));
   constexpr double krpm = 1000.0 * 2 * units::kPi / 60.0;
-  auto at = [&](double c) { return drives::at_temperature(fit.friction, da.actuator.friction_model, celsius_to_kelvin(c)); };
+  auto at = [&](double c) {
+    return drives::at_temperature(fit.friction, da.actuator.friction_model, celsius_to_kelvin(c));
+  };
   if (json) {
     ordered_json j;
     j["c0_nm"] = fit.friction.c0;
@@ -185,8 +197,10 @@ int run_fit(const std::string& csv, double oil_c, const std::string& config, con
              fit.friction.c1 * krpm, fit.friction.c2 * krpm * krpm);
   fmt::print("  rms residual {:.3g} N·m, max {:.3g} N·m, R² {:.6f}, condition {:.3g}\n", fit.rms_residual,
              fit.max_residual, fit.r_squared, fit.condition);
-  fmt::print("  with {}'s viscosity law (exponent {}), at 3000 rpm:", actuator, da.actuator.friction_model.viscosity_exponent);
-  for (double c : {40.0, 20.0, 0.0, -10.0}) fmt::print("  {:g} °C {:.3g} N·m", c, at(c).torque(3000 * 2 * units::kPi / 60));
+  fmt::print("  with {}'s viscosity law (exponent {}), at 3000 rpm:", actuator,
+             da.actuator.friction_model.viscosity_exponent);
+  for (double c : {40.0, 20.0, 0.0, -10.0})
+    fmt::print("  {:g} °C {:.3g} N·m", c, at(c).torque(3000 * 2 * units::kPi / 60));
   fmt::print("\n");
   return kOk;
 }
@@ -212,46 +226,51 @@ int run_select(const std::string& catalog_path, const std::string& config, const
                           {"rms_margin", c.rms_margin},
                           {"max_temperature_c", kelvin_to_celsius(c.temperature)}});
         for (const auto& r : s.failing)
-          fail.push_back({{"motor", catalog[static_cast<std::size_t>(r.index)].name},
-                          {"failed_check", std::string(r.failed_check)},
-                          {"margin", std::isfinite(r.margin) ? ordered_json(r.margin) : ordered_json(nullptr)}});
+          fail.push_back(
+              {{"motor", catalog[static_cast<std::size_t>(r.index)].name},
+               {"failed_check", std::string(r.failed_check)},
+               {"margin", std::isfinite(r.margin) ? ordered_json(r.margin) : ordered_json(nullptr)}});
         j["passing"] = pass;
         j["failing"] = fail;
         all.push_back(j);
         continue;
       }
-      fmt::print("{} ({}) at {:g} °C: {} of {} motors pass", da.actuator.name, drives::duty_name(da.cycle.duty),
-                 kelvin_to_celsius(t), s.passing.size(), catalog.size());
+      fmt::print("{} ({}) at {:g} °C: {} of {} motors pass", da.actuator.name,
+                 drives::duty_name(da.cycle.duty), kelvin_to_celsius(t), s.passing.size(), catalog.size());
       if (!s.passing.empty()) {
         const auto& best = s.passing.front();
-        fmt::print("; smallest: {} ({} N·m continuous, reaches {:.0f} °C)", catalog[static_cast<std::size_t>(best.index)].name,
-                   best.continuous_torque, kelvin_to_celsius(best.temperature));
+        fmt::print("; smallest: {} ({} N·m continuous, reaches {:.0f} °C)",
+                   catalog[static_cast<std::size_t>(best.index)].name, best.continuous_torque,
+                   kelvin_to_celsius(best.temperature));
       }
       fmt::print("\n");
       for (const auto& c : s.passing)
-        fmt::print("    pass  {:<14} rms margin {:+.0f} %\n", catalog[static_cast<std::size_t>(c.index)].name, 100 * c.rms_margin);
+        fmt::print("    pass  {:<14} rms margin {:+.0f} %\n", catalog[static_cast<std::size_t>(c.index)].name,
+                   100 * c.rms_margin);
       for (const auto& r : s.failing)
-        fmt::print("    fail  {:<14} {} ({:+.0f} %)\n", catalog[static_cast<std::size_t>(r.index)].name, r.failed_check,
-                   100 * r.margin);
+        fmt::print("    fail  {:<14} {} ({:+.0f} %)\n", catalog[static_cast<std::size_t>(r.index)].name,
+                   r.failed_check, 100 * r.margin);
     }
   }
   if (json) fmt::print("{}\n", all.dump(2));
   return kOk;
 }
 
-int run_plot(const std::string& config, const std::string& actuator, const std::string& ambient, const std::string& dir) {
+int run_plot(const std::string& config, const std::string& actuator, const std::string& ambient,
+             const std::string& dir) {
   const config::DriveSet set = load_set(config);
   const config::DriveActuator& da = find(set, actuator);
   const double t = ambients(ambient).front();
-  const drives::Profile p = drives::cycle_profile(da.actuator, da.cycle, t, 0.005, 4 * da.actuator.motor.thermal_time_constant);
+  const drives::Profile p =
+      drives::cycle_profile(da.actuator, da.cycle, t, 0.005, 4 * da.actuator.motor.thermal_time_constant);
   namespace fs = std::filesystem;
   fs::create_directories(dir);
   {
     std::ofstream f(fs::path(dir) / "cycle.csv");
     f << "time_s,position_mm,motor_speed_rpm,torque_nm,current_a\n";
     for (const auto& s : p.cycle)
-      f << s.time << ',' << units::m_to_mm(s.position) << ',' << s.motor_speed * 60 / (2 * units::kPi) << ',' << s.torque
-        << ',' << s.current << '\n';
+      f << s.time << ',' << units::m_to_mm(s.position) << ',' << s.motor_speed * 60 / (2 * units::kPi) << ','
+        << s.torque << ',' << s.current << '\n';
   }
   {
     std::ofstream f(fs::path(dir) / "temperature.csv");
@@ -259,7 +278,8 @@ int run_plot(const std::string& config, const std::string& actuator, const std::
     for (const auto& s : p.thermal) f << s.time / 60.0 << ',' << kelvin_to_celsius(s.temperature) << '\n';
   }
   const auto& m = da.actuator.motor;
-  const std::string script = fmt::format(R"(# Generated by dishmotion drives plot; data in cycle.csv and temperature.csv.
+  const std::string script =
+      fmt::format(R"(# Generated by dishmotion drives plot; data in cycle.csv and temperature.csv.
 set datafile separator ','
 set terminal pngcairo size 1300,900 font 'DejaVu Sans,11'
 set output 'drive_{0}.png'
@@ -281,30 +301,50 @@ set ylabel 'temperature [°C]'
 plot 'temperature.csv' every ::1 using 1:2 with lines lw 2 notitle, {6} with lines dt 2 lc rgb 'red' notitle
 unset multiplot
 )",
-                                         actuator, m.name, drives::duty_name(da.cycle.duty), kelvin_to_celsius(t),
-                                         m.continuous_torque, m.peak_torque, kelvin_to_celsius(m.max_winding_temperature));
+                  actuator, m.name, drives::duty_name(da.cycle.duty), kelvin_to_celsius(t),
+                  m.continuous_torque, m.peak_torque, kelvin_to_celsius(m.max_winding_temperature));
   {
     std::ofstream f(fs::path(dir) / "drive.gp");
     f << script;
   }
   if (std::system(fmt::format("cd '{}' && gnuplot drive.gp", dir).c_str()) != 0)
-    throw InputError(fmt::format("gnuplot failed on {}/drive.gp (scripts/setup.sh installs gnuplot-nox)", dir));
-  fmt::print("wrote {}/drive_{}.png with its data cycle.csv, temperature.csv and the script drive.gp\n", dir, actuator);
+    throw InputError(
+        fmt::format("gnuplot failed on {}/drive.gp (scripts/setup.sh installs gnuplot-nox)", dir));
+  fmt::print("wrote {}/drive_{}.png with its data cycle.csv, temperature.csv and the script drive.gp\n", dir,
+             actuator);
   return kOk;
 }
 
 }  // namespace
 
+int drives_summary() {
+  const config::DriveSet set = load_set("");
+  fmt::print("{}: the ten checks at 20 °C and on a winter day (-10 °C)\n", set.name);
+  for (const auto& da : set.actuators) {
+    const drives::ActuatorReport warm = drives::verify(da.actuator, da.cycle, celsius_to_kelvin(20));
+    const drives::ActuatorReport cold = drives::verify(da.actuator, da.cycle, celsius_to_kelvin(-10));
+    fmt::print("  {:<3} {}  20 °C: {:<32} -10 °C: {}\n", da.actuator.name, drives::duty_name(da.cycle.duty),
+               warm.pass ? "passes" : "fails (" + std::string(warm.first_failure) + ")",
+               cold.pass ? "passes" : "fails (" + std::string(cold.first_failure) + ")");
+  }
+  return kOk;
+}
+
 void add_drives_commands(CLI::App& app, Action& action) {
-  CLI::App* sub = app.add_subcommand("drives", "Drive sizing and verification: the report's ten checks per actuator");
+  CLI::App* sub =
+      app.add_subcommand("drives", "Drive sizing and verification: the report's ten checks per actuator");
   sub->require_subcommand(1);
   {
     auto config = std::make_shared<std::string>(), ambient = std::make_shared<std::string>("20");
     auto json = std::make_shared<bool>(false), md = std::make_shared<bool>(false);
-    CLI::App* c = sub->add_subcommand("report", "The ten checks for every actuator (illustrative Medicina preset)");
-    c->add_option("--config", *config, "drives configuration (TOML; default: the built-in Medicina preset)")->check(CLI::ExistingFile);
-    c->add_option("--ambient-c", *ambient, "ambient (and oil) temperature [°C], or FROM:TO:STEP")->capture_default_str();
-    auto* j = c->add_flag("--json", *json, "print JSON: per actuator, checks with name, value, limit, unit, margin, pass");
+    CLI::App* c =
+        sub->add_subcommand("report", "The ten checks for every actuator (illustrative Medicina preset)");
+    c->add_option("--config", *config, "drives configuration (TOML; default: the built-in Medicina preset)")
+        ->check(CLI::ExistingFile);
+    c->add_option("--ambient-c", *ambient, "ambient (and oil) temperature [°C], or FROM:TO:STEP")
+        ->capture_default_str();
+    auto* j = c->add_flag("--json", *json,
+                          "print JSON: per actuator, checks with name, value, limit, unit, margin, pass");
     auto* m = c->add_flag("--markdown", *md, "print Markdown tables");
     j->excludes(m);
     c->callback([=, &action] { action = [=] { return run_report(*config, *ambient, *json, *md); }; });
@@ -315,36 +355,50 @@ void add_drives_commands(CLI::App& app, Action& action) {
     auto oil = std::make_shared<double>(20.0);
     auto kt = std::make_shared<std::optional<double>>();
     auto json = std::make_shared<bool>(false);
-    CLI::App* c = sub->add_subcommand("fit-friction", "Fit T_v = c0 + c1·n + c2·n² to measured (speed, current) rows");
-    c->add_option("--csv", *csv, "rows 'speed_rpm,current_a' (header and # comments allowed)")->required()->check(CLI::ExistingFile);
-    c->add_option("--oil-temperature-c", *oil, "oil temperature of the measurement [°C]")->capture_default_str();
-    c->add_option("--actuator", *actuator, "actuator whose K_t and viscosity law apply")->capture_default_str();
+    CLI::App* c =
+        sub->add_subcommand("fit-friction", "Fit T_v = c0 + c1·n + c2·n² to measured (speed, current) rows");
+    c->add_option("--csv", *csv, "rows 'speed_rpm,current_a' (header and # comments allowed)")
+        ->required()
+        ->check(CLI::ExistingFile);
+    c->add_option("--oil-temperature-c", *oil, "oil temperature of the measurement [°C]")
+        ->capture_default_str();
+    c->add_option("--actuator", *actuator, "actuator whose K_t and viscosity law apply")
+        ->capture_default_str();
     c->add_option("--torque-constant-nm-per-a", *kt, "K_t [N·m/A] (default: the actuator's motor)");
-    c->add_option("--config", *config, "drives configuration (default: the built-in preset)")->check(CLI::ExistingFile);
+    c->add_option("--config", *config, "drives configuration (default: the built-in preset)")
+        ->check(CLI::ExistingFile);
     c->add_flag("--json", *json, "print JSON");
-    c->callback([=, &action] { action = [=] { return run_fit(*csv, *oil, *config, *actuator, *kt, *json); }; });
+    c->callback(
+        [=, &action] { action = [=] { return run_fit(*csv, *oil, *config, *actuator, *kt, *json); }; });
   }
   {
     auto catalog = std::make_shared<std::string>(), config = std::make_shared<std::string>();
     auto actuator = std::make_shared<std::string>(), ambient = std::make_shared<std::string>("20");
     auto json = std::make_shared<bool>(false);
     CLI::App* c = sub->add_subcommand("select", "Run the checks over every motor of a catalogue");
-    c->add_option("--catalog", *catalog, "motor catalogue (TOML; default: the built-in example of fictitious motors)")
+    c->add_option("--catalog", *catalog,
+                  "motor catalogue (TOML; default: the built-in example of fictitious motors)")
         ->check(CLI::ExistingFile);
     c->add_option("--actuator", *actuator, "only this actuator (default: all)");
-    c->add_option("--ambient-c", *ambient, "ambient temperature [°C], or FROM:TO:STEP")->capture_default_str();
-    c->add_option("--config", *config, "drives configuration (default: the built-in preset)")->check(CLI::ExistingFile);
-    c->add_flag("--json", *json, "print JSON: passing motors ranked, failing ones with the check that failed");
-    c->callback([=, &action] { action = [=] { return run_select(*catalog, *config, *actuator, *ambient, *json); }; });
+    c->add_option("--ambient-c", *ambient, "ambient temperature [°C], or FROM:TO:STEP")
+        ->capture_default_str();
+    c->add_option("--config", *config, "drives configuration (default: the built-in preset)")
+        ->check(CLI::ExistingFile);
+    c->add_flag("--json", *json,
+                "print JSON: passing motors ranked, failing ones with the check that failed");
+    c->callback(
+        [=, &action] { action = [=] { return run_select(*catalog, *config, *actuator, *ambient, *json); }; });
   }
   {
     auto config = std::make_shared<std::string>(), actuator = std::make_shared<std::string>();
     auto out = std::make_shared<std::string>(), ambient = std::make_shared<std::string>("20");
-    CLI::App* c = sub->add_subcommand("plot", "Torque, speed, current and temperature over the cycle (gnuplot)");
+    CLI::App* c =
+        sub->add_subcommand("plot", "Torque, speed, current and temperature over the cycle (gnuplot)");
     c->add_option("--actuator", *actuator, "actuator")->required();
     c->add_option("--out", *out, "folder for the PNG, its CSV data and the gnuplot script")->required();
     c->add_option("--ambient-c", *ambient, "ambient temperature [°C]")->capture_default_str();
-    c->add_option("--config", *config, "drives configuration (default: the built-in preset)")->check(CLI::ExistingFile);
+    c->add_option("--config", *config, "drives configuration (default: the built-in preset)")
+        ->check(CLI::ExistingFile);
     c->callback([=, &action] { action = [=] { return run_plot(*config, *actuator, *ambient, *out); }; });
   }
 }

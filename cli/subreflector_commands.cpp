@@ -461,7 +461,10 @@ void add_summary_command(CLI::App& app, Action& action) {
       const int rc2 = run_errors(*config, false);
       if (rc2 != kOk) return rc2;
       fmt::print("\n");
-      return xy_summary();
+      const int rc3 = xy_summary();
+      if (rc3 != kOk) return rc3;
+      fmt::print("\n");
+      return drives_summary();
     };
   });
 }

@@ -234,3 +234,47 @@ TEST(CliXy, Figures) {
     EXPECT_GT(in.tellg(), 1000) << f;
   }
 }
+
+TEST(CliDrives, ReportJson) {
+  const auto j = json_of(run("drives report --json"));
+  ASSERT_EQ(j.size(), 7u);
+  for (const auto& a : j) {
+    ASSERT_EQ(a["checks"].size(), 10u);
+    for (const auto& c : a["checks"])
+      for (const char* k : {"name", "value", "limit", "unit", "margin", "pass"}) EXPECT_TRUE(c.contains(k)) << k;
+  }
+  EXPECT_EQ(j[0]["checks"][6]["name"], "rms_torque");
+  const auto sweep = json_of(run("drives report --json --ambient-c -10:40:10"));
+  EXPECT_EQ(sweep.size(), 7u * 6u);
+  const CliRun md = run("drives report --markdown --ambient-c 0");
+  EXPECT_EQ(md.code, 0);
+  EXPECT_NE(md.out.find("| check | value | limit |"), std::string::npos);
+  EXPECT_EQ(run("drives report --ambient-c warm").code, 2);
+  EXPECT_EQ(run("drives report --json --markdown").code, 2);
+}
+
+TEST(CliDrives, FitSelectPlot) {
+  const std::string csv = testing::TempDir() + "/friction.csv";
+  {
+    std::ofstream f(csv);
+    f << "speed_rpm,current_a\n";
+    for (int n = 200; n <= 3600; n += 200) {
+      const double w = n * 2 * 3.141592653589793 / 60, t = 0.05 + 7e-4 * w + 1.8e-6 * w * w;
+      f << n << ',' << t / 0.35 << '\n';
+    }
+  }
+  const auto fit = json_of(run("drives fit-friction --csv " + csv + " --torque-constant-nm-per-a 0.35 --json"));
+  EXPECT_NEAR(fit["c0_nm"].get<double>(), 0.05, 1e-5);  // the CSV holds 6 significant figures
+  EXPECT_NEAR(fit["c1_nm_per_krpm"].get<double>(), 7e-4 * 104.71975511965977, 1e-5);
+  const auto sel = json_of(run("drives select --actuator Z1 --json"));
+  ASSERT_EQ(sel.size(), 1u);
+  EXPECT_GT(sel[0]["passing"].size(), 0u);
+  EXPECT_TRUE(sel[0]["failing"][0].contains("failed_check"));
+  EXPECT_EQ(run("drives select --actuator Q9").code, 0);  // no such actuator: nothing selected
+  const std::string dir = testing::TempDir() + "/drive-plot";
+  const CliRun p = run("drives plot --actuator Y --out " + dir);
+  ASSERT_EQ(p.code, 0) << p.out;
+  std::ifstream png(dir + "/drive_Y.png", std::ios::binary);
+  EXPECT_TRUE(png.good());
+  EXPECT_EQ(run("drives plot --actuator Q9 --out " + dir).code, 2);
+}

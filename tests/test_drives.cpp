@@ -93,7 +93,8 @@ TEST(Drives, TheTenChecksAgainstHandComputations) {
   // 9. Braking: T_b = min(0.5·10, 6) = 5 N·m, plus friction 0.05, plus the assisting load 0.007162:
   //    d = v·t_r + k·J·ω²/(2·T) = 0.014·0.01 + 3.978874e-5·2.0129157e-4·351.858²/(2·5.057162)
   //      = 0.00014 + 9.80e-8 m. Voltage 0.5·351.858 + 2·0.782742 = 177.49 V.
-  EXPECT_NEAR(check(r, "braking_distance").value, 0.00014 + k * 2.0129157e-4 * 351.858 * 351.858 / (2 * 5.057162), 1e-9);
+  EXPECT_NEAR(check(r, "braking_distance").value,
+              0.00014 + k * 2.0129157e-4 * 351.858 * 351.858 / (2 * 5.057162), 1e-9);
   EXPECT_NEAR(r.supply_voltage, 177.495, 1e-2);
   // 10. Temperature: 20 °C + 100·(0.125260/2)² = 293.15 + 0.392252 K.
   EXPECT_NEAR(check(r, "max_temperature").value, 293.15 + 0.392252, 1e-3);
@@ -192,7 +193,8 @@ TEST(Drives, OverhaulingLoadWithAndWithoutSelfLocking) {
   free.reducer.self_locking = false;
   const MotionCycle c = hand_cycle();
   const ActuatorReport rl = verify(locked, c, 293.15), rf = verify(free, c, 293.15);
-  EXPECT_GE(rl.load_torque_assisting, 0.0) << "the motor must drive the load down through a self-locking gear";
+  EXPECT_GE(rl.load_torque_assisting, 0.0)
+      << "the motor must drive the load down through a self-locking gear";
   EXPECT_LT(rf.load_torque_assisting, 0.0) << "the load drives the motor";
   // The overhauling load lengthens the braking; the self-locking gear helps it.
   EXPECT_GT(rf.braking_distance, rl.braking_distance);
@@ -237,7 +239,8 @@ TEST(Drives, CatalogueConstantsAreConsistent) {
   EXPECT_GE(catalog.size(), 20u);
   for (const Motor& m : catalog) {
     EXPECT_NEAR(m.torque_constant, m.back_emf_constant, 1e-12) << m.name;  // the K_t = K_e convention
-    EXPECT_NEAR(m.torque_constant * m.continuous_current, m.continuous_torque, 0.01 * m.continuous_torque) << m.name;
+    EXPECT_NEAR(m.torque_constant * m.continuous_current, m.continuous_torque, 0.01 * m.continuous_torque)
+        << m.name;
     EXPECT_NEAR(m.torque_constant * m.peak_current, m.peak_torque, 0.01 * m.peak_torque) << m.name;
   }
 }

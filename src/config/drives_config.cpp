@@ -51,10 +51,10 @@ drives::Motor motor_of(TableReader& r) {
   m.rated_ambient = units::celsius_to_kelvin(r.number("rated_ambient_c"));
   m.thermal_time_constant = r.number("thermal_time_constant_min") * 60.0;
   m.max_winding_temperature = units::celsius_to_kelvin(r.number("max_winding_temperature_c"));
-  r.finish({"name", "torque_constant_nm_per_a", "back_emf_constant_v_s_per_rad", "resistance_ohm", "inductance_mh",
-            "rotor_inertia_kg_cm2", "continuous_torque_nm", "peak_torque_nm", "continuous_current_a",
-            "peak_current_a", "max_speed_rpm", "rated_temperature_rise_k", "rated_ambient_c",
-            "thermal_time_constant_min", "max_winding_temperature_c"});
+  r.finish({"name", "torque_constant_nm_per_a", "back_emf_constant_v_s_per_rad", "resistance_ohm",
+            "inductance_mh", "rotor_inertia_kg_cm2", "continuous_torque_nm", "peak_torque_nm",
+            "continuous_current_a", "peak_current_a", "max_speed_rpm", "rated_temperature_rise_k",
+            "rated_ambient_c", "thermal_time_constant_min", "max_winding_temperature_c"});
   at_line(r, [&] { drives::validate(m); });
   return m;
 }
@@ -74,7 +74,8 @@ drives::ReducerKind kind_of(TableReader& r) {
   if (k == "worm") return drives::ReducerKind::kWormGear;
   if (k == "epicyclic") return drives::ReducerKind::kEpicyclic;
   if (k == "spur") return drives::ReducerKind::kSpur;
-  r.fail_at(*n, fmt::format("'{}' = \"{}\": must be \"worm\", \"epicyclic\" or \"spur\"", r.where("kind"), k));
+  r.fail_at(*n,
+            fmt::format("'{}' = \"{}\": must be \"worm\", \"epicyclic\" or \"spur\"", r.where("kind"), k));
 }
 
 DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
@@ -126,7 +127,8 @@ DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
     const toml::node* en = l.node("elevation_range_deg");
     const auto e = l.numbers("elevation_range_deg", 2);
     if (!(e[0] <= e[1] && e[0] >= 0 && e[1] <= 90))
-      l.fail_at(*en, fmt::format("'{}' must be [lower, upper] within [0, 90]", l.where("elevation_range_deg")));
+      l.fail_at(*en,
+                fmt::format("'{}' must be [lower, upper] within [0, 90]", l.where("elevation_range_deg")));
     a.load.elevation_min = units::deg_to_rad(e[0]);
     a.load.elevation_max = units::deg_to_rad(e[1]);
     l.finish({"mass_kg", "external_force_n", "gravity_sin", "gravity_cos", "elevation_range_deg"});
@@ -174,8 +176,8 @@ DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
     f.finish({"c0_nm", "c1_nm_per_krpm", "c2_nm_per_krpm2", "oil_temperature_c", "viscosity_mm2_s_at_c",
               "viscosity_exponent"});
   }
-  r.finish({"name", "description", "encoder_counts_per_rev", "max_inertia_ratio", "cycle", "motor", "reducer", "screw",
-            "load", "drive", "limits", "friction"});
+  r.finish({"name", "description", "encoder_counts_per_rev", "max_inertia_ratio", "cycle", "motor", "reducer",
+            "screw", "load", "drive", "limits", "friction"});
   at_line(r, [&] { drives::validate(a); });
   return out;
 }

@@ -14,7 +14,9 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // The largest |F(E)| of F(E) = F_ext + m·g·(s·sin E + c·cos E) over [E_min, E_max].
 double worst_load_force(const Load& l) {
-  auto f = [&](double e) { return l.external_force + l.mass * kG * (l.gravity_sin * std::sin(e) + l.gravity_cos * std::cos(e)); };
+  auto f = [&](double e) {
+    return l.external_force + l.mass * kG * (l.gravity_sin * std::sin(e) + l.gravity_cos * std::cos(e));
+  };
   double worst = std::max(std::abs(f(l.elevation_min)), std::abs(f(l.elevation_max)));
   const double e_star = std::atan2(l.gravity_sin, l.gravity_cos);  // extremum of s·sin E + c·cos E
   for (double e : {e_star, e_star + 3.141592653589793, e_star - 3.141592653589793})
@@ -22,7 +24,8 @@ double worst_load_force(const Load& l) {
   return worst;
 }
 
-Check make(std::string_view name, double value, double limit, std::string_view unit, std::string_view compares) {
+Check make(std::string_view name, double value, double limit, std::string_view unit,
+           std::string_view compares) {
   Check c{name, value, limit, unit, 0.0, false, compares};
   c.margin = std::isfinite(value) ? (limit - value) / limit : -kInf;
   c.pass = c.margin >= 0.0;
@@ -52,8 +55,9 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
   const double force = worst_load_force(a.load);
   const double eta_f = a.screw.efficiency * a.reducer.efficiency;
   const double eta_r = a.screw.efficiency * a.reducer.reverse_efficiency;  // ≤ 0 when self-locking
-  const double t_res = force * k / eta_f;   // load opposing the motion
-  const double t_asst = -force * k * eta_r;  // load driving it: < 0 (overhauling), ≥ 0 with a self-locking gear
+  const double t_res = force * k / eta_f;                                  // load opposing the motion
+  const double t_asst =
+      -force * k * eta_r;  // load driving it: < 0 (overhauling), ≥ 0 with a self-locking gear
   const double t_hold = a.reducer.self_locking ? 0.0 : force * k * std::max(0.0, eta_r);
   r.load_torque_resisting = t_res;
   r.load_torque_assisting = t_asst;
@@ -85,12 +89,13 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
     run_worst = std::max(run_worst, std::abs(run));
     sum_sq_cycle += sq + t_hold * t_hold * c.dwell;
     if (c.duty == DutyType::kS5 || dir == 0) {
-      r.segments.push_back({dir == 0 ? "accelerate against the load" : "accelerate with the load", mt.accel_time,
-                            acc_pk, w_pk});
+      r.segments.push_back({dir == 0 ? "accelerate against the load" : "accelerate with the load",
+                            mt.accel_time, acc_pk, w_pk});
       if (mt.run_time > 0)
-        r.segments.push_back({dir == 0 ? "run against the load" : "run with the load", mt.run_time, run, w_pk});
-      r.segments.push_back({dir == 0 ? "decelerate against the load" : "decelerate with the load", mt.accel_time,
-                            dec_pk, 0.0});
+        r.segments.push_back(
+            {dir == 0 ? "run against the load" : "run with the load", mt.run_time, run, w_pk});
+      r.segments.push_back({dir == 0 ? "decelerate against the load" : "decelerate with the load",
+                            mt.accel_time, dec_pk, 0.0});
       if (c.dwell > 0) r.segments.push_back({"rest", c.dwell, t_hold, 0.0});
     }
   }
@@ -98,13 +103,19 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
   // 7. rms torque: S5 over the cycle (out and back), S2 over the move, S1 running.
   double rms = 0.0, rms_limit = m.continuous_torque;
   switch (c.duty) {
-    case DutyType::kS5: rms = std::sqrt(sum_sq_cycle / mt.cycle_time); break;
+    case DutyType::kS5:
+      rms = std::sqrt(sum_sq_cycle / mt.cycle_time);
+      break;
     case DutyType::kS2:
       rms = rms_move_worst;
       // The torque that reaches the rated rise in one move from cold, capped by the peak torque.
-      rms_limit = std::min(m.peak_torque, m.continuous_torque / std::sqrt(-std::expm1(-mt.move_time / m.thermal_time_constant)));
+      rms_limit =
+          std::min(m.peak_torque,
+                   m.continuous_torque / std::sqrt(-std::expm1(-mt.move_time / m.thermal_time_constant)));
       break;
-    case DutyType::kS1: rms = run_worst; break;
+    case DutyType::kS1:
+      rms = run_worst;
+      break;
   }
   r.rms_torque = rms;
 
@@ -123,8 +134,10 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
     bool stops = true;
     for (int s = 0; s <= n && stops; ++s) {
       const double w = s * h, tb = t_brake + fr.torque(w) + t_asst;
-      if (!(tb > 0)) stops = false;
-      else rot += (s == 0 || s == n ? 1.0 : (s % 2 ? 4.0 : 2.0)) * w / tb;
+      if (!(tb > 0))
+        stops = false;
+      else
+        rot += (s == 0 || s == n ? 1.0 : (s % 2 ? 4.0 : 2.0)) * w / tb;
     }
     rot = stops ? rot * h / 3.0 * j_total : kInf;
   }
@@ -134,7 +147,8 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
 
   // 10. Temperature.
   const double steady = steady_rise(rms, m.continuous_torque, m.rated_temperature_rise);
-  const double rise = c.duty == DutyType::kS2 ? rise_after(steady, mt.move_time, m.thermal_time_constant) : steady;
+  const double rise =
+      c.duty == DutyType::kS2 ? rise_after(steady, mt.move_time, m.thermal_time_constant) : steady;
   r.max_temperature = ambient + rise;
   r.overload_time = overload_time(rms / m.continuous_torque, m.thermal_time_constant);
   r.linear_resolution = a.encoder_counts > 0 ? a.screw.lead / (i * a.encoder_counts) : 0.0;
@@ -146,15 +160,19 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
                "(J_motor + J_reflected)·dω/dt against the peak torque");
   ch[2] = make("viscous_friction_torque", tv_pk, m.continuous_torque, "N·m",
                "c0 + c1·ω + c2·ω² at peak speed and ambient oil temperature against the continuous torque");
-  ch[3] = make("peak_torque", peak, m.peak_torque, "N·m", "largest total torque of any segment against the peak torque");
-  ch[4] = make("motor_speed", w_pk, m.max_speed, "rad/s", "motor speed at the peak linear speed against the maximum");
+  ch[3] = make("peak_torque", peak, m.peak_torque, "N·m",
+               "largest total torque of any segment against the peak torque");
+  ch[4] = make("motor_speed", w_pk, m.max_speed, "rad/s",
+               "motor speed at the peak linear speed against the maximum");
   ch[5] = make("inertia_ratio", r.reflected_inertia / m.rotor_inertia, a.max_inertia_ratio, "1",
                "reflected load inertia over rotor inertia against the configured limit");
   ch[6] = make("rms_torque", rms, rms_limit, "N·m",
-               c.duty == DutyType::kS2 ? "rms over the move against the torque that reaches the rated rise in one move"
+               c.duty == DutyType::kS2
+                   ? "rms over the move against the torque that reaches the rated rise in one move"
                : c.duty == DutyType::kS5 ? "rms over the cycle against the continuous torque"
                                          : "running torque against the continuous torque");
-  ch[7] = make("peak_current", i_pk, i_limit, "A", "peak torque over K_t against the smaller of drive and motor peak");
+  ch[7] = make("peak_current", i_pk, i_limit, "A",
+               "peak torque over K_t against the smaller of drive and motor peak");
   ch[8] = make("braking_distance", r.braking_distance, a.limits.gap, "m",
                "distance from the pre-limit, braking at full current, against the gap to the final limit; "
                "and K_e·ω + R·I against the bus voltage");

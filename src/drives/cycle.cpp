@@ -9,14 +9,17 @@
 
 namespace dishmotion::drives {
 
-std::string_view duty_name(DutyType d) { return d == DutyType::kS1 ? "S1" : d == DutyType::kS2 ? "S2" : "S5"; }
+std::string_view duty_name(DutyType d) {
+  return d == DutyType::kS1 ? "S1" : d == DutyType::kS2 ? "S2" : "S5";
+}
 
 MoveTiming timing(const MotionCycle& c) {
   for (double v : {c.stroke, c.speed, c.acceleration, c.dwell}) require_finite("motion cycle", v);
   if (!(c.stroke > 0 && c.speed > 0 && c.acceleration > 0) || c.dwell < 0)
-    throw InputError(fmt::format("motion cycle: stroke {} m, speed {} m/s, acceleration {} m/s² must be > 0 and "
-                                 "dwell {} s >= 0",
-                                 c.stroke, c.speed, c.acceleration, c.dwell));
+    throw InputError(
+        fmt::format("motion cycle: stroke {} m, speed {} m/s, acceleration {} m/s² must be > 0 and "
+                    "dwell {} s >= 0",
+                    c.stroke, c.speed, c.acceleration, c.dwell));
   MoveTiming t;
   if (c.stroke < c.speed * c.speed / c.acceleration) {  // never reaches the speed: triangular
     t.triangular = true;

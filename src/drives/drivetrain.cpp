@@ -10,17 +10,22 @@
 namespace dishmotion::drives {
 namespace {
 
-void positive(const std::string& who, const char* field, double v) {
-  require_finite(who + " " + field, v);
+// The messages are built only when a check fails: validation runs once per motor in a selection.
+void finite(std::string_view who, const char* field, double v) {
+  if (!std::isfinite(v)) throw InputError(fmt::format("{}: {} = {}: not a finite number", who, field, v));
+}
+void positive(std::string_view who, const char* field, double v) {
+  finite(who, field, v);
   if (!(v > 0)) throw InputError(fmt::format("{}: {} = {}: must be > 0", who, field, v));
 }
-void non_negative(const std::string& who, const char* field, double v) {
-  require_finite(who + " " + field, v);
+void non_negative(std::string_view who, const char* field, double v) {
+  finite(who, field, v);
   if (v < 0) throw InputError(fmt::format("{}: {} = {}: must not be negative", who, field, v));
 }
-void efficiency(const std::string& who, const char* field, double v) {
-  require_finite(who + " " + field, v);
-  if (!(v > 0 && v <= 1)) throw InputError(fmt::format("{}: {} = {}: an efficiency lies in (0, 1]", who, field, v));
+void efficiency(std::string_view who, const char* field, double v) {
+  finite(who, field, v);
+  if (!(v > 0 && v <= 1))
+    throw InputError(fmt::format("{}: {} = {}: an efficiency lies in (0, 1]", who, field, v));
 }
 
 }  // namespace
@@ -44,8 +49,8 @@ void validate(const Motor& m) {
   positive(who, "thermal time constant", m.thermal_time_constant);
   positive(who, "maximum winding temperature", m.max_winding_temperature);
   if (m.peak_torque < m.continuous_torque)
-    throw InputError(fmt::format("{}: peak torque {} N·m is below the continuous torque {} N·m", who, m.peak_torque,
-                                 m.continuous_torque));
+    throw InputError(fmt::format("{}: peak torque {} N·m is below the continuous torque {} N·m", who,
+                                 m.peak_torque, m.continuous_torque));
 }
 
 void validate(const Actuator& a) {
@@ -53,21 +58,23 @@ void validate(const Actuator& a) {
   const std::string who = "actuator '" + a.name + "'";
   positive(who, "reducer ratio", a.reducer.ratio);
   efficiency(who, "reducer efficiency", a.reducer.efficiency);
-  require_finite(who + " reducer reverse efficiency", a.reducer.reverse_efficiency);
+  finite(who, "reducer reverse efficiency", a.reducer.reverse_efficiency);
   if (a.reducer.reverse_efficiency > 1)
-    throw InputError(fmt::format("{}: reducer reverse efficiency = {}: above one", who, a.reducer.reverse_efficiency));
+    throw InputError(
+        fmt::format("{}: reducer reverse efficiency = {}: above one", who, a.reducer.reverse_efficiency));
   if (a.reducer.self_locking != (a.reducer.reverse_efficiency <= 0))
-    throw InputError(fmt::format("{}: self_locking = {} contradicts the reverse efficiency {} (a self-locking gear "
-                                 "has a reverse efficiency <= 0)",
-                                 who, a.reducer.self_locking, a.reducer.reverse_efficiency));
+    throw InputError(
+        fmt::format("{}: self_locking = {} contradicts the reverse efficiency {} (a self-locking gear "
+                    "has a reverse efficiency <= 0)",
+                    who, a.reducer.self_locking, a.reducer.reverse_efficiency));
   non_negative(who, "reducer inertia", a.reducer.inertia);
   positive(who, "screw lead", a.screw.lead);
   efficiency(who, "screw efficiency", a.screw.efficiency);
   non_negative(who, "screw inertia", a.screw.inertia);
   non_negative(who, "moving mass", a.load.mass);
-  require_finite(who + " external force", a.load.external_force);
-  require_finite(who + " gravity_sin", a.load.gravity_sin);
-  require_finite(who + " gravity_cos", a.load.gravity_cos);
+  finite(who, "external force", a.load.external_force);
+  finite(who, "gravity_sin", a.load.gravity_sin);
+  finite(who, "gravity_cos", a.load.gravity_cos);
   positive(who, "drive peak current", a.drive.peak_current);
   positive(who, "drive bus voltage", a.drive.bus_voltage);
   non_negative(who, "limit switch gap", a.limits.gap);

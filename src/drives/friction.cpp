@@ -20,11 +20,13 @@ double walther(double nu_m2s) { return std::log10(std::log10(nu_m2s * kMm2PerM2 
 ViscosityLaw::ViscosityLaw(double t1, double nu1, double t2, double nu2) {
   for (double v : {t1, nu1, t2, nu2}) require_finite("viscosity law", v);
   if (!(t1 > 0 && t2 > 0 && nu1 > 0 && nu2 > 0) || t1 == t2)
-    throw InputError("viscosity law: two points with positive, distinct temperatures and positive viscosities");
+    throw InputError(
+        "viscosity law: two points with positive, distinct temperatures and positive viscosities");
   if ((t1 - t2) * (nu1 - nu2) >= 0)
-    throw InputError(fmt::format("viscosity law: the viscosity must fall as the temperature rises "
-                                 "({} mm²/s at {} K, {} mm²/s at {} K)",
-                                 nu1 * kMm2PerM2, t1, nu2 * kMm2PerM2, t2));
+    throw InputError(
+        fmt::format("viscosity law: the viscosity must fall as the temperature rises "
+                    "({} mm²/s at {} K, {} mm²/s at {} K)",
+                    nu1 * kMm2PerM2, t1, nu2 * kMm2PerM2, t2));
   const double w1 = walther(nu1), w2 = walther(nu2), l1 = std::log10(t1), l2 = std::log10(t2);
   B_ = (w1 - w2) / (l2 - l1);
   A_ = w1 + B_ * l1;
@@ -34,7 +36,8 @@ double ViscosityLaw::viscosity(double temperature) const {
   return (std::pow(10.0, std::pow(10.0, A_ - B_ * std::log10(temperature))) - 0.7) / kMm2PerM2;
 }
 
-ViscousFriction at_temperature(const ViscousFriction& f, const FrictionTemperatureModel& m, double temperature) {
+ViscousFriction at_temperature(const ViscousFriction& f, const FrictionTemperatureModel& m,
+                               double temperature) {
   const double ratio = m.viscosity.viscosity(temperature) / m.viscosity.viscosity(f.reference_temperature);
   const double scale = std::pow(ratio, m.viscosity_exponent);
   ViscousFriction out = f;
@@ -64,7 +67,8 @@ FrictionFit fit_friction(const std::vector<FrictionSample>& samples, double kt, 
     b[i] = kt * samples[i].current;
   }
   if (distinct.size() < 3)
-    throw InputError(fmt::format("friction samples at only {} distinct speeds: 3 are needed", distinct.size()));
+    throw InputError(
+        fmt::format("friction samples at only {} distinct speeds: 3 are needed", distinct.size()));
   // Columns scaled to unit norm for conditioning; QR with column pivoting.
   const Eigen::Vector3d scale = A.colwise().norm().transpose();
   const Eigen::MatrixXd As = A * scale.cwiseInverse().asDiagonal();
@@ -97,8 +101,11 @@ std::vector<FrictionSample> parse_friction_csv(const std::string& text, const st
     std::istringstream f(line);
     std::string a, b, extra;
     if (!(f >> a)) continue;
-    if (out.empty() && !(std::isdigit(static_cast<unsigned char>(a[0])) || a[0] == '-' || a[0] == '.')) continue;
-    auto fail = [&](const std::string& m) { throw ConfigError(fmt::format("{}:{}: {}", source, number, m), source, number); };
+    if (out.empty() && !(std::isdigit(static_cast<unsigned char>(a[0])) || a[0] == '-' || a[0] == '.'))
+      continue;
+    auto fail = [&](const std::string& m) {
+      throw ConfigError(fmt::format("{}:{}: {}", source, number, m), source, number);
+    };
     if (!(f >> b)) fail("expected two fields: speed_rpm current_a");
     if (f >> extra) fail(fmt::format("unexpected third field '{}'", extra));
     double rpm = 0, amps = 0;

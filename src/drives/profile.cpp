@@ -9,11 +9,13 @@
 
 namespace dishmotion::drives {
 
-Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step, double thermal_duration) {
+Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
+                      double thermal_duration) {
   validate(a);
   const MoveTiming mt = timing(c);
   if (!(step > 0) || !(thermal_duration >= 0))
-    throw InputError(fmt::format("profile: step {} s must be > 0 and duration {} s >= 0", step, thermal_duration));
+    throw InputError(
+        fmt::format("profile: step {} s must be > 0 and duration {} s >= 0", step, thermal_duration));
   const ActuatorReport rep = verify(a, c, ambient);
   const double k = transmission(a);
   const Motor& m = a.motor;
@@ -31,7 +33,8 @@ Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, d
       acc = 0, v = vp, x = 0.5 * vp * ta + vp * (t - ta);
     } else if (t < 2 * ta + tr) {
       const double u = t - ta - tr;
-      acc = -c.acceleration, v = vp - c.acceleration * u, x = 0.5 * vp * ta + vp * tr + vp * u - 0.5 * c.acceleration * u * u;
+      acc = -c.acceleration, v = vp - c.acceleration * u,
+      x = 0.5 * vp * ta + vp * tr + vp * u - 0.5 * c.acceleration * u * u;
     } else {
       acc = 0, v = 0, x = c.stroke;
     }
@@ -52,15 +55,18 @@ Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, d
     q.motor_speed = sign * v / k;
     const double w = v / k;
     double torque;
-    if (v == 0 && acc == 0) torque = hold;  // at rest, holding (nothing with a self-locking gear)
-    else torque = j_total * acc / k + fr.torque(w) + (leg == 0 ? t_res : t_asst);
+    if (v == 0 && acc == 0)
+      torque = hold;  // at rest, holding (nothing with a self-locking gear)
+    else
+      torque = j_total * acc / k + fr.torque(w) + (leg == 0 ? t_res : t_asst);
     q.torque = sign * torque;
     q.current = q.torque / m.torque_constant;
     if (s > 0) mean_sq += q.torque * q.torque * (t - p.cycle.back().time);
     p.cycle.push_back(q);
   }
   const double cycle_time = legs * leg_time;
-  const double steady = m.rated_temperature_rise * (mean_sq / cycle_time) / (m.continuous_torque * m.continuous_torque);
+  const double steady =
+      m.rated_temperature_rise * (mean_sq / cycle_time) / (m.continuous_torque * m.continuous_torque);
   // S5 repeats the cycle; S2 makes one move and then rests.
   double rise = 0.0;
   for (double t = 0.0; t <= thermal_duration + 1e-9; t += cycle_time) {

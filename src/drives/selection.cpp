@@ -5,7 +5,8 @@
 
 namespace dishmotion::drives {
 
-Selection select_motors(const Actuator& a, const MotionCycle& c, double ambient, const std::vector<Motor>& catalog) {
+Selection select_motors(const Actuator& a, const MotionCycle& c, double ambient,
+                        const std::vector<Motor>& catalog) {
   validate(a);
   (void)timing(c);
   Selection s;
@@ -36,7 +37,8 @@ std::vector<SizingStep> iterate_motor_choice(const Actuator& a, const MotionCycl
   std::vector<int> order(catalog.size());
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int x, int y) {
-    return catalog[static_cast<std::size_t>(x)].continuous_torque < catalog[static_cast<std::size_t>(y)].continuous_torque;
+    return catalog[static_cast<std::size_t>(x)].continuous_torque <
+           catalog[static_cast<std::size_t>(y)].continuous_torque;
   });
   // First requirement: the checks with a motor of no inertia and unlimited ratings.
   Motor ideal = a.motor;
@@ -47,8 +49,9 @@ std::vector<SizingStep> iterate_motor_choice(const Actuator& a, const MotionCycl
   std::vector<SizingStep> steps;
   std::size_t next = 0;
   for (std::size_t guard = 0; guard <= catalog.size(); ++guard) {
-    while (next < order.size() && (catalog[static_cast<std::size_t>(order[next])].peak_torque < need_peak ||
-                                   catalog[static_cast<std::size_t>(order[next])].continuous_torque < need_rms))
+    while (next < order.size() &&
+           (catalog[static_cast<std::size_t>(order[next])].peak_torque < need_peak ||
+            catalog[static_cast<std::size_t>(order[next])].continuous_torque < need_rms))
       ++next;
     SizingStep st{next < order.size() ? order[next] : -1, need_peak, need_rms, false};
     if (st.motor < 0) {

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// The ten checks of the report (§2.3; spec drives.md §3) for one actuator and one motion cycle at one ambient
-/// temperature: each a value, a limit, a margin and a pass/fail.
+/// The ten checks of the report (§2.3; spec drives.md §3) for one actuator and one motion cycle at one
+/// ambient temperature: each a value, a limit, a margin and a pass/fail.
 ///
 /// Conventions. Torques at the motor shaft. The load is taken in both directions of travel and at the worst
 /// elevation; "resisting" means the load opposes the motion, "assisting" that it drives it (an overhauling
@@ -43,24 +43,25 @@ struct ActuatorReport {
   std::string actuator;
   std::string motor;
   DutyType duty = DutyType::kS5;
-  double ambient = 293.15;  ///< [K]
+  double ambient = 293.15;       ///< [K]
   std::array<Check, 10> checks;  ///< in the report's order
   std::vector<Segment> segments;
-  double rms_torque = 0.0;          ///< [N·m]
-  double max_temperature = 0.0;     ///< [K]
-  double overload_time = 0.0;       ///< allowed from cold at the rms/continuous ratio [s] (∞ when ≤ 1)
-  double linear_resolution = 0.0;   ///< [m] per encoder count
-  double move_time = 0.0;           ///< [s]
-  double cycle_time = 0.0;          ///< [s]
+  double rms_torque = 0.0;             ///< [N·m]
+  double max_temperature = 0.0;        ///< [K]
+  double overload_time = 0.0;          ///< allowed from cold at the rms/continuous ratio [s] (∞ when ≤ 1)
+  double linear_resolution = 0.0;      ///< [m] per encoder count
+  double move_time = 0.0;              ///< [s]
+  double cycle_time = 0.0;             ///< [s]
   double load_torque_resisting = 0.0;  ///< check 1, load opposing the motion [N·m]
-  double load_torque_assisting = 0.0;  ///< check 1, load driving the motion (≥ 0 with a self-locking gear) [N·m]
-  double supply_voltage = 0.0;      ///< check 9: K_e·ω + R·I at peak speed and current [V]
-  double bus_voltage = 0.0;         ///< [V]
-  double braking_distance = 0.0;    ///< check 9: from the pre-limit switch [m]
-  double peak_power = 0.0;          ///< check 8: largest T·ω [W]
-  double reflected_inertia = 0.0;   ///< check 6: load inertia at the motor shaft [kg·m²]
-  bool pass = false;                ///< all ten
-  std::string_view first_failure;   ///< name of the first failing check, empty when all pass
+  double load_torque_assisting =
+      0.0;                      ///< check 1, load driving the motion (≥ 0 with a self-locking gear) [N·m]
+  double supply_voltage = 0.0;  ///< check 9: K_e·ω + R·I at peak speed and current [V]
+  double bus_voltage = 0.0;     ///< [V]
+  double braking_distance = 0.0;   ///< check 9: from the pre-limit switch [m]
+  double peak_power = 0.0;         ///< check 8: largest T·ω [W]
+  double reflected_inertia = 0.0;  ///< check 6: load inertia at the motor shaft [kg·m²]
+  bool pass = false;               ///< all ten
+  std::string_view first_failure;  ///< name of the first failing check, empty when all pass
 };
 
 /// Runs the ten checks. Throws InputError for an invalid actuator or cycle.

@@ -23,11 +23,11 @@ struct MotionCycle {
 
 /// The move's timing (the same for the way out and back).
 struct MoveTiming {
-  double accel_time = 0.0;   ///< [s]
-  double run_time = 0.0;     ///< at constant speed [s]
-  double peak_speed = 0.0;   ///< reached [m/s] (below `speed` when triangular)
-  double move_time = 0.0;    ///< accelerate + run + decelerate [s]
-  double cycle_time = 0.0;   ///< S5: 2·(move + dwell); S2, S1: move + dwell [s]
+  double accel_time = 0.0;  ///< [s]
+  double run_time = 0.0;    ///< at constant speed [s]
+  double peak_speed = 0.0;  ///< reached [m/s] (below `speed` when triangular)
+  double move_time = 0.0;   ///< accelerate + run + decelerate [s]
+  double cycle_time = 0.0;  ///< S5: 2·(move + dwell); S2, S1: move + dwell [s]
   bool triangular = false;
 };
 

@@ -1,8 +1,8 @@
 #pragma once
 /// @file
-/// The drivetrain of a linear actuator as its user describes it (spec drives.md §3): brushless motor → reducer
-/// (worm gear, epicyclic or spur) → screw → load, driven by a servo drive, with pre-limit and final-limit
-/// switches. SI units throughout: N·m, A, V, Ω, H, kg·m², rad/s, m, kg, N, K, s.
+/// The drivetrain of a linear actuator as its user describes it (spec drives.md §3): brushless motor →
+/// reducer (worm gear, epicyclic or spur) → screw → load, driven by a servo drive, with pre-limit and
+/// final-limit switches. SI units throughout: N·m, A, V, Ω, H, kg·m², rad/s, m, kg, N, K, s.
 ///
 /// Constant convention (stated once, used everywhere): K_t [N·m/A] and K_e [V·s/rad] refer to the same
 /// equivalent DC circuit, so that electrical power K_e·ω·I equals mechanical power T·ω and K_t = K_e; R [Ω]
@@ -17,16 +17,16 @@ namespace dishmotion::drives {
 
 struct Motor {
   std::string name;
-  double torque_constant = 0.0;      ///< K_t [N·m/A]
-  double back_emf_constant = 0.0;    ///< K_e [V·s/rad]
-  double resistance = 0.0;           ///< R [Ω]
-  double inductance = 0.0;           ///< L [H]
-  double rotor_inertia = 0.0;        ///< [kg·m²]
-  double continuous_torque = 0.0;    ///< at the rated temperature rise [N·m]
-  double peak_torque = 0.0;          ///< [N·m]
-  double continuous_current = 0.0;   ///< [A]
-  double peak_current = 0.0;         ///< [A]
-  double max_speed = 0.0;            ///< [rad/s]
+  double torque_constant = 0.0;             ///< K_t [N·m/A]
+  double back_emf_constant = 0.0;           ///< K_e [V·s/rad]
+  double resistance = 0.0;                  ///< R [Ω]
+  double inductance = 0.0;                  ///< L [H]
+  double rotor_inertia = 0.0;               ///< [kg·m²]
+  double continuous_torque = 0.0;           ///< at the rated temperature rise [N·m]
+  double peak_torque = 0.0;                 ///< [N·m]
+  double continuous_current = 0.0;          ///< [A]
+  double peak_current = 0.0;                ///< [A]
+  double max_speed = 0.0;                   ///< [rad/s]
   double rated_temperature_rise = 105.0;    ///< ΔT_nom at continuous torque [K]
   double rated_ambient = 293.15;            ///< ambient of the rating [K]
   double thermal_time_constant = 1800.0;    ///< τ [s]
@@ -45,9 +45,9 @@ struct Reducer {
 };
 
 struct Screw {
-  double lead = 0.005;       ///< travel per screw turn [m]
-  double efficiency = 0.9;   ///< (0, 1]
-  double inertia = 0.0;      ///< [kg·m²]
+  double lead = 0.005;      ///< travel per screw turn [m]
+  double efficiency = 0.9;  ///< (0, 1]
+  double inertia = 0.0;     ///< [kg·m²]
 };
 
 /// What the actuator moves. Gravity's component along the axis changes as the antenna tilts:
@@ -58,7 +58,7 @@ struct Load {
   double external_force = 0.0;  ///< constant force opposing positive strokes [N]
   double gravity_sin = 0.0;
   double gravity_cos = 0.0;
-  double elevation_min = 0.0;        ///< [rad]
+  double elevation_min = 0.0;                 ///< [rad]
   double elevation_max = 1.5707963267948966;  ///< [rad]
 };
 
@@ -81,10 +81,10 @@ struct Actuator {
   Load load;
   Drive drive;
   LimitSwitches limits;
-  ViscousFriction friction;               ///< at friction.reference_temperature
+  ViscousFriction friction;  ///< at friction.reference_temperature
   FrictionTemperatureModel friction_model;
-  double encoder_counts = 0.0;            ///< per motor turn (for the linear resolution)
-  double max_inertia_ratio = 10.0;        ///< reflected load inertia / motor inertia
+  double encoder_counts = 0.0;      ///< per motor turn (for the linear resolution)
+  double max_inertia_ratio = 10.0;  ///< reflected load inertia / motor inertia
 };
 
 /// [m] of stroke per [rad] of motor: p/(2π·i).

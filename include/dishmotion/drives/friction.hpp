@@ -31,9 +31,9 @@ class ViscosityLaw {
 
 /// T_v(ω) = c0 + c1·ω + c2·ω² [N·m], ω the motor speed [rad/s] (|ω|: friction opposes the motion).
 struct ViscousFriction {
-  double c0 = 0.0;  ///< [N·m]
-  double c1 = 0.0;  ///< [N·m·s/rad]
-  double c2 = 0.0;  ///< [N·m·s²/rad²]
+  double c0 = 0.0;                        ///< [N·m]
+  double c1 = 0.0;                        ///< [N·m·s/rad]
+  double c2 = 0.0;                        ///< [N·m·s²/rad²]
   double reference_temperature = 293.15;  ///< oil temperature of the measurement [K]
 
   double torque(double speed) const {
@@ -45,11 +45,12 @@ struct ViscousFriction {
 /// How friction changes with the oil temperature.
 struct FrictionTemperatureModel {
   ViscosityLaw viscosity{313.15, 200e-6, 273.15, 2200e-6};  ///< the report's worm-gear oil by default
-  double viscosity_exponent = 1.0;  ///< n ≥ 0 (1: the speed terms follow viscosity)
+  double viscosity_exponent = 1.0;                          ///< n ≥ 0 (1: the speed terms follow viscosity)
 };
 
 /// The friction at oil temperature `temperature` [K].
-ViscousFriction at_temperature(const ViscousFriction& f, const FrictionTemperatureModel& m, double temperature);
+ViscousFriction at_temperature(const ViscousFriction& f, const FrictionTemperatureModel& m,
+                               double temperature);
 
 /// A measured point: motor speed [rad/s] and motor current [A].
 struct FrictionSample {
@@ -69,7 +70,8 @@ struct FrictionFit {
 
 /// Least squares of K_t·I against (1, |ω|, ω²). Throws InputError for fewer than 3 samples, a non-finite
 /// value, K_t ≤ 0, or speeds that cannot determine three coefficients (fewer than 3 distinct |ω|).
-FrictionFit fit_friction(const std::vector<FrictionSample>& samples, double torque_constant, double oil_temperature);
+FrictionFit fit_friction(const std::vector<FrictionSample>& samples, double torque_constant,
+                         double oil_temperature);
 
 /// Reads "speed_rpm,current_a" rows (a header line and '#' comments allowed); errors name the line.
 std::vector<FrictionSample> parse_friction_csv(const std::string& text, const std::string& source);

@@ -26,19 +26,20 @@ struct Rejection {
 };
 
 struct Selection {
-  std::vector<Candidate> passing;   ///< smallest (continuous torque, then rotor inertia) first
-  std::vector<Rejection> failing;   ///< in catalogue order
+  std::vector<Candidate> passing;  ///< smallest (continuous torque, then rotor inertia) first
+  std::vector<Rejection> failing;  ///< in catalogue order
 };
 
 /// Runs the checks for `a` and `c` at `ambient` over every motor of `catalog` (each validated first: an
 /// invalid motor is an InputError naming it).
-Selection select_motors(const Actuator& a, const MotionCycle& c, double ambient, const std::vector<Motor>& catalog);
+Selection select_motors(const Actuator& a, const MotionCycle& c, double ambient,
+                        const std::vector<Motor>& catalog);
 
 /// One step of the report's iteration.
 struct SizingStep {
-  int motor = -1;                 ///< catalogue index tried (−1: none large enough)
-  double required_peak = 0.0;     ///< [N·m] with the inertia known at this step
-  double required_rms = 0.0;      ///< [N·m]
+  int motor = -1;              ///< catalogue index tried (−1: none large enough)
+  double required_peak = 0.0;  ///< [N·m] with the inertia known at this step
+  double required_rms = 0.0;   ///< [N·m]
   bool pass = false;
 };
 /// Starts with no motor inertia, picks the smallest motor whose peak and continuous torque cover the
