@@ -43,6 +43,7 @@ add_library(dishmotion
   xy/xy_mount.cpp
   xy/sky_map.cpp
   xy/track.cpp
+  motion/profile.cpp
   drives/friction.cpp
   drives/drivetrain.cpp
   drives/cycle.cpp
