@@ -24,6 +24,7 @@ dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/rpa-xy-mount.toml rpa_xy_mount)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/sites.toml sites)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-drives.toml medicina_drives)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/motor-catalog.toml motor_catalog)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-receivers.toml medicina_receivers)
 
 add_library(dishmotion
   core/range.cpp
@@ -37,6 +38,7 @@ add_library(dishmotion
   subreflector/subreflector.cpp
   subreflector/feed_table.cpp
   subreflector/figures.cpp
+  subreflector/elevation_tracking.cpp
   sky/time.cpp
   sky/observer.cpp
   xy/actuator_triangle.cpp
@@ -54,6 +56,7 @@ add_library(dishmotion
   config/subreflector_config.cpp
   config/xy_config.cpp
   config/drives_config.cpp
+  config/receivers_config.cpp
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)

@@ -4,8 +4,10 @@
 /// folder.
 
 #include <string_view>
+#include <vector>
 
 #include "dishmotion/sky/observer.hpp"
+#include "dishmotion/subreflector/elevation_tracking.hpp"
 #include "dishmotion/subreflector/subreflector.hpp"
 #include "dishmotion/xy/xy_mount.hpp"
 
@@ -23,6 +25,11 @@ std::string_view sites_toml();
 /// Text of presets/medicina-drives.toml and presets/motor-catalog.toml (both illustrative).
 std::string_view medicina_drives_toml();
 std::string_view motor_catalog_toml();
+
+/// Text of presets/medicina-receivers.toml (measured laser-tracker polynomials, source named in the file).
+std::string_view medicina_receivers_toml();
+/// The Medicina receivers, parsed from the built-in preset.
+std::vector<subreflector::ReceiverTrack> medicina_receivers();
 
 /// The RPA XY mount, parsed from the built-in preset.
 xy::XyMount rpa_xy_mount();

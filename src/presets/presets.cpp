@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include "dishmotion/config/receivers_config.hpp"
 #include "dishmotion/config/subreflector_config.hpp"
 #include "dishmotion/config/xy_config.hpp"
 
@@ -13,6 +14,7 @@ extern const std::string_view rpa_xy_mount;
 extern const std::string_view sites;
 extern const std::string_view medicina_drives;
 extern const std::string_view motor_catalog;
+extern const std::string_view medicina_receivers;
 }  // namespace dishmotion::presets::embedded
 
 namespace dishmotion::presets {
@@ -24,6 +26,11 @@ std::string_view rpa_xy_mount_toml() { return embedded::rpa_xy_mount; }
 std::string_view sites_toml() { return embedded::sites; }
 std::string_view medicina_drives_toml() { return embedded::medicina_drives; }
 std::string_view motor_catalog_toml() { return embedded::motor_catalog; }
+std::string_view medicina_receivers_toml() { return embedded::medicina_receivers; }
+
+std::vector<subreflector::ReceiverTrack> medicina_receivers() {
+  return config::parse_receivers(medicina_receivers_toml(), "preset:medicina-receivers.toml");
+}
 
 xy::XyMount rpa_xy_mount() {
   return xy::XyMount(config::parse_xy_mount(rpa_xy_mount_toml(), "preset:rpa-xy-mount.toml"));

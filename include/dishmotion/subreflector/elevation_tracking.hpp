@@ -1,0 +1,79 @@
+#pragma once
+/// @file
+/// Elevation tracking from measured data (spec subreflector.md §6): per receiver ("feed position"), each
+/// actuator's position as a 4th-degree polynomial of the elevation, measured with a laser tracker; reading
+/// the laser-tracker files; converting actuator polynomials to pose polynomials and back through the kinematic
+/// model (by fitting, not by subtracting constants from coefficients); and the pivot distance that the
+/// feed-to-feed differences imply.
+///
+/// Units: polynomials take the elevation in [rad] and give [m] (or [rad] for angles); the files' coefficients
+/// (mm per degree^n) are converted on reading.
+
+#include <array>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "dishmotion/subreflector/subreflector.hpp"
+
+namespace dishmotion::subreflector {
+
+/// p(E) = Σ c[n]·Eⁿ, E in [rad].
+struct Polynomial {
+  std::array<double, 5> c{};
+  double operator()(double e) const { return c[0] + e * (c[1] + e * (c[2] + e * (c[3] + e * c[4]))); }
+};
+
+/// From coefficients in [mm/deg^n] (ascending) to SI [m/rad^n].
+Polynomial polynomial_from_mm_per_deg(const std::array<double, 5>& mm_per_deg_n);
+/// And back, for output.
+std::array<double, 5> polynomial_to_mm_per_deg(const Polynomial& p);
+
+/// One receiver's actuator positions as functions of elevation.
+struct ReceiverTrack {
+  std::string code;           ///< "KQW", "P0", …
+  std::string feed_position;  ///< "P0", … (Cassegrain) or empty
+  std::string focus = "secondary";  ///< "secondary" (Cassegrain) or "primary"
+  std::string description;
+  std::vector<std::string> actuators;  ///< names, in the order of `polynomials`
+  std::vector<Polynomial> polynomials;
+};
+
+/// Reads a laser-tracker file in the format of DISCOS's MedicinaAxisPositions.txt: a line with the feed
+/// position ("P0"), then lines "Z1 = -0,0000000353*El°^4 + … + 10,478" (decimal commas; "El" with or without
+/// the degree sign). Actuator names are mapped Z1 → AZ1, Z2 → AZ2, Z3 → AZ3, X → AX, Y → AY. Any line it
+/// cannot read is a ConfigError "<source>:<line>: …".
+std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::string_view source);
+
+/// The inverse of parse_laser_tracker: the Cassegrain tracks in the laser-tracker format (decimal commas,
+/// `El°^n`, highest power first, names AZ1 → Z1, AX → X), as other controllers read them. Coefficients are
+/// written with 17 significant digits, so parsing the text gives back the same doubles to rounding.
+std::string format_laser_tracker(const std::vector<ReceiverTrack>& tracks);
+
+/// The readings of `track` at elevation `e` [rad], in the subreflector's actuator order. Throws InputError if
+/// an actuator is missing, LimitError (via the Subreflector) for an elevation outside [0, 90°] or a reading
+/// outside its stroke: refused, never clamped.
+ActuatorVector readings_at(const Subreflector& s, const ReceiverTrack& track, double e);
+
+/// Pose polynomials (x, y, z, θx, θy) fitted to the pose the model gives for the actuator polynomials at
+/// `samples` elevations over [e_min, e_max]; `fit_error` is the largest misfit at the samples [m or rad].
+struct PosePolynomials {
+  std::array<Polynomial, 5> pose;  ///< x, y, z [m]; θx, θy [rad]
+  double position_fit_error = 0.0;  ///< [m]
+  double angle_fit_error = 0.0;     ///< [rad]
+};
+PosePolynomials to_pose_polynomials(const Subreflector& s, Model model, const ReceiverTrack& track, double e_min,
+                                    double e_max, int samples = 91);
+
+/// Back: actuator polynomials fitted to the inverse model of the pose polynomials; fit_error in [m].
+ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const PosePolynomials& pose,
+                                      const std::string& code, double e_min, double e_max, double* fit_error,
+                                      int samples = 91);
+
+/// The pivot distance D [m] implied by the differences between receivers at elevation `e`: pointing a feed by
+/// rotating about the focus shifts O by (−D·Δθy, D·Δθx); least squares over all receivers relative to their
+/// mean. `residual` is the rms misfit [m].
+double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks, double e,
+                              double* residual = nullptr);
+
+}  // namespace dishmotion::subreflector
