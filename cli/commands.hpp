@@ -15,6 +15,8 @@ void add_subreflector_commands(CLI::App& app, Action& action);
 void add_xy_commands(CLI::App& app, Action& action);
 /// `dishmotion drives report|fit-friction|select|plot`.
 void add_drives_commands(CLI::App& app, Action& action);
+/// `dishmotion plan setup|focus-change|beam-switch|track` and `dishmotion simulate`.
+void add_operations_commands(CLI::App& app, Action& action);
 /// The drives part of `summary`.
 int drives_summary();
 /// The RPA part of `summary`.

@@ -25,6 +25,7 @@ dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/sites.toml sites)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-drives.toml medicina_drives)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/motor-catalog.toml motor_catalog)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-receivers.toml medicina_receivers)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-positioner.toml medicina_positioner)
 
 add_library(dishmotion
   core/range.cpp
@@ -46,6 +47,9 @@ add_library(dishmotion
   xy/sky_map.cpp
   xy/track.cpp
   motion/profile.cpp
+  motion/track_follower.cpp
+  motion/pose_move.cpp
+  drives/simulation.cpp
   drives/friction.cpp
   drives/drivetrain.cpp
   drives/cycle.cpp
@@ -57,6 +61,9 @@ add_library(dishmotion
   config/xy_config.cpp
   config/drives_config.cpp
   config/receivers_config.cpp
+  config/positioner_config.cpp
+  operations/positioner.cpp
+  operations/plans.cpp
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)

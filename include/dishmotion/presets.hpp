@@ -6,6 +6,7 @@
 #include <string_view>
 #include <vector>
 
+#include "dishmotion/operations/positioner.hpp"
 #include "dishmotion/sky/observer.hpp"
 #include "dishmotion/subreflector/elevation_tracking.hpp"
 #include "dishmotion/subreflector/subreflector.hpp"
@@ -30,6 +31,11 @@ std::string_view motor_catalog_toml();
 std::string_view medicina_receivers_toml();
 /// The Medicina receivers, parsed from the built-in preset.
 std::vector<subreflector::ReceiverTrack> medicina_receivers();
+
+/// Text of presets/medicina-positioner.toml (axes, timing, focus-change rules).
+std::string_view medicina_positioner_toml();
+/// The Medicina positioner: that file with the subreflector, receivers and drives presets.
+operations::Positioner medicina_positioner();
 
 /// The RPA XY mount, parsed from the built-in preset.
 xy::XyMount rpa_xy_mount();

@@ -9,21 +9,9 @@
 namespace dishmotion::drives {
 namespace {
 
-constexpr double kG = 9.80665;  // [m/s²]
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 // The largest |F(E)| of F(E) = F_ext + m·g·(s·sin E + c·cos E) over [E_min, E_max].
-double worst_load_force(const Load& l) {
-  auto f = [&](double e) {
-    return l.external_force + l.mass * kG * (l.gravity_sin * std::sin(e) + l.gravity_cos * std::cos(e));
-  };
-  double worst = std::max(std::abs(f(l.elevation_min)), std::abs(f(l.elevation_max)));
-  const double e_star = std::atan2(l.gravity_sin, l.gravity_cos);  // extremum of s·sin E + c·cos E
-  for (double e : {e_star, e_star + 3.141592653589793, e_star - 3.141592653589793})
-    if (e > l.elevation_min && e < l.elevation_max) worst = std::max(worst, std::abs(f(e)));
-  return worst;
-}
-
 Check make(std::string_view name, double value, double limit, std::string_view unit,
            std::string_view compares) {
   Check c{name, value, limit, unit, 0.0, false, compares};

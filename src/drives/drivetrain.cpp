@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "dishmotion/core/error.hpp"
@@ -29,6 +30,19 @@ void efficiency(std::string_view who, const char* field, double v) {
 }
 
 }  // namespace
+
+double load_force(const Load& l, double e) {
+  constexpr double kG = 9.80665;  // standard gravity [m/s²]
+  return l.external_force + l.mass * kG * (l.gravity_sin * std::sin(e) + l.gravity_cos * std::cos(e));
+}
+
+double worst_load_force(const Load& l) {
+  double worst = std::max(std::abs(load_force(l, l.elevation_min)), std::abs(load_force(l, l.elevation_max)));
+  const double e_star = std::atan2(l.gravity_sin, l.gravity_cos);  // extremum of s·sin E + c·cos E
+  for (double e : {e_star, e_star + 3.141592653589793, e_star - 3.141592653589793})
+    if (e > l.elevation_min && e < l.elevation_max) worst = std::max(worst, std::abs(load_force(l, e)));
+  return worst;
+}
 
 double transmission(const Actuator& a) { return a.screw.lead / (2.0 * 3.141592653589793 * a.reducer.ratio); }
 

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "dishmotion/config/drives_config.hpp"
+#include "dishmotion/config/positioner_config.hpp"
 #include "dishmotion/config/receivers_config.hpp"
 #include "dishmotion/config/subreflector_config.hpp"
 #include "dishmotion/config/xy_config.hpp"
@@ -15,6 +17,7 @@ extern const std::string_view sites;
 extern const std::string_view medicina_drives;
 extern const std::string_view motor_catalog;
 extern const std::string_view medicina_receivers;
+extern const std::string_view medicina_positioner;
 }  // namespace dishmotion::presets::embedded
 
 namespace dishmotion::presets {
@@ -27,6 +30,14 @@ std::string_view sites_toml() { return embedded::sites; }
 std::string_view medicina_drives_toml() { return embedded::medicina_drives; }
 std::string_view motor_catalog_toml() { return embedded::motor_catalog; }
 std::string_view medicina_receivers_toml() { return embedded::medicina_receivers; }
+
+std::string_view medicina_positioner_toml() { return embedded::medicina_positioner; }
+
+operations::Positioner medicina_positioner() {
+  return operations::Positioner(
+      config::parse_positioner(medicina_positioner_toml(), "preset:medicina-positioner.toml"), medicina_subreflector(),
+      medicina_receivers(), config::parse_drives(medicina_drives_toml(), "preset:medicina-drives.toml"));
+}
 
 std::vector<subreflector::ReceiverTrack> medicina_receivers() {
   return config::parse_receivers(medicina_receivers_toml(), "preset:medicina-receivers.toml");

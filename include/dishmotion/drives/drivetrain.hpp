@@ -87,6 +87,11 @@ struct Actuator {
   double max_inertia_ratio = 10.0;  ///< reflected load inertia / motor inertia
 };
 
+/// The load's force along the axis at elevation `e` [rad], positive opposing a positive stroke [N].
+double load_force(const Load& l, double e);
+/// Its largest magnitude over the load's elevation range [N] (what the checks take).
+double worst_load_force(const Load& l);
+
 /// [m] of stroke per [rad] of motor: p/(2π·i).
 double transmission(const Actuator& a);
 

@@ -1,0 +1,93 @@
+#pragma once
+/// @file
+/// The positioner as the operations see it (spec operations.md; subreflector.md §7): every axis with its
+/// stroke, speeds, acceleration and jerk, and the drive that moves it; the subreflector's kinematics; the
+/// receivers and where each needs the axes; the drives; and the rules of the focus change. Built from
+/// presets/medicina-positioner.toml (config/positioner_config.hpp) and the other presets. SI units.
+
+#include <string>
+#include <vector>
+
+#include "dishmotion/config/drives_config.hpp"
+#include "dishmotion/core/range.hpp"
+#include "dishmotion/motion/profile.hpp"
+#include "dishmotion/subreflector/elevation_tracking.hpp"
+#include "dishmotion/subreflector/subreflector.hpp"
+
+namespace dishmotion::operations {
+
+/// One linear axis: a subreflector actuator (AX, AY, AZ1-3) or a primary-focus receiver axis (YP, ZP).
+struct Axis {
+  std::string name;
+  std::string drive;      ///< its actuator in the drives configuration ("Z1", …)
+  Range stroke;           ///< admissible positions [m] (the software limits, inside the pre-limit switches)
+  double min_speed = 0.0; ///< slowest continuous speed the drive holds [m/s]; slower moves go in steps
+  motion::Limits limits;  ///< [m/s, m/s², m/s³]
+};
+
+/// The focus change (spec subreflector.md §7). Positions are per axis name [m].
+struct FocusChangeRules {
+  std::vector<std::pair<std::string, double>> subreflector_park;  ///< the mirror while the primary focus is used
+  std::vector<std::pair<std::string, double>> receiver_park;      ///< YP, ZP while the Cassegrain focus is used
+  double zp_retracted = 0.0;  ///< ZP at or above: the receivers clear the subreflector; YP may move [m]
+  double ay_clear = 0.0;      ///< AY at or above: the subreflector clears the receivers' descent [m]
+};
+
+struct PositionerDescription {
+  std::string name;
+  std::string source;
+  std::vector<Axis> axes;
+  double position_tolerance = 0.0;  ///< [m]
+  double settle_time = 0.0;         ///< after each move, before the axis is "on position" [s]
+  double control_period = 0.0;      ///< of the axis controllers [s]
+  double track_interval = 0.0;      ///< between program-track points [s]
+  FocusChangeRules focus_change;
+};
+
+/// Where every axis is, by the positioner's axis order.
+using AxisPositions = std::vector<double>;
+
+class Positioner {
+ public:
+  /// Throws Error(kConfig) when the parts disagree: a subreflector actuator without an axis, an axis whose
+  /// drive the drives configuration lacks, a park position outside its stroke, a receiver with an unknown
+  /// axis.
+  Positioner(PositionerDescription d, subreflector::Subreflector s, std::vector<subreflector::ReceiverTrack> r,
+             config::DriveSet drives);
+
+  const PositionerDescription& description() const { return d_; }
+  const subreflector::Subreflector& subreflector() const { return s_; }
+  const std::vector<subreflector::ReceiverTrack>& receivers() const { return r_; }
+  const config::DriveSet& drives() const { return drives_; }
+  const std::vector<Axis>& axes() const { return d_.axes; }
+
+  /// Index of an axis by name; InputError naming the known ones.
+  int axis_index(const std::string& name) const;
+  const Axis& axis(const std::string& name) const { return d_.axes[static_cast<std::size_t>(axis_index(name))]; }
+  /// Positioner index of the subreflector's i-th actuator.
+  int subreflector_axis(int i) const { return sub_axes_[static_cast<std::size_t>(i)]; }
+  const subreflector::ReceiverTrack& receiver(const std::string& code) const;
+  const config::DriveActuator& drive_of(const Axis& a) const;
+
+  /// Throws LimitError "<axis> = v mm is outside its stroke limit [lo, hi] mm" unless every position is
+  /// within its axis's stroke (InputError for a NaN or the wrong count).
+  void check(const AxisPositions& p) const;
+
+  /// The rest state at the secondary focus: the mirror at its alignment readings, the receivers parked.
+  AxisPositions rest_at_secondary() const;
+  /// Every axis where `receiver` needs it at elevation `el` [rad]: a Cassegrain feed's readings with the
+  /// receivers parked, or a primary-focus receiver's YP, ZP with the mirror parked. Checked.
+  AxisPositions positions_for(const subreflector::ReceiverTrack& receiver, double el) const;
+  /// True when the receivers are lowered below the retracted height (the primary focus is in use).
+  bool at_primary(const AxisPositions& p) const;
+
+ private:
+  PositionerDescription d_;
+  subreflector::Subreflector s_;
+  std::vector<subreflector::ReceiverTrack> r_;
+  config::DriveSet drives_;
+  std::vector<int> sub_axes_;
+  int yp_ = -1, zp_ = -1, ay_ = -1;
+};
+
+}  // namespace dishmotion::operations

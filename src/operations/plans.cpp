@@ -1,0 +1,349 @@
+#include "dishmotion/operations/plans.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/core/rotation.hpp"
+
+namespace dishmotion::operations {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string mm(double m) { return fmt::format("{:.2f} mm", units::m_to_mm(m)); }
+
+motion::Limits trapezoid(const motion::Limits& l) { return {l.velocity, l.acceleration, kInf}; }
+
+// A step moving the axes in `moving` from `cur` to `to`: the subreflector's together, the others each on its
+// own profile. Updates `cur`. Returns the step (not added when nothing moves).
+std::optional<Step> make_step(const Positioner& p, AxisPositions& cur, const AxisPositions& to,
+                              const std::vector<int>& moving, std::string what, std::string why, bool jerk) {
+  const double tol = 1e-9;  // [m]: positions closer than this do not move
+  Step st;
+  st.what = std::move(what);
+  st.why = std::move(why);
+  const int ns = p.subreflector().axis_count();
+  std::vector<int> sub, other;
+  for (int i : moving) {
+    if (std::abs(to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) <= tol) continue;
+    bool is_sub = false;
+    for (int k = 0; k < ns; ++k) is_sub |= p.subreflector_axis(k) == i;
+    (is_sub ? sub : other).push_back(i);
+  }
+  if (sub.empty() && other.empty()) return std::nullopt;
+  double longest = 0.0;
+  if (!sub.empty()) {
+    std::array<double, motion::kMaxAxes> a{}, b{};
+    std::array<motion::Limits, motion::kMaxAxes> l{};
+    for (int k = 0; k < ns; ++k) {
+      const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
+      a[static_cast<std::size_t>(k)] = cur[I];
+      // Only the axes of this step move; the others hold.
+      b[static_cast<std::size_t>(k)] = std::find(sub.begin(), sub.end(), static_cast<int>(I)) != sub.end() ? to[I] : cur[I];
+      l[static_cast<std::size_t>(k)] = jerk ? p.axes()[I].limits : trapezoid(p.axes()[I].limits);
+    }
+    const motion::SynchronizedMove m(ns, a.data(), b.data(), l.data());
+    for (int k = 0; k < ns; ++k) {
+      const auto K = static_cast<std::size_t>(k);
+      const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
+      if (a[K] == b[K]) continue;
+      st.moves.push_back({p.axes()[I].name, a[K], b[K], m.duration(),
+                          std::abs(b[K] - a[K]) * m.normalized().peak_velocity()});
+      cur[I] = b[K];
+    }
+    longest = m.duration();
+  }
+  for (int i : other) {
+    const auto I = static_cast<std::size_t>(i);
+    const Axis& ax = p.axes()[I];
+    const motion::ScalarProfile prof(std::abs(to[I] - cur[I]), jerk ? ax.limits : trapezoid(ax.limits));
+    st.moves.push_back({ax.name, cur[I], to[I], prof.duration(), prof.peak_velocity()});
+    cur[I] = to[I];
+    longest = std::max(longest, prof.duration());
+  }
+  st.duration = longest + p.description().settle_time;
+  return st;
+}
+
+MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subreflector::ReceiverTrack& r, double el) {
+  p.check(from);
+  MovePlan plan;
+  plan.receiver = r.code;
+  plan.elevation = el;
+  plan.from = from;
+  plan.to = p.positions_for(r, el);
+  const bool to_primary = r.focus == "primary";
+  const bool was_primary = p.at_primary(from);
+  plan.state = to_primary && !was_primary ? "transfer to primary"
+               : !to_primary && was_primary ? "transfer to secondary"
+                                            : "setup";
+  const auto& fc = p.description().focus_change;
+  const int y = p.axis_index("YP"), z = p.axis_index("ZP");
+  const auto Y = static_cast<std::size_t>(y), Z = static_cast<std::size_t>(z);
+  double zp_park = 0.0;
+  for (const auto& [n, v] : fc.receiver_park)
+    if (n == "ZP") zp_park = v;
+  std::vector<int> sub;
+  for (int k = 0; k < p.subreflector().axis_count(); ++k) sub.push_back(p.subreflector_axis(k));
+  AxisPositions cur = from;
+  auto add = [&](std::optional<Step> s) {
+    if (!s) return;
+    s->start = plan.total_time;
+    plan.total_time += s->duration;
+    plan.steps.push_back(std::move(*s));
+  };
+  const bool yp_moves = std::abs(plan.to[Y] - cur[Y]) > 1e-9;
+  bool sub_moves = false;
+  for (int i : sub) sub_moves |= std::abs(plan.to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) > 1e-9;
+  // 1. Receivers up, when they are down and anything else must move.
+  if (cur[Z] < fc.zp_retracted && (!to_primary || yp_moves || sub_moves)) {
+    AxisPositions up = cur;
+    up[Z] = zp_park;
+    add(make_step(p, cur, up, {z},
+                  fmt::format("ZP up to {} (receivers retracted)", mm(zp_park)),
+                  fmt::format("the mirror and YP may move only while the receivers are above ZP = {}, clear of "
+                              "the subreflector",
+                              mm(fc.zp_retracted)),
+                  true));
+  }
+  // 2. The subreflector and YP (and ZP between its park and the retracted height) together.
+  {
+    std::vector<int> together = sub;
+    together.push_back(y);
+    AxisPositions target = plan.to;
+    if (to_primary) target[Z] = cur[Z];  // ZP goes down in step 3
+    else together.push_back(z);
+    add(make_step(p, cur, target, together,
+                  to_primary ? "subreflector to its primary-focus park, YP onto the receiver"
+                             : fmt::format("subreflector to {} at {:.1f}°, YP to its park", r.code,
+                                           units::rad_to_deg(el)),
+                  fmt::format("with the receivers up (ZP ≥ {}) the mirror and YP cannot meet, so they move "
+                              "together",
+                              mm(fc.zp_retracted)),
+                  true));
+  }
+  // 3. For the primary focus, ZP down into the focus.
+  if (to_primary)
+    add(make_step(p, cur, plan.to, {z}, fmt::format("ZP down to {} ({} in the focus)", mm(plan.to[Z]), r.code),
+                  fmt::format("the receiver goes down only once AY ≥ {} (the mirror is clear) and YP is on it",
+                              mm(fc.ay_clear)),
+                  true));
+  return plan;
+}
+
+// The mirror at pose `p0` rotated by `angle` about the focus F, about the x or y axis: position
+// F + R·(p − F), orientation R·R0, the angles read back in the project's Rx·Ry·Rz convention. θz, which a
+// five-axis mechanism does not have, is dropped: it is zero for a rotation about x and of order θx·angle
+// (< 1e-5 rad here) about y.
+subreflector::Pose rotate_about_focus(const subreflector::Pose& p0, double angle, char about, double D) {
+  const Eigen::Matrix3d R = about == 'x' ? rotation_xyz(angle, 0, 0) : rotation_xyz(0, angle, 0);
+  const Eigen::Vector3d F(0, 0, D);
+  const Eigen::Vector3d pos = F + R * (p0.position() - F);
+  const Eigen::Matrix3d Rn = R * rotation_xyz(p0.theta_x, p0.theta_y, p0.theta_z);
+  subreflector::Pose out;
+  out.x = pos.x();
+  out.y = pos.y();
+  out.z = pos.z();
+  out.theta_y = std::asin(std::clamp(Rn(0, 2), -1.0, 1.0));
+  out.theta_x = std::atan2(-Rn(1, 2), Rn(2, 2));
+  return out;
+}
+
+}  // namespace
+
+MovePlan plan_setup(const Positioner& p, const AxisPositions& from, const std::string& receiver, double el) {
+  return plan_moves(p, from, p.receiver(receiver), el);
+}
+
+MovePlan plan_focus_change(const Positioner& p, const AxisPositions& from, Focus to, double el,
+                           const std::string& receiver) {
+  const std::string code = !receiver.empty() ? receiver : to == Focus::kPrimary ? "XXP" : "KQW";
+  const subreflector::ReceiverTrack& r = p.receiver(code);
+  if ((r.focus == "primary") != (to == Focus::kPrimary))
+    throw InputError(fmt::format("receiver {} is at the {} focus, not the {}", code, r.focus,
+                                 to == Focus::kPrimary ? "primary" : "secondary"));
+  return plan_moves(p, from, r, el);
+}
+
+BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el, double throw_angle,
+                                double dwell, int cycles, char about, double ambient) {
+  require_finite("throw", throw_angle);
+  if (!(throw_angle > 0)) throw InputError(fmt::format("throw = {}°: must be > 0", units::rad_to_deg(throw_angle)));
+  if (!(dwell >= 0) || !std::isfinite(dwell)) throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
+  if (cycles < 1) throw InputError(fmt::format("cycles = {}: must be >= 1", cycles));
+  if (about != 'x' && about != 'y') throw InputError(fmt::format("rotation about '{}': must be x or y", about));
+  const subreflector::ReceiverTrack& r = p.receiver(receiver);
+  if (r.focus != "secondary") throw InputError(fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
+  const subreflector::Subreflector& s = p.subreflector();
+  BeamSwitchPlan b;
+  b.receiver = r.code;
+  b.elevation = el;
+  b.throw_angle = throw_angle;
+  b.about = about;
+  b.dwell = dwell;
+  b.cycles = cycles;
+  const subreflector::ActuatorVector a0 = subreflector::readings_at(s, r, el);
+  const subreflector::ForwardSolution f0 = s.forward(a0);
+  if (!f0.converged) throw Error(ErrorKind::kLimit, fmt::format("receiver {}: the forward model did not converge", r.code));
+  const double D = s.description().focus_distance;
+  b.plus = b.minus = p.positions_for(r, el);
+  const subreflector::ActuatorVector qp = s.inverse(rotate_about_focus(f0.pose, throw_angle, about, D));
+  const subreflector::ActuatorVector qm = s.inverse(rotate_about_focus(f0.pose, -throw_angle, about, D));
+  const int n = s.axis_count();
+  std::array<double, motion::kMaxAxes> from{}, to{};
+  std::array<motion::Limits, motion::kMaxAxes> lim{};
+  for (int k = 0; k < n; ++k) {
+    const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
+    b.plus[I] = qp[k];
+    b.minus[I] = qm[k];
+    from[static_cast<std::size_t>(k)] = qp[k];
+    to[static_cast<std::size_t>(k)] = qm[k];
+    lim[static_cast<std::size_t>(k)] = trapezoid(p.axes()[I].limits);
+  }
+  p.check(b.plus);
+  p.check(b.minus);
+  const motion::SynchronizedMove move(n, from.data(), to.data(), lim.data());
+  b.move_time = move.duration();
+  b.settle_time = p.description().settle_time;
+  b.cycle_time = 2.0 * (b.move_time + b.settle_time + dwell);
+  b.on_source_fraction = 2.0 * dwell / b.cycle_time;
+  b.total_time = cycles * b.cycle_time;
+
+  // The S5 checks of the Z motors for this cycle: each Z axis moves |Δ| with the synchronised profile's speed
+  // and acceleration, then rests for settle + dwell.
+  const motion::ScalarProfile& sp = move.normalized();
+  struct ZAxis {
+    const drives::Actuator* actuator;
+    drives::MotionCycle cycle;
+  };
+  std::vector<ZAxis> z;
+  for (int k = 0; k < n; ++k) {
+    const Axis& ax = p.axes()[static_cast<std::size_t>(p.subreflector_axis(k))];
+    if (ax.name.rfind("AZ", 0) != 0) continue;
+    const double d = std::abs(qm[k] - qp[k]);
+    if (d == 0) continue;
+    const double v = d * sp.peak_velocity(), acc = d * sp.peak_acceleration();
+    z.push_back({&p.drive_of(ax).actuator, drives::MotionCycle{drives::DutyType::kS5, d, v, acc, b.settle_time + dwell}});
+  }
+  auto all_pass = [&](double rest, std::string* first) {
+    bool ok = true;
+    for (const ZAxis& za : z) {
+      drives::MotionCycle c = za.cycle;
+      c.dwell = rest;
+      const drives::ActuatorReport rep = drives::verify(*za.actuator, c, ambient);
+      if (!rep.pass && ok) {
+        ok = false;
+        if (first) *first = fmt::format("{} {}", rep.actuator, rep.first_failure);
+      }
+    }
+    return ok;
+  };
+  for (const ZAxis& za : z) b.z_checks.push_back(drives::verify(*za.actuator, za.cycle, ambient));
+  b.sustainable = std::all_of(b.z_checks.begin(), b.z_checks.end(), [](const auto& r2) { return r2.pass; });
+  if (!b.sustainable) {
+    (void)all_pass(b.settle_time + dwell, &b.limiting);
+    // Resting longer only helps the rms torque and the temperature: find the shortest rest that passes.
+    double hi = std::max(1.0, 2 * (b.settle_time + dwell));
+    const double cap = 1e6;  // [s]: beyond this the cycle is no longer S5
+    while (!all_pass(hi, nullptr) && hi < cap) hi *= 2;
+    if (all_pass(hi, nullptr)) {
+      double lo = b.settle_time + dwell;
+      for (int it = 0; it < 60 && hi - lo > 1e-4; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (all_pass(mid, nullptr) ? hi : lo) = mid;
+      }
+      b.min_dwell = std::max(0.0, hi - b.settle_time);
+      b.fastest_cycle = 2.0 * (b.move_time + hi);
+    }
+  }
+  return b;
+}
+
+TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el_from, double el_to, double rate,
+                     double step) {
+  require_finite("el_from", el_from);
+  require_finite("el_to", el_to);
+  if (!(rate > 0) || !std::isfinite(rate))
+    throw InputError(fmt::format("rate = {}°/s: must be > 0", units::rad_to_deg(rate)));
+  if (!(step > 0) || !std::isfinite(step)) throw InputError(fmt::format("step = {} s: must be > 0", step));
+  if (el_from == el_to) throw InputError("tracking needs el_from != el_to");
+  const subreflector::ReceiverTrack& r = p.receiver(receiver);
+  if (r.focus != "secondary")
+    throw InputError(fmt::format("{} is a primary-focus receiver: its axes do not follow elevation", r.code));
+  const subreflector::Subreflector& s = p.subreflector();
+  const int n = s.axis_count();
+  TrackPlan t;
+  t.receiver = r.code;
+  t.axes = s.actuator_names();
+  const double dir = el_to > el_from ? 1.0 : -1.0;
+  t.duration = std::abs(el_to - el_from) / rate;
+  // Polynomial index per subreflector axis (readings_at names a missing one).
+  std::vector<std::size_t> poly(static_cast<std::size_t>(n));
+  (void)subreflector::readings_at(s, r, el_from);
+  for (int k = 0; k < n; ++k)
+    poly[static_cast<std::size_t>(k)] = static_cast<std::size_t>(
+        std::find(r.actuators.begin(), r.actuators.end(), t.axes[static_cast<std::size_t>(k)]) - r.actuators.begin());
+  auto sample = [&](double time) {
+    TrackPlanSample q;
+    q.time = time;
+    q.elevation = time >= t.duration ? el_to : el_from + dir * rate * time;
+    const subreflector::ActuatorVector a = subreflector::readings_at(s, r, q.elevation);  // checked
+    for (int k = 0; k < n; ++k) {
+      const subreflector::Polynomial& c = r.polynomials[poly[static_cast<std::size_t>(k)]];
+      const double e = q.elevation;
+      const double de = c.c[1] + e * (2 * c.c[2] + e * (3 * c.c[3] + e * 4 * c.c[4]));
+      q.position.push_back(a[k]);
+      q.speed.push_back(de * dir * rate);
+    }
+    return q;
+  };
+  const auto steps = static_cast<std::size_t>(std::ceil(t.duration / step - 1e-9));
+  for (std::size_t i = 0; i <= steps; ++i) t.samples.push_back(sample(std::min(static_cast<double>(i) * step, t.duration)));
+  t.peak_speed.assign(static_cast<std::size_t>(n), 0.0);
+  for (int k = 0; k < n; ++k) {
+    const auto K = static_cast<std::size_t>(k);
+    const Axis& ax = p.axes()[static_cast<std::size_t>(p.subreflector_axis(k))];
+    double slow_time = 0.0;
+    for (std::size_t i = 0; i < t.samples.size(); ++i) {
+      const double v = std::abs(t.samples[i].speed[K]);
+      t.peak_speed[K] = std::max(t.peak_speed[K], v);
+      if (v > 0 && v < ax.min_speed && i + 1 < t.samples.size()) slow_time += t.samples[i + 1].time - t.samples[i].time;
+    }
+    if (t.peak_speed[K] > ax.limits.velocity)
+      t.flags.push_back(fmt::format("{} needs {:.4g} mm/s, above its maximum {:.4g} mm/s: it will lag", ax.name,
+                                    units::m_to_mm(t.peak_speed[K]), units::m_to_mm(ax.limits.velocity)));
+    if (slow_time > 0)
+      t.flags.push_back(fmt::format("{} moves slower than its minimum speed {:.4g} mm/s for {:.0f} s: it will move "
+                                    "in steps of up to the position tolerance",
+                                    ax.name, units::m_to_mm(ax.min_speed), slow_time));
+  }
+  // The controllers follow program-track points every track_interval.
+  const double dt = p.description().track_interval;
+  std::vector<double> times, targets;
+  const auto points = static_cast<std::size_t>(std::ceil(t.duration / dt - 1e-9));
+  for (std::size_t i = 0; i <= points; ++i) {
+    const TrackPlanSample q = sample(std::min(static_cast<double>(i) * dt, t.duration));
+    times.push_back(q.time);
+    targets.insert(targets.end(), q.position.begin(), q.position.end());
+  }
+  std::vector<motion::Limits> lim;
+  std::vector<Range> strokes;
+  for (int k = 0; k < n; ++k) {
+    const Axis& ax = p.axes()[static_cast<std::size_t>(p.subreflector_axis(k))];
+    lim.push_back(ax.limits);
+    strokes.push_back(ax.stroke);
+  }
+  if (times.size() >= 2) {
+    const motion::FollowResult fr = motion::follow(n, times, targets, lim.data(), strokes.data(),
+                                                   p.description().control_period,
+                                                   p.description().position_tolerance, p.description().settle_time);
+    t.lag = fr.lag;
+    t.within_tolerance = fr.within_tolerance;
+  }
+  return t;
+}
+
+}  // namespace dishmotion::operations

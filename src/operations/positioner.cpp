@@ -1,0 +1,117 @@
+#include "dishmotion/operations/positioner.hpp"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "dishmotion/core/error.hpp"
+
+namespace dishmotion::operations {
+
+Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
+                       std::vector<subreflector::ReceiverTrack> r, config::DriveSet drives)
+    : d_(std::move(d)), s_(std::move(s)), r_(std::move(r)), drives_(std::move(drives)) {
+  auto find = [&](const std::string& name) {
+    for (std::size_t i = 0; i < d_.axes.size(); ++i)
+      if (d_.axes[i].name == name) return static_cast<int>(i);
+    return -1;
+  };
+  for (const std::string& n : s_.actuator_names()) {
+    const int i = find(n);
+    if (i < 0) throw Error(ErrorKind::kConfig, fmt::format("positioner: no axis for the subreflector actuator {}", n));
+    sub_axes_.push_back(i);
+  }
+  yp_ = find("YP"), zp_ = find("ZP"), ay_ = find("AY");
+  if (yp_ < 0 || zp_ < 0 || ay_ < 0)
+    throw Error(ErrorKind::kConfig, "positioner: the focus change needs the axes AY, YP and ZP");
+  for (const Axis& a : d_.axes) (void)drive_of(a);
+  auto check_park = [&](const std::vector<std::pair<std::string, double>>& park) {
+    for (const auto& [name, v] : park) {
+      const int i = find(name);
+      if (i < 0) throw Error(ErrorKind::kConfig, fmt::format("positioner: park position for an unknown axis {}", name));
+      if (!d_.axes[static_cast<std::size_t>(i)].stroke.contains(v))
+        throw Error(ErrorKind::kConfig, fmt::format("positioner: park position {} = {} mm is outside its stroke", name,
+                                                    units::m_to_mm(v)));
+    }
+  };
+  check_park(d_.focus_change.subreflector_park);
+  check_park(d_.focus_change.receiver_park);
+  for (const auto& [name, v] : d_.focus_change.subreflector_park)
+    if (name == "AY" && v < d_.focus_change.ay_clear)
+      throw Error(ErrorKind::kConfig, fmt::format("positioner: the mirror's primary-focus park AY = {} mm is not clear "
+                                                  "of the receivers (ay_clear_mm = {})",
+                                                  units::m_to_mm(v), units::m_to_mm(d_.focus_change.ay_clear)));
+  for (const auto& [name, v] : d_.focus_change.receiver_park)
+    if (name == "ZP" && v < d_.focus_change.zp_retracted)
+      throw Error(ErrorKind::kConfig, fmt::format("positioner: the receivers' park ZP = {} mm is below the retracted "
+                                                  "height (zp_retracted_mm = {})",
+                                                  units::m_to_mm(v), units::m_to_mm(d_.focus_change.zp_retracted)));
+  for (const auto& rec : r_)
+    for (const std::string& n : rec.actuators)
+      if (find(n) < 0)
+        throw Error(ErrorKind::kConfig, fmt::format("receiver {}: no axis {} in the positioner", rec.code, n));
+}
+
+int Positioner::axis_index(const std::string& name) const {
+  std::vector<std::string> names;
+  for (std::size_t i = 0; i < d_.axes.size(); ++i) {
+    if (d_.axes[i].name == name) return static_cast<int>(i);
+    names.push_back(d_.axes[i].name);
+  }
+  throw InputError(fmt::format("no axis '{}' (the positioner has {})", name, fmt::join(names, ", ")));
+}
+
+const subreflector::ReceiverTrack& Positioner::receiver(const std::string& code) const {
+  std::vector<std::string> codes;
+  for (const auto& r : r_) {
+    if (r.code == code || (!r.feed_position.empty() && r.feed_position == code)) return r;
+    codes.push_back(r.code);
+  }
+  throw InputError(fmt::format("no receiver '{}' (known: {})", code, fmt::join(codes, ", ")));
+}
+
+const config::DriveActuator& Positioner::drive_of(const Axis& a) const {
+  for (const auto& da : drives_.actuators)
+    if (da.actuator.name == a.drive) return da;
+  throw Error(ErrorKind::kConfig, fmt::format("axis {}: no drive '{}' in the drives configuration", a.name, a.drive));
+}
+
+void Positioner::check(const AxisPositions& p) const {
+  if (p.size() != d_.axes.size())
+    throw InputError(fmt::format("{} positions for {} axes", p.size(), d_.axes.size()));
+  for (std::size_t i = 0; i < p.size(); ++i)
+    require_within(d_.axes[i].name, p[i], d_.axes[i].stroke, units::Quantity::kLength, "stroke limit");
+}
+
+AxisPositions Positioner::rest_at_secondary() const {
+  AxisPositions p(d_.axes.size(), 0.0);
+  const subreflector::ActuatorVector home = s_.readings_from_strokes(subreflector::ActuatorVector::Zero(s_.axis_count()));
+  for (int i = 0; i < s_.axis_count(); ++i) p[static_cast<std::size_t>(sub_axes_[static_cast<std::size_t>(i)])] = home[i];
+  for (const auto& [name, v] : d_.focus_change.receiver_park) p[static_cast<std::size_t>(axis_index(name))] = v;
+  check(p);
+  return p;
+}
+
+AxisPositions Positioner::positions_for(const subreflector::ReceiverTrack& r, double el) const {
+  AxisPositions p(d_.axes.size(), 0.0);
+  if (r.focus == "primary") {
+    for (const auto& [name, v] : d_.focus_change.subreflector_park) p[static_cast<std::size_t>(axis_index(name))] = v;
+    require_within("el", el, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
+    for (std::size_t k = 0; k < r.actuators.size(); ++k)
+      p[static_cast<std::size_t>(axis_index(r.actuators[k]))] = r.polynomials[k](el);
+  } else {
+    const subreflector::ActuatorVector a = subreflector::readings_at(s_, r, el);
+    for (int i = 0; i < s_.axis_count(); ++i) p[static_cast<std::size_t>(sub_axes_[static_cast<std::size_t>(i)])] = a[i];
+    for (const auto& [name, v] : d_.focus_change.receiver_park) p[static_cast<std::size_t>(axis_index(name))] = v;
+  }
+  check(p);
+  return p;
+}
+
+bool Positioner::at_primary(const AxisPositions& p) const {
+  return p[static_cast<std::size_t>(zp_)] < d_.focus_change.zp_retracted;
+}
+
+}  // namespace dishmotion::operations
