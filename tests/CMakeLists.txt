@@ -15,7 +15,8 @@ add_executable(dishmotion_tests
   test_sky.cpp
   test_drives.cpp
   test_motion.cpp
-  test_elevation_tracking.cpp)
+  test_elevation_tracking.cpp
+  test_operations.cpp)
 target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion GTest::gtest_main fmt::fmt)
 target_compile_definitions(dishmotion_tests PRIVATE
   DISHMOTION_RANDOM_CASES=${DISHMOTION_RANDOM_CASES}

@@ -278,3 +278,66 @@ TEST(CliDrives, FitSelectPlot) {
   EXPECT_TRUE(png.good());
   EXPECT_EQ(run("drives plot --actuator Q9 --out " + dir).code, 2);
 }
+
+TEST(CliPlan, SetupAndFocusChangeJson) {
+  const auto s = json_of(run("plan setup --receiver KQW --el-deg 45 --json"));
+  EXPECT_EQ(s["state"], "setup");
+  for (const char* k : {"AX_mm", "AY_mm", "AZ1_mm", "AZ2_mm", "AZ3_mm", "YP_mm", "ZP_mm"})
+    EXPECT_TRUE(s["targets"].contains(k)) << k;
+  EXPECT_GT(s["total_time_s"].get<double>(), 0.0);
+  const auto f = json_of(run("plan focus-change --to primary --json"));
+  EXPECT_EQ(f["state"], "transfer to primary");
+  EXPECT_DOUBLE_EQ(f["targets"]["YP_mm"].get<double>(), -331.09);
+  ASSERT_EQ(f["steps"].size(), 2u);
+  EXPECT_EQ(f["steps"][1]["moves"][0]["axis"], "ZP");
+  EXPECT_FALSE(f["steps"][0]["why"].get<std::string>().empty());
+  const auto back = json_of(run("plan focus-change --to secondary --receiver CCC --el-deg 30 --json"));
+  EXPECT_EQ(back["steps"][0]["moves"][0]["axis"], "ZP");
+  // Outside the limits: exit 3 with the value and the limit; unknown receiver: exit 2.
+  const CliRun bad = run("plan setup --receiver KQW --el-deg 95");
+  EXPECT_EQ(bad.code, 3);
+  EXPECT_NE(bad.out.find("95"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("90"), std::string::npos) << bad.out;
+  EXPECT_EQ(run("plan setup --receiver XYZ --el-deg 45").code, 2);
+  EXPECT_EQ(run("plan focus-change --to tertiary").code, 2);
+}
+
+TEST(CliPlan, BeamSwitchAndTrack) {
+  const auto b = json_of(run("plan beam-switch --throw-deg 0.1 --dwell-s 5 --cycles 3 --json"));
+  EXPECT_NEAR(b["total_time_s"].get<double>(), 3 * b["cycle_time_s"].get<double>(), 1e-9);
+  EXPECT_EQ(b["z_checks"].size(), 3u);
+  EXPECT_EQ(b["z_checks"][0]["checks"].size(), 10u);
+  EXPECT_TRUE(b["sustainable"].get<bool>());
+  EXPECT_TRUE(b["fastest_cycle_s"].is_null());
+  EXPECT_EQ(run("plan beam-switch --throw-deg 6 --dwell-s 1").code, 3);
+  EXPECT_EQ(run("plan beam-switch --throw-deg 0.1 --dwell-s -1").code, 2);
+  const auto t = json_of(run("plan track --receiver KQW --el-from-deg 10 --el-to-deg 80 --rate-deg-s 1 --json"));
+  EXPECT_EQ(t["samples"].size(), 71u);
+  EXPECT_TRUE(t["samples"][0].contains("AZ1_speed_mm_s"));
+  EXPECT_TRUE(t["within_tolerance"].get<bool>());
+  const std::string csv = testing::TempDir() + "/track-test.csv";
+  ASSERT_EQ(run("plan track --el-from-deg 10 --el-to-deg 20 --rate-deg-s 0.5 --csv " + csv).code, 0);
+  std::ifstream f(csv);
+  std::string header;
+  std::getline(f, header);
+  EXPECT_EQ(header.rfind("time_s,el_deg,AX_mm", 0), 0u) << header;
+}
+
+TEST(CliSimulate, WritesTheCsvAndTheFigure) {
+  const std::string dir = testing::TempDir() + "/simulate-test";
+  const CliRun r = run("simulate --axis AZ1 --from-mm 0 --to-mm 40 --out " + dir);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("stops before the final limit"), std::string::npos) << r.out;
+  for (const char* file : {"simulation.csv", "prelimit-stop.csv", "simulation.gp", "simulation_AZ1.png"}) {
+    std::ifstream f(dir + "/" + file);
+    EXPECT_TRUE(f.good()) << file;
+  }
+  std::ifstream csv(dir + "/simulation.csv");
+  std::string header;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "time_s,position_mm,speed_mm_s,acceleration_mm_s2,motor_speed_rpm,torque_nm,current_a,winding_c");
+  const CliRun out = run("simulate --axis AZ1 --from-mm 0 --to-mm 130 --out " + dir);
+  EXPECT_EQ(out.code, 3);
+  EXPECT_NE(out.out.find("125"), std::string::npos) << out.out;
+  EXPECT_EQ(run("simulate --axis AW --from-mm 0 --to-mm 1 --out " + dir).code, 2);
+}
