@@ -9,9 +9,13 @@
 #include <random>
 #include <vector>
 
+#include "bench_support.hpp"
 #include "dishmotion/motion/profile.hpp"
+#include "dishmotion/motion/track_follower.hpp"
+#include "latency.hpp"
 
 using namespace dishmotion::motion;
+namespace bench = dishmotion::bench;
 
 namespace {
 
@@ -60,5 +64,117 @@ void BM_Sample5Axes_JerkLimited(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_Sample5Axes_JerkLimited);
+
+// Baseline in the same run: the generic way to synchronise, as general trajectory libraries do it for
+// arbitrary profiles: plan every axis time-optimally, then slow each faster axis down by a search on its
+// speed limit until it takes as long as the slowest (bisection to 1e-9 of the duration).
+void BM_Plan5Axes_Trapezoidal_PerAxisThenSearch(benchmark::State& state) {
+  const Limits l{0.014, 0.05, std::numeric_limits<double>::infinity()};
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const Case& c = cases()[k++ & (kCases - 1)];
+    ScalarProfile p[5];
+    double T = 0;
+    for (int i = 0; i < 5; ++i) {
+      p[i] = ScalarProfile(std::abs(c.b[i] - c.a[i]), l);
+      T = std::max(T, p[i].duration());
+    }
+    for (int i = 0; i < 5; ++i) {
+      if (p[i].duration() >= T * (1 - 1e-9) || p[i].distance() == 0) continue;
+      double lo = 1e-9, hi = l.velocity;
+      while (hi - lo > 1e-9 * l.velocity) {
+        const double mid = 0.5 * (lo + hi);
+        (ScalarProfile(p[i].distance(), Limits{mid, l.acceleration, l.jerk}).duration() > T ? lo : hi) = mid;
+      }
+      p[i] = ScalarProfile(p[i].distance(), Limits{hi, l.acceleration, l.jerk});
+    }
+    benchmark::DoNotOptimize(p);
+  }
+}
+BENCHMARK(BM_Plan5Axes_Trapezoidal_PerAxisThenSearch);
+
+// Worst cases: each call timed on its own.
+void BM_Plan5Axes_JerkLimited_Latency(benchmark::State& state) {
+  Limits l[5];
+  for (auto& x : l) x = Limits{0.014, 0.05, 0.5};
+  std::size_t k = 0;
+  bench::latency(state, [&] {
+    const Case& c = cases()[k++ & (kCases - 1)];
+    benchmark::DoNotOptimize(SynchronizedMove(5, c.a, c.b, l));
+  });
+}
+BENCHMARK(BM_Plan5Axes_JerkLimited_Latency);
+
+void BM_Plan5Axes_Trapezoidal_Latency(benchmark::State& state) {
+  Limits l[5];
+  for (auto& x : l) x = Limits{0.014, 0.05, std::numeric_limits<double>::infinity()};
+  std::size_t k = 0;
+  bench::latency(state, [&] {
+    const Case& c = cases()[k++ & (kCases - 1)];
+    benchmark::DoNotOptimize(SynchronizedMove(5, c.a, c.b, l));
+  });
+}
+BENCHMARK(BM_Plan5Axes_Trapezoidal_Latency);
+
+void BM_Sample5Axes_JerkLimited_Latency(benchmark::State& state) {
+  Limits l[5];
+  for (auto& x : l) x = Limits{0.014, 0.05, 0.5};
+  const SynchronizedMove m(5, cases()[0].a, cases()[0].b, l);
+  double p[5], v[5], a[5];
+  double t = 0;
+  const double dt = m.duration() / 997;
+  bench::latency(state, [&] {
+    m.sample(t, p, v, a);
+    benchmark::DoNotOptimize(p);
+    benchmark::DoNotOptimize(v);
+    t = t + dt > m.duration() ? 0 : t + dt;
+  });
+}
+BENCHMARK(BM_Sample5Axes_JerkLimited_Latency);
+
+// One program-track update of five axes: a control period of the follower, with a new point every 20
+// periods (0.2 s at 10 ms), as the controllers stream them.
+struct FollowerBench {
+  Limits l[5];
+  dishmotion::Range r[5];
+  TrackFollower f;
+  std::mt19937_64 rng{3};
+  double next = 0.2, q[5] = {0, 0, 0, 0, 0};
+  int count = 0;
+  FollowerBench() {
+    for (auto& x : l) x = Limits{0.014, 0.05};
+    for (auto& x : r) x = dishmotion::Range{-0.125, 0.125};
+    f = TrackFollower(5, l, r, q, 0.0, 0.01, 5e-5);
+  }
+  void update() {
+    if (++count == 20) {
+      count = 0;
+      std::uniform_real_distribution<double> u(-0.001, 0.001);  // up to 5 mm/s
+      for (double& x : q) x = std::clamp(x + u(rng), -0.1, 0.1);
+      f.push(next, q);
+      next += 0.2;
+    }
+    benchmark::DoNotOptimize(f.step());
+  }
+};
+
+void BM_ProgramTrackUpdate5Axes(benchmark::State& state) {
+  FollowerBench b;
+  const long before = bench::allocations();
+  for (auto _ : state) b.update();
+  state.counters["allocs"] = static_cast<double>(bench::allocations() - before);
+}
+BENCHMARK(BM_ProgramTrackUpdate5Axes);
+
+void BM_ProgramTrackUpdate5Axes_Latency(benchmark::State& state) {
+  FollowerBench b;
+  bench::latency(state, [&] { b.update(); });
+}
+BENCHMARK(BM_ProgramTrackUpdate5Axes_Latency);
+
+const bool registered = [] {
+  bench::compare("BM_Plan5Axes_Trapezoidal", "BM_Plan5Axes_Trapezoidal_PerAxisThenSearch");
+  return true;
+}();
 
 }  // namespace

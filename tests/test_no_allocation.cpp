@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <new>
 
+#include "dishmotion/motion/profile.hpp"
+#include "dishmotion/motion/track_follower.hpp"
 #include "dishmotion/presets.hpp"
 
 namespace {
@@ -44,4 +46,24 @@ TEST(NoAllocation, ExactAndLinearModelCalls) {
   }
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_TRUE(std::isfinite(sink));
+}
+
+TEST(NoAllocation, MotionPlanningSamplingAndFollowing) {
+  using namespace dishmotion::motion;
+  Limits l[5];
+  for (auto& x : l) x = Limits{0.014, 0.05, 0.5};
+  dishmotion::Range r[5];
+  for (auto& x : r) x = dishmotion::Range{-0.125, 0.125};
+  const double a[5] = {0, 0.01, -0.02, 0.03, 0.0}, b[5] = {0.05, -0.01, 0.02, 0.0, 0.001};
+  double p[5];
+  TrackFollower f(5, l, r, a, 0.0, 0.01, 5e-5);
+  const long before = g_allocations.load();
+  const SynchronizedMove m(5, a, b, l);
+  m.sample(0.5 * m.duration(), p);
+  for (int k = 1; k <= 200; ++k) {
+    if (k % 20 == 0) f.push(0.01 * k, b);
+    f.step();
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(p[0], 0.0);
 }

@@ -40,8 +40,10 @@ void TrackFollower::push(double t, const double* target) {
     throw InputError(fmt::format("program point at t = {} s: must come after the previous one ({} s)", t, last));
   for (int i = 0; i < n_; ++i) {
     require_finite("program target", target[i]);
-    require_within(fmt::format("axis {} program target", i + 1), target[i], stroke_[static_cast<std::size_t>(i)],
-                   units::Quantity::kLength, "stroke limit");
+    // The message is built only on failure: no allocation in the control loop.
+    if (!stroke_[static_cast<std::size_t>(i)].contains(target[i]))
+      require_within(fmt::format("axis {} program target", i + 1), target[i], stroke_[static_cast<std::size_t>(i)],
+                     units::Quantity::kLength, "stroke limit");
   }
   if (count_ == kRing) {
     if (seg_ == 0)
