@@ -36,7 +36,8 @@ BENCHMARK(BM_PlanFocusChange_ToPrimary);
 
 void BM_PlanBeamSwitch_WithS5Checks(benchmark::State& state) {
   const auto& p = positioner();
-  for (auto _ : state) benchmark::DoNotOptimize(operations::plan_beam_switch(p, "KQW", 0.785, 0.001745, 5.0, 10));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(operations::plan_beam_switch(p, "KQW", 0.785, 0.001745, 5.0, 10));
 }
 BENCHMARK(BM_PlanBeamSwitch_WithS5Checks);
 

@@ -35,7 +35,8 @@ void latency(benchmark::State& state, F&& f) {
     const auto a = clk::now();
     f();
     const auto b = clk::now();
-    if (t.size() < t.capacity()) t.push_back(std::chrono::duration<double, std::nano>(b - a).count() - overhead);
+    if (t.size() < t.capacity())
+      t.push_back(std::chrono::duration<double, std::nano>(b - a).count() - overhead);
   }
   if (t.empty()) return;
   double sum = 0;

@@ -449,7 +449,8 @@ void add_summary_command(CLI::App& app, Action& action) {
   auto config = std::make_shared<std::string>();
   CLI::App* c = app.add_subcommand("summary",
                                    "The main job on the built-in presets: the Medicina subreflector's "
-                                   "feed tables and error figures");
+                                   "feed tables and error figures, the RPA over the sky, the drive checks, "
+                                   "the operations");
   add_config_option(c, *config);
   c->callback([config, &action] {
     action = [config] {
@@ -464,7 +465,10 @@ void add_summary_command(CLI::App& app, Action& action) {
       const int rc3 = xy_summary();
       if (rc3 != kOk) return rc3;
       fmt::print("\n");
-      return drives_summary();
+      const int rc4 = drives_summary();
+      if (rc4 != kOk) return rc4;
+      fmt::print("\n");
+      return operations_summary();
     };
   });
 }

@@ -241,7 +241,8 @@ TEST(CliDrives, ReportJson) {
   for (const auto& a : j) {
     ASSERT_EQ(a["checks"].size(), 10u);
     for (const auto& c : a["checks"])
-      for (const char* k : {"name", "value", "limit", "unit", "margin", "pass"}) EXPECT_TRUE(c.contains(k)) << k;
+      for (const char* k : {"name", "value", "limit", "unit", "margin", "pass"})
+        EXPECT_TRUE(c.contains(k)) << k;
   }
   EXPECT_EQ(j[0]["checks"][6]["name"], "rms_torque");
   const auto sweep = json_of(run("drives report --json --ambient-c -10:40:10"));
@@ -263,7 +264,8 @@ TEST(CliDrives, FitSelectPlot) {
       f << n << ',' << t / 0.35 << '\n';
     }
   }
-  const auto fit = json_of(run("drives fit-friction --csv " + csv + " --torque-constant-nm-per-a 0.35 --json"));
+  const auto fit =
+      json_of(run("drives fit-friction --csv " + csv + " --torque-constant-nm-per-a 0.35 --json"));
   EXPECT_NEAR(fit["c0_nm"].get<double>(), 0.05, 1e-5);  // the CSV holds 6 significant figures
   EXPECT_NEAR(fit["c1_nm_per_krpm"].get<double>(), 7e-4 * 104.71975511965977, 1e-5);
   const auto sel = json_of(run("drives select --actuator Z1 --json"));
@@ -311,7 +313,8 @@ TEST(CliPlan, BeamSwitchAndTrack) {
   EXPECT_TRUE(b["fastest_cycle_s"].is_null());
   EXPECT_EQ(run("plan beam-switch --throw-deg 6 --dwell-s 1").code, 3);
   EXPECT_EQ(run("plan beam-switch --throw-deg 0.1 --dwell-s -1").code, 2);
-  const auto t = json_of(run("plan track --receiver KQW --el-from-deg 10 --el-to-deg 80 --rate-deg-s 1 --json"));
+  const auto t =
+      json_of(run("plan track --receiver KQW --el-from-deg 10 --el-to-deg 80 --rate-deg-s 1 --json"));
   EXPECT_EQ(t["samples"].size(), 71u);
   EXPECT_TRUE(t["samples"][0].contains("AZ1_speed_mm_s"));
   EXPECT_TRUE(t["within_tolerance"].get<bool>());
@@ -335,7 +338,8 @@ TEST(CliSimulate, WritesTheCsvAndTheFigure) {
   std::ifstream csv(dir + "/simulation.csv");
   std::string header;
   std::getline(csv, header);
-  EXPECT_EQ(header, "time_s,position_mm,speed_mm_s,acceleration_mm_s2,motor_speed_rpm,torque_nm,current_a,winding_c");
+  EXPECT_EQ(header,
+            "time_s,position_mm,speed_mm_s,acceleration_mm_s2,motor_speed_rpm,torque_nm,current_a,winding_c");
   const CliRun out = run("simulate --axis AZ1 --from-mm 0 --to-mm 130 --out " + dir);
   EXPECT_EQ(out.code, 3);
   EXPECT_NE(out.out.find("125"), std::string::npos) << out.out;

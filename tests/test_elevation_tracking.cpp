@@ -44,9 +44,8 @@ std::vector<ReceiverTrack> cassegrain() {
 // The measured file, where the workplace provides it (it is not part of the project's tree: its licence
 // forbids copying it).
 std::string measured_file() {
-  const std::filesystem::path p =
-      std::filesystem::path(DISHMOTION_SOURCE_DIR) / ".." / "shared" / "data" / "medicina" /
-      "laser-tracker-axis-positions.txt";
+  const std::filesystem::path p = std::filesystem::path(DISHMOTION_SOURCE_DIR) / ".." / "shared" / "data" /
+                                  "medicina" / "laser-tracker-axis-positions.txt";
   std::ifstream in(p);
   if (!in) return {};
   std::stringstream ss;
@@ -88,17 +87,17 @@ TEST(LaserTracker, ReadsTermsInAnyOrderWithDecimalCommas) {
 }
 
 TEST(LaserTracker, MalformedLinesNameTheirLine) {
-  EXPECT_EQ(error_line("Z1 = 1,0\n"), 1);                            // before any feed position
-  EXPECT_EQ(error_line("P0\n\nZ1 = 1,0*Eq + 2\n"), 3);                // unknown term
-  EXPECT_EQ(error_line("P0\nZ1 = 1,0\nZ2 = abc\n"), 3);               // not a number
-  EXPECT_EQ(error_line("P0\nZ1 = 1,0*El°^7\n"), 2);                   // degree above 4
-  EXPECT_EQ(error_line("P0\nZ1 = 1,0\nZ1 = 2,0\n"), 3);               // given twice
-  EXPECT_EQ(error_line("P0\nZ1 =\n"), 2);                             // empty
-  EXPECT_EQ(error_line("P0\nZ1 = 1,0*El°^\n"), 2);                    // power without a digit
-  EXPECT_EQ(error_line("P0\nZ1 = 1,0 2,0\n"), 2);                     // two numbers, no operator
+  EXPECT_EQ(error_line("Z1 = 1,0\n"), 1);                // before any feed position
+  EXPECT_EQ(error_line("P0\n\nZ1 = 1,0*Eq + 2\n"), 3);   // unknown term
+  EXPECT_EQ(error_line("P0\nZ1 = 1,0\nZ2 = abc\n"), 3);  // not a number
+  EXPECT_EQ(error_line("P0\nZ1 = 1,0*El°^7\n"), 2);      // degree above 4
+  EXPECT_EQ(error_line("P0\nZ1 = 1,0\nZ1 = 2,0\n"), 3);  // given twice
+  EXPECT_EQ(error_line("P0\nZ1 =\n"), 2);                // empty
+  EXPECT_EQ(error_line("P0\nZ1 = 1,0*El°^\n"), 2);       // power without a digit
+  EXPECT_EQ(error_line("P0\nZ1 = 1,0 2,0\n"), 2);        // two numbers, no operator
   EXPECT_EQ(error_line("P0\n(garbage line)\n"), 2);
-  EXPECT_EQ(error_line("P0\nZ1 = 1,0 + -2,0*El\n"), 2);             // two signs in a row
-  EXPECT_EQ(error_line(""), 0);  // no feed positions at all
+  EXPECT_EQ(error_line("P0\nZ1 = 1,0 + -2,0*El\n"), 2);  // two signs in a row
+  EXPECT_EQ(error_line(""), 0);                          // no feed positions at all
   try {
     (void)parse_laser_tracker("P0\nZ1 = 1,0*Eq\n", "axis.txt");
     FAIL();
@@ -139,7 +138,8 @@ TEST(LaserTracker, TheMeasuredFileEqualsThePreset) {
       ASSERT_NE(fi, file[r].actuators.end()) << name;
       const auto pi = std::find(preset[r].actuators.begin(), preset[r].actuators.end(), name);
       const Polynomial& fp = file[r].polynomials[static_cast<std::size_t>(fi - file[r].actuators.begin())];
-      const Polynomial& pp = preset[r].polynomials[static_cast<std::size_t>(pi - preset[r].actuators.begin())];
+      const Polynomial& pp =
+          preset[r].polynomials[static_cast<std::size_t>(pi - preset[r].actuators.begin())];
       for (double el = 0; el <= 90; el += 5)
         EXPECT_NEAR(fp(deg_to_rad(el)), pp(deg_to_rad(el)), 1e-12) << preset[r].code << " " << name;
     }
@@ -188,7 +188,8 @@ TEST(Receivers, MalformedFilesNameTheLine) {
   EXPECT_EQ(line_of("[[receiver]]\ncode = \"A\"\nfocus = \"primary\"\ncolour = 1\n[receiver.positions_mm]\n"
                     "YP = 1\nZP = 2\n"),
             4);  // unknown key
-  EXPECT_GT(line_of("[[receiver]]\ncode = \"A\"\nfocus = \"primary\"\n[receiver.positions_mm]\nYP = [1\n"), 0);
+  EXPECT_GT(line_of("[[receiver]]\ncode = \"A\"\nfocus = \"primary\"\n[receiver.positions_mm]\nYP = [1\n"),
+            0);
 }
 
 TEST(ElevationTracking, OutsideTheRangeIsRefusedNotClamped) {
@@ -267,7 +268,8 @@ TEST(ElevationTracking, ActuatorToPoseAndBackRoundTrip) {
   for (const ReceiverTrack& r : cassegrain()) {
     const PosePolynomials pp = to_pose_polynomials(s, Model::kExact, r, 0.0, deg_to_rad(90.0));
     double fit = -1;
-    const ReceiverTrack back = to_actuator_polynomials(s, Model::kExact, pp, r.code, 0.0, deg_to_rad(90.0), &fit);
+    const ReceiverTrack back =
+        to_actuator_polynomials(s, Model::kExact, pp, r.code, 0.0, deg_to_rad(90.0), &fit);
     EXPECT_GE(fit, 0.0);
     EXPECT_LT(fit, 1e-8);  // [m]; measured ≤ 2.8 nm
     for (int k = 0; k < 200; ++k) {
@@ -279,7 +281,8 @@ TEST(ElevationTracking, ActuatorToPoseAndBackRoundTrip) {
   // The conversion goes through the model, not through constants: a fit over a range that is out of the
   // mechanism's reach fails with the limit, and a bad range is an input error.
   EXPECT_THROW((void)to_pose_polynomials(s, Model::kExact, cassegrain()[0], 0.5, 0.4), InputError);
-  EXPECT_THROW((void)to_pose_polynomials(s, Model::kExact, cassegrain()[0], 0.0, deg_to_rad(100.0)), LimitError);
+  EXPECT_THROW((void)to_pose_polynomials(s, Model::kExact, cassegrain()[0], 0.0, deg_to_rad(100.0)),
+               LimitError);
 }
 
 TEST(ElevationTracking, PivotEstimatorRecoversAKnownDistance) {
@@ -294,8 +297,12 @@ TEST(ElevationTracking, PivotEstimatorRecoversAKnownDistance) {
     rot.z = mm_to_m(3.0);
     const Pose p = rotate_about(rot, Eigen::Vector3d(0, 0, D));
     const ActuatorVector a = s.inverse(p, Model::kExact);
-    ReceiverTrack t{.code = std::string("synthetic"), .feed_position = {}, .focus = "secondary",
-                    .description = {}, .actuators = {}, .polynomials = {}};
+    ReceiverTrack t{.code = std::string("synthetic"),
+                    .feed_position = {},
+                    .focus = "secondary",
+                    .description = {},
+                    .actuators = {},
+                    .polynomials = {}};
     t.actuators = s.actuator_names();
     for (int i = 0; i < 5; ++i) {
       Polynomial c;

@@ -136,7 +136,8 @@ TEST(SynchronizedMove, BadInput) {
   EXPECT_EQ(SynchronizedMove(1, a, a, l).duration(), 0.0);
 }
 
-// ---- Program-track following -------------------------------------------------------------------------------
+// ---- Program-track following
+// -------------------------------------------------------------------------------
 
 namespace {
 
@@ -207,7 +208,8 @@ TEST(TrackFollower, RandomTracksNeverExceedTheLimits) {
     std::vector<double> t, q;
     for (int k = 0; k <= 30; ++k) {
       t.push_back(0.2 * k);
-      for (int i = 0; i < 5; ++i) q.push_back(k == 0 ? 0.0 : q[static_cast<std::size_t>((k - 1) * 5 + i)] + 0.1 * u(rng) * 0.2);
+      for (int i = 0; i < 5; ++i)
+        q.push_back(k == 0 ? 0.0 : q[static_cast<std::size_t>((k - 1) * 5 + i)] + 0.1 * u(rng) * 0.2);
     }
     const FollowResult r = follow(5, t, q, l, strokes, kPeriod, 5e-5, 30.0);
     for (std::size_t s = 1; s < r.samples.size(); ++s)
@@ -248,12 +250,13 @@ TEST(TrackFollower, TargetsOutsideTheStrokeAreRefusedBeforeAnythingMoves) {
 TEST(PoseLineMove, ThePoseStaysOnTheLineAndNoActuatorExceedsItsLimits) {
   const subreflector::Subreflector s = presets::medicina_subreflector();
   std::mt19937_64 rng(11);
-  const Limits l[5] = {{0.014, 0.05, 0.5}, {0.014, 0.05, 0.5}, {0.014, 0.05, 0.5}, {0.014, 0.05, 0.5},
-                       {0.014, 0.05, 0.5}};
+  const Limits l[5] = {
+      {0.014, 0.05, 0.5}, {0.014, 0.05, 0.5}, {0.014, 0.05, 0.5}, {0.014, 0.05, 0.5}, {0.014, 0.05, 0.5}};
   for (int trial = 0; trial < 200; ++trial) {
     subreflector::Pose a = test::random_pose(s, rng), b = test::random_pose(s, rng);
     // Scale to the moves the mirror makes (within ±20 mm, ±2°) so that the strokes stay inside their limits.
-    for (int k = 0; k < 5; ++k) a[static_cast<subreflector::Dof>(k)] *= 0.3, b[static_cast<subreflector::Dof>(k)] *= 0.3;
+    for (int k = 0; k < 5; ++k)
+      a[static_cast<subreflector::Dof>(k)] *= 0.3, b[static_cast<subreflector::Dof>(k)] *= 0.3;
     const PoseLineMove m(s, subreflector::Model::kExact, a, b, l);
     const int n = 400;
     const double h = m.duration() / n;

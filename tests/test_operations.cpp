@@ -8,11 +8,11 @@
 
 #include "dishmotion/config/positioner_config.hpp"
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/core/rotation.hpp"
 #include "dishmotion/drives/checks.hpp"
 #include "dishmotion/drives/simulation.hpp"
 #include "dishmotion/operations/plans.hpp"
 #include "dishmotion/presets.hpp"
-#include "dishmotion/core/rotation.hpp"
 #include "dishmotion/subreflector/pivot.hpp"
 
 using namespace dishmotion;
@@ -39,7 +39,8 @@ double trapezoid_time(double d, double V, double A) {
 
 }  // namespace
 
-// ---- Drive simulation ---------------------------------------------------------------------------------------
+// ---- Drive simulation
+// ---------------------------------------------------------------------------------------
 
 TEST(DriveSimulation, TorquesByHandOnATrapezoid) {
   const drives::Actuator& z1 = drive("Z1");
@@ -65,7 +66,8 @@ TEST(DriveSimulation, TorquesByHandOnATrapezoid) {
       saw_run = true;
     }
     if (s.time > 0.01 && s.time < 0.27 && s.acceleration < 0) {
-      EXPECT_NEAR(s.torque, j * s.acceleration / k - fr.torque(s.motor_speed) - std::abs(f) * k / eta_f, 1e-9);
+      EXPECT_NEAR(s.torque, j * s.acceleration / k - fr.torque(s.motor_speed) - std::abs(f) * k / eta_f,
+                  1e-9);
       saw_accel = true;
     }
   }
@@ -82,7 +84,8 @@ TEST(DriveSimulation, TorquesByHandOnATrapezoid) {
   EXPECT_EQ(sim.samples.back().torque, 0.0);
   EXPECT_TRUE(sim.within_limits);
   // Temperature: never below ambient, never above the steady rise of the peak torque.
-  const double bound = z1.motor.rated_temperature_rise * std::pow(sim.peak_torque / z1.motor.continuous_torque, 2);
+  const double bound =
+      z1.motor.rated_temperature_rise * std::pow(sim.peak_torque / z1.motor.continuous_torque, 2);
   for (const auto& s : sim.samples) {
     ASSERT_GE(s.temperature, ambient - 1e-12);
     ASSERT_LE(s.temperature, ambient + bound);
@@ -134,11 +137,13 @@ TEST(PreLimitStop, ATooSmallGapOrAWeakBrakeIsReported) {
   EXPECT_FALSE(stop.stops_before_final_limit);
   EXPECT_GT(stop.distance, a.limits.gap);
   // Low-temperature oil brakes harder (more friction): a shorter stop.
-  EXPECT_LT(drives::prelimit_stop(drive("Y"), v, 263.15).distance, drives::prelimit_stop(drive("Y"), v, 313.15).distance);
+  EXPECT_LT(drives::prelimit_stop(drive("Y"), v, 263.15).distance,
+            drives::prelimit_stop(drive("Y"), v, 313.15).distance);
   EXPECT_THROW((void)drives::prelimit_stop(a, 0.0, 293.15), InputError);
 }
 
-// ---- Positioner configuration ------------------------------------------------------------------------------
+// ---- Positioner configuration
+// ------------------------------------------------------------------------------
 
 TEST(PositionerConfig, PresetReadsTheMedicinaLimits) {
   const auto& p = medicina();
@@ -165,14 +170,18 @@ TEST(PositionerConfig, MalformedFilesNameTheLine) {
     return -1;
   };
   const std::string head =
-      "name = \"t\"\nposition_tolerance_mm = 0.05\nsettle_s = 0.2\ncontrol_period_s = 0.01\ntrack_interval_s = 0.2\n";
-  const std::string axis = "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [-80, 80]\nspeed_mm_s = [0.01, 14]\n"
-                           "acceleration_mm_s2 = 50\njerk_mm_s3 = 500\n";
-  const std::string fc = "[focus_change]\nsubreflector_park_mm = { AY = 75 }\nreceiver_park_mm = { ZP = 0 }\n"
-                         "zp_retracted_mm = -5\nay_clear_mm = 70\n";
+      "name = \"t\"\nposition_tolerance_mm = 0.05\nsettle_s = 0.2\ncontrol_period_s = 0.01\ntrack_interval_s "
+      "= 0.2\n";
+  const std::string axis =
+      "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [-80, 80]\nspeed_mm_s = [0.01, 14]\n"
+      "acceleration_mm_s2 = 50\njerk_mm_s3 = 500\n";
+  const std::string fc =
+      "[focus_change]\nsubreflector_park_mm = { AY = 75 }\nreceiver_park_mm = { ZP = 0 }\n"
+      "zp_retracted_mm = -5\nay_clear_mm = 70\n";
   EXPECT_EQ(line_of(head + axis + fc), -1);
-  EXPECT_EQ(line_of("name = \"t\"\nposition_tolerance_mm = -1\n"), 2);                     // not > 0
-  EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [80, -80]\n"), 9);  // inverted
+  EXPECT_EQ(line_of("name = \"t\"\nposition_tolerance_mm = -1\n"), 2);  // not > 0
+  EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [80, -80]\n"),
+            9);  // inverted
   EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_in = [-3, 3]\n"),
             9);  // the unit is wrong: the line of the wrong key
   EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [-80, 80]\n"), 6);  // missing
@@ -180,7 +189,8 @@ TEST(PositionerConfig, MalformedFilesNameTheLine) {
   EXPECT_GT(line_of(head + axis + "[focus_change\n"), 0);
 }
 
-// ---- Setup and focus change --------------------------------------------------------------------------------
+// ---- Setup and focus change
+// --------------------------------------------------------------------------------
 
 TEST(Setup, TargetsAreTheReceiversReadingsAndTheTimeIsTheSynchronisedMove) {
   const auto& p = medicina();
@@ -195,7 +205,8 @@ TEST(Setup, TargetsAreTheReceiversReadingsAndTheTimeIsTheSynchronisedMove) {
   double slowest = 0;
   for (int k = 0; k < 5; ++k) {
     const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
-    slowest = std::max(slowest, motion::ScalarProfile(std::abs(m.to[I] - from[I]), p.axes()[I].limits).duration());
+    slowest =
+        std::max(slowest, motion::ScalarProfile(std::abs(m.to[I] - from[I]), p.axes()[I].limits).duration());
   }
   EXPECT_NEAR(m.total_time, slowest + p.description().settle_time, 1e-9);
   for (const auto& mv : m.steps[0].moves) EXPECT_NEAR(mv.duration, slowest, 1e-9);
@@ -220,7 +231,8 @@ TEST(FocusChange, EveryTransferKeepsTheInterlocks) {
   // its target.
   const auto& p = medicina();
   const auto& fc = p.description().focus_change;
-  const auto Y = static_cast<std::size_t>(p.axis_index("YP")), Z = static_cast<std::size_t>(p.axis_index("ZP")),
+  const auto Y = static_cast<std::size_t>(p.axis_index("YP")),
+             Z = static_cast<std::size_t>(p.axis_index("ZP")),
              AY = static_cast<std::size_t>(p.axis_index("AY"));
   int transfers = 0;
   for (const auto& r0 : p.receivers())
@@ -232,8 +244,10 @@ TEST(FocusChange, EveryTransferKeepsTheInterlocks) {
         for (const auto& s : m.steps) {
           bool moves_y_or_mirror = false, lowers_z = false;
           for (const auto& mv : s.moves) {
-            if (mv.axis == "ZP") lowers_z = std::min(mv.from, mv.to) < fc.zp_retracted;
-            else moves_y_or_mirror = true;
+            if (mv.axis == "ZP")
+              lowers_z = std::min(mv.from, mv.to) < fc.zp_retracted;
+            else
+              moves_y_or_mirror = true;
           }
           if (moves_y_or_mirror) {
             EXPECT_GE(cur[Z], fc.zp_retracted) << r0.code << " → " << r1.code << ": " << s.what;
@@ -260,13 +274,15 @@ TEST(FocusChange, EveryTransferKeepsTheInterlocks) {
         EXPECT_NEAR(m.total_time, t, 1e-12);
         (void)Y;
       }
-  EXPECT_EQ(transfers, 2 * 5 * 2 * 3);  // five Cassegrain feeds × two primary receivers, both ways, 3 elevations
+  EXPECT_EQ(transfers,
+            2 * 5 * 2 * 3);  // five Cassegrain feeds × two primary receivers, both ways, 3 elevations
 }
 
 TEST(FocusChange, ToPrimaryThenBackInTheStatedOrder) {
   const auto& p = medicina();
   const auto kqw = p.positions_for(p.receiver("KQW"), deg_to_rad(45.0));
-  const operations::MovePlan up = operations::plan_focus_change(p, kqw, operations::Focus::kPrimary, deg_to_rad(45.0));
+  const operations::MovePlan up =
+      operations::plan_focus_change(p, kqw, operations::Focus::kPrimary, deg_to_rad(45.0));
   EXPECT_EQ(up.state, "transfer to primary");
   EXPECT_EQ(up.receiver, "XXP");
   ASSERT_EQ(up.steps.size(), 2u);  // the receivers are already up
@@ -275,17 +291,20 @@ TEST(FocusChange, ToPrimaryThenBackInTheStatedOrder) {
   // YP's 331 mm at 8 mm/s (20 mm/s², 200 mm/s³) is the slowest of step 1; ZP's 307 mm is step 2.
   const auto& yp = p.axis("YP");
   EXPECT_NEAR(up.steps[0].duration, motion::ScalarProfile(0.33109, yp.limits).duration() + 0.2, 1e-9);
-  EXPECT_NEAR(up.steps[1].duration, motion::ScalarProfile(0.30692, p.axis("ZP").limits).duration() + 0.2, 1e-9);
+  EXPECT_NEAR(up.steps[1].duration, motion::ScalarProfile(0.30692, p.axis("ZP").limits).duration() + 0.2,
+              1e-9);
   const operations::MovePlan down =
       operations::plan_focus_change(p, up.to, operations::Focus::kSecondary, deg_to_rad(45.0));
   EXPECT_EQ(down.state, "transfer to secondary");
   ASSERT_EQ(down.steps.size(), 2u);
   EXPECT_EQ(down.steps[0].moves[0].axis, "ZP");  // receivers up first
   for (std::size_t i = 0; i < kqw.size(); ++i) EXPECT_NEAR(down.to[i], kqw[i], 1e-15);
-  EXPECT_THROW((void)operations::plan_focus_change(p, kqw, operations::Focus::kPrimary, 0.7, "KQW"), InputError);
+  EXPECT_THROW((void)operations::plan_focus_change(p, kqw, operations::Focus::kPrimary, 0.7, "KQW"),
+               InputError);
 }
 
-// ---- Beam switching ----------------------------------------------------------------------------------------
+// ---- Beam switching
+// ----------------------------------------------------------------------------------------
 
 TEST(BeamSwitch, TimeBudgetByHand) {
   const auto& p = medicina();
@@ -296,7 +315,8 @@ TEST(BeamSwitch, TimeBudgetByHand) {
   for (int k = 0; k < 5; ++k) {
     const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
     const double d = std::abs(b.plus[I] - b.minus[I]);
-    if (d > 0) move = std::max(move, trapezoid_time(d, p.axes()[I].limits.velocity, p.axes()[I].limits.acceleration));
+    if (d > 0)
+      move = std::max(move, trapezoid_time(d, p.axes()[I].limits.velocity, p.axes()[I].limits.acceleration));
   }
   EXPECT_NEAR(b.move_time, move, 1e-12);
   const double settle = p.description().settle_time;
@@ -313,8 +333,10 @@ TEST(BeamSwitch, TimeBudgetByHand) {
   EXPECT_NEAR(pose_plus.theta_y, pose0.theta_y, 1e-12);
   // F stays where it was: F = p + R·(F_mirror) with F_mirror = R0ᵀ(F − p0).
   const Eigen::Vector3d F(0, 0, s.description().focus_distance);
-  const Eigen::Vector3d f_mirror = rotation_xyz(pose0.theta_x, pose0.theta_y, 0).transpose() * (F - pose0.position());
-  const Eigen::Vector3d rotated = pose_plus.position() + rotation_xyz(pose_plus.theta_x, pose_plus.theta_y, 0) * f_mirror;
+  const Eigen::Vector3d f_mirror =
+      rotation_xyz(pose0.theta_x, pose0.theta_y, 0).transpose() * (F - pose0.position());
+  const Eigen::Vector3d rotated =
+      pose_plus.position() + rotation_xyz(pose_plus.theta_x, pose_plus.theta_y, 0) * f_mirror;
   EXPECT_LT((rotated - F).norm(), 1e-10);
   EXPECT_TRUE(b.sustainable);
   EXPECT_EQ(b.z_checks.size(), 3u);
@@ -322,14 +344,13 @@ TEST(BeamSwitch, TimeBudgetByHand) {
 }
 
 TEST(BeamSwitch, WeakMotorsGetTheFastestCycleTheyCanSustain) {
-  // The same positioner with Z motors of half the continuous torque (still above the running torque): the cycle without dwell fails on
-  // rms torque or temperature, and resting longer fixes it.
+  // The same positioner with Z motors of half the continuous torque (still above the running torque): the
+  // cycle without dwell fails on rms torque or temperature, and resting longer fixes it.
   config::DriveSet set = medicina().drives();
   for (auto& a : set.actuators)
     if (a.actuator.name[0] == 'Z' && a.actuator.name != "ZP") a.actuator.motor.continuous_torque *= 0.5;
-  const operations::Positioner weak(
-      config::parse_positioner(presets::medicina_positioner_toml(), "preset"), presets::medicina_subreflector(),
-      presets::medicina_receivers(), set);
+  const operations::Positioner weak(config::parse_positioner(presets::medicina_positioner_toml(), "preset"),
+                                    presets::medicina_subreflector(), presets::medicina_receivers(), set);
   const double T = deg_to_rad(1.0);
   const operations::BeamSwitchPlan b = operations::plan_beam_switch(weak, "KQW", deg_to_rad(45.0), T, 0.0, 1);
   ASSERT_FALSE(b.sustainable);
@@ -339,17 +360,18 @@ TEST(BeamSwitch, WeakMotorsGetTheFastestCycleTheyCanSustain) {
   EXPECT_GT(*b.min_dwell, 0.0);
   EXPECT_NEAR(*b.fastest_cycle, 2 * (b.move_time + b.settle_time + *b.min_dwell), 1e-9);
   // At that dwell it passes; a little less and it does not.
-  EXPECT_TRUE(operations::plan_beam_switch(weak, "KQW", deg_to_rad(45.0), T, *b.min_dwell + 1e-3, 1).sustainable);
-  EXPECT_FALSE(operations::plan_beam_switch(weak, "KQW", deg_to_rad(45.0), T, *b.min_dwell * 0.98, 1).sustainable);
+  EXPECT_TRUE(
+      operations::plan_beam_switch(weak, "KQW", deg_to_rad(45.0), T, *b.min_dwell + 1e-3, 1).sustainable);
+  EXPECT_FALSE(
+      operations::plan_beam_switch(weak, "KQW", deg_to_rad(45.0), T, *b.min_dwell * 0.98, 1).sustainable);
   // When resting cannot help (too little peak torque), there is no fastest cycle.
   for (auto& a : set.actuators)
     if (a.actuator.name[0] == 'Z' && a.actuator.name != "ZP") {
       a.actuator.motor.peak_torque = 0.05;
       a.actuator.motor.continuous_torque = 0.04;
     }
-  const operations::Positioner feeble(
-      config::parse_positioner(presets::medicina_positioner_toml(), "preset"), presets::medicina_subreflector(),
-      presets::medicina_receivers(), set);
+  const operations::Positioner feeble(config::parse_positioner(presets::medicina_positioner_toml(), "preset"),
+                                      presets::medicina_subreflector(), presets::medicina_receivers(), set);
   const auto f = operations::plan_beam_switch(feeble, "KQW", deg_to_rad(45.0), T, 1.0, 1);
   EXPECT_FALSE(f.sustainable);
   EXPECT_FALSE(f.fastest_cycle.has_value());
@@ -358,22 +380,27 @@ TEST(BeamSwitch, WeakMotorsGetTheFastestCycleTheyCanSustain) {
 TEST(BeamSwitch, RefusesThrowsOutsideTheLimits) {
   const auto& p = medicina();
   // θx is limited to ±5°: KQW at 45° is near 0, so a 6° throw leaves the virtual-axis limit.
-  EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), deg_to_rad(6.0), 1.0, 1), LimitError);
+  EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), deg_to_rad(6.0), 1.0, 1),
+               LimitError);
   EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), 0.0, 1.0, 1), InputError);
   EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), 0.001, -1.0, 1), InputError);
   EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), 0.001, 1.0, 0), InputError);
   EXPECT_THROW((void)operations::plan_beam_switch(p, "XXP", deg_to_rad(45.0), 0.001, 1.0, 1), InputError);
-  EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), 0.001, 1.0, 1, 'z'), InputError);
+  EXPECT_THROW((void)operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), 0.001, 1.0, 1, 'z'),
+               InputError);
   // About y is planned too.
-  EXPECT_GT(operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), deg_to_rad(0.1), 1.0, 1, 'y').move_time, 0.0);
+  EXPECT_GT(operations::plan_beam_switch(p, "KQW", deg_to_rad(45.0), deg_to_rad(0.1), 1.0, 1, 'y').move_time,
+            0.0);
 }
 
-// ---- Tracking ----------------------------------------------------------------------------------------------
+// ---- Tracking
+// ----------------------------------------------------------------------------------------------
 
 TEST(TrackPlan, SpeedsAreTheDerivativeOfThePositionsAndTheAxesKeepUp) {
   const auto& p = medicina();
   const double rate = deg_to_rad(0.5);
-  const operations::TrackPlan t = operations::plan_track(p, "KQW", deg_to_rad(10.0), deg_to_rad(80.0), rate, 1.0);
+  const operations::TrackPlan t =
+      operations::plan_track(p, "KQW", deg_to_rad(10.0), deg_to_rad(80.0), rate, 1.0);
   EXPECT_NEAR(t.duration, 140.0, 1e-9);
   ASSERT_EQ(t.samples.size(), 141u);
   for (std::size_t i = 1; i + 1 < t.samples.size(); ++i)

@@ -1,7 +1,7 @@
 #include "dishmotion/config/positioner_config.hpp"
 
-#include "dishmotion/core/units.hpp"
 #include "../core/text_file.hpp"
+#include "dishmotion/core/units.hpp"
 #include "toml_reader.hpp"
 
 namespace dishmotion::config {
@@ -54,11 +54,14 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
     a.name = r.string("name");
     a.drive = r.string("drive");
     const auto stroke = r.numbers("stroke_mm", 2);
-    if (!(stroke[0] < stroke[1])) r.fail_at(*r.node("stroke_mm"), fmt::format("'{}' must be [lower, upper] with lower < upper", r.where("stroke_mm")));
+    if (!(stroke[0] < stroke[1]))
+      r.fail_at(*r.node("stroke_mm"),
+                fmt::format("'{}' must be [lower, upper] with lower < upper", r.where("stroke_mm")));
     a.stroke = Range{units::mm_to_m(stroke[0]), units::mm_to_m(stroke[1])};
     const auto speed = r.numbers("speed_mm_s", 2);
     if (!(speed[0] >= 0 && speed[1] > speed[0]))
-      r.fail_at(*r.node("speed_mm_s"), fmt::format("'{}' must be [min, max] with 0 <= min < max", r.where("speed_mm_s")));
+      r.fail_at(*r.node("speed_mm_s"),
+                fmt::format("'{}' must be [min, max] with 0 <= min < max", r.where("speed_mm_s")));
     a.min_speed = units::mm_to_m(speed[0]);
     a.limits.velocity = units::mm_to_m(speed[1]);
     a.limits.acceleration = units::mm_to_m(positive(r, "acceleration_mm_s2"));
@@ -73,8 +76,8 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
   d.focus_change.zp_retracted = units::mm_to_m(f.number("zp_retracted_mm"));
   d.focus_change.ay_clear = units::mm_to_m(f.number("ay_clear_mm"));
   f.finish({"subreflector_park_mm", "receiver_park_mm", "zp_retracted_mm", "ay_clear_mm"});
-  top.finish({"name", "source", "position_tolerance_mm", "settle_s", "control_period_s", "track_interval_s", "axis",
-              "focus_change"});
+  top.finish({"name", "source", "position_tolerance_mm", "settle_s", "control_period_s", "track_interval_s",
+              "axis", "focus_change"});
   return d;
 }
 

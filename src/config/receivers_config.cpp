@@ -48,7 +48,8 @@ std::vector<subreflector::ReceiverTrack> parse_receivers(std::string_view text, 
       p.finish({"YP", "ZP"});
       r.finish({"code", "feed_position", "description", "focus", "positions_mm"});
     } else {
-      r.fail_at(*fn, fmt::format("'{}' = \"{}\": must be \"secondary\" or \"primary\"", r.where("focus"), rt.focus));
+      r.fail_at(*fn, fmt::format("'{}' = \"{}\": must be \"secondary\" or \"primary\"", r.where("focus"),
+                                 rt.focus));
     }
     out.push_back(std::move(rt));
   }

@@ -22,7 +22,8 @@ double reflected_inertia(const Actuator& a) {
 Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, double start, int direction,
                     double elevation, double ambient, double step, double hold, double initial_temperature) {
   validate(a);
-  if (direction != 1 && direction != -1) throw InputError(fmt::format("direction = {}: must be +1 or -1", direction));
+  if (direction != 1 && direction != -1)
+    throw InputError(fmt::format("direction = {}: must be +1 or -1", direction));
   if (!(step > 0) || !std::isfinite(step) || !(hold >= 0) || !std::isfinite(hold))
     throw InputError(fmt::format("simulation: step {} s must be > 0 and hold {} s >= 0", step, hold));
   require_finite("start", start);
@@ -33,7 +34,8 @@ Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, dou
   const double eta_r = a.screw.efficiency * a.reducer.reverse_efficiency;
   const ViscousFriction fr = at_temperature(a.friction, a.friction_model, ambient);
   const double force = load_force(a.load, elevation);  // the motor supplies +force at the nut
-  const double temp0 = std::isfinite(initial_temperature) && initial_temperature > 0 ? initial_temperature : ambient;
+  const double temp0 =
+      std::isfinite(initial_temperature) && initial_temperature > 0 ? initial_temperature : ambient;
 
   Simulation out;
   out.current_limit = std::min(a.drive.peak_current, m.peak_current);
@@ -58,7 +60,8 @@ Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, dou
       load = force * k / eta_f;  // the motor drives the load
     else
       load = force * k * eta_r;  // the load drives (η_r ≤ 0: the motor drives through the locked gear)
-    q.torque = j * q.acceleration / k + (moving ? std::copysign(fr.torque(q.motor_speed), q.velocity) : 0.0) + load;
+    q.torque =
+        j * q.acceleration / k + (moving ? std::copysign(fr.torque(q.motor_speed), q.velocity) : 0.0) + load;
     q.current = q.torque / m.torque_constant;
     if (s > 0) {
       const double dt = t - out.samples.back().time;
@@ -92,7 +95,8 @@ PreLimitStop prelimit_stop(const Actuator& a, double speed, double ambient, doub
   PreLimitStop out;
   out.speed = speed;
   out.gap = a.limits.gap;
-  out.braking_torque = std::min(m.torque_constant * std::min(a.drive.peak_current, m.peak_current), m.peak_torque);
+  out.braking_torque =
+      std::min(m.torque_constant * std::min(a.drive.peak_current, m.peak_current), m.peak_torque);
   out.reaction_distance = speed * a.limits.reaction_time;
   // Deceleration of the motor [rad/s²] at speed ω ≥ 0.
   auto decel = [&](double w) { return (out.braking_torque + fr.torque(w) + assist) / j; };

@@ -18,7 +18,8 @@ namespace {
 
 Pose lerp(const Pose& a, const Pose& b, double s) {
   Pose p;
-  for (int k = 0; k < 6; ++k) p[static_cast<Dof>(k)] = a[static_cast<Dof>(k)] + (b[static_cast<Dof>(k)] - a[static_cast<Dof>(k)]) * s;
+  for (int k = 0; k < 6; ++k)
+    p[static_cast<Dof>(k)] = a[static_cast<Dof>(k)] + (b[static_cast<Dof>(k)] - a[static_cast<Dof>(k)]) * s;
   return p;
 }
 
@@ -31,7 +32,8 @@ PoseLineMove::PoseLineMove(const subreflector::Subreflector& s, subreflector::Mo
   constexpr int m = kPathSamples;
   // Readings along the path; every one checked (throws with the value and the limit).
   std::array<ActuatorVector, m + 1> q;
-  for (int k = 0; k <= m; ++k) q[static_cast<std::size_t>(k)] = s.inverse(lerp(from, to, double(k) / m), model);
+  for (int k = 0; k <= m; ++k)
+    q[static_cast<std::size_t>(k)] = s.inverse(lerp(from, to, double(k) / m), model);
   const double h = 1.0 / m;
   constexpr double inf = std::numeric_limits<double>::infinity();
   Limits ls{inf, inf, inf};
@@ -40,23 +42,28 @@ PoseLineMove::PoseLineMove(const subreflector::Subreflector& s, subreflector::Mo
   std::array<double, kMaxAxes> d1{}, d2{};
   for (int i = 0; i < n; ++i) {
     const Limits& l = limits[i];
-    if (!(std::isfinite(l.velocity) && l.velocity > 0 && std::isfinite(l.acceleration) && l.acceleration > 0 &&
-          l.jerk > 0))
+    if (!(std::isfinite(l.velocity) && l.velocity > 0 && std::isfinite(l.acceleration) &&
+          l.acceleration > 0 && l.jerk > 0))
       throw InputError(fmt::format("{}: velocity {}, acceleration {} and jerk {} must be > 0",
-                                   s.actuator_names()[static_cast<std::size_t>(i)], l.velocity, l.acceleration,
-                                   l.jerk));
+                                   s.actuator_names()[static_cast<std::size_t>(i)], l.velocity,
+                                   l.acceleration, l.jerk));
     double m1 = 0, m2 = 0;
-    for (int k = 0; k < m; ++k) m1 = std::max(m1, std::abs(q[static_cast<std::size_t>(k + 1)][i] - q[static_cast<std::size_t>(k)][i]) / h);
+    for (int k = 0; k < m; ++k)
+      m1 = std::max(m1,
+                    std::abs(q[static_cast<std::size_t>(k + 1)][i] - q[static_cast<std::size_t>(k)][i]) / h);
     for (int k = 1; k < m; ++k)
-      m2 = std::max(m2, std::abs(q[static_cast<std::size_t>(k + 1)][i] - 2 * q[static_cast<std::size_t>(k)][i] +
-                                 q[static_cast<std::size_t>(k - 1)][i]) / (h * h));
+      m2 = std::max(m2,
+                    std::abs(q[static_cast<std::size_t>(k + 1)][i] - 2 * q[static_cast<std::size_t>(k)][i] +
+                             q[static_cast<std::size_t>(k - 1)][i]) /
+                        (h * h));
     d1[static_cast<std::size_t>(i)] = m1 * 1.01;
     d2[static_cast<std::size_t>(i)] = m2 * 1.01;
     if (m1 == 0.0) continue;
     moves = true;
     v_s = std::min(v_s, l.velocity / d1[static_cast<std::size_t>(i)]);
     // Leave at least half of the acceleration to s̈: q''·ṡ² ≤ A/2.
-    if (d2[static_cast<std::size_t>(i)] > 0) v_s = std::min(v_s, std::sqrt(0.5 * l.acceleration / d2[static_cast<std::size_t>(i)]));
+    if (d2[static_cast<std::size_t>(i)] > 0)
+      v_s = std::min(v_s, std::sqrt(0.5 * l.acceleration / d2[static_cast<std::size_t>(i)]));
   }
   if (!moves) {
     s_ = ScalarProfile(0.0, Limits{1.0, 1.0});

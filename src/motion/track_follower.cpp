@@ -9,17 +9,19 @@
 
 namespace dishmotion::motion {
 
-TrackFollower::TrackFollower(int axes, const Limits* limits, const Range* strokes, const double* start, double t0,
-                             double period, double tolerance)
+TrackFollower::TrackFollower(int axes, const Limits* limits, const Range* strokes, const double* start,
+                             double t0, double period, double tolerance)
     : n_(axes), t_(t0), dt_(period), tol_(tolerance) {
-  if (axes < 1 || axes > kMaxAxes) throw InputError(fmt::format("{} axes: a follower takes 1 to {}", axes, kMaxAxes));
+  if (axes < 1 || axes > kMaxAxes)
+    throw InputError(fmt::format("{} axes: a follower takes 1 to {}", axes, kMaxAxes));
   if (!(period > 0) || !std::isfinite(period) || !(tolerance >= 0) || !std::isfinite(t0))
-    throw InputError(fmt::format("track follower: period {} s must be > 0, tolerance {} m >= 0, start time finite",
-                                 period, tolerance));
+    throw InputError(
+        fmt::format("track follower: period {} s must be > 0, tolerance {} m >= 0, start time finite", period,
+                    tolerance));
   for (int i = 0; i < axes; ++i) {
     const auto I = static_cast<std::size_t>(i);
-    if (!(std::isfinite(limits[i].velocity) && limits[i].velocity > 0 && std::isfinite(limits[i].acceleration) &&
-          limits[i].acceleration > 0))
+    if (!(std::isfinite(limits[i].velocity) && limits[i].velocity > 0 &&
+          std::isfinite(limits[i].acceleration) && limits[i].acceleration > 0))
       throw InputError(fmt::format("axis {}: velocity {} and acceleration {} must be finite and > 0", i + 1,
                                    limits[i].velocity, limits[i].acceleration));
     lim_[I] = limits[i];
@@ -37,17 +39,19 @@ TrackFollower::TrackFollower(int axes, const Limits* limits, const Range* stroke
 void TrackFollower::push(double t, const double* target) {
   const double last = pt_[static_cast<std::size_t>((head_ + count_ - 1) % kRing)];
   if (!std::isfinite(t) || !(t > last))
-    throw InputError(fmt::format("program point at t = {} s: must come after the previous one ({} s)", t, last));
+    throw InputError(
+        fmt::format("program point at t = {} s: must come after the previous one ({} s)", t, last));
   for (int i = 0; i < n_; ++i) {
     require_finite("program target", target[i]);
     // The message is built only on failure: no allocation in the control loop.
     if (!stroke_[static_cast<std::size_t>(i)].contains(target[i]))
-      require_within(fmt::format("axis {} program target", i + 1), target[i], stroke_[static_cast<std::size_t>(i)],
-                     units::Quantity::kLength, "stroke limit");
+      require_within(fmt::format("axis {} program target", i + 1), target[i],
+                     stroke_[static_cast<std::size_t>(i)], units::Quantity::kLength, "stroke limit");
   }
   if (count_ == kRing) {
     if (seg_ == 0)
-      throw InputError(fmt::format("program track: more than {} points ahead of the current time", kRing - 1));
+      throw InputError(
+          fmt::format("program track: more than {} points ahead of the current time", kRing - 1));
     head_ = (head_ + 1) % kRing;
     --count_;
     --seg_;
@@ -60,7 +64,9 @@ void TrackFollower::push(double t, const double* target) {
 
 void TrackFollower::reference_at(double t, double* r, double* rv) {
   auto time = [&](int k) { return pt_[static_cast<std::size_t>((head_ + k) % kRing)]; };
-  auto point = [&](int k) -> const std::array<double, kMaxAxes>& { return pq_[static_cast<std::size_t>((head_ + k) % kRing)]; };
+  auto point = [&](int k) -> const std::array<double, kMaxAxes>& {
+    return pq_[static_cast<std::size_t>((head_ + k) % kRing)];
+  };
   while (seg_ + 1 < count_ && t >= time(seg_ + 1)) ++seg_;
   starved_ = seg_ + 1 >= count_;
   const auto& a = point(seg_);
@@ -111,11 +117,13 @@ const double* TrackFollower::step() {
 }
 
 FollowResult follow(int axes, const std::vector<double>& times, const std::vector<double>& targets,
-                    const Limits* limits, const Range* strokes, double period, double tolerance, double settle) {
+                    const Limits* limits, const Range* strokes, double period, double tolerance,
+                    double settle) {
   if (times.empty() || targets.size() != times.size() * static_cast<std::size_t>(axes))
-    throw InputError(fmt::format("program track: {} times and {} targets for {} axes", times.size(), targets.size(),
-                                 axes));
-  if (!(settle >= 0) || !std::isfinite(settle)) throw InputError(fmt::format("settle = {} s: must be >= 0", settle));
+    throw InputError(fmt::format("program track: {} times and {} targets for {} axes", times.size(),
+                                 targets.size(), axes));
+  if (!(settle >= 0) || !std::isfinite(settle))
+    throw InputError(fmt::format("settle = {} s: must be >= 0", settle));
   // Every point is checked before anything moves.
   for (std::size_t k = 0; k < times.size(); ++k)
     for (int i = 0; i < axes; ++i)

@@ -42,7 +42,8 @@ std::optional<Step> make_step(const Positioner& p, AxisPositions& cur, const Axi
       const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
       a[static_cast<std::size_t>(k)] = cur[I];
       // Only the axes of this step move; the others hold.
-      b[static_cast<std::size_t>(k)] = std::find(sub.begin(), sub.end(), static_cast<int>(I)) != sub.end() ? to[I] : cur[I];
+      b[static_cast<std::size_t>(k)] =
+          std::find(sub.begin(), sub.end(), static_cast<int>(I)) != sub.end() ? to[I] : cur[I];
       l[static_cast<std::size_t>(k)] = jerk ? p.axes()[I].limits : trapezoid(p.axes()[I].limits);
     }
     const motion::SynchronizedMove m(ns, a.data(), b.data(), l.data());
@@ -68,7 +69,8 @@ std::optional<Step> make_step(const Positioner& p, AxisPositions& cur, const Axi
   return st;
 }
 
-MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subreflector::ReceiverTrack& r, double el) {
+MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subreflector::ReceiverTrack& r,
+                    double el) {
   p.check(from);
   MovePlan plan;
   plan.receiver = r.code;
@@ -77,7 +79,7 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
   plan.to = p.positions_for(r, el);
   const bool to_primary = r.focus == "primary";
   const bool was_primary = p.at_primary(from);
-  plan.state = to_primary && !was_primary ? "transfer to primary"
+  plan.state = to_primary && !was_primary   ? "transfer to primary"
                : !to_primary && was_primary ? "transfer to secondary"
                                             : "setup";
   const auto& fc = p.description().focus_change;
@@ -97,25 +99,28 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
   };
   const bool yp_moves = std::abs(plan.to[Y] - cur[Y]) > 1e-9;
   bool sub_moves = false;
-  for (int i : sub) sub_moves |= std::abs(plan.to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) > 1e-9;
+  for (int i : sub)
+    sub_moves |= std::abs(plan.to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) > 1e-9;
   // 1. Receivers up, when they are down and anything else must move.
   if (cur[Z] < fc.zp_retracted && (!to_primary || yp_moves || sub_moves)) {
     AxisPositions up = cur;
     up[Z] = zp_park;
-    add(make_step(p, cur, up, {z},
-                  fmt::format("ZP up to {} (receivers retracted)", mm(zp_park)),
-                  fmt::format("the mirror and YP may move only while the receivers are above ZP = {}, clear of "
-                              "the subreflector",
-                              mm(fc.zp_retracted)),
-                  true));
+    add(make_step(
+        p, cur, up, {z}, fmt::format("ZP up to {} (receivers retracted)", mm(zp_park)),
+        fmt::format("the mirror and YP may move only while the receivers are above ZP = {}, clear of "
+                    "the subreflector",
+                    mm(fc.zp_retracted)),
+        true));
   }
   // 2. The subreflector and YP (and ZP between its park and the retracted height) together.
   {
     std::vector<int> together = sub;
     together.push_back(y);
     AxisPositions target = plan.to;
-    if (to_primary) target[Z] = cur[Z];  // ZP goes down in step 3
-    else together.push_back(z);
+    if (to_primary)
+      target[Z] = cur[Z];  // ZP goes down in step 3
+    else
+      together.push_back(z);
     add(make_step(p, cur, target, together,
                   to_primary ? "subreflector to its primary-focus park, YP onto the receiver"
                              : fmt::format("subreflector to {} at {:.1f}°, YP to its park", r.code,
@@ -127,10 +132,11 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
   }
   // 3. For the primary focus, ZP down into the focus.
   if (to_primary)
-    add(make_step(p, cur, plan.to, {z}, fmt::format("ZP down to {} ({} in the focus)", mm(plan.to[Z]), r.code),
-                  fmt::format("the receiver goes down only once AY ≥ {} (the mirror is clear) and YP is on it",
-                              mm(fc.ay_clear)),
-                  true));
+    add(make_step(
+        p, cur, plan.to, {z}, fmt::format("ZP down to {} ({} in the focus)", mm(plan.to[Z]), r.code),
+        fmt::format("the receiver goes down only once AY ≥ {} (the mirror is clear) and YP is on it",
+                    mm(fc.ay_clear)),
+        true));
   return plan;
 }
 
@@ -168,15 +174,20 @@ MovePlan plan_focus_change(const Positioner& p, const AxisPositions& from, Focus
   return plan_moves(p, from, r, el);
 }
 
-BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el, double throw_angle,
-                                double dwell, int cycles, char about, double ambient) {
+BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el,
+                                double throw_angle, double dwell, int cycles, char about, double ambient) {
   require_finite("throw", throw_angle);
-  if (!(throw_angle > 0)) throw InputError(fmt::format("throw = {}°: must be > 0", units::rad_to_deg(throw_angle)));
-  if (!(dwell >= 0) || !std::isfinite(dwell)) throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
+  if (!(throw_angle > 0))
+    throw InputError(fmt::format("throw = {}°: must be > 0", units::rad_to_deg(throw_angle)));
+  if (!(dwell >= 0) || !std::isfinite(dwell))
+    throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
   if (cycles < 1) throw InputError(fmt::format("cycles = {}: must be >= 1", cycles));
-  if (about != 'x' && about != 'y') throw InputError(fmt::format("rotation about '{}': must be x or y", about));
+  if (about != 'x' && about != 'y')
+    throw InputError(fmt::format("rotation about '{}': must be x or y", about));
   const subreflector::ReceiverTrack& r = p.receiver(receiver);
-  if (r.focus != "secondary") throw InputError(fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
+  if (r.focus != "secondary")
+    throw InputError(
+        fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
   const subreflector::Subreflector& s = p.subreflector();
   BeamSwitchPlan b;
   b.receiver = r.code;
@@ -187,7 +198,8 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   b.cycles = cycles;
   const subreflector::ActuatorVector a0 = subreflector::readings_at(s, r, el);
   const subreflector::ForwardSolution f0 = s.forward(a0);
-  if (!f0.converged) throw Error(ErrorKind::kLimit, fmt::format("receiver {}: the forward model did not converge", r.code));
+  if (!f0.converged)
+    throw Error(ErrorKind::kLimit, fmt::format("receiver {}: the forward model did not converge", r.code));
   const double D = s.description().focus_distance;
   b.plus = b.minus = p.positions_for(r, el);
   const subreflector::ActuatorVector qp = s.inverse(rotate_about_focus(f0.pose, throw_angle, about, D));
@@ -226,7 +238,8 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
     const double d = std::abs(qm[k] - qp[k]);
     if (d == 0) continue;
     const double v = d * sp.peak_velocity(), acc = d * sp.peak_acceleration();
-    z.push_back({&p.drive_of(ax).actuator, drives::MotionCycle{drives::DutyType::kS5, d, v, acc, b.settle_time + dwell}});
+    z.push_back({&p.drive_of(ax).actuator,
+                 drives::MotionCycle{drives::DutyType::kS5, d, v, acc, b.settle_time + dwell}});
   }
   auto all_pass = [&](double rest, std::string* first) {
     bool ok = true;
@@ -262,8 +275,8 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   return b;
 }
 
-TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el_from, double el_to, double rate,
-                     double step) {
+TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el_from, double el_to,
+                     double rate, double step) {
   require_finite("el_from", el_from);
   require_finite("el_to", el_to);
   if (!(rate > 0) || !std::isfinite(rate))
@@ -285,7 +298,8 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
   (void)subreflector::readings_at(s, r, el_from);
   for (int k = 0; k < n; ++k)
     poly[static_cast<std::size_t>(k)] = static_cast<std::size_t>(
-        std::find(r.actuators.begin(), r.actuators.end(), t.axes[static_cast<std::size_t>(k)]) - r.actuators.begin());
+        std::find(r.actuators.begin(), r.actuators.end(), t.axes[static_cast<std::size_t>(k)]) -
+        r.actuators.begin());
   auto sample = [&](double time) {
     TrackPlanSample q;
     q.time = time;
@@ -301,7 +315,8 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
     return q;
   };
   const auto steps = static_cast<std::size_t>(std::ceil(t.duration / step - 1e-9));
-  for (std::size_t i = 0; i <= steps; ++i) t.samples.push_back(sample(std::min(static_cast<double>(i) * step, t.duration)));
+  for (std::size_t i = 0; i <= steps; ++i)
+    t.samples.push_back(sample(std::min(static_cast<double>(i) * step, t.duration)));
   t.peak_speed.assign(static_cast<std::size_t>(n), 0.0);
   for (int k = 0; k < n; ++k) {
     const auto K = static_cast<std::size_t>(k);
@@ -310,15 +325,18 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
     for (std::size_t i = 0; i < t.samples.size(); ++i) {
       const double v = std::abs(t.samples[i].speed[K]);
       t.peak_speed[K] = std::max(t.peak_speed[K], v);
-      if (v > 0 && v < ax.min_speed && i + 1 < t.samples.size()) slow_time += t.samples[i + 1].time - t.samples[i].time;
+      if (v > 0 && v < ax.min_speed && i + 1 < t.samples.size())
+        slow_time += t.samples[i + 1].time - t.samples[i].time;
     }
     if (t.peak_speed[K] > ax.limits.velocity)
-      t.flags.push_back(fmt::format("{} needs {:.4g} mm/s, above its maximum {:.4g} mm/s: it will lag", ax.name,
-                                    units::m_to_mm(t.peak_speed[K]), units::m_to_mm(ax.limits.velocity)));
+      t.flags.push_back(fmt::format("{} needs {:.4g} mm/s, above its maximum {:.4g} mm/s: it will lag",
+                                    ax.name, units::m_to_mm(t.peak_speed[K]),
+                                    units::m_to_mm(ax.limits.velocity)));
     if (slow_time > 0)
-      t.flags.push_back(fmt::format("{} moves slower than its minimum speed {:.4g} mm/s for {:.0f} s: it will move "
-                                    "in steps of up to the position tolerance",
-                                    ax.name, units::m_to_mm(ax.min_speed), slow_time));
+      t.flags.push_back(
+          fmt::format("{} moves slower than its minimum speed {:.4g} mm/s for {:.0f} s: it will move "
+                      "in steps of up to the position tolerance",
+                      ax.name, units::m_to_mm(ax.min_speed), slow_time));
   }
   // The controllers follow program-track points every track_interval.
   const double dt = p.description().track_interval;
@@ -337,9 +355,9 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
     strokes.push_back(ax.stroke);
   }
   if (times.size() >= 2) {
-    const motion::FollowResult fr = motion::follow(n, times, targets, lim.data(), strokes.data(),
-                                                   p.description().control_period,
-                                                   p.description().position_tolerance, p.description().settle_time);
+    const motion::FollowResult fr =
+        motion::follow(n, times, targets, lim.data(), strokes.data(), p.description().control_period,
+                       p.description().position_tolerance, p.description().settle_time);
     t.lag = fr.lag;
     t.within_tolerance = fr.within_tolerance;
   }

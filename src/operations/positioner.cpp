@@ -20,7 +20,8 @@ Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
   };
   for (const std::string& n : s_.actuator_names()) {
     const int i = find(n);
-    if (i < 0) throw Error(ErrorKind::kConfig, fmt::format("positioner: no axis for the subreflector actuator {}", n));
+    if (i < 0)
+      throw Error(ErrorKind::kConfig, fmt::format("positioner: no axis for the subreflector actuator {}", n));
     sub_axes_.push_back(i);
   }
   yp_ = find("YP"), zp_ = find("ZP"), ay_ = find("AY");
@@ -30,28 +31,34 @@ Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
   auto check_park = [&](const std::vector<std::pair<std::string, double>>& park) {
     for (const auto& [name, v] : park) {
       const int i = find(name);
-      if (i < 0) throw Error(ErrorKind::kConfig, fmt::format("positioner: park position for an unknown axis {}", name));
+      if (i < 0)
+        throw Error(ErrorKind::kConfig,
+                    fmt::format("positioner: park position for an unknown axis {}", name));
       if (!d_.axes[static_cast<std::size_t>(i)].stroke.contains(v))
-        throw Error(ErrorKind::kConfig, fmt::format("positioner: park position {} = {} mm is outside its stroke", name,
-                                                    units::m_to_mm(v)));
+        throw Error(ErrorKind::kConfig,
+                    fmt::format("positioner: park position {} = {} mm is outside its stroke", name,
+                                units::m_to_mm(v)));
     }
   };
   check_park(d_.focus_change.subreflector_park);
   check_park(d_.focus_change.receiver_park);
   for (const auto& [name, v] : d_.focus_change.subreflector_park)
     if (name == "AY" && v < d_.focus_change.ay_clear)
-      throw Error(ErrorKind::kConfig, fmt::format("positioner: the mirror's primary-focus park AY = {} mm is not clear "
-                                                  "of the receivers (ay_clear_mm = {})",
-                                                  units::m_to_mm(v), units::m_to_mm(d_.focus_change.ay_clear)));
+      throw Error(ErrorKind::kConfig,
+                  fmt::format("positioner: the mirror's primary-focus park AY = {} mm is not clear "
+                              "of the receivers (ay_clear_mm = {})",
+                              units::m_to_mm(v), units::m_to_mm(d_.focus_change.ay_clear)));
   for (const auto& [name, v] : d_.focus_change.receiver_park)
     if (name == "ZP" && v < d_.focus_change.zp_retracted)
-      throw Error(ErrorKind::kConfig, fmt::format("positioner: the receivers' park ZP = {} mm is below the retracted "
-                                                  "height (zp_retracted_mm = {})",
-                                                  units::m_to_mm(v), units::m_to_mm(d_.focus_change.zp_retracted)));
+      throw Error(ErrorKind::kConfig,
+                  fmt::format("positioner: the receivers' park ZP = {} mm is below the retracted "
+                              "height (zp_retracted_mm = {})",
+                              units::m_to_mm(v), units::m_to_mm(d_.focus_change.zp_retracted)));
   for (const auto& rec : r_)
     for (const std::string& n : rec.actuators)
       if (find(n) < 0)
-        throw Error(ErrorKind::kConfig, fmt::format("receiver {}: no axis {} in the positioner", rec.code, n));
+        throw Error(ErrorKind::kConfig,
+                    fmt::format("receiver {}: no axis {} in the positioner", rec.code, n));
 }
 
 int Positioner::axis_index(const std::string& name) const {
@@ -75,7 +82,8 @@ const subreflector::ReceiverTrack& Positioner::receiver(const std::string& code)
 const config::DriveActuator& Positioner::drive_of(const Axis& a) const {
   for (const auto& da : drives_.actuators)
     if (da.actuator.name == a.drive) return da;
-  throw Error(ErrorKind::kConfig, fmt::format("axis {}: no drive '{}' in the drives configuration", a.name, a.drive));
+  throw Error(ErrorKind::kConfig,
+              fmt::format("axis {}: no drive '{}' in the drives configuration", a.name, a.drive));
 }
 
 void Positioner::check(const AxisPositions& p) const {
@@ -87,9 +95,12 @@ void Positioner::check(const AxisPositions& p) const {
 
 AxisPositions Positioner::rest_at_secondary() const {
   AxisPositions p(d_.axes.size(), 0.0);
-  const subreflector::ActuatorVector home = s_.readings_from_strokes(subreflector::ActuatorVector::Zero(s_.axis_count()));
-  for (int i = 0; i < s_.axis_count(); ++i) p[static_cast<std::size_t>(sub_axes_[static_cast<std::size_t>(i)])] = home[i];
-  for (const auto& [name, v] : d_.focus_change.receiver_park) p[static_cast<std::size_t>(axis_index(name))] = v;
+  const subreflector::ActuatorVector home =
+      s_.readings_from_strokes(subreflector::ActuatorVector::Zero(s_.axis_count()));
+  for (int i = 0; i < s_.axis_count(); ++i)
+    p[static_cast<std::size_t>(sub_axes_[static_cast<std::size_t>(i)])] = home[i];
+  for (const auto& [name, v] : d_.focus_change.receiver_park)
+    p[static_cast<std::size_t>(axis_index(name))] = v;
   check(p);
   return p;
 }
@@ -97,14 +108,17 @@ AxisPositions Positioner::rest_at_secondary() const {
 AxisPositions Positioner::positions_for(const subreflector::ReceiverTrack& r, double el) const {
   AxisPositions p(d_.axes.size(), 0.0);
   if (r.focus == "primary") {
-    for (const auto& [name, v] : d_.focus_change.subreflector_park) p[static_cast<std::size_t>(axis_index(name))] = v;
+    for (const auto& [name, v] : d_.focus_change.subreflector_park)
+      p[static_cast<std::size_t>(axis_index(name))] = v;
     require_within("el", el, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
     for (std::size_t k = 0; k < r.actuators.size(); ++k)
       p[static_cast<std::size_t>(axis_index(r.actuators[k]))] = r.polynomials[k](el);
   } else {
     const subreflector::ActuatorVector a = subreflector::readings_at(s_, r, el);
-    for (int i = 0; i < s_.axis_count(); ++i) p[static_cast<std::size_t>(sub_axes_[static_cast<std::size_t>(i)])] = a[i];
-    for (const auto& [name, v] : d_.focus_change.receiver_park) p[static_cast<std::size_t>(axis_index(name))] = v;
+    for (int i = 0; i < s_.axis_count(); ++i)
+      p[static_cast<std::size_t>(sub_axes_[static_cast<std::size_t>(i)])] = a[i];
+    for (const auto& [name, v] : d_.focus_change.receiver_park)
+      p[static_cast<std::size_t>(axis_index(name))] = v;
   }
   check(p);
   return p;

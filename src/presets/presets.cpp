@@ -35,8 +35,9 @@ std::string_view medicina_positioner_toml() { return embedded::medicina_position
 
 operations::Positioner medicina_positioner() {
   return operations::Positioner(
-      config::parse_positioner(medicina_positioner_toml(), "preset:medicina-positioner.toml"), medicina_subreflector(),
-      medicina_receivers(), config::parse_drives(medicina_drives_toml(), "preset:medicina-drives.toml"));
+      config::parse_positioner(medicina_positioner_toml(), "preset:medicina-positioner.toml"),
+      medicina_subreflector(), medicina_receivers(),
+      config::parse_drives(medicina_drives_toml(), "preset:medicina-drives.toml"));
 }
 
 std::vector<subreflector::ReceiverTrack> medicina_receivers() {

@@ -69,7 +69,9 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
   std::istringstream in{std::string(text)};
   std::string line;
   int number = 0;
-  auto fail = [&](const std::string& m) { throw ConfigError(fmt::format("{}:{}: {}", src, number, m), src, number); };
+  auto fail = [&](const std::string& m) {
+    throw ConfigError(fmt::format("{}:{}: {}", src, number, m), src, number);
+  };
   while (std::getline(in, line)) {
     ++number;
     line.erase(std::remove(line.begin(), line.end(), '\r'), line.end());
@@ -168,7 +170,8 @@ ActuatorVector readings_at(const Subreflector& s, const ReceiverTrack& t, double
   for (int i = 0; i < a.size(); ++i) {
     const auto it = std::find(t.actuators.begin(), t.actuators.end(), names[static_cast<std::size_t>(i)]);
     if (it == t.actuators.end())
-      throw InputError(fmt::format("receiver {} has no polynomial for {}", t.code, names[static_cast<std::size_t>(i)]));
+      throw InputError(
+          fmt::format("receiver {} has no polynomial for {}", t.code, names[static_cast<std::size_t>(i)]));
     a[i] = t.polynomials[static_cast<std::size_t>(it - t.actuators.begin())](e);
   }
   s.check_readings(a);
@@ -182,12 +185,14 @@ PosePolynomials to_pose_polynomials(const Subreflector& s, Model model, const Re
   Pose guess;
   for (double el : e) {
     const ForwardSolution sol = s.forward(readings_at(s, t, el), model, guess);
-    if (!sol.converged) throw Error(ErrorKind::kLimit, fmt::format("receiver {}: forward model did not converge", t.code));
+    if (!sol.converged)
+      throw Error(ErrorKind::kLimit, fmt::format("receiver {}: forward model did not converge", t.code));
     guess = sol.pose;
     for (int k = 0; k < 5; ++k) v[static_cast<std::size_t>(k)].push_back(sol.pose[static_cast<Dof>(k)]);
   }
   PosePolynomials out;
-  for (std::size_t k = 0; k < 5; ++k) out.pose[k] = fit(e, v[k], k < 3 ? &out.position_fit_error : &out.angle_fit_error);
+  for (std::size_t k = 0; k < 5; ++k)
+    out.pose[k] = fit(e, v[k], k < 3 ? &out.position_fit_error : &out.angle_fit_error);
   return out;
 }
 
@@ -212,8 +217,8 @@ ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const 
   return t;
 }
 
-double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks, double e,
-                              double* residual) {
+double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
+                              double e, double* residual) {
   if (tracks.size() < 2) throw InputError("the pivot distance needs at least two receivers");
   std::vector<Pose> poses;
   Pose mean;
@@ -221,12 +226,14 @@ double implied_pivot_distance(const Subreflector& s, Model model, const std::vec
     const ForwardSolution sol = s.forward(readings_at(s, t, e), model);
     if (!sol.converged) throw Error(ErrorKind::kLimit, "forward model did not converge");
     poses.push_back(sol.pose);
-    for (int k = 0; k < 5; ++k) mean[static_cast<Dof>(k)] += sol.pose[static_cast<Dof>(k)] / static_cast<double>(tracks.size());
+    for (int k = 0; k < 5; ++k)
+      mean[static_cast<Dof>(k)] += sol.pose[static_cast<Dof>(k)] / static_cast<double>(tracks.size());
   }
   // Δx = −D·Δθy, Δy = D·Δθx: D = Σ(−Δx·Δθy + Δy·Δθx) / Σ(Δθy² + Δθx²).
   double num = 0, den = 0;
   for (const Pose& p : poses) {
-    const double dx = p.x - mean.x, dy = p.y - mean.y, dtx = p.theta_x - mean.theta_x, dty = p.theta_y - mean.theta_y;
+    const double dx = p.x - mean.x, dy = p.y - mean.y, dtx = p.theta_x - mean.theta_x,
+                 dty = p.theta_y - mean.theta_y;
     num += -dx * dty + dy * dtx;
     den += dty * dty + dtx * dtx;
   }
@@ -235,7 +242,8 @@ double implied_pivot_distance(const Subreflector& s, Model model, const std::vec
   if (residual) {
     double ss = 0;
     for (const Pose& p : poses) {
-      const double rx = (p.x - mean.x) + D * (p.theta_y - mean.theta_y), ry = (p.y - mean.y) - D * (p.theta_x - mean.theta_x);
+      const double rx = (p.x - mean.x) + D * (p.theta_y - mean.theta_y),
+                   ry = (p.y - mean.y) - D * (p.theta_x - mean.theta_x);
       ss += rx * rx + ry * ry;
     }
     *residual = std::sqrt(ss / (2.0 * static_cast<double>(poses.size())));

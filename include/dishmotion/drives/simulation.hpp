@@ -35,13 +35,13 @@ struct SimulationSample {
 
 struct Simulation {
   std::vector<SimulationSample> samples;
-  double peak_torque = 0.0;     ///< largest |τ| [N·m]
-  double rms_torque = 0.0;      ///< over the run [N·m]
-  double peak_current = 0.0;    ///< [A]
-  double current_limit = 0.0;   ///< min(drive, motor) peak current [A]
+  double peak_torque = 0.0;       ///< largest |τ| [N·m]
+  double rms_torque = 0.0;        ///< over the run [N·m]
+  double peak_current = 0.0;      ///< [A]
+  double current_limit = 0.0;     ///< min(drive, motor) peak current [A]
   double peak_motor_speed = 0.0;  ///< [rad/s]
   double max_temperature = 0.0;   ///< [K]
-  bool within_limits = false;   ///< peak current ≤ limit, speed ≤ motor maximum, temperature ≤ its maximum
+  bool within_limits = false;  ///< peak current ≤ limit, speed ≤ motor maximum, temperature ≤ its maximum
 };
 
 /// One actuator following `profile` (a rest-to-rest move of profile.distance()) from `start` [m] in the

@@ -2,8 +2,8 @@
 /// @file
 /// A subreflector move along the straight line in pose space (spec operations.md, Motion): the mirror's
 /// position and angles go from `from` to `to` as from + (to − from)·s(t), s a time-optimal profile from 0 to
-/// 1, and the actuators follow through the inverse model. (SynchronizedMove is the other mode: a straight line
-/// in actuator space, which in pose space is a slightly curved path.)
+/// 1, and the actuators follow through the inverse model. (SynchronizedMove is the other mode: a straight
+/// line in actuator space, which in pose space is a slightly curved path.)
 ///
 /// The limits of s come from the actuators' along the path: with q_i(s) the readings, q̇ = q'·ṡ and
 /// q̈ = q'·s̈ + q''·ṡ², so ṡ ≤ V_i/max|q'_i| and s̈ ≤ (A_i − max|q''_i|·ṡ²)/max|q'_i|. q' and q'' are taken by

@@ -23,12 +23,12 @@ namespace dishmotion::motion {
 
 /// Per-axis lag figures over a run.
 struct AxisLag {
-  double max_lag = 0.0;            ///< largest |reference − position| [m]
-  double time_of_max_lag = 0.0;    ///< [s]
-  double time_beyond_tolerance = 0.0;  ///< total time with |lag| > tolerance [s]
+  double max_lag = 0.0;                  ///< largest |reference − position| [m]
+  double time_of_max_lag = 0.0;          ///< [s]
+  double time_beyond_tolerance = 0.0;    ///< total time with |lag| > tolerance [s]
   double first_beyond_tolerance = -1.0;  ///< first such instant [s]; −1 if never
-  double final_lag = 0.0;          ///< |lag| at the end [m]
-  double velocity_limited_time = 0.0;  ///< time spent at the speed limit [s]
+  double final_lag = 0.0;                ///< |lag| at the end [m]
+  double velocity_limited_time = 0.0;    ///< time spent at the speed limit [s]
 };
 
 class TrackFollower {
@@ -57,7 +57,9 @@ class TrackFollower {
   const double* acceleration() const { return a_.data(); }
   /// The reference at the current time, and reference − position.
   double reference(int axis) const { return r_[static_cast<std::size_t>(axis)]; }
-  double lag(int axis) const { return r_[static_cast<std::size_t>(axis)] - p_[static_cast<std::size_t>(axis)]; }
+  double lag(int axis) const {
+    return r_[static_cast<std::size_t>(axis)] - p_[static_cast<std::size_t>(axis)];
+  }
   /// Lag figures since construction.
   const AxisLag& report(int axis) const { return lag_[static_cast<std::size_t>(axis)]; }
   /// True when the current time is past the last program point (the reference is being held).

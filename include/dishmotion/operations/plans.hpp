@@ -39,17 +39,17 @@ struct Step {
 };
 
 struct MovePlan {
-  std::string state;           ///< "setup", "transfer to primary", "transfer to secondary"
-  std::string receiver;        ///< the receiver's code
-  double elevation = 0.0;      ///< [rad]
-  AxisPositions from, to;      ///< every axis [m]
-  std::vector<Step> steps;     ///< in order; empty when already there
-  double total_time = 0.0;     ///< [s]
+  std::string state;        ///< "setup", "transfer to primary", "transfer to secondary"
+  std::string receiver;     ///< the receiver's code
+  double elevation = 0.0;   ///< [rad]
+  AxisPositions from, to;   ///< every axis [m]
+  std::vector<Step> steps;  ///< in order; empty when already there
+  double total_time = 0.0;  ///< [s]
 };
 
 /// Every axis to where `receiver` needs it at elevation `el` [rad], from `from`. A Cassegrain feed from the
-/// primary focus, or a primary-focus receiver from the secondary, is a focus change (the same ordered steps as
-/// plan_focus_change).
+/// primary focus, or a primary-focus receiver from the secondary, is a focus change (the same ordered steps
+/// as plan_focus_change).
 MovePlan plan_setup(const Positioner& p, const AxisPositions& from, const std::string& receiver, double el);
 
 enum class Focus { kPrimary, kSecondary };
@@ -67,12 +67,12 @@ struct BeamSwitchPlan {
   char about = 'x';                           ///< rotation axis, 'x' or 'y'
   double dwell = 0.0;                         ///< on source at each end [s]
   int cycles = 1;
-  AxisPositions plus, minus;          ///< every axis at +throw and −throw [m]
-  double move_time = 0.0;             ///< one move between them [s]
-  double settle_time = 0.0;           ///< after it [s]
-  double cycle_time = 0.0;            ///< 2·(move + settle + dwell) [s]
-  double on_source_fraction = 0.0;    ///< 2·dwell / cycle
-  double total_time = 0.0;            ///< cycles · cycle [s]
+  AxisPositions plus, minus;                     ///< every axis at +throw and −throw [m]
+  double move_time = 0.0;                        ///< one move between them [s]
+  double settle_time = 0.0;                      ///< after it [s]
+  double cycle_time = 0.0;                       ///< 2·(move + settle + dwell) [s]
+  double on_source_fraction = 0.0;               ///< 2·dwell / cycle
+  double total_time = 0.0;                       ///< cycles · cycle [s]
   std::vector<drives::ActuatorReport> z_checks;  ///< the S5 checks of the Z motors for this cycle
   bool sustainable = false;                      ///< every Z motor passes every check
   /// When not sustainable: the shortest dwell, and so the fastest cycle, at which every Z motor passes (the
@@ -82,27 +82,28 @@ struct BeamSwitchPlan {
 };
 
 /// `throw_angle` > 0, `dwell` ≥ 0, `cycles` ≥ 1; `ambient` [K] for the drive checks.
-BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el, double throw_angle,
-                                double dwell, int cycles, char about = 'x', double ambient = 293.15);
+BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el,
+                                double throw_angle, double dwell, int cycles, char about = 'x',
+                                double ambient = 293.15);
 
 /// Tracking elevation with a Cassegrain receiver: the axes over time from `el_from` to `el_to` at `rate`
 /// [rad/s], followed by the controllers from program-track points every track_interval.
 struct TrackPlanSample {
-  double time = 0.0;       ///< [s]
-  double elevation = 0.0;  ///< [rad]
+  double time = 0.0;                    ///< [s]
+  double elevation = 0.0;               ///< [rad]
   std::vector<double> position, speed;  ///< per subreflector axis [m, m/s]
 };
 struct TrackPlan {
   std::string receiver;
-  double duration = 0.0;                  ///< [s]
-  std::vector<std::string> axes;          ///< the subreflector's axes
-  std::vector<TrackPlanSample> samples;   ///< every `step`
-  std::vector<double> peak_speed;         ///< per axis [m/s]
-  std::vector<std::string> flags;         ///< "AZ1 above its maximum speed …", "AX below its minimum …"
-  std::vector<motion::AxisLag> lag;       ///< of the followed program track, per axis
-  bool within_tolerance = true;           ///< the followed axes stayed within the position tolerance
+  double duration = 0.0;                 ///< [s]
+  std::vector<std::string> axes;         ///< the subreflector's axes
+  std::vector<TrackPlanSample> samples;  ///< every `step`
+  std::vector<double> peak_speed;        ///< per axis [m/s]
+  std::vector<std::string> flags;        ///< "AZ1 above its maximum speed …", "AX below its minimum …"
+  std::vector<motion::AxisLag> lag;      ///< of the followed program track, per axis
+  bool within_tolerance = true;          ///< the followed axes stayed within the position tolerance
 };
-TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el_from, double el_to, double rate,
-                     double step = 1.0);
+TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el_from, double el_to,
+                     double rate, double step = 1.0);
 
 }  // namespace dishmotion::operations

@@ -19,16 +19,17 @@ namespace dishmotion::operations {
 /// One linear axis: a subreflector actuator (AX, AY, AZ1-3) or a primary-focus receiver axis (YP, ZP).
 struct Axis {
   std::string name;
-  std::string drive;      ///< its actuator in the drives configuration ("Z1", …)
-  Range stroke;           ///< admissible positions [m] (the software limits, inside the pre-limit switches)
-  double min_speed = 0.0; ///< slowest continuous speed the drive holds [m/s]; slower moves go in steps
-  motion::Limits limits;  ///< [m/s, m/s², m/s³]
+  std::string drive;       ///< its actuator in the drives configuration ("Z1", …)
+  Range stroke;            ///< admissible positions [m] (the software limits, inside the pre-limit switches)
+  double min_speed = 0.0;  ///< slowest continuous speed the drive holds [m/s]; slower moves go in steps
+  motion::Limits limits;   ///< [m/s, m/s², m/s³]
 };
 
 /// The focus change (spec subreflector.md §7). Positions are per axis name [m].
 struct FocusChangeRules {
-  std::vector<std::pair<std::string, double>> subreflector_park;  ///< the mirror while the primary focus is used
-  std::vector<std::pair<std::string, double>> receiver_park;      ///< YP, ZP while the Cassegrain focus is used
+  std::vector<std::pair<std::string, double>>
+      subreflector_park;                                      ///< the mirror while the primary focus is used
+  std::vector<std::pair<std::string, double>> receiver_park;  ///< YP, ZP while the Cassegrain focus is used
   double zp_retracted = 0.0;  ///< ZP at or above: the receivers clear the subreflector; YP may move [m]
   double ay_clear = 0.0;      ///< AY at or above: the subreflector clears the receivers' descent [m]
 };
@@ -52,8 +53,8 @@ class Positioner {
   /// Throws Error(kConfig) when the parts disagree: a subreflector actuator without an axis, an axis whose
   /// drive the drives configuration lacks, a park position outside its stroke, a receiver with an unknown
   /// axis.
-  Positioner(PositionerDescription d, subreflector::Subreflector s, std::vector<subreflector::ReceiverTrack> r,
-             config::DriveSet drives);
+  Positioner(PositionerDescription d, subreflector::Subreflector s,
+             std::vector<subreflector::ReceiverTrack> r, config::DriveSet drives);
 
   const PositionerDescription& description() const { return d_; }
   const subreflector::Subreflector& subreflector() const { return s_; }
@@ -63,7 +64,9 @@ class Positioner {
 
   /// Index of an axis by name; InputError naming the known ones.
   int axis_index(const std::string& name) const;
-  const Axis& axis(const std::string& name) const { return d_.axes[static_cast<std::size_t>(axis_index(name))]; }
+  const Axis& axis(const std::string& name) const {
+    return d_.axes[static_cast<std::size_t>(axis_index(name))];
+  }
   /// Positioner index of the subreflector's i-th actuator.
   int subreflector_axis(int i) const { return sub_axes_[static_cast<std::size_t>(i)]; }
   const subreflector::ReceiverTrack& receiver(const std::string& code) const;

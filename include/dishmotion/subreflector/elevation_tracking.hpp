@@ -2,9 +2,9 @@
 /// @file
 /// Elevation tracking from measured data (spec subreflector.md §6): per receiver ("feed position"), each
 /// actuator's position as a 4th-degree polynomial of the elevation, measured with a laser tracker; reading
-/// the laser-tracker files; converting actuator polynomials to pose polynomials and back through the kinematic
-/// model (by fitting, not by subtracting constants from coefficients); and the pivot distance that the
-/// feed-to-feed differences imply.
+/// the laser-tracker files; converting actuator polynomials to pose polynomials and back through the
+/// kinematic model (by fitting, not by subtracting constants from coefficients); and the pivot distance that
+/// the feed-to-feed differences imply.
 ///
 /// Units: polynomials take the elevation in [rad] and give [m] (or [rad] for angles); the files' coefficients
 /// (mm per degree^n) are converted on reading.
@@ -31,8 +31,8 @@ std::array<double, 5> polynomial_to_mm_per_deg(const Polynomial& p);
 
 /// One receiver's actuator positions as functions of elevation.
 struct ReceiverTrack {
-  std::string code;           ///< "KQW", "P0", …
-  std::string feed_position;  ///< "P0", … (Cassegrain) or empty
+  std::string code;                 ///< "KQW", "P0", …
+  std::string feed_position;        ///< "P0", … (Cassegrain) or empty
   std::string focus = "secondary";  ///< "secondary" (Cassegrain) or "primary"
   std::string description;
   std::vector<std::string> actuators;  ///< names, in the order of `polynomials`
@@ -58,12 +58,12 @@ ActuatorVector readings_at(const Subreflector& s, const ReceiverTrack& track, do
 /// Pose polynomials (x, y, z, θx, θy) fitted to the pose the model gives for the actuator polynomials at
 /// `samples` elevations over [e_min, e_max]; `fit_error` is the largest misfit at the samples [m or rad].
 struct PosePolynomials {
-  std::array<Polynomial, 5> pose;  ///< x, y, z [m]; θx, θy [rad]
+  std::array<Polynomial, 5> pose;   ///< x, y, z [m]; θx, θy [rad]
   double position_fit_error = 0.0;  ///< [m]
   double angle_fit_error = 0.0;     ///< [rad]
 };
-PosePolynomials to_pose_polynomials(const Subreflector& s, Model model, const ReceiverTrack& track, double e_min,
-                                    double e_max, int samples = 91);
+PosePolynomials to_pose_polynomials(const Subreflector& s, Model model, const ReceiverTrack& track,
+                                    double e_min, double e_max, int samples = 91);
 
 /// Back: actuator polynomials fitted to the inverse model of the pose polynomials; fit_error in [m].
 ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const PosePolynomials& pose,
@@ -73,7 +73,7 @@ ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const 
 /// The pivot distance D [m] implied by the differences between receivers at elevation `e`: pointing a feed by
 /// rotating about the focus shifts O by (−D·Δθy, D·Δθx); least squares over all receivers relative to their
 /// mean. `residual` is the rms misfit [m].
-double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks, double e,
-                              double* residual = nullptr);
+double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
+                              double e, double* residual = nullptr);
 
 }  // namespace dishmotion::subreflector
