@@ -18,6 +18,7 @@ option(DISHMOTION_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSan
 option(DISHMOTION_BUILD_TESTS "Build the tests" ON)
 option(DISHMOTION_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(DISHMOTION_BUILD_CLI "Build the dishmotion command-line tool" ON)
+option(DISHMOTION_BUILD_PYTHON "Build the Python module (pybind11); not under the sanitizers" ON)
 
 include(GNUInstallDirs)
 include(cmake/Warnings.cmake)
@@ -42,6 +43,9 @@ if(DISHMOTION_BUILD_TESTS)
 endif()
 if(DISHMOTION_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+if(DISHMOTION_BUILD_PYTHON AND NOT DISHMOTION_SANITIZE)
+  add_subdirectory(python)
 endif()
 
 # ---- install and export the CMake package --------------------------------------------------------

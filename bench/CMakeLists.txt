@@ -3,7 +3,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(GSL REQUIRED IMPORTED_TARGET gsl)
 
 # Benchmarks are built with the project and run by hand (or by scripts/bench.sh); never as timed unit tests.
-add_executable(dishmotion_bench bench_main.cpp bench_subreflector.cpp bench_xy.cpp bench_drives.cpp bench_motion.cpp bench_operations.cpp)
+add_executable(dishmotion_bench bench_main.cpp bench_subreflector.cpp bench_xy.cpp bench_drives.cpp bench_motion.cpp bench_operations.cpp bench_loops.cpp)
 target_link_libraries(dishmotion_bench PRIVATE dishmotion::dishmotion benchmark::benchmark PkgConfig::GSL fmt::fmt)
 dishmotion_warnings(dishmotion_bench)
 # The replacement new/delete (allocation counter) pair malloc/free on purpose.

@@ -3,5 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build/release -DCMAKE_BUILD_TYPE=Release > /dev/null
-cmake --build build/release -j "$(nproc)" --target dishmotion_bench
+cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion
 build/release/bench/dishmotion_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true "$@"
+# The Python module against a Python loop and the C++ loop (bench/bench_python.py).
+PYTHONPATH=build/release/python /usr/bin/python3 bench/bench_python.py --cpp-bench build/release/bench/dishmotion_bench

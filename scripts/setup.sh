@@ -17,6 +17,8 @@ packages=(
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format
+  python3 python3-dev pybind11-dev   # the Python module
+  python3-numpy python3-pytest python3-matplotlib  # its arrays, tests and examples
 )
 
 missing=()

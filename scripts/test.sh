@@ -2,7 +2,9 @@
 # Builds and runs every test of dishmotion, as CI does:
 #   1. a Release build with warnings as errors, its unit tests (ctest) and a short benchmark smoke run;
 #   2. the tests again under AddressSanitizer and UndefinedBehaviorSanitizer;
-#   3. an install, and a small program built against the installed package with find_package(dishmotion).
+#   3. an install, a small program built against the installed package with find_package(dishmotion), and the
+#      installed Python module imported from the install prefix.
+# The Python tests (pytest) run in step 1 as the ctest test python_tests.
 # Run scripts/setup.sh first on a fresh machine (the README's command does). Build folders: build/ci-*.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,4 +35,6 @@ cmake -S examples/find-package -B build/ci-consumer "${gen[@]}" -DCMAKE_PREFIX_P
 cmake --build build/ci-consumer -j "$jobs"
 build/ci-consumer/point_feed
 "$prefix/bin/dishmotion" --version
+PYTHONPATH="$prefix/lib/python3/dist-packages" /usr/bin/python3 -c \
+  'import dishmotion as dm; print("python module", dm.__version__, "from", dm.__file__); dm.medicina_subreflector()'
 echo "all tests passed"

@@ -31,7 +31,6 @@ add_library(dishmotion
   core/range.cpp
   core/rotation.cpp
   core/text_file.cpp
-  subreflector/pose.cpp
   subreflector/linear_model.cpp
   subreflector/mechanism.cpp
   subreflector/pivot.cpp

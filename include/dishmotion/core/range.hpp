@@ -17,18 +17,35 @@ struct Range {
   constexpr bool contains(double v) const { return v >= lower && v <= upper; }
 };
 
+namespace detail {
+// The failure paths, out of line: they build the message. The checks below are inline, so that a value within
+// its limit costs a comparison (they run on every kinematic call).
+[[noreturn]] void fail_finite(std::string_view name, double value);
+[[noreturn]] void fail_within(std::string_view name, double value, const Range& range, double display_scale,
+                              std::string_view unit, std::string_view what);
+}  // namespace detail
+
 /// Throws InputError if `value` is not finite: "<name> = nan: not a finite number".
-void require_finite(std::string_view name, double value);
+inline void require_finite(std::string_view name, double value) {
+  if (!std::isfinite(value)) [[unlikely]]
+    detail::fail_finite(name, value);
+}
 
 /// Throws LimitError if `value` (SI) is outside `range`; the message shows both in the unit of the edge, for
 /// example "AZ1 = 184.205 mm is outside its stroke limit [-125, 125] mm". `what` names the limit ("stroke
-/// limit", "virtual-axis limit"). A NaN is reported by require_finite first.
-void require_within(std::string_view name, double value, const Range& range, units::Quantity quantity,
-                    std::string_view what);
+/// limit", "virtual-axis limit"). A NaN is reported as an InputError by require_finite's message.
+inline void require_within(std::string_view name, double value, const Range& range, units::Quantity quantity,
+                           std::string_view what) {
+  if (!range.contains(value)) [[unlikely]]  // also a NaN
+    detail::fail_within(name, value, range, units::to_display(quantity, 1.0), units::display_unit(quantity), what);
+}
 
 /// The same for any quantity: shown as value·display_scale in `unit` (for example 0.01, "hPa" for a
 /// pressure in Pa; 1, "" for a number without unit).
-void require_within(std::string_view name, double value, const Range& range, double display_scale,
-                    std::string_view unit, std::string_view what);
+inline void require_within(std::string_view name, double value, const Range& range, double display_scale,
+                           std::string_view unit, std::string_view what) {
+  if (!range.contains(value)) [[unlikely]]
+    detail::fail_within(name, value, range, display_scale, unit, what);
+}
 
 }  // namespace dishmotion

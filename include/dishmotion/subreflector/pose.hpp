@@ -26,7 +26,11 @@ using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::Co
 enum class Dof : int { kX = 0, kY = 1, kZ = 2, kThetaX = 3, kThetaY = 4, kThetaZ = 5 };
 
 /// Name of a pose coordinate as used in keys and messages: "x", "y", "z", "theta_x", "theta_y", "theta_z".
-std::string_view dof_name(Dof d);
+inline std::string_view dof_name(Dof d) {
+  constexpr std::string_view names[6] = {"x", "y", "z", "theta_x", "theta_y", "theta_z"};
+  const auto i = static_cast<int>(d);
+  return i >= 0 && i < 6 ? names[i] : std::string_view("?");
+}
 /// True for θx, θy, θz.
 constexpr bool is_angle(Dof d) { return static_cast<int>(d) >= 3; }
 
@@ -44,8 +48,18 @@ struct Pose {
   double theta_z = 0.0;  ///< right-hand rotation about +z [rad] (zero for a five-axis mechanism)
 
   Eigen::Vector3d position() const { return {x, y, z}; }
-  double& operator[](Dof d);
-  double operator[](Dof d) const;
+  double& operator[](Dof d) {
+    switch (d) {
+      case Dof::kX: return x;
+      case Dof::kY: return y;
+      case Dof::kZ: return z;
+      case Dof::kThetaX: return theta_x;
+      case Dof::kThetaY: return theta_y;
+      case Dof::kThetaZ: break;
+    }
+    return theta_z;
+  }
+  double operator[](Dof d) const { return const_cast<Pose&>(*this)[d]; }
 };
 
 }  // namespace dishmotion::subreflector
