@@ -2,7 +2,6 @@
 
 #include <fmt/format.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -303,13 +302,7 @@ unset multiplot
 )",
                   actuator, m.name, drives::duty_name(da.cycle.duty), kelvin_to_celsius(t),
                   m.continuous_torque, m.peak_torque, kelvin_to_celsius(m.max_winding_temperature));
-  {
-    std::ofstream f(fs::path(dir) / "drive.gp");
-    f << script;
-  }
-  if (std::system(fmt::format("cd '{}' && gnuplot drive.gp", dir).c_str()) != 0)
-    throw InputError(
-        fmt::format("gnuplot failed on {}/drive.gp (scripts/setup.sh installs gnuplot-nox)", dir));
+  run_gnuplot(dir, "drive.gp", script);
   fmt::print("wrote {}/drive_{}.png with its data cycle.csv, temperature.csv and the script drive.gp\n", dir,
              actuator);
   return kOk;

@@ -3,7 +3,6 @@
 
 #include <fmt/format.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -293,13 +292,7 @@ unset multiplot
 )",
                   ax.name, act.motor.name, from_mm, to_mm, el_deg, ambient_c, act.motor.continuous_torque,
                   act.motor.peak_torque, sim.current_limit);
-  {
-    std::ofstream f(fs::path(dir) / "simulation.gp");
-    f << script;
-  }
-  if (std::system(fmt::format("cd '{}' && gnuplot simulation.gp", dir).c_str()) != 0)
-    throw InputError(
-        fmt::format("gnuplot failed on {}/simulation.gp (scripts/setup.sh installs gnuplot-nox)", dir));
+  run_gnuplot(dir, "simulation.gp", script);
   fmt::print("{} ({}): {:g} → {:g} mm in {:.3f} s ({}), at {:g}° elevation and {:g} °C\n", ax.name,
              act.motor.name, from_mm, to_mm, prof.duration(), trapezoidal ? "trapezoidal" : "jerk-limited",
              el_deg, ambient_c);

@@ -17,6 +17,10 @@ enum Exit : int {
   kNotConverged = 4,  ///< the forward solver did not converge
 };
 
+/// Writes `script` to DIR/NAME and runs gnuplot on it in DIR; throws InputError naming the script if gnuplot
+/// fails (scripts/setup.sh installs gnuplot-nox).
+void run_gnuplot(const std::string& dir, const std::string& name, const std::string& script);
+
 /// Prints "dishmotion: error: <message>" to stderr.
 void print_error(const std::string& message);
 

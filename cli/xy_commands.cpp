@@ -4,7 +4,6 @@
 #include <fmt/format.h>
 #include <fmt/os.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -306,15 +305,7 @@ unset multiplot
 )",
       d.name, m_to_in(d.x_stroke.lower), m_to_in(d.x_stroke.upper), m_to_in(d.y_stroke.lower),
       m_to_in(d.y_stroke.upper));
-  {
-    std::ofstream f(fs::path(dir) / "figures.gp");
-    f << script;
-  }
-  const std::string cmd = fmt::format("cd '{}' && gnuplot figures.gp", dir);
-  if (std::system(cmd.c_str()) != 0)
-    throw Error(ErrorKind::kInput, fmt::format("gnuplot failed on {}/figures.gp (is gnuplot installed? "
-                                               "scripts/setup.sh installs gnuplot-nox)",
-                                               dir));
+  run_gnuplot(dir, "figures.gp", script);
   fmt::print(
       "wrote {0}/fig2_actuator_lengths.png, fig3_sky_angle_per_length.png, "
       "fig4_actuator_speed_per_sky_rate.png, reachable_sky.png, with their data sky_map.csv, sky_grid.dat, "

@@ -9,18 +9,10 @@
 namespace dishmotion::config {
 namespace {
 
+using detail::parse_or_throw;
 using detail::TableReader;
 constexpr double kRadPerSPerRpm = 2.0 * units::kPi / 60.0;
 constexpr double kKgM2PerKgCm2 = 1e-4;
-
-toml::table parse_or_throw(std::string_view text, std::string_view source) {
-  try {
-    return toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    const int line = static_cast<int>(e.source().begin.line);
-    throw ConfigError(fmt::format("{}:{}: {}", source, line, e.description()), std::string(source), line);
-  }
-}
 
 // Re-throws a validation error of the library as a ConfigError at the table's line.
 template <class F>

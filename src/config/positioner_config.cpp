@@ -31,13 +31,7 @@ std::vector<std::pair<std::string, double>> positions_mm(TableReader& r, std::st
 
 operations::PositionerDescription parse_positioner(std::string_view text, std::string_view source) {
   const std::string src(source);
-  toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    const int line = static_cast<int>(e.source().begin.line);
-    throw ConfigError(fmt::format("{}:{}: {}", src, line, e.description()), src, line);
-  }
+  const toml::table root = detail::parse_or_throw(text, source);
   TableReader top(root, "", src);
   operations::PositionerDescription d;
   d.name = top.string("name");

@@ -7,13 +7,7 @@ namespace dishmotion::config {
 
 std::vector<subreflector::ReceiverTrack> parse_receivers(std::string_view text, std::string_view source) {
   const std::string src(source);
-  toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    const int line = static_cast<int>(e.source().begin.line);
-    throw ConfigError(fmt::format("{}:{}: {}", src, line, e.description()), src, line);
-  }
+  const toml::table root = detail::parse_or_throw(text, source);
   detail::TableReader top(root, "", src);
   (void)top.optional_string("source");
   std::vector<subreflector::ReceiverTrack> out;

@@ -91,13 +91,7 @@ subreflector::Actuator actuator_of(TableReader& r, const std::string& name) {
 
 subreflector::SubreflectorDescription parse_subreflector(std::string_view text, std::string_view source) {
   const std::string src(source);
-  toml::table root;
-  try {
-    root = toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    const int line = static_cast<int>(e.source().begin.line);
-    throw ConfigError(fmt::format("{}:{}: {}", src, line, e.description()), src, line);
-  }
+  const toml::table root = detail::parse_or_throw(text, source);
   subreflector::SubreflectorDescription d;
   TableReader top(root, "", src);
   d.name = top.string("name");

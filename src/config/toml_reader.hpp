@@ -15,6 +15,16 @@
 
 namespace dishmotion::config::detail {
 
+/// Parses TOML text; a syntax error is a ConfigError "<source>:<line>: <what>".
+inline toml::table parse_or_throw(std::string_view text, std::string_view source) {
+  try {
+    return toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    const int line = static_cast<int>(e.source().begin.line);
+    throw ConfigError(fmt::format("{}:{}: {}", source, line, e.description()), std::string(source), line);
+  }
+}
+
 /// Line of a node, or 0 when toml++ does not know it.
 inline int line_of(const toml::node& n) { return static_cast<int>(n.source().begin.line); }
 

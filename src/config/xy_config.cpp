@@ -7,16 +7,8 @@
 namespace dishmotion::config {
 namespace {
 
+using detail::parse_or_throw;
 using detail::TableReader;
-
-toml::table parse_or_throw(std::string_view text, std::string_view source) {
-  try {
-    return toml::parse(text, source);
-  } catch (const toml::parse_error& e) {
-    const int line = static_cast<int>(e.source().begin.line);
-    throw ConfigError(fmt::format("{}:{}: {}", source, line, e.description()), std::string(source), line);
-  }
-}
 
 double positive(TableReader& r, std::string_view key) {
   const toml::node* n = r.node(key);
