@@ -94,26 +94,20 @@ void BM_Plan5Axes_Trapezoidal_PerAxisThenSearch(benchmark::State& state) {
 BENCHMARK(BM_Plan5Axes_Trapezoidal_PerAxisThenSearch);
 
 // Worst cases: each call timed on its own.
-void BM_Plan5Axes_JerkLimited_Latency(benchmark::State& state) {
+void plan_latency(benchmark::State& state, double jerk) {
   Limits l[5];
-  for (auto& x : l) x = Limits{0.014, 0.05, 0.5};
+  for (auto& x : l) x = Limits{0.014, 0.05, jerk};
   std::size_t k = 0;
   bench::latency(state, [&] {
     const Case& c = cases()[k++ & (kCases - 1)];
     benchmark::DoNotOptimize(SynchronizedMove(5, c.a, c.b, l));
   });
+}
+void BM_Plan5Axes_JerkLimited_Latency(benchmark::State& s) { plan_latency(s, 0.5); }
+void BM_Plan5Axes_Trapezoidal_Latency(benchmark::State& s) {
+  plan_latency(s, std::numeric_limits<double>::infinity());
 }
 BENCHMARK(BM_Plan5Axes_JerkLimited_Latency);
-
-void BM_Plan5Axes_Trapezoidal_Latency(benchmark::State& state) {
-  Limits l[5];
-  for (auto& x : l) x = Limits{0.014, 0.05, std::numeric_limits<double>::infinity()};
-  std::size_t k = 0;
-  bench::latency(state, [&] {
-    const Case& c = cases()[k++ & (kCases - 1)];
-    benchmark::DoNotOptimize(SynchronizedMove(5, c.a, c.b, l));
-  });
-}
 BENCHMARK(BM_Plan5Axes_Trapezoidal_Latency);
 
 void BM_Sample5Axes_JerkLimited_Latency(benchmark::State& state) {

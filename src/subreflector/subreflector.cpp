@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/subreflector/pivot.hpp"
 
@@ -57,6 +59,16 @@ Pose Subreflector::resolve(const Pose& request, PivotChoice pivot, Model model) 
 }
 
 void Subreflector::check_pose(const Pose& pose) const {
+  // Fast path: one pass without branches; the messages only when something fails.
+  const double v[6] = {pose.x, pose.y, pose.z, pose.theta_x, pose.theta_y, pose.theta_z};
+  const auto& free_rot = exact_.description().free_rotations;
+  bool ok = true;
+  for (int i = 0; i < 6; ++i) ok &= std::isfinite(v[i]);
+  for (int i = 0; i < 3; ++i) ok &= free_rot[static_cast<std::size_t>(i)] || v[3 + i] == 0.0;
+  for (Dof dof : exact_.dofs())
+    ok &= d_.pose_limits[static_cast<int>(dof)].contains(v[static_cast<int>(dof)]);
+  if (ok) [[likely]]
+    return;
   for (int i = 0; i < 6; ++i) require_finite(dof_name(static_cast<Dof>(i)), pose[static_cast<Dof>(i)]);
   const auto& free = exact_.description().free_rotations;
   const Dof rot[3] = {Dof::kThetaX, Dof::kThetaY, Dof::kThetaZ};
@@ -73,6 +85,11 @@ void Subreflector::check_readings(const ActuatorVector& readings) const {
   if (readings.size() != axis_count())
     throw InputError(
         fmt::format("'{}' has {} actuators, {} readings were given", d_.name, axis_count(), readings.size()));
+  bool ok = true;
+  for (int i = 0; i < readings.size(); ++i)
+    ok &= d_.actuators[static_cast<std::size_t>(i)].stroke.contains(readings[i]);
+  if (ok) [[likely]]
+    return;
   for (int i = 0; i < readings.size(); ++i)
     require_within(d_.actuators[i].name, readings[i], d_.actuators[i].stroke, units::Quantity::kLength,
                    "stroke limit");
