@@ -56,6 +56,27 @@ void BM_Loop_CheckedInverse_Linear(benchmark::State& s) { loop_inverse(s, Model:
 BENCHMARK(BM_Loop_CheckedInverse_Exact);
 BENCHMARK(BM_Loop_CheckedInverse_Linear);
 
+// The batch form (Subreflector::inverse_many, what the Python module calls), 1024 poses a call; per pose.
+void BM_Loop_InverseMany_Exact(benchmark::State& state) {
+  static const Subreflector s = presets::medicina_subreflector();
+  const auto& p = poses();
+  std::vector<double> in(kCount * 5), out(kCount * 5);
+  for (std::size_t i = 0; i < kCount; ++i)
+    for (std::size_t k = 0; k < 5; ++k) in[i * 5 + k] = p[i][s.dofs()[k]];
+  std::size_t i = 0;
+  constexpr std::size_t kChunk = 1024;
+  for (auto _ : state) {
+    s.inverse_many(in.data() + i * 5, kChunk, out.data() + i * 5);
+    i = i + 2 * kChunk > kCount ? 0 : i + kChunk;
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kChunk));
+  state.counters["ns_per_pose"] =
+      benchmark::Counter(static_cast<double>(state.iterations() * kChunk),
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  benchmark::DoNotOptimize(out.data());
+}
+BENCHMARK(BM_Loop_InverseMany_Exact);
+
 void BM_Loop_XyEvaluate_WithAngles(benchmark::State& state) {
   static const xy::XyMount m = presets::rpa_xy_mount();
   std::mt19937_64 rng(1);

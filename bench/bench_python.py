@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The Python module's vectorised calls against a Python loop of single calls and against the C++ loop.
 
-For a million inputs: the vectorised call (best of 3), a Python loop of single calls (the natural code,
+For a million inputs: the vectorised call (best of 5), a Python loop of single calls (the natural code,
 ``[s.inverse(dm.Pose(*p)) for p in poses]``, timed on 50 000 and given per call), and the same checked call
 in a C++ loop (bench/bench_loops.cpp, run here through the benchmark binary, in the same session). Prints
 per-element times and the ratios. The vectorised calls use every core for large arrays (the C++ loop one).
@@ -24,7 +24,7 @@ N = 1_000_000
 LOOP = 50_000
 
 
-def best_of(f, repeat=3):
+def best_of(f, repeat=5):
     best = float("inf")
     for _ in range(repeat):
         t = time.perf_counter()
@@ -84,6 +84,9 @@ def main():
     rows.append(("subreflector forward (exact), 200 k readings", vec, loop, None))
 
     cpp = cpp_times(args.cpp_bench)
+    if "BM_Loop_InverseMany_Exact" in cpp:
+        print(f"C++ batch Subreflector::inverse_many, exact, one core: {cpp['BM_Loop_InverseMany_Exact'] / 1024:.1f} ns "
+              "per pose")
     print(f"{'call':<58} {'vectorised':>11} {'Python loop':>12} {'ratio':>7} {'C++ loop':>9} {'vec/C++':>8}")
     for name, v, l, key in rows:
         c = cpp.get(key) if key else None

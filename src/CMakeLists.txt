@@ -28,7 +28,9 @@ dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-receivers.toml medicina_
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-positioner.toml medicina_positioner)
 
 add_library(dishmotion
+  core/error.cpp
   core/range.cpp
+  core/vector_trig.cpp
   core/rotation.cpp
   core/text_file.cpp
   subreflector/linear_model.cpp
@@ -66,6 +68,10 @@ add_library(dishmotion
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)
+# Only the vector sin/cos loops (core/vector_trig.cpp explains); GCC uses glibc's libmvec there.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(core/vector_trig.cpp PROPERTIES COMPILE_OPTIONS "-ffast-math;-fopenmp-simd")
+endif()
 target_include_directories(dishmotion PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${generated}/include>

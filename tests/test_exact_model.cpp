@@ -4,7 +4,11 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <random>
+#include <string>
+#include <vector>
 
+#include "dishmotion/core/error.hpp"
 #include "dishmotion/core/rotation.hpp"
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
@@ -228,4 +232,59 @@ TEST(Rotation, ProductOfRightHandRotationsAboutTheFixedAxes) {
   EXPECT_LT((R - expected).cwiseAbs().maxCoeff(), 1e-15);
   // +θx turns +y towards +z (spec §1: +θx raises Z1, which lies on +y).
   EXPECT_GT((rotation_xyz(0.1, 0, 0) * Eigen::Vector3d::UnitY()).z(), 0.0);
+}
+
+TEST(InverseMany, EqualsTheSingleCheckedInverseForBothModelsAndMechanisms) {
+  std::mt19937_64 rng(77);
+  for (const Subreflector& s :
+       {dishmotion::presets::medicina_subreflector(), dishmotion::presets::hexapod_example()}) {
+    const auto n = static_cast<std::size_t>(s.axis_count());
+    std::vector<double> poses, out;
+    std::vector<Pose> ref;
+    while (ref.size() < 5000) {
+      Pose p = test::random_pose(s, rng);
+      for (Dof d : s.dofs()) p[d] *= 0.4;  // within reach of every stroke
+      ref.push_back(p);
+      for (Dof d : s.dofs()) poses.push_back(p[d]);
+    }
+    for (Model m : {Model::kExact, Model::kLinear}) {
+      if (m == Model::kLinear && !s.has_linear()) continue;
+      out.assign(poses.size(), 0.0);
+      s.inverse_many(poses.data(), ref.size(), out.data(), m);
+      for (std::size_t i = 0; i < ref.size(); ++i) {
+        const ActuatorVector a = s.inverse(ref[i], m);
+        for (std::size_t k = 0; k < n; ++k)
+          ASSERT_NEAR(out[i * n + k], a[static_cast<int>(k)], 1e-15) << s.name() << " " << i;
+      }
+    }
+    s.inverse_many(poses.data(), 0, out.data());  // nothing to do
+  }
+}
+
+TEST(InverseMany, TheFirstFailingElementIsNamed) {
+  const Subreflector s = dishmotion::presets::medicina_subreflector();
+  std::vector<double> poses(5 * 600, 0.0);
+  poses[5 * 400 + 0] = 0.075;   // element 400: x beyond its ±70 mm
+  poses[5 * 300 + 3] = 0.0872;  // element 300: θx of 5° with z = 69 mm, both within their limits,
+  poses[5 * 300 + 2] = 0.069;   //   but AZ1 beyond its ±125 mm stroke: the first failure, in block 2
+  std::vector<double> out(poses.size());
+  std::size_t first = 0;
+  for (std::size_t i = 0; i < 600 && first == 0; ++i) {
+    Pose p;
+    for (std::size_t k = 0; k < 5; ++k) p[s.dofs()[k]] = poses[i * 5 + k];
+    try {
+      (void)s.inverse(p);
+    } catch (const Error&) {
+      first = i;
+    }
+  }
+  ASSERT_EQ(first, 300u);
+  try {
+    s.inverse_many(poses.data(), 600, out.data());
+    FAIL();
+  } catch (const LimitError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("element " + std::to_string(first) + ": ", 0), 0u) << e.what();
+  }
+  poses[5 * 10 + 1] = std::nan("");
+  EXPECT_THROW(s.inverse_many(poses.data(), 600, out.data()), InputError);
 }

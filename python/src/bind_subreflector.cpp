@@ -31,15 +31,6 @@ PivotChoice pivot_of(const std::string& s) {
   throw InputError(fmt::format("pivot '{}': must be 'origin' or 'focus'", s));
 }
 
-// An error at element `i` of an array: the same kind, the index in front.
-[[noreturn]] void rethrow_at(py::ssize_t i, const Error& e) {
-  const std::string msg = fmt::format("element {}: {}", i, e.what());
-  if (const auto* l = dynamic_cast<const LimitError*>(&e))
-    throw LimitError(msg, l->quantity(), l->value(), l->lower(), l->upper());
-  if (const auto* c = dynamic_cast<const ConfigError*>(&e)) throw ConfigError(msg, c->source(), c->line());
-  throw Error(e.kind(), msg);
-}
-
 py::array_t<double> to_array(const ActuatorVector& a) {
   py::array_t<double> out(a.size());
   for (int i = 0; i < a.size(); ++i) out.mutable_at(i) = a[i];
@@ -59,14 +50,6 @@ std::string pose_repr(const Pose& p) {
   return fmt::format(
       "Pose(x={:.6g}, y={:.6g}, z={:.6g}, theta_x={:.6g}, theta_y={:.6g}, theta_z={:.6g})  # m, rad", p.x,
       p.y, p.z, p.theta_x, p.theta_y, p.theta_z);
-}
-
-// Pose coordinates in the mechanism's degree-of-freedom order.
-Pose pose_from(const Subreflector& s, const double* v) {
-  Pose p;
-  const auto& d = s.dofs();
-  for (std::size_t k = 0; k < d.size(); ++k) p[d[k]] = v[k];
-  return p;
 }
 
 }  // namespace
@@ -174,14 +157,8 @@ void bind_subreflector(py::module_& m) {
             {
               py::gil_scoped_release release;
               parallel_for(count, [&](py::ssize_t begin, py::ssize_t end) {
-                for (py::ssize_t i = begin; i < end; ++i) {
-                  try {
-                    const ActuatorVector a = s.inverse(pose_from(s, in + i * k), mo);
-                    for (py::ssize_t j = 0; j < n; ++j) o[i * n + j] = a[j];
-                  } catch (const Error& e) {
-                    rethrow_at(i, e);
-                  }
-                }
+                s.inverse_many(in + begin * k, static_cast<std::size_t>(end - begin), o + begin * n, mo,
+                               static_cast<std::size_t>(begin));
               });
             }
             return out;
@@ -222,7 +199,7 @@ void bind_subreflector(py::module_& m) {
                         it[i] = f.iterations;
                         co[i] = f.converged;
                       } catch (const Error& e) {
-                        rethrow_at(i, e);
+                        rethrow_for_element(static_cast<std::size_t>(i), e);
                       }
                     }
                   },
@@ -390,7 +367,7 @@ void bind_subreflector(py::module_& m) {
             const ActuatorVector a = readings_at(s, t, el.data()[i]);
             for (py::ssize_t j = 0; j < n; ++j) out.mutable_data()[i * n + j] = a[j];
           } catch (const Error& e) {
-            rethrow_at(i, e);
+            rethrow_for_element(static_cast<std::size_t>(i), e);
           }
         }
         return out;

@@ -32,10 +32,9 @@ py::array_t<double> map_array(const Array& a, F&& f) {
   for (py::ssize_t i = 0; i < a.size(); ++i) {
     try {
       out.mutable_data()[i] = f(a.data()[i]);
-    } catch (const LimitError& e) {
+    } catch (const Error& e) {
       if (a.ndim() == 0) throw;
-      throw LimitError(fmt::format("element {}: {}", i, e.what()), e.quantity(), e.value(), e.lower(),
-                       e.upper());
+      rethrow_for_element(static_cast<std::size_t>(i), e);
     }
   }
   return out;
@@ -158,9 +157,8 @@ void bind_xy(py::module_& m) {
                    const XyMount::Sky s = mount.forward(px[i], py_[i]);
                    pa[i] = s.azimuth;
                    pe[i] = s.elevation;
-                 } catch (const LimitError& e) {
-                   throw LimitError(fmt::format("element {}: {}", i, e.what()), e.quantity(), e.value(),
-                                    e.lower(), e.upper());
+                 } catch (const Error& e) {
+                   rethrow_for_element(static_cast<std::size_t>(i), e);
                  }
                }
              }

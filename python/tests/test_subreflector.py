@@ -10,9 +10,10 @@ from dishmotion import units
 def test_inverse_many_equals_single_calls_for_any_shape(medicina, random_poses):
     flat = medicina.inverse_many(random_poses)
     assert flat.shape == (10_000, 5)
-    for i in range(0, 10_000, 997):
+    # The array call uses vector sin/cos (4 ulp): equal to the single call to rounding.
+    for i in range(0, 10_000, 97):
         single = medicina.inverse(dm.Pose(*random_poses[i]))
-        np.testing.assert_array_equal(flat[i], single)
+        np.testing.assert_allclose(flat[i], single, rtol=0, atol=1e-15)
     for shape in [(5,), (1, 5), (2, 3, 5), (4, 1, 2, 5)]:
         p = random_poses[: int(np.prod(shape[:-1]))].reshape(shape)
         out = medicina.inverse_many(p)

@@ -18,8 +18,8 @@ void fail_within(std::string_view name, double value, const Range& range, double
                  std::string_view what) {
   if (!std::isfinite(value)) fail_finite(name, value);
   const std::string u = unit.empty() ? std::string() : fmt::format(" {}", unit);
-  throw LimitError(fmt::format("{} = {:.6g}{} is outside its {} [{:.6g}, {:.6g}]{}", name, value * scale, u, what,
-                               range.lower * scale, range.upper * scale, u),
+  throw LimitError(fmt::format("{} = {:.6g}{} is outside its {} [{:.6g}, {:.6g}]{}", name, value * scale, u,
+                               what, range.lower * scale, range.upper * scale, u),
                    std::string(name), value, range.lower, range.upper);
 }
 

@@ -4,8 +4,10 @@
 
 #include <Eigen/LU>
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 
+#include "../core/vector_trig.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/rotation.hpp"
 
@@ -85,6 +87,90 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
     invalid(d_.name,
             "singular in the alignment position: the legs and guides do not fix every free coordinate");
   home_inverse_ = Eigen::MatrixXd(j0d.inverse());
+
+  // The batch kernel's flat constants.
+  for (int k = 0; k < n_stages && k < 3; ++k)
+    for (int a = 0; a < 3; ++a) flat_.dir[k][a] = stage_dirs_(a, k);
+  for (int g = 0; g < n_guides && g < 3; ++g) {
+    flat_.guide_axis[g] = d_.guides[static_cast<std::size_t>(g)].axis;
+    for (int a = 0; a < 3; ++a) flat_.guide_point[g][a] = d_.guides[static_cast<std::size_t>(g)].point[a];
+    flat_.guide_home[g] = guide_home_[static_cast<std::size_t>(g)];
+    for (int k = 0; k < n_stages && k < 3; ++k) flat_.solve[k][g] = guide_solve_(k, g);
+  }
+  for (int l = 0; l < n_legs && l < 6; ++l) {
+    const Leg& leg = d_.legs[static_cast<std::size_t>(l)];
+    for (int a = 0; a < 3; ++a) flat_.joint[l][a] = leg.joint[a], flat_.pivot[l][a] = leg.pivot[a];
+    flat_.home[l] = home_length_[static_cast<std::size_t>(l)];
+  }
+}
+
+template <int NS, int NL, bool RZ>
+void ExactModel::batch(const double* poses, std::size_t count, double* strokes) const {
+  constexpr int N = RZ ? 6 : 5;
+  constexpr std::size_t kBlock = 128;
+  const Flat& f = flat_;
+  // sin and cos of the block's angles first, many at a time (vector_trig.hpp: 4 ulp, ~1e-16 relative).
+  double ang[3][kBlock], sn[3][kBlock], cs[3][kBlock];
+  for (std::size_t b = 0; b < count; b += kBlock) {
+    const std::size_t m = std::min(kBlock, count - b);
+    for (int r = 0; r < (RZ ? 3 : 2); ++r) {
+      for (std::size_t i = 0; i < m; ++i) ang[r][i] = poses[(b + i) * N + 3 + static_cast<std::size_t>(r)];
+      detail::sin_cos_many(ang[r], sn[r], cs[r], m);
+    }
+    for (std::size_t i = 0; i < m; ++i) {
+      const double* p = poses + (b + i) * N;
+      double* s = strokes + (b + i) * (NS + NL);
+      const double sx = sn[0][i], cx = cs[0][i], sy = sn[1][i], cy = cs[1][i];
+      // R = Rx·Ry (·Rz), the project's convention (rotation.hpp).
+      double R[3][3] = {{cy, 0.0, sy}, {sx * sy, cx, -sx * cy}, {-cx * sy, sx, cx * cy}};
+      if constexpr (RZ) {
+        const double sz = sn[2][i], cz = cs[2][i];
+        for (auto& row : R) {
+          const double r0 = row[0], r1 = row[1];
+          row[0] = r0 * cz + r1 * sz;
+          row[1] = -r0 * sz + r1 * cz;
+        }
+      }
+      const double t[3] = {p[0], p[1], p[2]};
+      double c[3] = {0.0, 0.0, 0.0};
+      if constexpr (NS > 0) {
+        double w[NS];
+        for (int g = 0; g < NS; ++g) {
+          const int a = f.guide_axis[g];
+          w[g] = t[a] + R[a][0] * f.guide_point[g][0] + R[a][1] * f.guide_point[g][1] +
+                 R[a][2] * f.guide_point[g][2] - f.guide_home[g];
+        }
+        for (int k = 0; k < NS; ++k) {
+          double q = 0.0;
+          for (int g = 0; g < NS; ++g) q += f.solve[k][g] * w[g];
+          s[k] = q;
+          for (int a = 0; a < 3; ++a) c[a] += q * f.dir[k][a];
+        }
+      }
+      for (int l = 0; l < NL; ++l) {
+        const double* j = f.joint[l];
+        double sq = 0.0;
+        for (int a = 0; a < 3; ++a) {
+          const double v = t[a] + R[a][0] * j[0] + R[a][1] * j[1] + R[a][2] * j[2] - c[a] - f.pivot[l][a];
+          sq += v * v;
+        }
+        s[NS + l] = std::sqrt(sq) - f.home[l];
+      }
+    }
+  }
+}
+
+void ExactModel::strokes_many(const double* poses, std::size_t count, double* out) const {
+  const int ns = static_cast<int>(d_.stages.size()), nl = static_cast<int>(d_.legs.size());
+  const bool rz = d_.free_rotations[2], rxy = d_.free_rotations[0] && d_.free_rotations[1];
+  if (rxy && !rz && ns == 2 && nl == 3) return batch<2, 3, false>(poses, count, out);
+  if (rxy && rz && ns == 0 && nl == 6) return batch<0, 6, true>(poses, count, out);
+  for (std::size_t i = 0; i < count; ++i) {
+    PoseVector v(n_);
+    for (int k = 0; k < n_; ++k) v[k] = poses[i * static_cast<std::size_t>(n_) + static_cast<std::size_t>(k)];
+    const ActuatorVector a = strokes(from_vector(v));
+    for (int k = 0; k < n_; ++k) out[i * static_cast<std::size_t>(n_) + static_cast<std::size_t>(k)] = a[k];
+  }
 }
 
 PoseVector ExactModel::to_vector(const Pose& pose) const {

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "dishmotion/core/error.hpp"
@@ -113,6 +114,54 @@ ActuatorVector Subreflector::inverse(const Pose& pose, Model model) const {
   const ActuatorVector readings = readings_from_strokes(strokes);
   check_readings(readings);
   return readings;
+}
+
+void Subreflector::inverse_many(const double* poses, std::size_t count, double* readings, Model model,
+                                std::size_t first_index) const {
+  const auto n = static_cast<std::size_t>(axis_count());
+  const auto& dofs = exact_.dofs();
+  // Element i again through inverse(), which throws its precise error, named for the element.
+  auto fail = [&](std::size_t i) {
+    Pose p;
+    for (std::size_t k = 0; k < n; ++k) p[dofs[k]] = poses[i * n + k];
+    try {
+      (void)inverse(p, model);
+    } catch (const Error& e) {
+      rethrow_for_element(first_index + i, e);
+    }
+  };
+  constexpr std::size_t kBlock = 256;
+  for (std::size_t b = 0; b < count; b += kBlock) {
+    const double* in = poses + b * n;
+    double* out = readings + b * n;
+    // Up to the first pose outside its limits (or a NaN); the poses before it are done first, so that the
+    // error is the first element's in order, as a serial loop of inverse() would give.
+    std::size_t m = std::min(kBlock, count - b), bad = m;
+    for (std::size_t i = 0; i < m && bad == m; ++i)
+      for (std::size_t k = 0; k < n; ++k)
+        if (!d_.pose_limits[static_cast<int>(dofs[k])].contains(in[i * n + k])) bad = i;
+    m = bad;
+    if (model == Model::kExact) {
+      exact_.strokes_many(in, m, out);
+    } else {
+      for (std::size_t i = 0; i < m; ++i) {
+        Pose p;
+        for (std::size_t k = 0; k < n; ++k) p[dofs[k]] = in[i * n + k];
+        const ActuatorVector a = linear().strokes(p);
+        for (std::size_t k = 0; k < n; ++k) out[i * n + k] = a[static_cast<int>(k)];
+      }
+    }
+    for (std::size_t i = 0; i < m; ++i) {
+      bool ok = true;
+      for (std::size_t k = 0; k < n; ++k) {
+        double& r = out[i * n + k];
+        r += d_.actuators[k].home;
+        ok &= d_.actuators[k].stroke.contains(r);
+      }
+      if (!ok) fail(b + i);
+    }
+    if (bad < std::min(kBlock, count - b)) fail(b + bad);
+  }
 }
 
 ForwardSolution Subreflector::forward(const ActuatorVector& readings, Model model, const Pose& initial,

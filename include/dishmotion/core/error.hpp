@@ -4,6 +4,7 @@
 /// of these, with a message that names the value and the limit (and, for files, the line). Expected outcomes
 /// (a solver that did not converge) are not errors: they are returned, marked [[nodiscard]].
 
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 
@@ -64,5 +65,9 @@ class ConfigError : public Error {
   std::string source_;
   int line_;
 };
+
+/// Throws `e` again, of the same class and with the same fields, with "element <index>: " before its message:
+/// calls over arrays name the element that failed.
+[[noreturn]] void rethrow_for_element(std::size_t index, const Error& e);
 
 }  // namespace dishmotion

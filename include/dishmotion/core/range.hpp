@@ -37,7 +37,8 @@ inline void require_finite(std::string_view name, double value) {
 inline void require_within(std::string_view name, double value, const Range& range, units::Quantity quantity,
                            std::string_view what) {
   if (!range.contains(value)) [[unlikely]]  // also a NaN
-    detail::fail_within(name, value, range, units::to_display(quantity, 1.0), units::display_unit(quantity), what);
+    detail::fail_within(name, value, range, units::to_display(quantity, 1.0), units::display_unit(quantity),
+                        what);
 }
 
 /// The same for any quantity: shown as value·display_scale in `unit` (for example 0.01, "hPa" for a

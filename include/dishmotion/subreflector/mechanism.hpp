@@ -95,6 +95,12 @@ class ExactModel {
   /// Inverse kinematics in closed form: strokes [m] from the pose. Coordinates that are not free (θz of a
   /// five-axis mechanism) are ignored. No checks: see Subreflector for the checked interface.
   ActuatorVector strokes(const Pose& pose) const;
+  /// strokes() for `count` poses given as free coordinates in dofs() order (axis_count() values each),
+  /// written to `strokes` (axis_count() each). The same equations as strokes(), laid out for a batch: for
+  /// the layouts of the presets (two stages and three legs; six legs) a straight-line kernel with the
+  /// mechanism's constants in flat arrays, about twice as fast per pose; other layouts fall back to
+  /// strokes(). Agrees with strokes() to rounding (1e-16 m). No checks.
+  void strokes_many(const double* poses, std::size_t count, double* strokes) const;
   /// ∂strokes/∂pose at `pose` (analytic): rows actuators, columns dofs(). Units [m/m], [m/rad].
   Jacobian jacobian(const Pose& pose) const;
   /// strokes() and jacobian() in one evaluation (what the solver uses).
@@ -137,6 +143,18 @@ class ExactModel {
   ForwardSolution solve_m(const ActuatorVector& strokes, const Pose& initial,
                           const SolverOptions& options) const;
   std::vector<int> unguided_axes_;  // position axes (0, 1, 2) that no guide holds, in order
+
+  // strokes_many's flat copy of the constants (stage directions, guides, legs).
+  struct Flat {
+    double dir[3][3] = {};   // stage k direction
+    int guide_axis[3] = {};  // guide g's axis
+    double guide_point[3][3] = {};
+    double guide_home[3] = {};
+    double solve[3][3] = {};  // guide_solve_(k, g)
+    double joint[6][3] = {}, pivot[6][3] = {}, home[6] = {};
+  } flat_;
+  template <int NS, int NL, bool RZ>
+  void batch(const double* poses, std::size_t count, double* strokes) const;
 };
 
 }  // namespace dishmotion::subreflector

@@ -50,12 +50,18 @@ struct Pose {
   Eigen::Vector3d position() const { return {x, y, z}; }
   double& operator[](Dof d) {
     switch (d) {
-      case Dof::kX: return x;
-      case Dof::kY: return y;
-      case Dof::kZ: return z;
-      case Dof::kThetaX: return theta_x;
-      case Dof::kThetaY: return theta_y;
-      case Dof::kThetaZ: break;
+      case Dof::kX:
+        return x;
+      case Dof::kY:
+        return y;
+      case Dof::kZ:
+        return z;
+      case Dof::kThetaX:
+        return theta_x;
+      case Dof::kThetaY:
+        return theta_y;
+      case Dof::kThetaZ:
+        break;
     }
     return theta_z;
   }

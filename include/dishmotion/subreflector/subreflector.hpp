@@ -80,6 +80,14 @@ class Subreflector {
   /// not have) or LimitError (pose outside the virtual-axis limits, reading outside a stroke limit).
   ActuatorVector inverse(const Pose& pose, Model model = Model::kExact) const;
 
+  /// Checked inverse of `count` poses, given as free coordinates in dofs() order (axis_count() values each),
+  /// into `readings` (axis_count() each) [m]. The same checks and results as inverse() (the exact model by
+  /// ExactModel::strokes_many, to rounding); the first pose that fails throws inverse()'s error for it with
+  /// "element <first_index + i>: " in front. The loop the Python module's inverse_many runs (first_index:
+  /// where this chunk starts in the caller's array).
+  void inverse_many(const double* poses, std::size_t count, double* readings, Model model = Model::kExact,
+                    std::size_t first_index = 0) const;
+
   /// Checked forward: readings A [m] → pose. Throws as inverse() for bad readings, and LimitError when the
   /// converged pose is outside the virtual-axis limits. Non-convergence (exact model) is returned, not
   /// thrown.
