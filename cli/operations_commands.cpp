@@ -100,11 +100,10 @@ int run_focus_change(const std::string& config, const std::string& to, const std
   const operations::Positioner p = load(config);
   const operations::Focus focus =
       to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
-  // By default from the other focus: KQW for a change to the primary, XXP for one to the secondary.
-  const std::string from_code = !from_receiver.empty()                 ? from_receiver
-                                : focus == operations::Focus::kPrimary ? "KQW"
-                                                                       : "XXP";
-  const auto from = start_state(p, from_code, from_el_deg);
+  // By default from the other focus's default receiver (KQW going to the primary, XXP to the secondary).
+  const auto from = from_receiver.empty()
+                        ? operations::default_focus_change_start(p, focus, deg_to_rad(from_el_deg))
+                        : start_state(p, from_receiver, from_el_deg);
   return print_move_plan(p, operations::plan_focus_change(p, from, focus, deg_to_rad(el_deg), receiver),
                          json);
 }

@@ -13,6 +13,7 @@
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
 #include "dishmotion/subreflector/mechanism.hpp"
+#include "dishmotion/subreflector/pivot.hpp"
 #include "test_support.hpp"
 
 using namespace dishmotion;
@@ -287,4 +288,37 @@ TEST(InverseMany, TheFirstFailingElementIsNamed) {
   }
   poses[5 * 10 + 1] = std::nan("");
   EXPECT_THROW(s.inverse_many(poses.data(), 600, out.data()), InputError);
+}
+
+TEST(Rotation, AnglesXyzInvertsRotationXyz) {
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  for (int k = 0; k < 10000; ++k) {
+    const double tx = u(rng), ty = u(rng), tz = u(rng);
+    const Eigen::Vector3d a = angles_xyz(rotation_xyz(tx, ty, tz));
+    ASSERT_NEAR(a.x(), tx, 1e-12);
+    ASSERT_NEAR(a.y(), ty, 1e-12);
+    ASSERT_NEAR(a.z(), tz, 1e-12);
+  }
+}
+
+TEST(Rotation, RotatingAPoseAboutAPivotKeepsThePivotFixed) {
+  std::mt19937_64 rng(10);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  const Eigen::Vector3d F(0, 0, 0.3107);
+  for (int k = 0; k < 1000; ++k) {
+    const Pose p0{u(rng), u(rng), u(rng), u(rng), u(rng), u(rng)};
+    const Eigen::Matrix3d R = rotation_xyz(u(rng), u(rng), u(rng));
+    const Pose p1 = rotate_pose_about(p0, R, F);
+    // F in the mirror frame before, and where that mirror point is after: the same place.
+    const Eigen::Vector3d f =
+        rotation_xyz(p0.theta_x, p0.theta_y, p0.theta_z).transpose() * (F - p0.position());
+    const Eigen::Vector3d after = p1.position() + rotation_xyz(p1.theta_x, p1.theta_y, p1.theta_z) * f;
+    ASSERT_LT((after - F).norm(), 1e-14);
+    // Orientation: R·R0.
+    ASSERT_LT((rotation_xyz(p1.theta_x, p1.theta_y, p1.theta_z) -
+               R * rotation_xyz(p0.theta_x, p0.theta_y, p0.theta_z))
+                  .norm(),
+              1e-14);
+  }
 }

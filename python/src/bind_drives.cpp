@@ -27,15 +27,15 @@ py::dict samples_dict(const std::vector<SimulationSample>& s) {
   const auto n = static_cast<py::ssize_t>(s.size());
   const char* names[] = {"time",        "position", "velocity", "acceleration",
                          "motor_speed", "torque",   "current",  "temperature"};
+  double SimulationSample::*fields[] = {&SimulationSample::time,        &SimulationSample::position,
+                                        &SimulationSample::velocity,    &SimulationSample::acceleration,
+                                        &SimulationSample::motor_speed, &SimulationSample::torque,
+                                        &SimulationSample::current,     &SimulationSample::temperature};
   py::dict d;
   for (int k = 0; k < 8; ++k) {
     py::array_t<double> a(n);
-    for (py::ssize_t i = 0; i < n; ++i) {
-      const SimulationSample& q = s[static_cast<std::size_t>(i)];
-      const double v[8] = {q.time,        q.position, q.velocity, q.acceleration,
-                           q.motor_speed, q.torque,   q.current,  q.temperature};
-      a.mutable_at(i) = v[k];
-    }
+    double* o = a.mutable_data();
+    for (py::ssize_t i = 0; i < n; ++i) o[i] = s[static_cast<std::size_t>(i)].*fields[k];
     d[names[k]] = a;
   }
   return d;

@@ -112,9 +112,8 @@ void bind_operations(py::module_& m) {
             if (to != "primary" && to != "secondary")
               throw InputError(fmt::format("to = '{}': primary or secondary", to));
             const Focus f = to == "primary" ? Focus::kPrimary : Focus::kSecondary;
-            const AxisPositions start = !from.is_none()        ? positions_from(p, from.cast<py::dict>())
-                                        : f == Focus::kPrimary ? p.positions_for(p.receiver("KQW"), el)
-                                                               : p.positions_for(p.receiver("XXP"), el);
+            const AxisPositions start = from.is_none() ? default_focus_change_start(p, f, el)
+                                                       : positions_from(p, from.cast<py::dict>());
             return plan_focus_change(p, start, f, el, receiver);
           },
           py::arg("to"), py::arg("el") = 0.785398163397448, py::arg("receiver") = "",

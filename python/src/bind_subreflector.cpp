@@ -52,6 +52,14 @@ std::string pose_repr(const Pose& p) {
       p.y, p.z, p.theta_x, p.theta_y, p.theta_z);
 }
 
+// One scalar of every feed-table row, as an array.
+py::array_t<double> column(const FeedTable& t, double FeedRow::*field) {
+  py::array_t<double> a(static_cast<py::ssize_t>(t.rows.size()));
+  for (std::size_t i = 0; i < t.rows.size(); ++i)
+    a.mutable_at(static_cast<py::ssize_t>(i)) = t.rows[i].*field;
+  return a;
+}
+
 }  // namespace
 
 void bind_subreflector(py::module_& m) {
@@ -245,26 +253,12 @@ void bind_subreflector(py::module_& m) {
   // Feed tables: rows as arrays.
   py::class_<FeedTable>(m, "FeedTable", "Report tables 1 and 2 and the exact method (feed_table.hpp).")
       .def_property_readonly(
-          "phi",
-          [](const FeedTable& t) {
-            py::array_t<double> a(static_cast<py::ssize_t>(t.rows.size()));
-            for (std::size_t i = 0; i < t.rows.size(); ++i)
-              a.mutable_at(static_cast<py::ssize_t>(i)) = t.rows[i].phi;
-            return a;
-          },
+          "phi", [](const FeedTable& t) { return column(t, &FeedRow::phi); },
           "polar angle of each feed [rad]")
-      .def_property_readonly("theta_x",
-                             [](const FeedTable& t) {
-                               std::vector<double> v;
-                               for (const auto& r : t.rows) v.push_back(r.theta_x);
-                               return py::array_t<double>(static_cast<py::ssize_t>(v.size()), v.data());
-                             })
-      .def_property_readonly("theta_y",
-                             [](const FeedTable& t) {
-                               std::vector<double> v;
-                               for (const auto& r : t.rows) v.push_back(r.theta_y);
-                               return py::array_t<double>(static_cast<py::ssize_t>(v.size()), v.data());
-                             })
+      .def_property_readonly(
+          "theta_x", [](const FeedTable& t) { return column(t, &FeedRow::theta_x); }, "[rad]")
+      .def_property_readonly(
+          "theta_y", [](const FeedTable& t) { return column(t, &FeedRow::theta_y); }, "[rad]")
       .def(
           "readings",
           [](const FeedTable& t, const std::string& which) {

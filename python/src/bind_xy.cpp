@@ -213,8 +213,8 @@ void bind_xy(py::module_& m) {
         }
         const auto n = static_cast<py::ssize_t>(t.samples.size());
         const char* names[] = {"az", "el", "alpha", "beta", "x", "y", "xdot", "ydot", "keyhole_distance"};
-        std::vector<py::array_t<double>> cols(9, py::array_t<double>(n));
-        for (auto& c : cols) c = py::array_t<double>(n);
+        std::vector<py::array_t<double>> cols;
+        for (int k = 0; k < 9; ++k) cols.emplace_back(n);
         py::array_t<unsigned> flags(n);
         std::vector<std::string> utc;
         for (py::ssize_t i = 0; i < n; ++i) {

@@ -85,7 +85,11 @@ PYBIND11_MODULE(_dishmotion, m) {
                        : e.kind() == ErrorKind::kConfig    ? g_config
                        : e.kind() == ErrorKind::kInput     ? g_input
                                                            : g_error;
-      raise(type, e.what(), [](py::object&) {});
+      raise(type, e.what(), [type](py::object& x) {
+        if (type ==
+            g_limit)  // a limit error without the value (an unreachable target): the fields exist, empty
+          for (const char* f : {"quantity", "value", "lower", "upper"}) x.attr(f) = py::none();
+      });
     }
   });
 

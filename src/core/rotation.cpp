@@ -1,5 +1,6 @@
 #include "dishmotion/core/rotation.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace dishmotion {
@@ -24,6 +25,16 @@ Eigen::Matrix3d rotation_xyz(double theta_x, double theta_y, double theta_z) {
   if (theta_z == 0.0) return rx(sx, cx) * ry(sy, cy);
   const double sz = std::sin(theta_z), cz = std::cos(theta_z);
   return rx(sx, cx) * ry(sy, cy) * rz(sz, cz);
+}
+
+Eigen::Vector3d angles_xyz(const Eigen::Matrix3d& R) {
+  // R = Rx·Ry·Rz: R(0,2) = sin θy; R(1,2) = −sin θx·cos θy, R(2,2) = cos θx·cos θy; R(0,1) = −cos θy·sin θz,
+  // R(0,0) = cos θy·cos θz.
+  const double ty = std::asin(std::clamp(R(0, 2), -1.0, 1.0));
+  const bool gimbal = std::abs(R(0, 2)) > 1.0 - 1e-15;
+  const double tx = gimbal ? std::atan2(R(2, 1), R(1, 1)) : std::atan2(-R(1, 2), R(2, 2));
+  const double tz = gimbal ? 0.0 : std::atan2(-R(0, 1), R(0, 0));
+  return {tx, ty, tz};
 }
 
 }  // namespace dishmotion

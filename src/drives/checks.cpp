@@ -38,7 +38,7 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
   r.cycle_time = mt.cycle_time;
 
   const double i = a.reducer.ratio;
-  const double k = a.screw.lead / (2.0 * 3.141592653589793 * i);  // [m/rad] of motor
+  const double k = transmission(a);  // [m/rad] of motor
   // 1. External load at the motor, both directions, worst elevation.
   const double force = worst_load_force(a.load);
   const double eta_f = a.screw.efficiency * a.reducer.efficiency;
@@ -51,7 +51,7 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
   r.load_torque_assisting = t_asst;
 
   // 2. Acceleration: J = J_motor + J_reducer + J_screw/i² + m·k².
-  r.reflected_inertia = a.reducer.inertia + a.screw.inertia / (i * i) + a.load.mass * k * k;
+  r.reflected_inertia = reflected_inertia(a);
   const double j_total = m.rotor_inertia + r.reflected_inertia;
   const double w_pk = mt.peak_speed / k, w_dot = c.acceleration / k;
   const double t_acc = j_total * w_dot;
@@ -114,7 +114,7 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
 
   // 9. Braking from the pre-limit at full current (no ramp), friction helping, an overhauling load not:
   // d = v·t_r + k·J·∫₀^ω ω/T_b(ω) dω with T_b = T_brake + T_v(ω) + T_assisting.
-  const double t_brake = std::min(m.torque_constant * i_limit, m.peak_torque);
+  const double t_brake = braking_torque(a, m);
   double rot = 0.0;
   {
     constexpr int n = 32;  // Simpson, even

@@ -46,6 +46,15 @@ double worst_load_force(const Load& l) {
 
 double transmission(const Actuator& a) { return a.screw.lead / (2.0 * 3.141592653589793 * a.reducer.ratio); }
 
+double reflected_inertia(const Actuator& a) {
+  const double i = a.reducer.ratio, k = transmission(a);
+  return a.reducer.inertia + a.screw.inertia / (i * i) + a.load.mass * k * k;
+}
+
+double braking_torque(const Actuator& a, const Motor& m) {
+  return std::min(m.torque_constant * std::min(a.drive.peak_current, m.peak_current), m.peak_torque);
+}
+
 void validate(const Motor& m) {
   const std::string who = "motor '" + m.name + "'";
   positive(who, "torque constant", m.torque_constant);

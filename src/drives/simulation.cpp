@@ -10,15 +10,6 @@
 #include "dishmotion/core/range.hpp"
 
 namespace dishmotion::drives {
-namespace {
-
-double reflected_inertia(const Actuator& a) {
-  const double i = a.reducer.ratio, k = transmission(a);
-  return a.reducer.inertia + a.screw.inertia / (i * i) + a.load.mass * k * k;
-}
-
-}  // namespace
-
 Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, double start, int direction,
                     double elevation, double ambient, double step, double hold, double initial_temperature) {
   validate(a);
@@ -95,8 +86,7 @@ PreLimitStop prelimit_stop(const Actuator& a, double speed, double ambient, doub
   PreLimitStop out;
   out.speed = speed;
   out.gap = a.limits.gap;
-  out.braking_torque =
-      std::min(m.torque_constant * std::min(a.drive.peak_current, m.peak_current), m.peak_torque);
+  out.braking_torque = braking_torque(a, m);
   out.reaction_distance = speed * a.limits.reaction_time;
   // Deceleration of the motor [rad/s²] at speed ω ≥ 0.
   auto decel = [&](double w) { return (out.braking_torque + fr.torque(w) + assist) / j; };

@@ -126,10 +126,12 @@ FollowResult follow(int axes, const std::vector<double>& times, const std::vecto
     throw InputError(fmt::format("settle = {} s: must be >= 0", settle));
   // Every point is checked before anything moves.
   for (std::size_t k = 0; k < times.size(); ++k)
-    for (int i = 0; i < axes; ++i)
-      require_within(fmt::format("axis {} program target at t = {} s", i + 1, times[k]),
-                     targets[k * static_cast<std::size_t>(axes) + static_cast<std::size_t>(i)], strokes[i],
-                     units::Quantity::kLength, "stroke limit");
+    for (int i = 0; i < axes; ++i) {
+      const double q = targets[k * static_cast<std::size_t>(axes) + static_cast<std::size_t>(i)];
+      if (!strokes[i].contains(q))  // the name is built only for the message
+        require_within(fmt::format("axis {} program target at t = {} s", i + 1, times[k]), q, strokes[i],
+                       units::Quantity::kLength, "stroke limit");
+    }
   TrackFollower f(axes, limits, strokes, targets.data(), times[0], period, tolerance);
   FollowResult out;
   const double end = times.back() + settle;

@@ -7,11 +7,13 @@
 
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/rotation.hpp"
+#include "dishmotion/subreflector/pivot.hpp"
 
 namespace dishmotion::operations {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kStill = 1e-9;  // [m]: an axis closer than this to its target does not move
 
 std::string mm(double m) { return fmt::format("{:.2f} mm", units::m_to_mm(m)); }
 
@@ -21,14 +23,13 @@ motion::Limits trapezoid(const motion::Limits& l) { return {l.velocity, l.accele
 // own profile. Updates `cur`. Returns the step (not added when nothing moves).
 std::optional<Step> make_step(const Positioner& p, AxisPositions& cur, const AxisPositions& to,
                               const std::vector<int>& moving, std::string what, std::string why, bool jerk) {
-  const double tol = 1e-9;  // [m]: positions closer than this do not move
   Step st;
   st.what = std::move(what);
   st.why = std::move(why);
   const int ns = p.subreflector().axis_count();
   std::vector<int> sub, other;
   for (int i : moving) {
-    if (std::abs(to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) <= tol) continue;
+    if (std::abs(to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) <= kStill) continue;
     bool is_sub = false;
     for (int k = 0; k < ns; ++k) is_sub |= p.subreflector_axis(k) == i;
     (is_sub ? sub : other).push_back(i);
@@ -97,10 +98,10 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
     plan.total_time += s->duration;
     plan.steps.push_back(std::move(*s));
   };
-  const bool yp_moves = std::abs(plan.to[Y] - cur[Y]) > 1e-9;
+  const bool yp_moves = std::abs(plan.to[Y] - cur[Y]) > kStill;
   bool sub_moves = false;
   for (int i : sub)
-    sub_moves |= std::abs(plan.to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) > 1e-9;
+    sub_moves |= std::abs(plan.to[static_cast<std::size_t>(i)] - cur[static_cast<std::size_t>(i)]) > kStill;
   // 1. Receivers up, when they are down and anything else must move.
   if (cur[Z] < fc.zp_retracted && (!to_primary || yp_moves || sub_moves)) {
     AxisPositions up = cur;
@@ -140,21 +141,12 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
   return plan;
 }
 
-// The mirror at pose `p0` rotated by `angle` about the focus F, about the x or y axis: position
-// F + R·(p − F), orientation R·R0, the angles read back in the project's Rx·Ry·Rz convention. θz, which a
-// five-axis mechanism does not have, is dropped: it is zero for a rotation about x and of order θx·angle
-// (< 1e-5 rad here) about y.
+// The receiver's pose turned by `angle` about the focus F = (0, 0, D), about x or y (pivot.hpp). θz, which
+// the five-axis mechanism does not have, is dropped: zero about x, of order θx·angle (< 1e-5 rad) about y.
 subreflector::Pose rotate_about_focus(const subreflector::Pose& p0, double angle, char about, double D) {
-  const Eigen::Matrix3d R = about == 'x' ? rotation_xyz(angle, 0, 0) : rotation_xyz(0, angle, 0);
-  const Eigen::Vector3d F(0, 0, D);
-  const Eigen::Vector3d pos = F + R * (p0.position() - F);
-  const Eigen::Matrix3d Rn = R * rotation_xyz(p0.theta_x, p0.theta_y, p0.theta_z);
-  subreflector::Pose out;
-  out.x = pos.x();
-  out.y = pos.y();
-  out.z = pos.z();
-  out.theta_y = std::asin(std::clamp(Rn(0, 2), -1.0, 1.0));
-  out.theta_x = std::atan2(-Rn(1, 2), Rn(2, 2));
+  subreflector::Pose out = subreflector::rotate_pose_about(
+      p0, about == 'x' ? rotation_xyz(angle, 0, 0) : rotation_xyz(0, angle, 0), Eigen::Vector3d(0, 0, D));
+  out.theta_z = 0.0;
   return out;
 }
 
@@ -166,12 +158,19 @@ MovePlan plan_setup(const Positioner& p, const AxisPositions& from, const std::s
 
 MovePlan plan_focus_change(const Positioner& p, const AxisPositions& from, Focus to, double el,
                            const std::string& receiver) {
-  const std::string code = !receiver.empty() ? receiver : to == Focus::kPrimary ? "XXP" : "KQW";
+  const std::string code = !receiver.empty() ? receiver : default_receiver(to);
   const subreflector::ReceiverTrack& r = p.receiver(code);
   if ((r.focus == "primary") != (to == Focus::kPrimary))
     throw InputError(fmt::format("receiver {} is at the {} focus, not the {}", code, r.focus,
                                  to == Focus::kPrimary ? "primary" : "secondary"));
   return plan_moves(p, from, r, el);
+}
+
+std::string default_receiver(Focus f) { return f == Focus::kPrimary ? "XXP" : "KQW"; }
+
+AxisPositions default_focus_change_start(const Positioner& p, Focus to, double el) {
+  const Focus other = to == Focus::kPrimary ? Focus::kSecondary : Focus::kPrimary;
+  return p.positions_for(p.receiver(default_receiver(other)), el);
 }
 
 BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el,
@@ -241,32 +240,31 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
     z.push_back({&p.drive_of(ax).actuator,
                  drives::MotionCycle{drives::DutyType::kS5, d, v, acc, b.settle_time + dwell}});
   }
-  auto all_pass = [&](double rest, std::string* first) {
-    bool ok = true;
+  // Every Z motor passes with `rest` at each end (stops at the first that does not).
+  auto all_pass = [&](double rest) {
     for (const ZAxis& za : z) {
       drives::MotionCycle c = za.cycle;
       c.dwell = rest;
-      const drives::ActuatorReport rep = drives::verify(*za.actuator, c, ambient);
-      if (!rep.pass && ok) {
-        ok = false;
-        if (first) *first = fmt::format("{} {}", rep.actuator, rep.first_failure);
-      }
+      if (!drives::verify(*za.actuator, c, ambient).pass) return false;
     }
-    return ok;
+    return true;
   };
-  for (const ZAxis& za : z) b.z_checks.push_back(drives::verify(*za.actuator, za.cycle, ambient));
-  b.sustainable = std::all_of(b.z_checks.begin(), b.z_checks.end(), [](const auto& r2) { return r2.pass; });
+  for (const ZAxis& za : z) {
+    b.z_checks.push_back(drives::verify(*za.actuator, za.cycle, ambient));
+    const drives::ActuatorReport& r2 = b.z_checks.back();
+    if (!r2.pass && b.limiting.empty()) b.limiting = fmt::format("{} {}", r2.actuator, r2.first_failure);
+  }
+  b.sustainable = b.limiting.empty();
   if (!b.sustainable) {
-    (void)all_pass(b.settle_time + dwell, &b.limiting);
     // Resting longer only helps the rms torque and the temperature: find the shortest rest that passes.
     double hi = std::max(1.0, 2 * (b.settle_time + dwell));
     const double cap = 1e6;  // [s]: beyond this the cycle is no longer S5
-    while (!all_pass(hi, nullptr) && hi < cap) hi *= 2;
-    if (all_pass(hi, nullptr)) {
+    while (!all_pass(hi) && hi < cap) hi *= 2;
+    if (all_pass(hi)) {
       double lo = b.settle_time + dwell;
       for (int it = 0; it < 60 && hi - lo > 1e-4; ++it) {
         const double mid = 0.5 * (lo + hi);
-        (all_pass(mid, nullptr) ? hi : lo) = mid;
+        (all_pass(mid) ? hi : lo) = mid;
       }
       b.min_dwell = std::max(0.0, hi - b.settle_time);
       b.fastest_cycle = 2.0 * (b.move_time + hi);
@@ -306,11 +304,9 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
     q.elevation = time >= t.duration ? el_to : el_from + dir * rate * time;
     const subreflector::ActuatorVector a = subreflector::readings_at(s, r, q.elevation);  // checked
     for (int k = 0; k < n; ++k) {
-      const subreflector::Polynomial& c = r.polynomials[poly[static_cast<std::size_t>(k)]];
-      const double e = q.elevation;
-      const double de = c.c[1] + e * (2 * c.c[2] + e * (3 * c.c[3] + e * 4 * c.c[4]));
       q.position.push_back(a[k]);
-      q.speed.push_back(de * dir * rate);
+      q.speed.push_back(r.polynomials[poly[static_cast<std::size_t>(k)]].derivative(q.elevation) * dir *
+                        rate);
     }
     return q;
   };

@@ -13,24 +13,19 @@ namespace dishmotion::operations {
 Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
                        std::vector<subreflector::ReceiverTrack> r, config::DriveSet drives)
     : d_(std::move(d)), s_(std::move(s)), r_(std::move(r)), drives_(std::move(drives)) {
-  auto find = [&](const std::string& name) {
-    for (std::size_t i = 0; i < d_.axes.size(); ++i)
-      if (d_.axes[i].name == name) return static_cast<int>(i);
-    return -1;
-  };
   for (const std::string& n : s_.actuator_names()) {
-    const int i = find(n);
+    const int i = find_axis(n);
     if (i < 0)
       throw Error(ErrorKind::kConfig, fmt::format("positioner: no axis for the subreflector actuator {}", n));
     sub_axes_.push_back(i);
   }
-  yp_ = find("YP"), zp_ = find("ZP"), ay_ = find("AY");
+  yp_ = find_axis("YP"), zp_ = find_axis("ZP"), ay_ = find_axis("AY");
   if (yp_ < 0 || zp_ < 0 || ay_ < 0)
     throw Error(ErrorKind::kConfig, "positioner: the focus change needs the axes AY, YP and ZP");
   for (const Axis& a : d_.axes) (void)drive_of(a);
   auto check_park = [&](const std::vector<std::pair<std::string, double>>& park) {
     for (const auto& [name, v] : park) {
-      const int i = find(name);
+      const int i = find_axis(name);
       if (i < 0)
         throw Error(ErrorKind::kConfig,
                     fmt::format("positioner: park position for an unknown axis {}", name));
@@ -56,17 +51,22 @@ Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
                               units::m_to_mm(v), units::m_to_mm(d_.focus_change.zp_retracted)));
   for (const auto& rec : r_)
     for (const std::string& n : rec.actuators)
-      if (find(n) < 0)
+      if (find_axis(n) < 0)
         throw Error(ErrorKind::kConfig,
                     fmt::format("receiver {}: no axis {} in the positioner", rec.code, n));
 }
 
-int Positioner::axis_index(const std::string& name) const {
-  std::vector<std::string> names;
-  for (std::size_t i = 0; i < d_.axes.size(); ++i) {
+int Positioner::find_axis(const std::string& name) const {
+  for (std::size_t i = 0; i < d_.axes.size(); ++i)
     if (d_.axes[i].name == name) return static_cast<int>(i);
-    names.push_back(d_.axes[i].name);
-  }
+  return -1;
+}
+
+int Positioner::axis_index(const std::string& name) const {
+  const int i = find_axis(name);
+  if (i >= 0) return i;
+  std::vector<std::string> names;
+  for (const Axis& a : d_.axes) names.push_back(a.name);
   throw InputError(fmt::format("no axis '{}' (the positioner has {})", name, fmt::join(names, ", ")));
 }
 

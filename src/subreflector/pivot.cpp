@@ -19,4 +19,10 @@ Pose report_rotate_about_focus(const Pose& offset, double focus_distance) {
   return p;
 }
 
+Pose rotate_pose_about(const Pose& pose, const Eigen::Matrix3d& rotation, const Eigen::Vector3d& pivot) {
+  const Eigen::Vector3d t = pivot + rotation * (pose.position() - pivot);
+  const Eigen::Vector3d a = angles_xyz(rotation * rotation_xyz(pose.theta_x, pose.theta_y, pose.theta_z));
+  return Pose{t.x(), t.y(), t.z(), a.x(), a.y(), a.z()};
+}
+
 }  // namespace dishmotion::subreflector

@@ -12,4 +12,8 @@ namespace dishmotion {
 /// R = Rx(θx)·Ry(θy)·Rz(θz) from angles in [rad].
 Eigen::Matrix3d rotation_xyz(double theta_x, double theta_y, double theta_z);
 
+/// The angles (θx, θy, θz) [rad] of a rotation matrix in the same convention, θy in [−π/2, π/2]: the inverse
+/// of rotation_xyz away from θy = ±90° (where θx and θz are not separate; θz is then returned as 0).
+Eigen::Vector3d angles_xyz(const Eigen::Matrix3d& R);
+
 }  // namespace dishmotion

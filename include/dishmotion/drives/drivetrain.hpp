@@ -94,6 +94,11 @@ double worst_load_force(const Load& l);
 
 /// [m] of stroke per [rad] of motor: p/(2π·i).
 double transmission(const Actuator& a);
+/// The load's inertia at the motor shaft (check 2): J_reducer + J_screw/i² + m·k² [kg·m²].
+double reflected_inertia(const Actuator& a);
+/// The torque the drive brakes with from the pre-limit switch (check 9): K_t times the smaller of the drive's
+/// and the motor's peak current, at most the motor's peak torque [N·m].
+double braking_torque(const Actuator& a, const Motor& m);
 
 /// Throws InputError naming the field for a negative inertia, an efficiency outside (0, 1], a non-finite
 /// value, a self-locking flag that contradicts the reverse efficiency, or a missing (zero) constant.

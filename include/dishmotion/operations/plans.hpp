@@ -59,6 +59,11 @@ enum class Focus { kPrimary, kSecondary };
 /// primary focus, ZP down into the focus, only once AY is past its clearance.
 MovePlan plan_focus_change(const Positioner& p, const AxisPositions& from, Focus to, double el,
                            const std::string& receiver = "");
+/// The receiver a focus change to `f` ends on by default: XXP for the primary, KQW for the secondary.
+std::string default_receiver(Focus f);
+/// Where the axes are before a focus change to `to` by default: on the other focus's default receiver at
+/// `el`.
+AxisPositions default_focus_change_start(const Positioner& p, Focus to, double el);
 
 /// Beam switching by rotating the mirror about the primary focus between +throw and −throw.
 struct BeamSwitchPlan {

@@ -64,6 +64,8 @@ class Positioner {
 
   /// Index of an axis by name; InputError naming the known ones.
   int axis_index(const std::string& name) const;
+  /// The same, −1 when there is none.
+  int find_axis(const std::string& name) const;
   const Axis& axis(const std::string& name) const {
     return d_.axes[static_cast<std::size_t>(axis_index(name))];
   }

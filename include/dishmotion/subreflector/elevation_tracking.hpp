@@ -22,6 +22,8 @@ namespace dishmotion::subreflector {
 struct Polynomial {
   std::array<double, 5> c{};
   double operator()(double e) const { return c[0] + e * (c[1] + e * (c[2] + e * (c[3] + e * c[4]))); }
+  /// dp/dE at E [rad] (per radian).
+  double derivative(double e) const { return c[1] + e * (2 * c[2] + e * (3 * c[3] + e * 4 * c[4])); }
 };
 
 /// From coefficients in [mm/deg^n] (ascending) to SI [m/rad^n].

@@ -20,4 +20,10 @@ Pose rotate_about(const Pose& offset, const Eigen::Vector3d& pivot);
 /// neglects the z displacement D·(1 − cos θx·cos θy) and uses tan θ where the exact rotation has sin θ.
 Pose report_rotate_about_focus(const Pose& offset, double focus_distance);
 
+/// The mirror at `pose` turned as a rigid body by the further rotation `rotation` about `pivot` [m, alignment
+/// frame]: position pivot + R·(p − pivot), orientation R·R(pose). The pivot stays where it was. Beam
+/// switching about the focus uses it. The result's θz is whatever the rotation gives: a five-axis mechanism
+/// has none, and the caller decides (about x it is zero; about y it is of order θx·angle).
+Pose rotate_pose_about(const Pose& pose, const Eigen::Matrix3d& rotation, const Eigen::Vector3d& pivot);
+
 }  // namespace dishmotion::subreflector
