@@ -7,6 +7,7 @@
 
 #include <random>
 
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/config/drives_config.hpp"
 #include "dishmotion/drives/selection.hpp"
 #include "dishmotion/presets.hpp"
@@ -15,21 +16,21 @@ using namespace dishmotion;
 
 namespace {
 
-const config::DriveSet& medicina() {
-  static const config::DriveSet s = config::parse_drives(presets::medicina_drives_toml(), "preset");
+const drives::DriveSet& medicina() {
+  static const drives::DriveSet s = config::parse_drives(presets::medicina_drives_toml(), "preset");
   return s;
 }
 
 void BM_TenChecks_Z1(benchmark::State& state) {
   const auto& da = medicina().actuators[0];
   for (auto _ : state)
-    benchmark::DoNotOptimize(drives::verify_with_motor(da.actuator, da.actuator.motor, da.cycle, 293.15));
+    benchmark::DoNotOptimize(drives::verify_with_motor(da.actuator, da.actuator.motor, da.cycle, units::kStandardAmbient));
 }
 BENCHMARK(BM_TenChecks_Z1);
 
 void BM_TenChecks_Z1_Validated(benchmark::State& state) {
   const auto& da = medicina().actuators[0];
-  for (auto _ : state) benchmark::DoNotOptimize(drives::verify(da.actuator, da.cycle, 293.15));
+  for (auto _ : state) benchmark::DoNotOptimize(drives::verify(da.actuator, da.cycle, units::kStandardAmbient));
 }
 BENCHMARK(BM_TenChecks_Z1_Validated);
 
@@ -59,7 +60,7 @@ void BM_Selection_10000Motors_7Actuators(benchmark::State& state) {
   for (auto _ : state) {
     passing = 0;
     for (const auto& da : medicina().actuators)
-      passing += drives::select_motors(da.actuator, da.cycle, 293.15, catalog).passing.size();
+      passing += drives::select_motors(da.actuator, da.cycle, units::kStandardAmbient, catalog).passing.size();
     benchmark::DoNotOptimize(passing);
   }
   state.counters["passing"] = static_cast<double>(passing);

@@ -25,24 +25,6 @@ using nlohmann::ordered_json;
 using units::celsius_to_kelvin;
 using units::kelvin_to_celsius;
 
-config::DriveSet load_set(const std::string& path) {
-  if (path.empty())
-    return config::parse_drives(presets::medicina_drives_toml(), "preset:medicina-drives.toml");
-  return config::load_drives_file(path);
-}
-std::vector<drives::Motor> load_catalog(const std::string& path) {
-  if (path.empty())
-    return config::parse_motor_catalog(presets::motor_catalog_toml(), "preset:motor-catalog.toml");
-  return config::load_motor_catalog_file(path);
-}
-const config::DriveActuator& find(const config::DriveSet& s, const std::string& name) {
-  std::string names;
-  for (const auto& a : s.actuators) {
-    if (a.actuator.name == name) return a;
-    names += (names.empty() ? "" : ", ") + a.actuator.name;
-  }
-  throw InputError(fmt::format("no actuator '{}' (the configuration has {})", name, names));
-}
 
 // "20" or "-10:40:10" [°C] → temperatures [K].
 std::vector<double> ambients(const std::string& spec) {
@@ -76,7 +58,7 @@ std::vector<double> ambients(const std::string& spec) {
 double shown(const drives::Check& c) {
   if (c.unit == "m") return units::m_to_mm(c.value);
   if (c.unit == "K") return kelvin_to_celsius(c.value);
-  if (c.unit == "rad/s") return c.value * 60.0 / (2 * units::kPi);
+  if (c.unit == "rad/s") return units::rad_s_to_rpm(c.value);
   return c.value;
 }
 double shown_limit(const drives::Check& c) {
@@ -122,7 +104,7 @@ ordered_json report_json(const drives::ActuatorReport& r) {
 }
 
 int run_report(const std::string& config, const std::string& ambient, bool json, bool markdown) {
-  const config::DriveSet set = load_set(config);
+  const drives::DriveSet set = presets::drives_or_preset(config);
   const std::vector<double> temps = ambients(ambient);
   ordered_json all = ordered_json::array();
   bool all_pass = true;
@@ -168,11 +150,11 @@ int run_report(const std::string& config, const std::string& ambient, bool json,
 int run_fit(const std::string& csv, double oil_c, const std::string& config, const std::string& actuator,
             std::optional<double> kt, bool json) {
   const auto samples = drives::read_friction_csv_file(csv);
-  const config::DriveSet set = load_set(config);
-  const config::DriveActuator& da = find(set, actuator);
+  const drives::DriveSet set = presets::drives_or_preset(config);
+  const drives::DriveActuator& da = set.find(actuator);
   const double k_t = kt ? *kt : da.actuator.motor.torque_constant;
   const drives::FrictionFit fit = drives::fit_friction(samples, k_t, celsius_to_kelvin(oil_c));
-  constexpr double krpm = 1000.0 * 2 * units::kPi / 60.0;
+  constexpr double krpm = units::rpm_to_rad_s(1000.0);
   auto at = [&](double c) {
     return drives::at_temperature(fit.friction, da.actuator.friction_model, celsius_to_kelvin(c));
   };
@@ -199,15 +181,15 @@ int run_fit(const std::string& csv, double oil_c, const std::string& config, con
   fmt::print("  with {}'s viscosity law (exponent {}), at 3000 rpm:", actuator,
              da.actuator.friction_model.viscosity_exponent);
   for (double c : {40.0, 20.0, 0.0, -10.0})
-    fmt::print("  {:g} °C {:.3g} N·m", c, at(c).torque(3000 * 2 * units::kPi / 60));
+    fmt::print("  {:g} °C {:.3g} N·m", c, at(c).torque(units::rpm_to_rad_s(3000)));
   fmt::print("\n");
   return kOk;
 }
 
 int run_select(const std::string& catalog_path, const std::string& config, const std::string& only,
                const std::string& ambient, bool json) {
-  const auto catalog = load_catalog(catalog_path);
-  const config::DriveSet set = load_set(config);
+  const auto catalog = presets::motor_catalog_or_preset(catalog_path);
+  const drives::DriveSet set = presets::drives_or_preset(config);
   const auto temps = ambients(ambient);
   ordered_json all = ordered_json::array();
   for (const auto& da : set.actuators) {
@@ -257,8 +239,8 @@ int run_select(const std::string& catalog_path, const std::string& config, const
 
 int run_plot(const std::string& config, const std::string& actuator, const std::string& ambient,
              const std::string& dir) {
-  const config::DriveSet set = load_set(config);
-  const config::DriveActuator& da = find(set, actuator);
+  const drives::DriveSet set = presets::drives_or_preset(config);
+  const drives::DriveActuator& da = set.find(actuator);
   const double t = ambients(ambient).front();
   const drives::Profile p =
       drives::cycle_profile(da.actuator, da.cycle, t, 0.005, 4 * da.actuator.motor.thermal_time_constant);
@@ -268,13 +250,13 @@ int run_plot(const std::string& config, const std::string& actuator, const std::
     std::ofstream f(fs::path(dir) / "cycle.csv");
     f << "time_s,position_mm,motor_speed_rpm,torque_nm,current_a\n";
     for (const auto& s : p.cycle)
-      f << s.time << ',' << units::m_to_mm(s.position) << ',' << s.motor_speed * 60 / (2 * units::kPi) << ','
+      f << s.time << ',' << units::m_to_mm(s.position) << ',' << units::rad_s_to_rpm(s.motor_speed) << ','
         << s.torque << ',' << s.current << '\n';
   }
   {
     std::ofstream f(fs::path(dir) / "temperature.csv");
     f << "time_min,winding_temperature_c\n";
-    for (const auto& s : p.thermal) f << s.time / 60.0 << ',' << kelvin_to_celsius(s.temperature) << '\n';
+    for (const auto& s : p.thermal) f << units::s_to_min(s.time) << ',' << kelvin_to_celsius(s.temperature) << '\n';
   }
   const auto& m = da.actuator.motor;
   const std::string script =
@@ -311,7 +293,7 @@ unset multiplot
 }  // namespace
 
 int drives_summary() {
-  const config::DriveSet set = load_set("");
+  const drives::DriveSet set = presets::medicina_drives();
   fmt::print("{}: the ten checks at 20 °C and on a winter day (-10 °C)\n", set.name);
   for (const auto& da : set.actuators) {
     const drives::ActuatorReport warm = drives::verify(da.actuator, da.cycle, celsius_to_kelvin(20));

@@ -26,10 +26,9 @@ using units::m_to_mm;
 using units::rad_to_deg;
 
 operations::Positioner load(const std::string& path) {
-  if (path.empty()) return presets::medicina_positioner();
-  return operations::Positioner(
-      config::load_positioner_file(path), presets::medicina_subreflector(), presets::medicina_receivers(),
-      config::parse_drives(presets::medicina_drives_toml(), "preset:medicina-drives.toml"));
+  presets::PositionerFiles files;
+  files.positioner = path;
+  return presets::positioner(files);
 }
 
 // Where the axes start: a receiver's positions at an elevation, or the rest state at the secondary focus.
@@ -258,7 +257,7 @@ int run_simulate(const std::string& config, const std::string& axis_name, double
     for (const auto& s : samples)
       f << fmt::format("{:.5f},{:.6f},{:.6f},{:.6f},{:.3f},{:.6f},{:.6f},{:.4f}\n", s.time,
                        m_to_mm(s.position), m_to_mm(s.velocity), m_to_mm(s.acceleration),
-                       s.motor_speed * 60 / (2 * units::kPi), s.torque, s.current,
+                       units::rad_s_to_rpm(s.motor_speed), s.torque, s.current,
                        units::kelvin_to_celsius(s.temperature));
   };
   write("simulation.csv", sim.samples);
@@ -300,7 +299,7 @@ unset multiplot
       "rpm, "
       "winding up to {:.2f} °C: {}\n",
       sim.peak_torque, sim.rms_torque, sim.peak_current, sim.current_limit,
-      sim.peak_motor_speed * 60 / (2 * units::kPi), units::kelvin_to_celsius(sim.max_temperature),
+      units::rad_s_to_rpm(sim.peak_motor_speed), units::kelvin_to_celsius(sim.max_temperature),
       sim.within_limits ? "within the drive's limits" : "OUTSIDE the drive's limits");
   fmt::print(
       "  pre-limit stop at {:g} mm/s: {:.3f} mm reacting + {:.3f} mm braking = {:.3f} mm in {:.3f} s, gap to "

@@ -125,7 +125,7 @@ TEST(Config, WrongTypesAndNonFiniteValues) {
   EXPECT_NE(
       std::string(
           error_of(replaced(preset(), "triangle_height_mm = 1791", "triangle_height_mm = -1791")).what())
-          .find("must be > 0"),
+          .find("'linear_model.triangle_height_mm' = -1791: outside the physical range (0, 100000] mm"),
       std::string::npos);
 }
 

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -246,7 +247,7 @@ TEST(Drives, CatalogueConstantsAreConsistent) {
 }
 
 TEST(Drives, MedicinaPresetPassesOnAMildDayAndNotOnAWinterOne) {
-  const config::DriveSet set = config::parse_drives(presets::medicina_drives_toml(), "preset");
+  const drives::DriveSet set = config::parse_drives(presets::medicina_drives_toml(), "preset");
   ASSERT_EQ(set.actuators.size(), 7u);
   int cold_failures = 0;
   for (const auto& da : set.actuators) {
@@ -303,18 +304,27 @@ TEST(Drives, BadConfigurationGivesTheLine) {
     t.replace(t.find(from), from.size(), to);
     return t;
   };
-  const std::string bad_inertia = replaced("rotor_inertia_kg_cm2 = 2.6", "rotor_inertia_kg_cm2 = -2.6");
-  auto [line, msg] = error_of(bad_inertia);
-  EXPECT_GT(line, 0);
-  EXPECT_NE(msg.find("rotor inertia"), std::string::npos) << msg;
+  // The line each error must name: that of the first occurrence of the text in the preset (or, for a missing
+  // key, of its table's header), counted here from the text itself.
+  auto line_of = [&](const std::string& needle) {
+    const auto at = preset.find(needle);
+    return static_cast<int>(std::count(preset.begin(), preset.begin() + static_cast<long>(at), '\n')) + 1;
+  };
+  auto [line, msg] = error_of(replaced("rotor_inertia_kg_cm2 = 2.6", "rotor_inertia_kg_cm2 = -2.6"));
+  EXPECT_EQ(line, line_of("rotor_inertia_kg_cm2 = 2.6"));
+  EXPECT_NE(msg.find("'actuator[1].motor.rotor_inertia_kg_cm2' = -2.6: outside the physical range"),
+            std::string::npos)
+      << msg;
   std::tie(line, msg) = error_of(replaced("efficiency = 0.45", "efficiency = 1.45"));
-  EXPECT_NE(msg.find("efficiency"), std::string::npos) << msg;
-  EXPECT_GT(line, 0);
+  EXPECT_NE(msg.find("efficiency' = 1.45: outside the physical range (0, 1]"), std::string::npos) << msg;
+  EXPECT_EQ(line, line_of("efficiency = 0.45"));
   std::tie(line, msg) = error_of(replaced("mass_kg = 250", "mass_kg = nan"));
   EXPECT_NE(msg.find("not a finite number"), std::string::npos) << msg;
+  EXPECT_EQ(line, line_of("mass_kg = 250"));
   std::tie(line, msg) = error_of(replaced("lead_mm = 5\n", ""));
   EXPECT_NE(msg.find("missing key 'actuator[1].screw.lead_mm'"), std::string::npos) << msg;
-  EXPECT_GT(line, 0);
+  EXPECT_EQ(line, line_of("[actuator.screw]"));
   std::tie(line, msg) = error_of(replaced("dwell_s = 2", "dwell_min = 2"));
   EXPECT_NE(msg.find("did you mean 'dwell_s'"), std::string::npos) << msg;
+  EXPECT_EQ(line, line_of("dwell_s = 2"));
 }

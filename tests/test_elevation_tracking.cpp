@@ -69,11 +69,12 @@ TEST(LaserTracker, ReadsTermsInAnyOrderWithDecimalCommas) {
   const auto t = parse_laser_tracker(
       "P9\n"
       "Z1 = 1,5*El°^2 - 0,25*El° + 10,0\n"
-      "X = 2,0 + 3,0*El - 0,5*El°^4\n",  // "El" without the degree sign, constant first
+      "X = 2,0 + 3,0*El - 0,5*El°^4\n"  // "El" without the degree sign, constant first
+      "Y = 1\nZ2 = 2\nZ3 = 3\n",
       "t.txt");
   ASSERT_EQ(t.size(), 1u);
   EXPECT_EQ(t[0].code, "P9");
-  ASSERT_EQ(t[0].actuators, (std::vector<std::string>{"AZ1", "AX"}));
+  ASSERT_EQ(t[0].actuators, (std::vector<std::string>{"AZ1", "AX", "AY", "AZ2", "AZ3"}));
   const auto z1 = polynomial_to_mm_per_deg(t[0].polynomials[0]);
   EXPECT_NEAR(z1[0], 10.0, 1e-12);
   EXPECT_NEAR(z1[1], -0.25, 1e-12);
@@ -97,7 +98,9 @@ TEST(LaserTracker, MalformedLinesNameTheirLine) {
   EXPECT_EQ(error_line("P0\nZ1 = 1,0 2,0\n"), 2);        // two numbers, no operator
   EXPECT_EQ(error_line("P0\n(garbage line)\n"), 2);
   EXPECT_EQ(error_line("P0\nZ1 = 1,0 + -2,0*El\n"), 2);  // two signs in a row
-  EXPECT_EQ(error_line(""), 0);                          // no feed positions at all
+  EXPECT_EQ(error_line(""), 1);                          // no feed positions at all
+  EXPECT_EQ(error_line("P0\n\n\n"), 1);                   // ... and at the end of a longer file, its last line
+  EXPECT_EQ(error_line("\n\n\n"), 3);
   try {
     (void)parse_laser_tracker("P0\nZ1 = 1,0*Eq\n", "axis.txt");
     FAIL();
@@ -247,6 +250,7 @@ TEST(ElevationTracking, PosePolynomialAt45DegThroughTheInverseIsTheRawReading) {
   for (const ReceiverTrack& r : cassegrain()) {
     for (Model m : {Model::kLinear, Model::kExact}) {
       const PosePolynomials pp = to_pose_polynomials(s, m, r, 0.0, deg_to_rad(90.0));
+      ASSERT_TRUE(pp.converged);
       // The pose is nearly quartic in elevation: measured misfits ≤ 3 nm and ≤ 2.2e-9 rad (0.5 mas).
       EXPECT_LT(pp.position_fit_error, 1e-8) << r.code;  // [m]
       EXPECT_LT(pp.angle_fit_error, 1e-8) << r.code;     // [rad]
@@ -267,6 +271,7 @@ TEST(ElevationTracking, ActuatorToPoseAndBackRoundTrip) {
   std::uniform_real_distribution<double> el(0.0, 90.0);
   for (const ReceiverTrack& r : cassegrain()) {
     const PosePolynomials pp = to_pose_polynomials(s, Model::kExact, r, 0.0, deg_to_rad(90.0));
+    ASSERT_TRUE(pp.converged);
     double fit = -1;
     const ReceiverTrack back =
         to_actuator_polynomials(s, Model::kExact, pp, r.code, 0.0, deg_to_rad(90.0), &fit);
@@ -312,25 +317,67 @@ TEST(ElevationTracking, PivotEstimatorRecoversAKnownDistance) {
     }
     synthetic.push_back(t);
   }
-  double residual = -1;
-  const double d = implied_pivot_distance(s, Model::kExact, synthetic, 0.0, &residual);
+  const PivotFit fit = fit_pivot_distance(s, Model::kExact, synthetic, 0.0);
+  ASSERT_TRUE(fit.converged);
   // The rotation moves O by D·sin θ (and tilts the path in z), the estimator assumes D·θ: at these angles
-  // (≤ 3.5° from their mean) that costs 0.085 %; 0.15 % is the bound.
-  EXPECT_NEAR(d, D, 0.0015 * D);
-  EXPECT_GE(residual, 0.0);
-  EXPECT_LT(residual, mm_to_m(0.05));
-  EXPECT_THROW((void)implied_pivot_distance(s, Model::kExact, {synthetic[0]}, 0.0), InputError);
+  // (≤ 3.5° from their mean) that costs 0.085 %; 0.15 % is the bound. One pivot: the per-axis fits agree.
+  EXPECT_NEAR(fit.joint.distance, D, 0.0015 * D);
+  ASSERT_TRUE(fit.theta_x && fit.theta_y);
+  EXPECT_NEAR(fit.theta_x->distance, D, 0.0015 * D);
+  EXPECT_NEAR(fit.theta_y->distance, D, 0.0015 * D);
+  EXPECT_GE(fit.joint.residual, 0.0);
+  EXPECT_LT(fit.joint.residual, mm_to_m(0.05));
+  EXPECT_EQ(fit.receivers, 5);
+  EXPECT_THROW((void)fit_pivot_distance(s, Model::kExact, {synthetic[0]}, 0.0), InputError);
 }
 
-TEST(ElevationTracking, TheMeasuredFeedsImplyAPivotNearD) {
-  // Measured figure (docs/subreflector.md §6): 337.9 mm from the linear model and 337.6 mm from the exact one
-  // at 45°, against D = 310.7 mm: the feed positions were found by measurement, not by rotating about F, so
-  // they agree with D to 9 %, with a residual of 0.07 mm. The test pins the figure to 0.5 mm.
+TEST(ElevationTracking, PerAxisPivotFitsSeparateTwoPivots) {
+  // Feeds placed by tilting about x around a point at D1 and about y around a point at D2: the θx fit must
+  // find D1, the θy fit D2 (each to the 0.15 % of the small-angle approximation), the joint one in between.
   const Subreflector& s = medicina();
-  double res = 0;
-  const double dl = implied_pivot_distance(s, Model::kLinear, cassegrain(), deg_to_rad(45.0), &res);
-  const double de = implied_pivot_distance(s, Model::kExact, cassegrain(), deg_to_rad(45.0), &res);
-  EXPECT_NEAR(units::m_to_mm(dl), 337.9, 0.5);
-  EXPECT_NEAR(units::m_to_mm(de), 337.6, 0.5);
-  EXPECT_LT(res, mm_to_m(0.2));
+  const double D1 = mm_to_m(250.0), D2 = mm_to_m(400.0);
+  std::vector<ReceiverTrack> feeds;
+  for (auto [tx, ty] : {std::pair{0.0, 0.0}, {2.0, 1.0}, {-1.5, 3.0}, {3.5, -2.0}, {-2.5, -3.0}}) {
+    Pose p;
+    p.theta_x = deg_to_rad(tx);
+    p.theta_y = deg_to_rad(ty);
+    // Small-angle placement: Δy = D1·θx, Δx = −D2·θy (the estimator's own model, exact here).
+    p.y = D1 * p.theta_x;
+    p.x = -D2 * p.theta_y;
+    const ActuatorVector a = s.inverse(p, Model::kExact);
+    ReceiverTrack t;
+    t.code = "two-pivot";
+    t.actuators = s.actuator_names();
+    for (int i = 0; i < 5; ++i) {
+      Polynomial c;
+      c.c[0] = a[i];
+      t.polynomials.push_back(c);
+    }
+    feeds.push_back(t);
+  }
+  const PivotFit fit = fit_pivot_distance(s, Model::kExact, feeds, 0.0);
+  ASSERT_TRUE(fit.converged && fit.theta_x && fit.theta_y);
+  EXPECT_NEAR(fit.theta_x->distance, D1, 1e-9);
+  EXPECT_NEAR(fit.theta_y->distance, D2, 1e-9);
+  EXPECT_LT(fit.theta_x->residual, 1e-9);
+  EXPECT_LT(fit.theta_y->residual, 1e-9);
+  EXPECT_GT(fit.joint.distance, D1);
+  EXPECT_LT(fit.joint.distance, D2);
+  EXPECT_GT(fit.joint.residual, mm_to_m(1.0));  // one pivot cannot explain both
+}
+
+TEST(ElevationTracking, TheMeasuredFeedsAreNotARotationAboutTheFocus) {
+  // The five measured Cassegrain feeds (presets/medicina-receivers.toml). Two models against each other: the
+  // linear and the exact kinematics see the same offsets, so their pivot fits agree to 1 mm. The fit explains
+  // the offsets to 0.2 mm rms, and yet the pivot it finds is not the focus (D = 310.7 mm, report §5): more
+  // than 5 % away, far beyond what the residual allows — the feeds were placed by measurement.
+  const Subreflector& s = medicina();
+  const PivotFit lin = fit_pivot_distance(s, Model::kLinear, cassegrain(), deg_to_rad(45.0));
+  const PivotFit ex = fit_pivot_distance(s, Model::kExact, cassegrain(), deg_to_rad(45.0));
+  ASSERT_TRUE(lin.converged && ex.converged);
+  EXPECT_NEAR(lin.joint.distance, ex.joint.distance, mm_to_m(1.0));
+  EXPECT_LT(ex.joint.residual, mm_to_m(0.2));
+  const double D = s.description().focus_distance;
+  EXPECT_GT(std::abs(ex.joint.distance - D), 0.05 * D);
+  EXPECT_GT(std::abs(ex.joint.distance - D), 20 * ex.joint.residual);
 }

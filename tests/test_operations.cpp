@@ -346,7 +346,7 @@ TEST(BeamSwitch, TimeBudgetByHand) {
 TEST(BeamSwitch, WeakMotorsGetTheFastestCycleTheyCanSustain) {
   // The same positioner with Z motors of half the continuous torque (still above the running torque): the
   // cycle without dwell fails on rms torque or temperature, and resting longer fixes it.
-  config::DriveSet set = medicina().drives();
+  drives::DriveSet set = medicina().drives();
   for (auto& a : set.actuators)
     if (a.actuator.name[0] == 'Z' && a.actuator.name != "ZP") a.actuator.motor.continuous_torque *= 0.5;
   const operations::Positioner weak(config::parse_positioner(presets::medicina_positioner_toml(), "preset"),

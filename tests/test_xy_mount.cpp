@@ -179,7 +179,14 @@ TEST(XyMount, BadInput) {
   }
   XyMountDescription d = rpa().description();
   d.alpha_sign = 2;
-  EXPECT_THROW(XyMount{d}, InputError);
+  try {
+    (void)XyMount{d};
+    FAIL();
+  } catch (const ConfigError& e) {  // a description that no mount can have, at the file's line of it
+    EXPECT_EQ(e.source(), "preset:rpa-xy-mount.toml");
+    EXPECT_EQ(e.line(), 1);
+    EXPECT_NE(std::string(e.what()).find("alpha_sign and beta_sign must be +1 or -1"), std::string::npos);
+  }
 }
 
 TEST(SkyMap, GridAndValuesEqualThePointwiseInverse) {

@@ -3,9 +3,11 @@
 /// The configurations that are built into the library (from presets/), so that the tool works from any
 /// folder.
 
+#include <string>
 #include <string_view>
 #include <vector>
 
+#include "dishmotion/drives/drive_set.hpp"
 #include "dishmotion/operations/positioner.hpp"
 #include "dishmotion/sky/observer.hpp"
 #include "dishmotion/subreflector/elevation_tracking.hpp"
@@ -26,6 +28,9 @@ std::string_view sites_toml();
 /// Text of presets/medicina-drives.toml and presets/motor-catalog.toml (both illustrative).
 std::string_view medicina_drives_toml();
 std::string_view motor_catalog_toml();
+/// The Medicina drives and the motor catalogue, parsed from the built-in presets.
+drives::DriveSet medicina_drives();
+std::vector<drives::Motor> motor_catalog();
 
 /// Text of presets/medicina-receivers.toml (measured laser-tracker polynomials, source named in the file).
 std::string_view medicina_receivers_toml();
@@ -36,6 +41,21 @@ std::vector<subreflector::ReceiverTrack> medicina_receivers();
 std::string_view medicina_positioner_toml();
 /// The Medicina positioner: that file with the subreflector, receivers and drives presets.
 operations::Positioner medicina_positioner();
+
+/// The files a positioner is built from; an empty path takes the built-in Medicina preset for that part.
+struct PositionerFiles {
+  std::string positioner;    ///< axes, timing, focus-change rules (docs/operations.md)
+  std::string subreflector;  ///< mechanism and limits (docs/configuration.md)
+  std::string receivers;     ///< receivers and their polynomials (docs/elevation-tracking.md)
+  std::string drives;        ///< drivetrains (docs/drives.md)
+};
+/// The one way a front builds a positioner: each part from its file or the preset, then checked together
+/// (ConfigError naming the positioner file and line when the parts disagree).
+operations::Positioner positioner(const PositionerFiles& files);
+
+/// The drives from a file, or the built-in Medicina drives for an empty path; likewise the motor catalogue.
+drives::DriveSet drives_or_preset(const std::string& path);
+std::vector<drives::Motor> motor_catalog_or_preset(const std::string& path);
 
 /// The RPA XY mount, parsed from the built-in preset.
 xy::XyMount rpa_xy_mount();

@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include "bindings.hpp"
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/config/drives_config.hpp"
 #include "dishmotion/drives/checks.hpp"
 #include "dishmotion/drives/profile.hpp"
@@ -125,42 +126,33 @@ void bind_drives(py::module_& m) {
                            c.unit, 100 * c.margin, c.pass ? "pass" : "FAIL");
         return s + ")";
       });
-  py::class_<config::DriveActuator>(d, "DriveActuator", "A configured actuator with its motion cycle.")
-      .def_readonly("actuator", &config::DriveActuator::actuator)
-      .def_readonly("cycle", &config::DriveActuator::cycle)
-      .def_readonly("description", &config::DriveActuator::description)
-      .def("__repr__", [](const config::DriveActuator& a) {
+  py::class_<drives::DriveActuator>(d, "DriveActuator", "A configured actuator with its motion cycle.")
+      .def_readonly("actuator", &drives::DriveActuator::actuator)
+      .def_readonly("cycle", &drives::DriveActuator::cycle)
+      .def_readonly("description", &drives::DriveActuator::description)
+      .def("__repr__", [](const drives::DriveActuator& a) {
         return fmt::format("DriveActuator('{}': {}, {})", a.actuator.name, a.description,
                            duty_name(a.cycle.duty));
       });
-  py::class_<config::DriveSet>(d, "DriveSet")
-      .def_readonly("name", &config::DriveSet::name)
-      .def_readonly("source", &config::DriveSet::source)
-      .def_readonly("actuators", &config::DriveSet::actuators)
+  py::class_<drives::DriveSet>(d, "DriveSet")
+      .def_readonly("name", &drives::DriveSet::name)
+      .def_readonly("source", &drives::DriveSet::source)
+      .def_readonly("actuators", &drives::DriveSet::actuators)
       .def("__getitem__",
-           [](const config::DriveSet& s, const std::string& name) {
-             for (const auto& a : s.actuators)
-               if (a.actuator.name == name) return a;
-             throw InputError(fmt::format("no actuator '{}'", name));
-           })
-      .def("__repr__", [](const config::DriveSet& s) {
+           [](const drives::DriveSet& s, const std::string& name) { return s.find(name); })
+      .def("__repr__", [](const drives::DriveSet& s) {
         std::vector<std::string> names;
         for (const auto& a : s.actuators) names.push_back(a.actuator.name);
         return fmt::format("DriveSet('{}', actuators=[{}])", s.name, fmt::join(names, ", "));
       });
 
-  d.def(
-      "medicina_drives",
-      [] { return config::parse_drives(presets::medicina_drives_toml(), "preset:medicina-drives.toml"); },
-      "The built-in (illustrative) Medicina drives.");
+  d.def("medicina_drives", &presets::medicina_drives, "The built-in (illustrative) Medicina drives.");
   d.def("load_drives", &config::load_drives_file, py::arg("path"));
-  d.def("motor_catalog", [] {
-    return config::parse_motor_catalog(presets::motor_catalog_toml(), "preset:motor-catalog.toml");
-  });
-  d.def("verify", &verify, py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = 293.15,
+  d.def("motor_catalog", &presets::motor_catalog, "The built-in (illustrative) motor catalogue.");
+  d.def("verify", &verify, py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = units::kStandardAmbient,
         "The ten checks at ambient [K].");
   d.def("verify_with_motor", &verify_with_motor, py::arg("actuator"), py::arg("motor"), py::arg("cycle"),
-        py::arg("ambient") = 293.15);
+        py::arg("ambient") = units::kStandardAmbient);
   d.def(
       "select_motors",
       [](const Actuator& a, const MotionCycle& c, double ambient, const std::vector<Motor>& cat) {
@@ -191,7 +183,7 @@ void bind_drives(py::module_& m) {
         out["thermal_temperature"] = py::array_t<double>(static_cast<py::ssize_t>(tk.size()), tk.data());
         return out;
       },
-      py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = 293.15, py::arg("step") = 0.005,
+      py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = units::kStandardAmbient, py::arg("step") = 0.005,
       py::arg("thermal_duration") = 7200.0,
       "One cycle's motor speed, torque and current; the winding from cold.");
   d.def(
@@ -211,7 +203,7 @@ void bind_drives(py::module_& m) {
       },
       py::arg("actuator"), py::arg("distance"), py::arg("velocity"), py::arg("acceleration"),
       py::arg("jerk") = std::numeric_limits<double>::infinity(), py::arg("start") = 0.0,
-      py::arg("direction") = 1, py::arg("elevation") = 0.785398163397448, py::arg("ambient") = 293.15,
+      py::arg("direction") = 1, py::arg("elevation") = units::kReferenceElevation, py::arg("ambient") = units::kStandardAmbient,
       py::arg("step") = 0.005, py::arg("hold") = 0.0,
       "One axis through a rest-to-rest move with its drive (simulation.hpp).");
   d.def(
@@ -227,7 +219,7 @@ void bind_drives(py::module_& m) {
         out["stops_before_final_limit"] = s.stops_before_final_limit;
         return out;
       },
-      py::arg("actuator"), py::arg("speed"), py::arg("ambient") = 293.15);
+      py::arg("actuator"), py::arg("speed"), py::arg("ambient") = units::kStandardAmbient);
 }
 
 }  // namespace dishmotion::python

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "bindings.hpp"
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/operations/plans.hpp"
 #include "dishmotion/presets.hpp"
 
@@ -116,7 +117,7 @@ void bind_operations(py::module_& m) {
                                                        : positions_from(p, from.cast<py::dict>());
             return plan_focus_change(p, start, f, el, receiver);
           },
-          py::arg("to"), py::arg("el") = 0.785398163397448, py::arg("receiver") = "",
+          py::arg("to"), py::arg("el") = units::kReferenceElevation, py::arg("receiver") = "",
           py::arg("start") = py::none())
       .def(
           "plan_beam_switch",
@@ -126,7 +127,7 @@ void bind_operations(py::module_& m) {
             return plan_beam_switch(p, receiver, el, throw_angle, dwell, cycles, about[0], ambient);
           },
           py::arg("throw_angle"), py::arg("dwell"), py::arg("cycles") = 1, py::arg("receiver") = "KQW",
-          py::arg("el") = 0.785398163397448, py::arg("about") = "x", py::arg("ambient") = 293.15)
+          py::arg("el") = units::kReferenceElevation, py::arg("about") = "x", py::arg("ambient") = units::kStandardAmbient)
       .def("__repr__", [](const Positioner& p) {
         return fmt::format("Positioner('{}', {} axes, {} receivers)", p.description().name, p.axes().size(),
                            p.receivers().size());

@@ -379,9 +379,31 @@ void bind_subreflector(py::module_& m) {
             return out;
           },
           "x, y, z [m] and theta_x, theta_y [rad] as c0..c4 of the elevation in radians")
+      .def_readonly("converged", &PosePolynomials::converged,
+                    "False when the forward model failed at failed_elevation (the polynomials are unset)")
+      .def_readonly("failed_elevation", &PosePolynomials::failed_elevation)
       .def("__repr__", [](const PosePolynomials& p) {
+        if (!p.converged)
+          return fmt::format("PosePolynomials(converged=False, failed_elevation={:.6g} rad)", p.failed_elevation);
         return fmt::format("PosePolynomials(position_fit_error={:.3g} m, angle_fit_error={:.3g} rad)",
                            p.position_fit_error, p.angle_fit_error);
+      });
+  py::class_<PivotAxisFit>(m, "PivotAxisFit")
+      .def_readonly("distance", &PivotAxisFit::distance, "[m]")
+      .def_readonly("residual", &PivotAxisFit::residual, "rms misfit [m]")
+      .def("__repr__", [](const PivotAxisFit& f) {
+        return fmt::format("PivotAxisFit(distance={:.6g} m, residual={:.3g} m)", f.distance, f.residual);
+      });
+  py::class_<PivotFit>(m, "PivotFit")
+      .def_readonly("joint", &PivotFit::joint, "both tilts together")
+      .def_readonly("theta_x", &PivotFit::theta_x, "from dy = D*dtheta_x alone; None without a spread in theta_x")
+      .def_readonly("theta_y", &PivotFit::theta_y, "from dx = -D*dtheta_y alone; None without a spread in theta_y")
+      .def_readonly("receivers", &PivotFit::receivers)
+      .def_readonly("converged", &PivotFit::converged)
+      .def_readonly("failed_receiver", &PivotFit::failed_receiver)
+      .def("__repr__", [](const PivotFit& f) {
+        return fmt::format("PivotFit(joint={:.6g} m, receivers={}, converged={})", f.joint.distance, f.receivers,
+                           f.converged ? "True" : "False");
       });
   m.def(
       "to_pose_polynomials",
@@ -391,14 +413,13 @@ void bind_subreflector(py::module_& m) {
       py::arg("subreflector"), py::arg("track"), py::arg("model") = "exact", py::arg("el_min") = 0.0,
       py::arg("el_max") = units::kPi / 2);
   m.def(
-      "implied_pivot_distance",
+      "fit_pivot_distance",
       [](const Subreflector& s, const std::vector<ReceiverTrack>& t, double el, const std::string& model) {
-        double residual = 0;
-        const double d = implied_pivot_distance(s, model_of(model), t, el, &residual);
-        return py::make_tuple(d, residual);
+        return fit_pivot_distance(s, model_of(model), t, el);
       },
       py::arg("subreflector"), py::arg("tracks"), py::arg("el"), py::arg("model") = "exact",
-      "(D, rms residual) [m] implied by the receivers' differences at elevation el [rad].");
+      "The pivot distance implied by the receivers' differences at elevation el [rad]: jointly and per "
+      "rotation axis (PivotFit; look at converged).");
 }
 
 }  // namespace dishmotion::python

@@ -97,10 +97,17 @@ def test_elevation_tracking(medicina):
     with pytest.raises(dm.LimitError):
         dm.readings_at(medicina, kqw, np.radians([45.0, 95.0]))
     cassegrain = [t for t in receivers.values() if t.focus == "secondary"]
-    d, residual = dm.implied_pivot_distance(medicina, cassegrain, np.radians(45.0))
-    assert units.m_to_mm(d) == pytest.approx(337.6, abs=0.5)
+    # Two models against each other: the linear and exact kinematics see the same feed offsets.
+    fe = dm.fit_pivot_distance(medicina, cassegrain, np.radians(45.0))
+    fl = dm.fit_pivot_distance(medicina, cassegrain, np.radians(45.0), model="linear")
+    assert fe.converged and fl.converged and fe.receivers == len(cassegrain) == 5
+    assert units.m_to_mm(fe.joint.distance) == pytest.approx(units.m_to_mm(fl.joint.distance), abs=1.0)
+    assert fe.joint.residual < 2e-4
+    assert fe.theta_x is not None and fe.theta_y is not None
+    with pytest.raises(dm.InputError):
+        dm.fit_pivot_distance(medicina, cassegrain[:1], np.radians(45.0))
     pp = dm.to_pose_polynomials(medicina, kqw)
-    assert pp.position_fit_error < 1e-8
+    assert pp.converged and pp.position_fit_error < 1e-8
     text = dm.format_laser_tracker(cassegrain)
     back = dm.parse_laser_tracker(text)
     assert [t.code for t in back] == ["P0", "P3a", "P3b", "P8", "P6"]

@@ -11,8 +11,7 @@ namespace {
 
 using detail::parse_or_throw;
 using detail::TableReader;
-constexpr double kRadPerSPerRpm = 2.0 * units::kPi / 60.0;
-constexpr double kKgM2PerKgCm2 = 1e-4;
+using units::kKgM2PerKgCm2;
 
 // Re-throws a validation error of the library as a ConfigError at the table's line.
 template <class F>
@@ -38,10 +37,10 @@ drives::Motor motor_of(TableReader& r) {
   m.peak_torque = r.number("peak_torque_nm");
   m.continuous_current = r.number("continuous_current_a");
   m.peak_current = r.number("peak_current_a");
-  m.max_speed = r.number("max_speed_rpm") * kRadPerSPerRpm;
+  m.max_speed = units::rpm_to_rad_s(r.number("max_speed_rpm"));
   m.rated_temperature_rise = r.number("rated_temperature_rise_k");
   m.rated_ambient = units::celsius_to_kelvin(r.number("rated_ambient_c"));
-  m.thermal_time_constant = r.number("thermal_time_constant_min") * 60.0;
+  m.thermal_time_constant = units::min_to_s(r.number("thermal_time_constant_min"));
   m.max_winding_temperature = units::celsius_to_kelvin(r.number("max_winding_temperature_c"));
   r.finish({"name", "torque_constant_nm_per_a", "back_emf_constant_v_s_per_rad", "resistance_ohm",
             "inductance_mh", "rotor_inertia_kg_cm2", "continuous_torque_nm", "peak_torque_nm",
@@ -70,10 +69,10 @@ drives::ReducerKind kind_of(TableReader& r) {
             fmt::format("'{}' = \"{}\": must be \"worm\", \"epicyclic\" or \"spur\"", r.where("kind"), k));
 }
 
-DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
+drives::DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
   const std::string src = top.source();
   TableReader r(t, fmt::format("actuator[{}]", index), src);
-  DriveActuator out;
+  drives::DriveActuator out;
   drives::Actuator& a = out.actuator;
   a.name = r.string("name");
   out.description = r.optional_string("description").value_or("");
@@ -139,7 +138,7 @@ DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
   }
   {
     TableReader f(r.table("friction"), r.where("friction"), src);
-    constexpr double krpm = 1000.0 * kRadPerSPerRpm;  // [rad/s] per [krpm]
+    constexpr double krpm = units::rpm_to_rad_s(1000.0);  // [rad/s] per [krpm]
     a.friction.c0 = f.number("c0_nm");
     a.friction.c1 = f.number("c1_nm_per_krpm") / krpm;
     a.friction.c2 = f.number("c2_nm_per_krpm2") / (krpm * krpm);
@@ -176,11 +175,11 @@ DriveActuator actuator_of(TableReader& top, const toml::table& t, int index) {
 
 }  // namespace
 
-DriveSet parse_drives(std::string_view text, std::string_view source) {
+drives::DriveSet parse_drives(std::string_view text, std::string_view source) {
   const std::string src(source);
   const toml::table root = parse_or_throw(text, source);
   TableReader top(root, "", src);
-  DriveSet set;
+  drives::DriveSet set;
   set.name = top.string("name");
   set.source = top.optional_string("source").value_or("");
   int index = 0;
@@ -190,7 +189,7 @@ DriveSet parse_drives(std::string_view text, std::string_view source) {
   return set;
 }
 
-DriveSet load_drives_file(const std::string& path) {
+drives::DriveSet load_drives_file(const std::string& path) {
   return parse_drives(dishmotion::detail::read_text_file(path, "drives configuration"), path);
 }
 

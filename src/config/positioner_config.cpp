@@ -34,6 +34,8 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
   const toml::table root = detail::parse_or_throw(text, source);
   TableReader top(root, "", src);
   operations::PositionerDescription d;
+  d.origin.file = src;
+  d.origin.add("", 1);
   d.name = top.string("name");
   d.source = top.optional_string("source").value_or("");
   d.position_tolerance = units::mm_to_m(positive(top, "position_tolerance_mm"));
@@ -46,6 +48,7 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
     TableReader r(*t, fmt::format("axis[{}]", ++index), src);
     operations::Axis a;
     a.name = r.string("name");
+    d.origin.add("axis:" + a.name, r.line());
     a.drive = r.string("drive");
     const auto stroke = r.numbers("stroke_mm", 2);
     if (!(stroke[0] < stroke[1]))
@@ -65,6 +68,7 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
   }
   if (d.axes.empty()) top.missing("axis", "at least one [[axis]]");
   TableReader f(top.table("focus_change"), "focus_change", src);
+  d.origin.add("focus_change", f.line());
   d.focus_change.subreflector_park = positions_mm(f, "subreflector_park_mm");
   d.focus_change.receiver_park = positions_mm(f, "receiver_park_mm");
   d.focus_change.zp_retracted = units::mm_to_m(f.number("zp_retracted_mm"));

@@ -1,5 +1,6 @@
 #include "dishmotion/config/receivers_config.hpp"
 
+#include "../core/text_file.hpp"
 #include "dishmotion/core/units.hpp"
 #include "toml_reader.hpp"
 
@@ -50,6 +51,10 @@ std::vector<subreflector::ReceiverTrack> parse_receivers(std::string_view text, 
   if (out.empty()) top.missing("receiver", "at least one [[receiver]]");
   top.finish({"source", "receiver"});
   return out;
+}
+
+std::vector<subreflector::ReceiverTrack> load_receivers_file(const std::string& path) {
+  return parse_receivers(dishmotion::detail::read_text_file(path, "receivers file"), path);
 }
 
 }  // namespace dishmotion::config

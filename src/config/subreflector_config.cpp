@@ -94,11 +94,15 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
   const toml::table root = detail::parse_or_throw(text, source);
   subreflector::SubreflectorDescription d;
   TableReader top(root, "", src);
+  Origin& origin = d.mechanism.origin;
+  origin.file = src;
+  origin.add("", 1);
   d.name = top.string("name");
   d.source = top.optional_string("source").value_or("");
 
   if (const toml::table* lt = top.optional_table("linear_model")) {
     TableReader r(*lt, "linear_model", src);
+    origin.add("linear_model", r.line());
     subreflector::LinearModelParameters p;
     const double height = r.number("triangle_height_mm");
     if (!(height > 0))
@@ -113,6 +117,7 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
   }
   {
     TableReader r(top.table("pivots"), "pivots", src);
+    origin.add("pivots", r.line());
     d.focus_distance = mm_to_m(r.number("focus_distance_mm"));
     d.vertex_circle_distance = mm_to_m(r.number("vertex_circle_distance_mm"));
     r.finish({"focus_distance_mm", "vertex_circle_distance_mm"});
@@ -144,6 +149,8 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
     TableReader r(*t, fmt::format("mechanism.stage[{}]", ++index), src);
     subreflector::Stage s;
     s.name = r.string("name");
+    origin.add("stage:" + s.name, r.line());
+    origin.add("actuator:" + s.name, r.line());
     s.direction = direction_of(r);
     d.actuators.push_back(actuator_of(r, s.name));
     r.finish({"name", "direction", "inclination_deg", "inclined_towards", "stroke_mm", "home_mm"});
@@ -153,6 +160,7 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
   for (const toml::table* t : mech.tables("guide")) {
     TableReader r(*t, fmt::format("mechanism.guide[{}]", ++index), src);
     subreflector::Guide g;
+    origin.add(fmt::format("guide:{}", index), r.line());
     g.axis = axis_of(r);
     if (r.has("point_mm")) g.point = vec_mm(r.numbers("point_mm", 3));
     r.finish({"axis", "point_mm"});
@@ -163,6 +171,8 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
     TableReader r(*t, fmt::format("mechanism.leg[{}]", ++index), src);
     subreflector::Leg l;
     l.name = r.string("name");
+    origin.add("leg:" + l.name, r.line());
+    origin.add("actuator:" + l.name, r.line());
     const auto joint = point_of(r, "joint");
     if (!joint) r.missing("joint_mm", "the mirror joint: joint_mm = [x, y, z] or joint_polar = {...}");
     l.joint = *joint;
@@ -190,6 +200,7 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
 
   {
     TableReader r(top.table("virtual_axes"), "virtual_axes", src);
+    origin.add("virtual_axes", r.line());
     std::vector<std::string_view> keys = {"x_mm", "y_mm", "z_mm"};
     for (int i = 0; i < 3; ++i) d.pose_limits[i] = range_of(r, keys[i], &units::mm_to_m);
     const char* angle_keys[3] = {"theta_x_deg", "theta_y_deg", "theta_z_deg"};
@@ -206,15 +217,9 @@ subreflector::SubreflectorDescription parse_subreflector(std::string_view text, 
   }
   top.finish({"name", "source", "linear_model", "pivots", "mechanism", "virtual_axes"});
 
-  // Model-level consistency (counts, singular layouts) is checked by ExactModel/Subreflector; re-throw such
-  // errors with the source so that the user knows which file is wrong.
-  try {
-    const subreflector::Subreflector check(d);
-  } catch (const ConfigError&) {
-    throw;
-  } catch (const Error& e) {
-    throw ConfigError(fmt::format("{}: {}", src, e.what()), src, 0);
-  }
+  // Model-level consistency (counts, singular layouts, the pivots' sense) is checked by ExactModel and
+  // Subreflector, which report it at the file and line of the part (d.mechanism.origin).
+  (void)subreflector::Subreflector(d);
   return d;
 }
 

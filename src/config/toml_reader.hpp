@@ -11,12 +11,98 @@
 #include <string_view>
 #include <vector>
 
+#include "../core/text_file.hpp"
 #include "dishmotion/core/error.hpp"
 
 namespace dishmotion::config::detail {
 
+/// The physical range of a configuration key, in the key's own unit: what any mechanism of this kind can
+/// have (a 100 m mechanism, a 1 MN force, a 1000 K winding), not what a good design has. Every number read
+/// is checked against it, so that no 1e308 or negative radius reaches a model. `open_lower`: the lower bound
+/// itself is excluded (a length that must be > 0).
+struct KeyRange {
+  std::string_view key;  ///< an exact key, or a suffix starting with '_'
+  double lower, upper;
+  bool open_lower;
+  std::string_view unit;
+};
+
+// Exact keys first (they override their suffix), then suffixes; the first match wins.
+inline constexpr KeyRange kKeyRanges[] = {
+    {"radius_mm", 0, 1e5, true, "mm"},
+    {"focus_distance_mm", 0, 1e5, true, "mm"},
+    {"vertex_circle_distance_mm", 0, 1e5, true, "mm"},
+    {"triangle_height_mm", 0, 1e5, true, "mm"},
+    {"length_mm", 0, 1e5, true, "mm"},
+    {"lead_mm", 0, 1e3, true, "mm"},
+    {"switch_gap_mm", 0, 1e4, true, "mm"},
+    {"position_tolerance_mm", 0, 1e3, true, "mm"},
+    {"inclination_deg", 0, 90, false, "deg"},
+    {"y_inclination_deg", -90, 90, false, "deg"},
+    {"latitude_deg", -90, 90, false, "deg"},
+    {"longitude_deg", -360, 360, false, "deg"},
+    {"elevation_limit_deg", 0, 90, false, "deg"},
+    {"keyhole_warning_deg", 0, 90, false, "deg"},
+    {"elevation_range_deg", 0, 90, false, "deg"},
+    {"height_m", -500, 1e4, false, "m"},
+    {"encoder_counts_per_rev", 1, 1e9, false, "counts"},
+    {"max_inertia_ratio", 0, 1e6, true, "1"},
+    {"ratio", 0, 1e6, true, "1"},
+    {"efficiency", 0, 1, true, "1"},
+    {"reverse_efficiency", -1, 1, false, "1"},
+    {"gravity_sin", -1, 1, false, "1"},
+    {"gravity_cos", -1, 1, false, "1"},
+    {"viscosity_exponent", 0, 10, false, "1"},
+    {"mass_kg", 0, 1e6, false, "kg"},
+    {"external_force_n", -1e7, 1e7, false, "N"},
+    {"torque_constant_nm_per_a", 0, 1e3, true, "N·m/A"},
+    {"back_emf_constant_v_s_per_rad", 0, 1e3, true, "V·s/rad"},
+    {"resistance_ohm", 0, 1e4, false, "Ω"},
+    {"inductance_mh", 0, 1e5, false, "mH"},
+    {"continuous_torque_nm", 0, 1e6, true, "N·m"},
+    {"peak_torque_nm", 0, 1e6, true, "N·m"},
+    {"continuous_current_a", 0, 1e4, true, "A"},
+    {"peak_current_a", 0, 1e4, true, "A"},
+    {"bus_voltage_v", 0, 1e5, true, "V"},
+    {"max_speed_rpm", 0, 1e6, true, "rpm"},
+    {"rated_temperature_rise_k", 0, 1000, true, "K"},
+    {"thermal_time_constant_min", 0, 1e5, true, "min"},
+    {"rated_ambient_c", -100, 200, false, "°C"},
+    {"max_winding_temperature_c", -100, 1000, false, "°C"},
+    {"oil_temperature_c", -100, 300, false, "°C"},
+    {"c0_nm", 0, 1e6, false, "N·m"},
+    {"c1_nm_per_krpm", 0, 1e6, false, "N·m/krpm"},
+    {"c2_nm_per_krpm2", 0, 1e6, false, "N·m/krpm²"},
+    {"reaction_time_ms", 0, 1e5, false, "ms"},
+    {"control_period_s", 0, 10, true, "s"},
+    {"track_interval_s", 0, 3600, true, "s"},
+    {"settle_s", 0, 3600, false, "s"},
+    {"dwell_s", 0, 1e6, false, "s"},
+    {"C_rad", -7, 7, false, "rad"},
+    {"_mm_s3", 0, 1e9, false, "mm/s³"},
+    {"_mm_s2", 0, 1e7, false, "mm/s²"},
+    {"_mm_s", 0, 1e5, false, "mm/s"},
+    {"_in_s", 0, 4e3, false, "in/s"},
+    {"_kg_cm2", 0, 1e8, false, "kg·cm²"},
+    {"_mm", -1e5, 1e5, false, "mm"},  // 100 m either way
+    {"_in", -4e3, 4e3, false, "in"},
+    {"_deg", -360, 360, false, "deg"},
+    {"_rad", -7, 7, false, "rad"},
+};
+/// Any other number (a dimensionless coordinate, a polynomial coefficient).
+inline constexpr KeyRange kAnyNumber{"", -1e9, 1e9, false, ""};
+
+inline const KeyRange& key_range(std::string_view key) {
+  for (const KeyRange& k : kKeyRanges)
+    if (k.key == key) return k;
+  for (const KeyRange& k : kKeyRanges)
+    if (k.key.starts_with('_') && key.ends_with(k.key)) return k;
+  return kAnyNumber;
+}
+
 /// Parses TOML text; a syntax error is a ConfigError "<source>:<line>: <what>".
 inline toml::table parse_or_throw(std::string_view text, std::string_view source) {
+  dishmotion::detail::check_utf8(text, source);
   try {
     return toml::parse(text, source);
   } catch (const toml::parse_error& e) {
@@ -177,6 +263,12 @@ class TableReader {
     if (!n.is_number()) fail_at(n, fmt::format("'{}' must be a number", name));
     const double v = *n.value<double>();
     if (!std::isfinite(v)) fail_at(n, fmt::format("'{}' = {}: not a finite number", name, v));
+    const std::string_view key = std::string_view(name).substr(name.rfind('.') + 1);
+    const KeyRange& k = key_range(key);
+    if (v > k.upper || v < k.lower || (k.open_lower && v == k.lower))
+      fail_at(n, fmt::format("'{}' = {}: outside the physical range {}{:g}, {:g}]{}{}", name, v,
+                             k.open_lower ? "(" : "[", k.lower, k.upper, k.unit == "1" ? "" : " ",
+                             k.unit == "1" ? "" : k.unit));
     return v;
   }
 

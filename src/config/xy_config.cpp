@@ -56,6 +56,8 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
   const toml::table root = parse_or_throw(text, source);
   TableReader top(root, "", src);
   xy::XyMountDescription d;
+  d.origin.file = src;
+  d.origin.add("", 1);
   d.name = top.string("name");
   d.source = top.optional_string("source").value_or("");
   const toml::node* on = top.node("orientation");
@@ -70,6 +72,7 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
   d.beta_sign = sign_of(top, "beta_sign");
   {
     TableReader r(top.table("x_axis"), "x_axis", src);
+    d.origin.add("axis:x", r.line());
     const Axis a = axis_of(r);
     d.lower = a.triangle;
     d.x_stroke = a.stroke;
@@ -77,6 +80,7 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
   }
   {
     TableReader r(top.table("y_axis"), "y_axis", src);
+    d.origin.add("axis:y", r.line());
     const Axis a = axis_of(r);
     d.upper = a.triangle;
     d.y_stroke = a.stroke;
@@ -84,6 +88,7 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
   }
   {
     TableReader r(top.table("limits"), "limits", src);
+    d.origin.add("limits", r.line());
     const toml::node* en = r.node("elevation_limit_deg");
     const double el = r.number("elevation_limit_deg");
     if (el < 0 || el > 90)
@@ -97,13 +102,7 @@ xy::XyMountDescription parse_xy_mount(std::string_view text, std::string_view so
     r.finish({"elevation_limit_deg", "keyhole_warning_deg"});
   }
   top.finish({"name", "source", "orientation", "alpha_sign", "beta_sign", "x_axis", "y_axis", "limits"});
-  try {
-    const xy::XyMount check(d);
-  } catch (const ConfigError&) {
-    throw;
-  } catch (const Error& e) {
-    throw ConfigError(fmt::format("{}: {}", src, e.what()), src, 0);
-  }
+  (void)xy::XyMount(d);  // the triangles' geometry, at the line of their axis (d.origin)
   return d;
 }
 

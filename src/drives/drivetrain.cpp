@@ -1,3 +1,4 @@
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/drivetrain.hpp"
 
 #include <fmt/format.h>
@@ -39,12 +40,12 @@ double load_force(const Load& l, double e) {
 double worst_load_force(const Load& l) {
   double worst = std::max(std::abs(load_force(l, l.elevation_min)), std::abs(load_force(l, l.elevation_max)));
   const double e_star = std::atan2(l.gravity_sin, l.gravity_cos);  // extremum of s·sin E + c·cos E
-  for (double e : {e_star, e_star + 3.141592653589793, e_star - 3.141592653589793})
+  for (double e : {e_star, e_star + units::kPi, e_star - units::kPi})
     if (e > l.elevation_min && e < l.elevation_max) worst = std::max(worst, std::abs(load_force(l, e)));
   return worst;
 }
 
-double transmission(const Actuator& a) { return a.screw.lead / (2.0 * 3.141592653589793 * a.reducer.ratio); }
+double transmission(const Actuator& a) { return a.screw.lead / (2.0 * units::kPi * a.reducer.ratio); }
 
 double reflected_inertia(const Actuator& a) {
   const double i = a.reducer.ratio, k = transmission(a);

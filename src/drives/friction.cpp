@@ -10,6 +10,7 @@
 #include "../core/text_file.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/range.hpp"
+#include "dishmotion/core/units.hpp"
 
 namespace dishmotion::drives {
 namespace {
@@ -51,6 +52,8 @@ FrictionFit fit_friction(const std::vector<FrictionSample>& samples, double kt, 
   require_finite("torque constant", kt);
   if (!(kt > 0)) throw InputError(fmt::format("torque constant = {} N·m/A: must be > 0", kt));
   require_finite("oil temperature", oil_temperature);
+  if (!(oil_temperature > 0))
+    throw InputError(fmt::format("oil temperature = {} K: must be above absolute zero", oil_temperature));
   const int n = static_cast<int>(samples.size());
   if (n < 3) throw InputError(fmt::format("{} friction samples: at least 3 are needed for c0, c1, c2", n));
   std::set<double> distinct;
@@ -88,9 +91,15 @@ FrictionFit fit_friction(const std::vector<FrictionSample>& samples, double kt, 
   return fit;
 }
 
+// The physical range of a friction measurement: any servo motor of a telescope drive.
+constexpr double kMaxSpeedRpm = 1e5;
+constexpr double kMaxCurrentA = 1e4;
+
 std::vector<FrictionSample> parse_friction_csv(const std::string& text, const std::string& source) {
+  dishmotion::detail::check_utf8(text, source);
   std::vector<FrictionSample> out;
   std::istringstream in(text);
+  bool header_seen = false;
   std::string line;
   int number = 0;
   while (std::getline(in, line)) {
@@ -101,8 +110,10 @@ std::vector<FrictionSample> parse_friction_csv(const std::string& text, const st
     std::istringstream f(line);
     std::string a, b, extra;
     if (!(f >> a)) continue;
-    if (out.empty() && !(std::isdigit(static_cast<unsigned char>(a[0])) || a[0] == '-' || a[0] == '.'))
+    if (out.empty() && !header_seen && dishmotion::detail::is_header_word(a)) {
+      header_seen = true;  // one header line ("speed_rpm,current_a") before the data
       continue;
+    }
     auto fail = [&](const std::string& m) {
       throw ConfigError(fmt::format("{}:{}: {}", source, number, m), source, number);
     };
@@ -117,10 +128,19 @@ std::vector<FrictionSample> parse_friction_csv(const std::string& text, const st
     } catch (const std::exception&) {
       fail(fmt::format("'{}' '{}': speed [rpm] and current [A] must be numbers", a, b));
     }
-    if (!std::isfinite(rpm) || !std::isfinite(amps)) fail("speed and current must be finite");
-    out.push_back({rpm * 2.0 * 3.141592653589793 / 60.0, amps});
+    if (!std::isfinite(rpm) || !std::isfinite(amps))
+      fail(fmt::format("speed {} rpm and current {} A must be finite", a, b));
+    // Physical range: any servo motor of a telescope drive.
+    if (std::abs(rpm) > kMaxSpeedRpm || std::abs(amps) > kMaxCurrentA)
+      fail(fmt::format("speed {} rpm or current {} A is outside the physical range (|speed| <= {} rpm, |current| "
+                       "<= {} A)",
+                       rpm, amps, kMaxSpeedRpm, kMaxCurrentA));
+    out.push_back({units::rpm_to_rad_s(rpm), amps});
   }
-  if (out.empty()) throw ConfigError(fmt::format("{}: no samples", source), source, 0);
+  if (out.empty()) {
+    const int last = std::max(number, 1);
+    throw ConfigError(fmt::format("{}:{}: no samples (speed_rpm current_a rows)", source, last), source, last);
+  }
   return out;
 }
 

@@ -197,8 +197,10 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   b.cycles = cycles;
   const subreflector::ActuatorVector a0 = subreflector::readings_at(s, r, el);
   const subreflector::ForwardSolution f0 = s.forward(a0);
-  if (!f0.converged)
-    throw Error(ErrorKind::kLimit, fmt::format("receiver {}: the forward model did not converge", r.code));
+  if (!f0.converged) {
+    b.converged = false;
+    return b;
+  }
   const double D = s.description().focus_distance;
   b.plus = b.minus = p.positions_for(r, el);
   const subreflector::ActuatorVector qp = s.inverse(rotate_about_focus(f0.pose, throw_angle, about, D));

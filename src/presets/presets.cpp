@@ -33,11 +33,30 @@ std::string_view medicina_receivers_toml() { return embedded::medicina_receivers
 
 std::string_view medicina_positioner_toml() { return embedded::medicina_positioner; }
 
-operations::Positioner medicina_positioner() {
+drives::DriveSet medicina_drives() {
+  return config::parse_drives(medicina_drives_toml(), "preset:medicina-drives.toml");
+}
+std::vector<drives::Motor> motor_catalog() {
+  return config::parse_motor_catalog(motor_catalog_toml(), "preset:motor-catalog.toml");
+}
+drives::DriveSet drives_or_preset(const std::string& path) {
+  return path.empty() ? medicina_drives() : config::load_drives_file(path);
+}
+std::vector<drives::Motor> motor_catalog_or_preset(const std::string& path) {
+  return path.empty() ? motor_catalog() : config::load_motor_catalog_file(path);
+}
+
+operations::Positioner medicina_positioner() { return positioner(PositionerFiles{}); }
+
+operations::Positioner positioner(const PositionerFiles& f) {
   return operations::Positioner(
-      config::parse_positioner(medicina_positioner_toml(), "preset:medicina-positioner.toml"),
-      medicina_subreflector(), medicina_receivers(),
-      config::parse_drives(medicina_drives_toml(), "preset:medicina-drives.toml"));
+      f.positioner.empty()
+          ? config::parse_positioner(medicina_positioner_toml(), "preset:medicina-positioner.toml")
+          : config::load_positioner_file(f.positioner),
+      f.subreflector.empty() ? medicina_subreflector()
+                             : subreflector::Subreflector(config::load_subreflector_file(f.subreflector)),
+      f.receivers.empty() ? medicina_receivers() : config::load_receivers_file(f.receivers),
+      drives_or_preset(f.drives));
 }
 
 std::vector<subreflector::ReceiverTrack> medicina_receivers() {

@@ -7,17 +7,24 @@
 #include <cmath>
 #include <sstream>
 
+#include "../core/text_file.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/units.hpp"
 
 namespace dishmotion::subreflector {
 namespace {
 
-std::string actuator_name(const std::string& file_name) {
-  if (file_name == "X") return "AX";
-  if (file_name == "Y") return "AY";
-  if (file_name.size() == 2 && file_name[0] == 'Z') return "A" + file_name;
-  return file_name;
+// The five axes of a laser-tracker file (DISCOS MedicinaAxisPositions.txt) and the library's names for them.
+constexpr std::array<std::pair<std::string_view, std::string_view>, 5> kTrackerAxes{
+    {{"X", "AX"}, {"Y", "AY"}, {"Z1", "AZ1"}, {"Z2", "AZ2"}, {"Z3", "AZ3"}}};
+// Largest admissible coefficient [mm/deg^n]: far beyond any stroke (a 1 m stroke at 90° needs < 1e3).
+constexpr double kMaxCoefficient = 1e6;
+
+// The library's name of a file's axis, or empty when the file's name is not one of the five.
+std::string_view actuator_name(std::string_view file_name) {
+  for (const auto& [file, lib] : kTrackerAxes)
+    if (file_name == file) return lib;
+  return {};
 }
 
 // Least-squares polynomial of degree 4 through (e, v) samples.
@@ -40,8 +47,10 @@ Polynomial fit(const std::vector<double>& e, const std::vector<double>& v, doubl
 std::vector<double> grid(double e_min, double e_max, int samples) {
   require_within("elevation", e_min, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
   require_within("elevation", e_max, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
-  if (!(e_max > e_min) || samples < 6)
-    throw InputError("polynomial conversion: needs e_min < e_max and at least 6 samples");
+  constexpr int kMaxSamples = 100000;  // a fit of degree 4 gains nothing from more
+  if (!(e_max > e_min) || samples < 6 || samples > kMaxSamples)
+    throw InputError(fmt::format("polynomial conversion: needs e_min < e_max and 6 to {} samples ({} given)",
+                                 kMaxSamples, samples));
   std::vector<double> e;
   for (int i = 0; i < samples; ++i) e.push_back(e_min + (e_max - e_min) * i / (samples - 1));
   return e;
@@ -65,12 +74,22 @@ std::array<double, 5> polynomial_to_mm_per_deg(const Polynomial& p) {
 
 std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::string_view source) {
   const std::string src(source);
+  dishmotion::detail::check_utf8(text, source);
   std::vector<ReceiverTrack> out;
   std::istringstream in{std::string(text)};
   std::string line;
-  int number = 0;
-  auto fail = [&](const std::string& m) {
-    throw ConfigError(fmt::format("{}:{}: {}", src, number, m), src, number);
+  int number = 0, header_line = 0;
+  auto fail_at = [&](int at, const std::string& m) {
+    throw ConfigError(fmt::format("{}:{}: {}", src, at, m), src, at);
+  };
+  auto fail = [&](const std::string& m) { fail_at(number, m); };
+  // Every feed position must give all five axes: checked when the next one starts and at the end.
+  auto complete = [&] {
+    if (out.empty()) return;
+    for (const auto& [file, lib] : kTrackerAxes)
+      if (std::find(out.back().actuators.begin(), out.back().actuators.end(), lib) == out.back().actuators.end())
+        fail_at(header_line, fmt::format("feed position {} has no polynomial for {} (each needs X, Y, Z1, Z2, Z3)",
+                                         out.back().code, file));
   };
   while (std::getline(in, line)) {
     ++number;
@@ -84,18 +103,24 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
       // A feed-position header such as "P0" or "P3a".
       if (s.size() > 8 || !std::isalnum(static_cast<unsigned char>(s[0])))
         fail(fmt::format("'{}': expected a feed position (P0) or 'AXIS = polynomial'", line));
+      complete();
       ReceiverTrack r;
       r.code = r.feed_position = s;
       out.push_back(r);
+      header_line = number;
       continue;
     }
     if (out.empty()) fail("a polynomial before any feed position line");
     const std::string axis = s.substr(0, eq);
+    const std::string_view name = actuator_name(axis);
+    if (name.empty())
+      fail(fmt::format("'{}' is not an axis of a laser-tracker file (X, Y, Z1, Z2, Z3, upper case)", axis));
     std::string poly = s.substr(eq + 1);
     // Degree sign (UTF-8 ° is C2 B0) and decimal commas.
     for (std::string::size_type p; (p = poly.find("\xC2\xB0")) != std::string::npos;) poly.erase(p, 2);
     std::replace(poly.begin(), poly.end(), ',', '.');
     std::array<double, 5> c{};
+    std::array<bool, 5> given{};
     std::size_t i = 0;
     if (poly.empty()) fail(fmt::format("{}: empty polynomial", axis));
     while (i < poly.size()) {
@@ -109,6 +134,9 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
         fail(fmt::format("{}: cannot read a coefficient at '{}'", axis, poly.substr(i)));
       }
       if (poly[i] == '+' || poly[i] == '-') fail(fmt::format("{}: two signs in a row", axis));
+      if (!std::isfinite(coef) || std::abs(coef) > kMaxCoefficient)
+        fail(fmt::format("{}: coefficient '{}' is not a finite number within ±{:g}", axis, poly.substr(i, used),
+                         kMaxCoefficient));
       i += used;
       int degree = 0;
       if (poly.compare(i, 3, "*El") == 0) {
@@ -124,16 +152,19 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
       if (i < poly.size() && poly[i] != '+' && poly[i] != '-')
         fail(fmt::format("{}: unexpected '{}' in the polynomial", axis, poly.substr(i)));
       if (degree > 4) fail(fmt::format("{}: degree {} above 4", axis, degree));
-      c[static_cast<std::size_t>(degree)] += sign * coef;
+      if (given[static_cast<std::size_t>(degree)])
+        fail(fmt::format("{}: two terms of degree {} (each power of El may appear once)", axis, degree));
+      given[static_cast<std::size_t>(degree)] = true;
+      c[static_cast<std::size_t>(degree)] = sign * coef;
     }
     ReceiverTrack& r = out.back();
-    const std::string name = actuator_name(axis);
     if (std::find(r.actuators.begin(), r.actuators.end(), name) != r.actuators.end())
       fail(fmt::format("{}: given twice for {}", axis, r.code));
-    r.actuators.push_back(name);
+    r.actuators.emplace_back(name);
     r.polynomials.push_back(polynomial_from_mm_per_deg(c));
   }
-  if (out.empty()) throw ConfigError(fmt::format("{}: no feed positions", src), src, 0);
+  if (out.empty()) fail_at(std::max(number, 1), "no feed positions (a line such as 'P0' before its polynomials)");
+  complete();
   return out;
 }
 
@@ -185,8 +216,12 @@ PosePolynomials to_pose_polynomials(const Subreflector& s, Model model, const Re
   Pose guess;
   for (double el : e) {
     const ForwardSolution sol = s.forward(readings_at(s, t, el), model, guess);
-    if (!sol.converged)
-      throw Error(ErrorKind::kLimit, fmt::format("receiver {}: forward model did not converge", t.code));
+    if (!sol.converged) {
+      PosePolynomials failed;
+      failed.converged = false;
+      failed.failed_elevation = el;
+      return failed;
+    }
     guess = sol.pose;
     for (int k = 0; k < 5; ++k) v[static_cast<std::size_t>(k)].push_back(sol.pose[static_cast<Dof>(k)]);
   }
@@ -217,38 +252,53 @@ ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const 
   return t;
 }
 
-double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
-                              double e, double* residual) {
-  if (tracks.size() < 2) throw InputError("the pivot distance needs at least two receivers");
+PivotFit fit_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
+                            double e) {
+  if (tracks.size() < 2)
+    throw InputError(fmt::format("the pivot distance needs at least two receivers ({} given)", tracks.size()));
+  PivotFit fit;
+  fit.receivers = static_cast<int>(tracks.size());
   std::vector<Pose> poses;
   Pose mean;
   for (const auto& t : tracks) {
     const ForwardSolution sol = s.forward(readings_at(s, t, e), model);
-    if (!sol.converged) throw Error(ErrorKind::kLimit, "forward model did not converge");
+    if (!sol.converged) {
+      fit.converged = false;
+      fit.failed_receiver = t.code;
+      return fit;
+    }
     poses.push_back(sol.pose);
     for (int k = 0; k < 5; ++k)
       mean[static_cast<Dof>(k)] += sol.pose[static_cast<Dof>(k)] / static_cast<double>(tracks.size());
   }
-  // Δx = −D·Δθy, Δy = D·Δθx: D = Σ(−Δx·Δθy + Δy·Δθx) / Σ(Δθy² + Δθx²).
-  double num = 0, den = 0;
+  // Δx = −D·Δθy, Δy = D·Δθx. Jointly: D = Σ(−Δx·Δθy + Δy·Δθx) / Σ(Δθy² + Δθx²); per axis, each alone.
+  double num_x = 0, den_x = 0, num_y = 0, den_y = 0;
   for (const Pose& p : poses) {
     const double dx = p.x - mean.x, dy = p.y - mean.y, dtx = p.theta_x - mean.theta_x,
                  dty = p.theta_y - mean.theta_y;
-    num += -dx * dty + dy * dtx;
-    den += dty * dty + dtx * dtx;
+    num_x += dy * dtx, den_x += dtx * dtx;
+    num_y += -dx * dty, den_y += dty * dty;
   }
-  if (!(den > 0)) throw InputError("the receivers do not differ in tilt: no pivot distance");
-  const double D = num / den;
-  if (residual) {
+  if (!(den_x + den_y > 0)) throw InputError("the receivers do not differ in tilt: no pivot distance");
+  const double n = static_cast<double>(poses.size());
+  // rms misfit of Δy − D·Δθx (about x) and of Δx + D·Δθy (about y) over the receivers.
+  auto ss_x = [&](double D) {
     double ss = 0;
-    for (const Pose& p : poses) {
-      const double rx = (p.x - mean.x) + D * (p.theta_y - mean.theta_y),
-                   ry = (p.y - mean.y) - D * (p.theta_x - mean.theta_x);
-      ss += rx * rx + ry * ry;
-    }
-    *residual = std::sqrt(ss / (2.0 * static_cast<double>(poses.size())));
-  }
-  return D;
+    for (const Pose& p : poses) ss += std::pow((p.y - mean.y) - D * (p.theta_x - mean.theta_x), 2);
+    return ss;
+  };
+  auto ss_y = [&](double D) {
+    double ss = 0;
+    for (const Pose& p : poses) ss += std::pow((p.x - mean.x) + D * (p.theta_y - mean.theta_y), 2);
+    return ss;
+  };
+  const double D = (num_x + num_y) / (den_x + den_y);
+  fit.joint = {D, std::sqrt((ss_x(D) + ss_y(D)) / (2.0 * n))};
+  // A tilt spread below 1e-12 rad rms carries no information about D.
+  constexpr double kMinTiltSpread = 1e-24;
+  if (den_x / n > kMinTiltSpread) fit.theta_x = PivotAxisFit{num_x / den_x, std::sqrt(ss_x(num_x / den_x) / n)};
+  if (den_y / n > kMinTiltSpread) fit.theta_y = PivotAxisFit{num_y / den_y, std::sqrt(ss_y(num_y / den_y) / n)};
+  return fit;
 }
 
 }  // namespace dishmotion::subreflector

@@ -16,8 +16,8 @@ namespace {
 
 constexpr Dof kRotationDofs[3] = {Dof::kThetaX, Dof::kThetaY, Dof::kThetaZ};
 
-[[noreturn]] void invalid(const std::string& mechanism, const std::string& what) {
-  throw Error(ErrorKind::kConfig, fmt::format("mechanism '{}': {}", mechanism, what));
+[[noreturn]] void invalid(const MechanismDescription& d, std::string_view part, const std::string& what) {
+  d.origin.fail(part, fmt::format("mechanism '{}': {}", d.name, what));
 }
 
 }  // namespace
@@ -29,19 +29,19 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
   const int n_legs = static_cast<int>(d_.legs.size());
   n_ = 3 + n_rot;
   if (n_stages != n_guides)
-    invalid(d_.name,
+    invalid(d_, "",
             fmt::format("{} prismatic stages but {} guides: each stage must be matched by a guide that "
                         "holds one coordinate of the mirror relative to the carriage",
                         n_stages, n_guides));
-  if (n_guides > 3) invalid(d_.name, fmt::format("{} guides: at most 3 (x, y, z)", n_guides));
+  if (n_guides > 3) invalid(d_, "", fmt::format("{} guides: at most 3 (x, y, z)", n_guides));
   if (n_legs != 3 - n_guides + n_rot)
-    invalid(d_.name, fmt::format("{} legs, but {} free pose coordinates (3 positions + {} rotations) less {} "
+    invalid(d_, "", fmt::format("{} legs, but {} free pose coordinates (3 positions + {} rotations) less {} "
                                  "guided ones need {} legs",
                                  n_legs, n_, n_rot, n_guides, 3 - n_guides + n_rot));
 
   for (const auto& s : d_.stages) {
     if (!s.direction.allFinite() || std::abs(s.direction.norm() - 1.0) > 1e-9)
-      invalid(d_.name, fmt::format("stage '{}': direction must be a unit vector (norm {})", s.name,
+      invalid(d_, "stage:" + s.name, fmt::format("stage '{}': direction must be a unit vector (norm {})", s.name,
                                    s.direction.norm()));
     names_.push_back(s.name);
   }
@@ -57,13 +57,13 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
     for (int g = 0; g < n_guides; ++g) {
       const int axis = d_.guides[g].axis;
       if (axis < 0 || axis > 2)
-        invalid(d_.name, fmt::format("guide {}: axis {} is not x, y or z", g + 1, axis));
+        invalid(d_, "guide:" + std::to_string(g + 1), fmt::format("guide {}: axis {} is not x, y or z", g + 1, axis));
       gu.row(g) = stage_dirs_.row(axis);
       guide_home_.push_back(d_.guides[g].point[axis]);
     }
     const Eigen::FullPivLU<decltype(gu)> lu(gu);
     if (!lu.isInvertible() || std::abs(gu.determinant()) < 1e-9)
-      invalid(d_.name,
+      invalid(d_, "",
               "the stages cannot move the carriage along the guided coordinates (stage directions "
               "projected on the guided axes are singular)");
     guide_solve_ = lu.inverse();
@@ -75,16 +75,16 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
   }
   for (const auto& l : d_.legs) {
     const double len = (l.joint - l.pivot).norm();
-    if (!(len > 1e-6)) invalid(d_.name, fmt::format("leg '{}': pivot and joint coincide", l.name));
+    if (!(len > 1e-6)) invalid(d_, "leg:" + l.name, fmt::format("leg '{}': pivot and joint coincide", l.name));
     home_length_.push_back(len);
   }
-  if (n_ > kMaxAxes) invalid(d_.name, fmt::format("{} axes: at most {}", n_, kMaxAxes));
+  if (n_ > kMaxAxes) invalid(d_, "", fmt::format("{} axes: at most {}", n_, kMaxAxes));
   const Jacobian j0 = jacobian(Pose{});
   const Eigen::MatrixXd j0d = j0;
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(j0d);
   const auto& sv = svd.singularValues();
   if (!(sv[sv.size() - 1] > 1e-9 * sv[0]))
-    invalid(d_.name,
+    invalid(d_, "",
             "singular in the alignment position: the legs and guides do not fix every free coordinate");
   home_inverse_ = Eigen::MatrixXd(j0d.inverse());
 

@@ -11,8 +11,8 @@
 namespace dishmotion::subreflector {
 namespace {
 
-[[noreturn]] void invalid(const std::string& name, const std::string& what) {
-  throw Error(ErrorKind::kConfig, fmt::format("subreflector '{}': {}", name, what));
+[[noreturn]] void invalid(const SubreflectorDescription& d, std::string_view part, const std::string& what) {
+  d.mechanism.origin.fail(part, fmt::format("subreflector '{}': {}", d.name, what));
 }
 
 }  // namespace
@@ -23,33 +23,46 @@ Subreflector::Subreflector(SubreflectorDescription description)
     : d_(std::move(description)), exact_(d_.mechanism) {
   const auto& names = exact_.actuator_names();
   if (d_.actuators.size() != names.size())
-    invalid(d_.name,
+    invalid(d_, "",
             fmt::format("{} actuators described, the mechanism has {}", d_.actuators.size(), names.size()));
   for (std::size_t i = 0; i < names.size(); ++i) {
     const Actuator& a = d_.actuators[i];
     if (a.name != names[i])
-      invalid(d_.name,
+      invalid(d_, "",
               fmt::format("actuator {} is '{}' but the mechanism's is '{}'", i + 1, a.name, names[i]));
     if (!(std::isfinite(a.stroke.lower) && std::isfinite(a.stroke.upper) && a.stroke.lower <= a.stroke.upper))
-      invalid(d_.name, fmt::format("actuator '{}': stroke limit [{}, {}] mm is not an interval", a.name,
+      invalid(d_, "actuator:" + a.name, fmt::format("actuator '{}': stroke limit [{}, {}] mm is not an interval", a.name,
                                    units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
-    if (!std::isfinite(a.home))
-      invalid(d_.name, fmt::format("actuator '{}': home reading is not finite", a.name));
+    if (!std::isfinite(a.home) || !a.stroke.contains(a.home))
+      invalid(d_, "actuator:" + a.name,
+              fmt::format("actuator '{}': home reading {} mm is outside its stroke limit [{}, {}] mm", a.name,
+                          units::m_to_mm(a.home), units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
   }
   for (Dof dof : exact_.dofs()) {
     const Range& r = d_.pose_limits[static_cast<int>(dof)];
     if (!(std::isfinite(r.lower) && std::isfinite(r.upper) && r.lower <= r.upper))
-      invalid(d_.name, fmt::format("virtual axis '{}': limit is not an interval", dof_name(dof)));
+      invalid(d_, "virtual_axes", fmt::format("virtual axis '{}': limit is not an interval", dof_name(dof)));
   }
+  // Physical sense of the pivots (spec subreflector.md §5): the primary focus lies in front of the mirror, the
+  // vertex-room feed circle beyond it.
+  if (!(d_.focus_distance > 0 && d_.focus_distance < 1e5))
+    invalid(d_, "pivots", fmt::format("focus distance {} mm must lie in (0, 1e8) mm", units::m_to_mm(d_.focus_distance)));
+  if (!(d_.vertex_circle_distance > 0 && d_.vertex_circle_distance < 1e5))
+    invalid(d_, "pivots", fmt::format("vertex-circle distance {} mm must lie in (0, 1e8) mm",
+                                      units::m_to_mm(d_.vertex_circle_distance)));
   if (d_.linear) {
+    if (!(d_.linear->triangle_height > 0) || !(std::abs(d_.linear->y_inclination) < units::kPi / 2))
+      invalid(d_, "linear_model",
+              fmt::format("triangle height {} mm must be > 0 and the y inclination {} deg within (-90, 90)",
+                          units::m_to_mm(d_.linear->triangle_height), units::rad_to_deg(d_.linear->y_inclination)));
     if (exact_.axis_count() != 5 || exact_.description().free_rotations[2])
-      invalid(d_.name, "the report's linear model applies to a five-axis mechanism (x, y, z, θx, θy) only");
+      invalid(d_, "linear_model", "the report's linear model applies to a five-axis mechanism (x, y, z, θx, θy) only");
     linear_.emplace(*d_.linear);
   }
 }
 
 const LinearModel& Subreflector::linear() const {
-  if (!linear_) invalid(d_.name, "this configuration has no linear model ([linear_model] section)");
+  if (!linear_) invalid(d_, "", "this configuration has no linear model ([linear_model] section)");
   return *linear_;
 }
 

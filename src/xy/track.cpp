@@ -106,7 +106,9 @@ Track track_source(const XyMount& mount, sky::Observer& observer, const sky::Sou
 }
 
 std::vector<AzElRow> parse_azel_track(std::string_view text, std::string_view source) {
+  dishmotion::detail::check_utf8(text, source);
   std::vector<AzElRow> rows;
+  bool header_seen = false;
   std::istringstream in{std::string(text)};
   std::string line;
   int number = 0;
@@ -122,9 +124,10 @@ std::vector<AzElRow> parse_azel_track(std::string_view text, std::string_view so
     std::istringstream fields(line);
     std::string t, a, e, extra;
     if (!(fields >> t)) continue;  // blank
-    if (rows.empty() && (line.find("az") != std::string::npos || line.find("AZ") != std::string::npos) &&
-        !std::isdigit(static_cast<unsigned char>(t[0])))
-      continue;  // header
+    if (rows.empty() && !header_seen && dishmotion::detail::is_header_word(t)) {
+      header_seen = true;  // one header line ("time az_deg el_deg") before the data
+      continue;
+    }
     if (!(fields >> a >> e)) fail("expected three fields: time az_deg el_deg");
     if (fields >> extra) fail(fmt::format("unexpected fourth field '{}'", extra));
     AzElRow r;
@@ -145,6 +148,7 @@ std::vector<AzElRow> parse_azel_track(std::string_view text, std::string_view so
       fail(fmt::format("'{}' '{}': azimuth and elevation must be numbers in degrees", a, e));
     }
     if (!std::isfinite(az) || !std::isfinite(el)) fail("azimuth and elevation must be finite");
+    if (az < -360 || az > 720) fail(fmt::format("azimuth {} deg is outside [-360, 720] deg", az));
     if (el < -90 || el > 90) fail(fmt::format("elevation {} deg is outside [-90, 90] deg", el));
     r.azimuth = units::deg_to_rad(az);
     r.elevation = units::deg_to_rad(el);
@@ -152,7 +156,10 @@ std::vector<AzElRow> parse_azel_track(std::string_view text, std::string_view so
       fail(fmt::format("time {} does not follow the previous row's", t));
     rows.push_back(r);
   }
-  if (rows.empty()) throw ConfigError(fmt::format("{}: no rows", src), src, 0);
+  if (rows.empty()) {
+    const int last = std::max(number, 1);
+    throw ConfigError(fmt::format("{}:{}: no rows (time az_deg el_deg)", src, last), src, last);
+  }
   return rows;
 }
 

@@ -12,15 +12,35 @@ namespace {
 
 const char* orientation_name(Orientation o) { return o == Orientation::kEastWest ? "XYEW" : "XYNS"; }
 
+// A triangle that cannot exist is a configuration error at the line of its axis.
+ActuatorTriangle triangle(const XyMountDescription& d, const TriangleParameters& p, const char* name) {
+  try {
+    return ActuatorTriangle(p, name);
+  } catch (const Error& e) {
+    d.origin.fail(std::string("axis:") + name, fmt::format("XY mount '{}': {}", d.name, e.what()));
+  }
+}
+
 }  // namespace
 
-XyMount::XyMount(XyMountDescription d) : d_(std::move(d)), x_(d_.lower, "x"), y_(d_.upper, "y") {
+XyMount::XyMount(XyMountDescription d)
+    : d_(std::move(d)), x_(triangle(d_, d_.lower, "x")), y_(triangle(d_, d_.upper, "y")) {
   if (std::abs(d_.alpha_sign) != 1 || std::abs(d_.beta_sign) != 1)
-    throw InputError(fmt::format("XY mount '{}': alpha_sign and beta_sign must be +1 or -1", d_.name));
+    d_.origin.fail("", fmt::format("XY mount '{}': alpha_sign and beta_sign must be +1 or -1", d_.name));
   for (const auto& [name, r] : {std::pair{"x", d_.x_stroke}, std::pair{"y", d_.y_stroke}})
     if (!(std::isfinite(r.lower) && std::isfinite(r.upper) && r.lower <= r.upper))
-      throw Error(ErrorKind::kConfig,
-                  fmt::format("XY mount '{}': {} stroke is not an interval", d_.name, name));
+      d_.origin.fail(std::string("axis:") + name,
+                     fmt::format("XY mount '{}': {} stroke is not an interval", d_.name, name));
+  for (const auto& [name, v] : {std::pair{"x", d_.max_speed_x}, std::pair{"y", d_.max_speed_y}})
+    if (!(v > 0 && std::isfinite(v)))
+      d_.origin.fail(std::string("axis:") + name,
+                     fmt::format("XY mount '{}': {} speed {} in/s must be > 0", d_.name, name, units::m_to_in(v)));
+  if (!(d_.elevation_limit >= 0 && d_.elevation_limit <= units::kPi / 2) ||
+      !(d_.keyhole_warning >= 0 && d_.keyhole_warning <= units::kPi / 2))
+    d_.origin.fail("limits", fmt::format("XY mount '{}': elevation limit {} deg and keyhole warning {} deg must "
+                                         "lie in [0, 90] deg",
+                                         d_.name, units::rad_to_deg(d_.elevation_limit),
+                                         units::rad_to_deg(d_.keyhole_warning)));
 }
 
 XyPoint XyMount::inverse(double azimuth, double elevation) const {
@@ -34,8 +54,7 @@ XyPoint XyMount::inverse(double azimuth, double elevation) const {
     case PointStatus::kOk:
       return p;
     case PointStatus::kKeyhole:
-      throw Error(
-          ErrorKind::kSingularity,
+      throw SingularityError(
           fmt::format("az = {:.6g} deg, el = {:.6g} deg is a keyhole of the {} mount: the lower axis angle "
                       "α is undefined there",
                       units::rad_to_deg(azimuth), units::rad_to_deg(elevation),

@@ -8,24 +8,12 @@
 #include <string_view>
 #include <vector>
 
-#include "dishmotion/drives/checks.hpp"
+#include "dishmotion/drives/drive_set.hpp"
 
 namespace dishmotion::config {
 
-struct DriveActuator {
-  drives::Actuator actuator;
-  drives::MotionCycle cycle;
-  std::string description;
-};
-
-struct DriveSet {
-  std::string name;
-  std::string source;
-  std::vector<DriveActuator> actuators;
-};
-
-DriveSet parse_drives(std::string_view toml_text, std::string_view source);
-DriveSet load_drives_file(const std::string& path);
+drives::DriveSet parse_drives(std::string_view toml_text, std::string_view source);
+drives::DriveSet load_drives_file(const std::string& path);
 
 std::vector<drives::Motor> parse_motor_catalog(std::string_view toml_text, std::string_view source);
 std::vector<drives::Motor> load_motor_catalog_file(const std::string& path);

@@ -7,6 +7,9 @@
 #include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
 
 namespace dishmotion {
 
@@ -18,11 +21,14 @@ enum class ErrorKind {
   kSingularity,  ///< a configuration at which the requested quantity does not exist
 };
 
-/// Base of every error the library throws.
+/// Base of every error the library throws; only its typed subclasses are thrown (the constructor is protected),
+/// so that a caller can catch exactly the kind it handles.
 class Error : public std::runtime_error {
  public:
-  Error(ErrorKind kind, const std::string& message) : std::runtime_error(message), kind_(kind) {}
   ErrorKind kind() const noexcept { return kind_; }
+
+ protected:
+  Error(ErrorKind kind, const std::string& message) : std::runtime_error(message), kind_(kind) {}
 
  private:
   ErrorKind kind_;
@@ -53,6 +59,12 @@ class LimitError : public Error {
   double value_, lower_, upper_;
 };
 
+/// A configuration at which the requested quantity does not exist (a keyhole of an XY mount).
+class SingularityError : public Error {
+ public:
+  explicit SingularityError(const std::string& message) : Error(ErrorKind::kSingularity, message) {}
+};
+
 /// A configuration that is malformed, incomplete or inconsistent; `line()` is 0 when no line applies.
 class ConfigError : public Error {
  public:
@@ -64,6 +76,22 @@ class ConfigError : public Error {
  private:
   std::string source_;
   int line_;
+};
+
+/// Where a description came from: its file and the lines of its parts, so that an inconsistency that a model
+/// finds after parsing (a leg whose pivot and joint coincide, a park position outside its stroke) is reported
+/// at the file and line of the part concerned, as a parse error is. Parts are named "kind:name" ("leg:Z1",
+/// "axis:AX", "focus_change"); "" is the file's top. Descriptions built in code have no file.
+struct Origin {
+  std::string file;                                ///< a path, "preset:<name>", or empty
+  std::vector<std::pair<std::string, int>> lines;  ///< part → line (1-based)
+
+  void add(std::string part, int line) { lines.emplace_back(std::move(part), line); }
+  /// The part's line, else the top's, else 1 (0 when there is no file).
+  int line(std::string_view part) const;
+  /// Throws ConfigError "<file>:<line>: <message>" at the part's line ("(built in code): …", line 0, without a
+  /// file).
+  [[noreturn]] void fail(std::string_view part, const std::string& message) const;
 };
 
 /// Throws `e` again, of the same class and with the same fields, with "element <index>: " before its message:

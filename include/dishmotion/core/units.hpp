@@ -17,10 +17,21 @@ inline constexpr double kMetrePerInch = 0.0254;
 /// [rad] per [deg].
 inline constexpr double kRadianPerDegree = kPi / 180.0;
 
+/// [rad/s] per [rpm] (revolutions per minute).
+inline constexpr double kRadPerSecondPerRpm = 2.0 * kPi / 60.0;
+/// [s] per [min].
+inline constexpr double kSecondsPerMinute = 60.0;
+/// [kg·m²] per [kg·cm²].
+inline constexpr double kKgM2PerKgCm2 = 1e-4;
+
 /// [Pa] per [hPa].
 inline constexpr double kPascalPerHectopascal = 100.0;
 /// [K] at 0 °C.
 inline constexpr double kZeroCelsius = 273.15;
+/// [K]: the reference ambient of motor ratings and of the library's defaults (20 °C).
+inline constexpr double kStandardAmbient = kZeroCelsius + 20.0;
+/// [rad]: the reference elevation of the library's defaults (45°, where the report's figures are given).
+inline constexpr double kReferenceElevation = kPi / 4.0;
 /// [rad] per [arcsec] and per [mas].
 inline constexpr double kRadianPerArcsec = kRadianPerDegree / 3600.0;
 inline constexpr double kRadianPerMas = kRadianPerArcsec / 1000.0;
@@ -38,6 +49,10 @@ constexpr double hpa_to_pa(double hpa) { return hpa * kPascalPerHectopascal; }
 constexpr double pa_to_hpa(double pa) { return pa / kPascalPerHectopascal; }
 constexpr double celsius_to_kelvin(double c) { return c + kZeroCelsius; }
 constexpr double kelvin_to_celsius(double k) { return k - kZeroCelsius; }
+constexpr double rpm_to_rad_s(double rpm) { return rpm * kRadPerSecondPerRpm; }
+constexpr double rad_s_to_rpm(double w) { return w / kRadPerSecondPerRpm; }
+constexpr double min_to_s(double min) { return min * kSecondsPerMinute; }
+constexpr double s_to_min(double s) { return s / kSecondsPerMinute; }
 constexpr double mas_to_rad(double mas) { return mas * kRadianPerMas; }
 constexpr double rad_to_mas(double rad) { return rad / kRadianPerMas; }
 /// Proper motion [mas/yr] (Julian year) to [rad/s].

@@ -15,6 +15,7 @@
 #include <string_view>
 #include <vector>
 
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/cycle.hpp"
 #include "dishmotion/drives/drivetrain.hpp"
 
@@ -43,7 +44,7 @@ struct ActuatorReport {
   std::string actuator;
   std::string motor;
   DutyType duty = DutyType::kS5;
-  double ambient = 293.15;       ///< [K]
+  double ambient = units::kStandardAmbient;       ///< [K]
   std::array<Check, 10> checks;  ///< in the report's order
   std::vector<Segment> segments;
   double rms_torque = 0.0;             ///< [N·m]

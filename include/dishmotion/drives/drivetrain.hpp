@@ -11,6 +11,7 @@
 
 #include <string>
 
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/friction.hpp"
 
 namespace dishmotion::drives {
@@ -28,7 +29,7 @@ struct Motor {
   double peak_current = 0.0;                ///< [A]
   double max_speed = 0.0;                   ///< [rad/s]
   double rated_temperature_rise = 105.0;    ///< ΔT_nom at continuous torque [K]
-  double rated_ambient = 293.15;            ///< ambient of the rating [K]
+  double rated_ambient = units::kStandardAmbient;            ///< ambient of the rating [K]
   double thermal_time_constant = 1800.0;    ///< τ [s]
   double max_winding_temperature = 393.15;  ///< what the user accepts [K]
 };

@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "dishmotion/core/units.hpp"
+
 namespace dishmotion::drives {
 
 /// ASTM D341 viscosity–temperature law. Viscosities in [m²/s], temperatures in [K].
@@ -34,7 +36,7 @@ struct ViscousFriction {
   double c0 = 0.0;                        ///< [N·m]
   double c1 = 0.0;                        ///< [N·m·s/rad]
   double c2 = 0.0;                        ///< [N·m·s²/rad²]
-  double reference_temperature = 293.15;  ///< oil temperature of the measurement [K]
+  double reference_temperature = units::kStandardAmbient;  ///< oil temperature of the measurement [K]
 
   double torque(double speed) const {
     const double w = speed < 0 ? -speed : speed;

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/checks.hpp"
 #include "dishmotion/motion/track_follower.hpp"
 #include "dishmotion/operations/positioner.hpp"
@@ -65,8 +66,11 @@ std::string default_receiver(Focus f);
 /// `el`.
 AxisPositions default_focus_change_start(const Positioner& p, Focus to, double el);
 
-/// Beam switching by rotating the mirror about the primary focus between +throw and −throw.
-struct BeamSwitchPlan {
+/// Beam switching by rotating the mirror about the primary focus between +throw and −throw. An outcome the
+/// caller must look at: `converged` false when the forward model found no pose for the receiver's readings
+/// (nothing else is set then), `sustainable` false when a Z motor fails its checks.
+struct [[nodiscard]] BeamSwitchPlan {
+  bool converged = true;
   std::string receiver;
   double elevation = 0.0, throw_angle = 0.0;  ///< [rad]
   char about = 'x';                           ///< rotation axis, 'x' or 'y'
@@ -89,7 +93,7 @@ struct BeamSwitchPlan {
 /// `throw_angle` > 0, `dwell` ≥ 0, `cycles` ≥ 1; `ambient` [K] for the drive checks.
 BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el,
                                 double throw_angle, double dwell, int cycles, char about = 'x',
-                                double ambient = 293.15);
+                                double ambient = units::kStandardAmbient);
 
 /// Tracking elevation with a Cassegrain receiver: the axes over time from `el_from` to `el_to` at `rate`
 /// [rad/s], followed by the controllers from program-track points every track_interval.

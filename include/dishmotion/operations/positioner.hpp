@@ -8,8 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "dishmotion/config/drives_config.hpp"
+#include "dishmotion/core/error.hpp"
 #include "dishmotion/core/range.hpp"
+#include "dishmotion/drives/drive_set.hpp"
 #include "dishmotion/motion/profile.hpp"
 #include "dishmotion/subreflector/elevation_tracking.hpp"
 #include "dishmotion/subreflector/subreflector.hpp"
@@ -43,6 +44,7 @@ struct PositionerDescription {
   double control_period = 0.0;      ///< of the axis controllers [s]
   double track_interval = 0.0;      ///< between program-track points [s]
   FocusChangeRules focus_change;
+  Origin origin;  ///< file and lines of the parts ("axis:AX", "focus_change"), for errors
 };
 
 /// Where every axis is, by the positioner's axis order.
@@ -50,16 +52,16 @@ using AxisPositions = std::vector<double>;
 
 class Positioner {
  public:
-  /// Throws Error(kConfig) when the parts disagree: a subreflector actuator without an axis, an axis whose
+  /// Throws ConfigError (at the positioner file's line of the part) when the parts disagree: a subreflector actuator without an axis, an axis whose
   /// drive the drives configuration lacks, a park position outside its stroke, a receiver with an unknown
   /// axis.
   Positioner(PositionerDescription d, subreflector::Subreflector s,
-             std::vector<subreflector::ReceiverTrack> r, config::DriveSet drives);
+             std::vector<subreflector::ReceiverTrack> r, drives::DriveSet drives);
 
   const PositionerDescription& description() const { return d_; }
   const subreflector::Subreflector& subreflector() const { return s_; }
   const std::vector<subreflector::ReceiverTrack>& receivers() const { return r_; }
-  const config::DriveSet& drives() const { return drives_; }
+  const drives::DriveSet& drives() const { return drives_; }
   const std::vector<Axis>& axes() const { return d_.axes; }
 
   /// Index of an axis by name; InputError naming the known ones.
@@ -72,7 +74,7 @@ class Positioner {
   /// Positioner index of the subreflector's i-th actuator.
   int subreflector_axis(int i) const { return sub_axes_[static_cast<std::size_t>(i)]; }
   const subreflector::ReceiverTrack& receiver(const std::string& code) const;
-  const config::DriveActuator& drive_of(const Axis& a) const;
+  const drives::DriveActuator& drive_of(const Axis& a) const;  ///< ConfigError when there is none
 
   /// Throws LimitError "<axis> = v mm is outside its stroke limit [lo, hi] mm" unless every position is
   /// within its axis's stroke (InputError for a NaN or the wrong count).
@@ -90,7 +92,7 @@ class Positioner {
   PositionerDescription d_;
   subreflector::Subreflector s_;
   std::vector<subreflector::ReceiverTrack> r_;
-  config::DriveSet drives_;
+  drives::DriveSet drives_;
   std::vector<int> sub_axes_;
   int yp_ = -1, zp_ = -1, ay_ = -1;
 };

@@ -10,6 +10,7 @@
 /// (mm per degree^n) are converted on reading.
 
 #include <array>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -59,10 +60,13 @@ ActuatorVector readings_at(const Subreflector& s, const ReceiverTrack& track, do
 
 /// Pose polynomials (x, y, z, θx, θy) fitted to the pose the model gives for the actuator polynomials at
 /// `samples` elevations over [e_min, e_max]; `fit_error` is the largest misfit at the samples [m or rad].
-struct PosePolynomials {
+/// The forward model may not converge at some elevation: an outcome, returned, that the caller must look at.
+struct [[nodiscard]] PosePolynomials {
   std::array<Polynomial, 5> pose;   ///< x, y, z [m]; θx, θy [rad]
   double position_fit_error = 0.0;  ///< [m]
   double angle_fit_error = 0.0;     ///< [rad]
+  bool converged = true;            ///< false: the forward model failed at `failed_elevation`; `pose` unset
+  double failed_elevation = 0.0;    ///< [rad]
 };
 PosePolynomials to_pose_polynomials(const Subreflector& s, Model model, const ReceiverTrack& track,
                                     double e_min, double e_max, int samples = 91);
@@ -73,9 +77,25 @@ ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const 
                                       int samples = 91);
 
 /// The pivot distance D [m] implied by the differences between receivers at elevation `e`: pointing a feed by
-/// rotating about the focus shifts O by (−D·Δθy, D·Δθx); least squares over all receivers relative to their
-/// mean. `residual` is the rms misfit [m].
-double implied_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
-                              double e, double* residual = nullptr);
+/// rotating about a point on the axis at D shifts O by (−D·Δθy, D·Δθx). Least squares over all receivers
+/// relative to their mean: jointly (both tilts), and per rotation axis (Δy against Δθx alone, Δx against Δθy
+/// alone). If the feeds were placed by rotations about one point, the three agree within their residuals; a
+/// difference between the θx and θy fits says that the two rotations have different pivots (or that the
+/// feeds were placed by measurement, not by rotation).
+struct PivotAxisFit {
+  double distance = 0.0;  ///< [m]
+  double residual = 0.0;  ///< rms misfit of the fitted component [m]
+};
+struct [[nodiscard]] PivotFit {
+  PivotAxisFit joint;                     ///< both tilts
+  std::optional<PivotAxisFit> theta_x;    ///< from Δy = D·Δθx; none when the receivers do not differ in θx
+  std::optional<PivotAxisFit> theta_y;    ///< from Δx = −D·Δθy; none when they do not differ in θy
+  int receivers = 0;
+  bool converged = true;                  ///< false: the forward model failed for `failed_receiver`
+  std::string failed_receiver;
+};
+/// InputError with fewer than two receivers, or receivers that do not differ in tilt at all.
+PivotFit fit_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
+                            double e);
 
 }  // namespace dishmotion::subreflector

@@ -46,7 +46,7 @@ struct FeedTable {
 };
 
 /// Builds the tables. Throws LimitError if a feed cannot be pointed within the limits (for example Θ = 6°);
-/// throws InputError unless Θ is finite and step > 0; needs a linear model (Error(kConfig) otherwise).
+/// throws InputError unless Θ is finite and step > 0; needs a linear model (ConfigError otherwise).
 FeedTable feed_table(const Subreflector& s, const FeedTableOptions& options = {});
 
 }  // namespace dishmotion::subreflector

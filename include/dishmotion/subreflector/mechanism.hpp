@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "dishmotion/core/error.hpp"
 #include "dishmotion/subreflector/pose.hpp"
 
 namespace dishmotion::subreflector {
@@ -57,6 +58,7 @@ struct MechanismDescription {
   std::vector<Guide> guides;
   std::vector<Leg> legs;
   std::array<bool, 3> free_rotations{true, true, false};  ///< θx, θy, θz
+  Origin origin;  ///< file and lines of the parts ("stage:AX", "guide:1", "leg:Z1"), for errors
 };
 
 /// Options of the forward solver.
@@ -78,7 +80,7 @@ struct [[nodiscard]] ForwardSolution {
 
 class ExactModel {
  public:
-  /// Validates the description; throws Error(kConfig) naming what is inconsistent (counts, a stage direction
+  /// Validates the description; throws ConfigError (at the file and line of description.origin) naming what is inconsistent (counts, a stage direction
   /// that is not a unit vector, guides that the stages cannot satisfy, a leg of zero length, a mechanism that
   /// is singular in the alignment position).
   explicit ExactModel(MechanismDescription description);

@@ -57,7 +57,7 @@ struct SubreflectorDescription {
 
 class Subreflector {
  public:
-  /// Throws Error(kConfig) when the parts disagree (actuator names or counts, a linear model on a mechanism
+  /// Throws ConfigError (at the file and line of description.origin) when the parts disagree (actuator names or counts, a linear model on a mechanism
   /// that is not five-axis, an empty or inverted range).
   explicit Subreflector(SubreflectorDescription description);
 
@@ -65,7 +65,7 @@ class Subreflector {
   const std::string& name() const { return d_.name; }
   const ExactModel& exact() const { return exact_; }
   bool has_linear() const { return linear_.has_value(); }
-  /// Throws Error(kConfig) if the configuration has no linear model.
+  /// Throws ConfigError (at the file and line of description.origin) if the configuration has no linear model.
   const LinearModel& linear() const;
   int axis_count() const { return exact_.axis_count(); }
   const std::vector<std::string>& actuator_names() const { return exact_.actuator_names(); }

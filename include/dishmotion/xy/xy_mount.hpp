@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <string>
 
+#include "dishmotion/core/error.hpp"
 #include "dishmotion/core/range.hpp"
 #include "dishmotion/xy/actuator_triangle.hpp"
 
@@ -48,6 +49,7 @@ struct XyMountDescription {
   double max_speed_y = 0.0;      ///< [m/s]
   double elevation_limit = 0.0;  ///< lowest elevation for observing [rad]
   double keyhole_warning = 0.0;  ///< distance to a keyhole below which a track is flagged [rad]
+  Origin origin;                 ///< file and lines of the parts ("axis:x", "axis:y", "limits"), for errors
 };
 
 /// Everything at one direction. Angles [rad], lengths [m], partials [rad/rad] and [m/rad].
@@ -71,7 +73,8 @@ enum class PointStatus : std::uint8_t {
 
 class XyMount {
  public:
-  /// Throws InputError (bad triangle, signs not ±1) or Error(kConfig) (an empty stroke range).
+  /// Throws ConfigError, at the file and line of d.origin, for a triangle that cannot exist, signs not ±1, an
+  /// empty stroke range, a speed ≤ 0 or limits outside [0, 90°].
   explicit XyMount(XyMountDescription d);
 
   const XyMountDescription& description() const { return d_; }
@@ -79,7 +82,7 @@ class XyMount {
   const ActuatorTriangle& y_axis() const { return y_; }
 
   /// Sky → axes, lengths and partials. Checked: throws InputError (not finite), LimitError (E outside
-  /// [0, 90°], or a direction the triangles cannot reach) or Error(kSingularity) at a keyhole (never a NaN).
+  /// [0, 90°], or a direction the triangles cannot reach) or SingularityError at a keyhole (never a NaN).
   /// Stroke limits are not applied here: see check_strokes().
   XyPoint inverse(double azimuth, double elevation) const;
 
