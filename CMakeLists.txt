@@ -40,6 +40,11 @@ endif()
 if(DISHMOTION_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # The layer order (scripts/check_layers.py, the one place it is written) and a test that the check can fail.
+  find_program(DISHMOTION_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  add_test(NAME layers COMMAND ${DISHMOTION_PYTHON3} ${PROJECT_SOURCE_DIR}/scripts/check_layers.py ${PROJECT_SOURCE_DIR})
+  add_test(NAME layers_check_catches_violations
+           COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/scripts/test_check_layers.py)
 endif()
 if(DISHMOTION_BUILD_BENCHMARKS)
   add_subdirectory(bench)

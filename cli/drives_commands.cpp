@@ -40,8 +40,13 @@ std::vector<double> ambients(const std::string& spec) {
       throw InputError(fmt::format("--ambient-c '{}': a temperature or FROM:TO:STEP in °C", spec));
     return v;
   };
+  // Every temperature is checked before anything is printed.
+  auto checked = [](std::vector<double> t) {
+    for (double k : t) drives::check_ambient(k);
+    return t;
+  };
   const auto c1 = spec.find(':');
-  if (c1 == std::string::npos) return {celsius_to_kelvin(num(spec))};
+  if (c1 == std::string::npos) return checked({celsius_to_kelvin(num(spec))});
   const auto c2 = spec.find(':', c1 + 1);
   if (c2 == std::string::npos) throw InputError(fmt::format("--ambient-c '{}': FROM:TO:STEP", spec));
   const double from = num(spec.substr(0, c1)), to = num(spec.substr(c1 + 1, c2 - c1 - 1)),
@@ -51,7 +56,7 @@ std::vector<double> ambients(const std::string& spec) {
         fmt::format("--ambient-c '{}': needs FROM <= TO and a positive STEP (at most 1000 values)", spec));
   std::vector<double> out;
   for (double t = from; t <= to + 1e-9; t += step) out.push_back(celsius_to_kelvin(t));
-  return out;
+  return checked(out);
 }
 
 // Values shown in the units people read them in: N·m, A, mm, V, °C, rpm.
@@ -190,6 +195,7 @@ int run_select(const std::string& catalog_path, const std::string& config, const
                const std::string& ambient, bool json) {
   const auto catalog = presets::motor_catalog_or_preset(catalog_path);
   const drives::DriveSet set = presets::drives_or_preset(config);
+  if (!only.empty()) (void)set.find(only);  // an unknown name is an error naming the known ones, not []
   const auto temps = ambients(ambient);
   ordered_json all = ordered_json::array();
   for (const auto& da : set.actuators) {

@@ -113,6 +113,11 @@ int run_beam_switch(const std::string& config, const std::string& receiver, doub
   const operations::BeamSwitchPlan b =
       operations::plan_beam_switch(p, receiver, deg_to_rad(el_deg), deg_to_rad(throw_deg), dwell, cycles,
                                    about.at(0), units::celsius_to_kelvin(ambient_c));
+  if (!b.converged) {
+    print_error(fmt::format("the forward model found no pose for {}'s readings at {:g}°: no beam switch",
+                            b.receiver, el_deg));
+    return kNotConverged;
+  }
   if (json) {
     ordered_json j{{"receiver", b.receiver},       {"el_deg", el_deg},
                    {"throw_deg", throw_deg},       {"about", std::string(1, b.about)},

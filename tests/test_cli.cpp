@@ -1,6 +1,7 @@
 // The command-line tool, run as a user would: names of commands, flags and JSON keys, exit codes, and results
 // equal to the library's.
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -10,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 
 namespace {
@@ -107,11 +109,30 @@ TEST(Cli, ExitCodes) {
 }
 
 TEST(Cli, BadConfigurationFileGivesItsLine) {
+  // A syntax error: the file ends inside the array opened on line 3.
   const std::string path = testing::TempDir() + "/bad.toml";
   std::ofstream(path) << "name = \"x\"\n[pivots]\nfocus_distance_mm = [\n";
   const CliRun r = run("subreflector errors --config " + path);
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.out.find(path + ":"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(path + ":3: "), std::string::npos) << r.out;
+  // A value no mechanism can have, on the line the preset gives it (found here in the preset's text).
+  std::ifstream in(std::string(DISHMOTION_SOURCE_DIR) + "/presets/medicina-subreflector.toml");
+  std::stringstream whole;
+  whole << in.rdbuf();
+  std::string text = whole.str();
+  const std::string key = "focus_distance_mm = 310.7";
+  const auto at = text.find(key);
+  ASSERT_NE(at, std::string::npos);
+  const long line = std::count(text.begin(), text.begin() + static_cast<long>(at), '\n') + 1;
+  text.replace(at, key.size(), "focus_distance_mm = -310.7");
+  const std::string neg = testing::TempDir() + "/negative-focus.toml";
+  std::ofstream(neg) << text;
+  const CliRun n = run("subreflector errors --config " + neg);
+  EXPECT_EQ(n.code, 2);
+  EXPECT_NE(n.out.find(fmt::format("{}:{}: 'pivots.focus_distance_mm' = -310.7: outside the physical range", neg,
+                                   line)),
+            std::string::npos)
+      << n.out;
 }
 
 TEST(Cli, HexapodConfiguration) {
@@ -154,13 +175,37 @@ TEST(Cli, ErrorsJsonNamesEachFigureWithTheReportsValue) {
 
 TEST(Cli, SummaryAndHelp) {
   EXPECT_EQ(run("summary").code, 0);
+  // The unit convention of the edges: every length flag ends in -mm and says [mm], every angle flag ends in
+  // -deg and says [deg]; a help text that breaks it fails here.
   for (const char* cmd : {"subreflector inverse", "subreflector forward", "subreflector feed-table",
-                          "subreflector errors", "summary"}) {
+                          "subreflector errors", "plan setup", "plan beam-switch", "plan track", "simulate",
+                          "xy inverse", "xy map", "summary"}) {
     const CliRun r = run(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd;
+    // One entry per option: its line and CLI11's continuation lines (indented, without "--").
+    std::vector<std::string> options;
+    std::istringstream lines(r.out);
+    for (std::string l; std::getline(lines, l);) {
+      if (l.find("--") != std::string::npos)
+        options.push_back(l);
+      else if (!options.empty() && l.starts_with("   "))
+        options.back() += l;
+    }
+    int flags_with_units = 0;
+    for (const std::string& l : options) {
+      const auto dash = l.find("--");
+      const std::string flag = l.substr(dash, l.find_first_of(" ,=", dash) - dash);
+      const std::string rest = l.substr(dash + flag.size());
+      for (const auto& [suffix, unit] : {std::pair{"-mm", "[mm]"}, std::pair{"-deg", "[deg]"}})
+        if (flag.size() > std::string(suffix).size() && flag.ends_with(suffix)) {
+          ++flags_with_units;
+          EXPECT_NE(rest.find(unit), std::string::npos) << cmd << ": " << flag << " does not say " << unit << ": " << l;
+        }
+    }
+    if (std::string(cmd) == "subreflector inverse") {
+      EXPECT_GE(flags_with_units, 5) << r.out;
+    }
   }
-  EXPECT_NE(run("subreflector inverse --help").out.find("[mm]"), std::string::npos);
-  EXPECT_NE(run("subreflector inverse --help").out.find("[deg]"), std::string::npos);
 }
 
 TEST(CliXy, InverseJsonKeysAndTheZenith) {
@@ -272,7 +317,10 @@ TEST(CliDrives, FitSelectPlot) {
   ASSERT_EQ(sel.size(), 1u);
   EXPECT_GT(sel[0]["passing"].size(), 0u);
   EXPECT_TRUE(sel[0]["failing"][0].contains("failed_check"));
-  EXPECT_EQ(run("drives select --actuator Q9").code, 0);  // no such actuator: nothing selected
+  const CliRun unknown = run("drives select --actuator Q9");  // no such actuator: an error naming the known ones
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_NE(unknown.out.find("no actuator 'Q9'"), std::string::npos) << unknown.out;
+  EXPECT_NE(unknown.out.find("Z1"), std::string::npos) << unknown.out;
   const std::string dir = testing::TempDir() + "/drive-plot";
   const CliRun p = run("drives plot --actuator Y --out " + dir);
   ASSERT_EQ(p.code, 0) << p.out;
@@ -344,4 +392,47 @@ TEST(CliSimulate, WritesTheCsvAndTheFigure) {
   EXPECT_EQ(out.code, 3);
   EXPECT_NE(out.out.find("125"), std::string::npos) << out.out;
   EXPECT_EQ(run("simulate --axis AW --from-mm 0 --to-mm 1 --out " + dir).code, 2);
+}
+
+// The bad-input audit (issue "One-way layers…"): each input once hung, filled the memory, or was taken with
+// exit 0. Each must now end at once (the run is bounded by `timeout`) with its exit code and a message that
+// names the value and the limit.
+TEST(CliBadInput, EveryAuditCaseIsRefusedAtOnceWithItsLimit) {
+  const std::string out = testing::TempDir() + "/audit-sim";
+  struct Case {
+    std::string args;
+    int code;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {"xy map --step-deg 0.001", 2, "sky grid directions: 3.24004e+10 (azimuths times elevations) must lie in [1, 10000000]"},
+      {"xy map --step-deg 0.01", 2, "sky grid directions"},
+      {"xy map --step-deg 400", 2, "sky grid azimuths: 0.9 (360° over the azimuth step) must lie in [1, 360000]"},
+      {"plan track --el-from-deg 10 --el-to-deg 80 --rate-deg-s 0.5 --step-s 1e-9", 2, "track plan samples: 1.4e+11"},
+      {"plan track --el-from-deg 10 --el-to-deg 80 --rate-deg-s 1e-9", 2, "track plan samples: 7e+10"},
+      {"plan track --el-from-deg 10 --el-to-deg 1e308 --rate-deg-s 0.5", 3, "el_to = 1e+308 deg is outside its range [0, 90] deg"},
+      {"subreflector feed-table --step-deg 1e-6", 2, "feed table rows: 3.6e+08 (360° over the step) must lie in [1, 36000]"},
+      {"subreflector feed-table --step-deg 1e-9", 2, "feed table rows: 3.6e+11"},
+      {"plan beam-switch --throw-deg 0.1 --dwell-s 5 --ambient-c nan", 2, "ambient = nan °C: must lie in [-100, 150] °C"},
+      {"drives report --ambient-c -300", 2, "ambient = -300 °C: must lie in [-100, 150] °C"},
+      {"subreflector forward --strokes-mm 1 1 1 1 1 --tolerance-mm inf", 2, "solver tolerance = inf mm: must lie in (0, 1] mm"},
+      {"drives select --actuator nonexistent", 2, "no actuator 'nonexistent'"},
+      {"simulate --axis AX --from-mm 0 --to-mm 10 --el-deg 200 --out " + out, 3, "elevation = 200 deg is outside its range [0, 90] deg"},
+      {"xy track --ra-deg 10 --dec-deg 20 --start 2026-01-01T05:00:61 --duration-s 10 --step-s 1", 2,
+       "'2026-01-01T05:00:61': not a valid UTC date and time (second 60 or more on a day without a leap second)"},
+      {"xy track --ra-deg 10 --dec-deg 20 --start 2026-02-30T05:00:00 --duration-s 10 --step-s 1", 2, "day outside its month"},
+  };
+  for (const Case& c : cases) {
+    const CliRun r = run("--version > /dev/null; timeout 30 " + std::string(DISHMOTION_CLI) + " " + c.args);  // bounded
+    EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.out;
+    EXPECT_NE(r.out.find(c.says), std::string::npos) << c.args << "\n" << r.out;
+    EXPECT_EQ(r.out.find("dishmotion: error:"), r.out.rfind("dishmotion: error:")) << c.args;  // one message
+  }
+  // The report prints nothing before refusing a temperature (no half table).
+  EXPECT_EQ(run("drives report --ambient-c -300").out.find("ambient -300"), std::string::npos);
+  // A subnormal move is a move: finite times, no "inf" anywhere.
+  const CliRun tiny = run("simulate --axis AX --from-mm 0 --to-mm 1e-320 --out " + out);
+  EXPECT_EQ(tiny.code, 0) << tiny.out;
+  EXPECT_EQ(tiny.out.find("inf"), std::string::npos) << tiny.out;
+  EXPECT_EQ(tiny.out.find("nan"), std::string::npos) << tiny.out;
 }

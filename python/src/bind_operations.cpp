@@ -63,6 +63,8 @@ void bind_operations(py::module_& m) {
       .def_readonly("receiver", &BeamSwitchPlan::receiver)
       .def_readonly("move_time", &BeamSwitchPlan::move_time)
       .def_readonly("settle_time", &BeamSwitchPlan::settle_time)
+      .def_readonly("converged", &BeamSwitchPlan::converged,
+                    "False when the forward model found no pose for the receiver's readings (nothing else set)")
       .def_readonly("cycle_time", &BeamSwitchPlan::cycle_time)
       .def_readonly("on_source_fraction", &BeamSwitchPlan::on_source_fraction)
       .def_readonly("total_time", &BeamSwitchPlan::total_time)

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <string>
 
 #include "dishmotion/core/error.hpp"
@@ -24,5 +25,12 @@ void fail_within(std::string_view name, double value, const Range& range, double
 }
 
 }  // namespace detail
+
+std::size_t checked_count(std::string_view what, double count, std::size_t max, std::string_view how) {
+  const double whole = std::floor(count);
+  if (!(whole >= 1.0 && whole <= static_cast<double>(max)))  // also a NaN
+    throw InputError(fmt::format("{}: {:.6g} ({}) must lie in [1, {}]", what, count, how, max));
+  return static_cast<std::size_t>(whole);
+}
 
 }  // namespace dishmotion

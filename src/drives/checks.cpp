@@ -28,6 +28,7 @@ ActuatorReport verify(const Actuator& a, const MotionCycle& c, double ambient) {
 }
 
 ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const MotionCycle& c, double ambient) {
+  check_ambient(ambient);
   const MoveTiming mt = timing(c);
   ActuatorReport r;
   r.actuator = a.name;

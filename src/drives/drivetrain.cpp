@@ -45,6 +45,12 @@ double worst_load_force(const Load& l) {
   return worst;
 }
 
+void check_ambient(double ambient) {
+  constexpr double kLowest = units::celsius_to_kelvin(-100.0), kHighest = units::celsius_to_kelvin(150.0);
+  if (!(ambient >= kLowest && ambient <= kHighest))
+    throw InputError(fmt::format("ambient = {} °C: must lie in [-100, 150] °C", units::kelvin_to_celsius(ambient)));
+}
+
 double transmission(const Actuator& a) { return a.screw.lead / (2.0 * units::kPi * a.reducer.ratio); }
 
 double reflected_inertia(const Actuator& a) {

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/core/range.hpp"
 #include "dishmotion/drives/thermal.hpp"
 
 namespace dishmotion::drives {
@@ -42,7 +43,9 @@ Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, d
   const int legs = c.duty == DutyType::kS5 ? 2 : 1;
   const double leg_time = mt.move_time + c.dwell;
   double mean_sq = 0.0;
-  const int n = static_cast<int>(std::ceil(legs * leg_time / step));
+  const auto n = static_cast<int>(
+      checked_count("cycle profile samples", std::ceil(legs * leg_time / step) + 1, 10'000'000,
+                    "the cycle time over the step, plus one") - 1);
   for (int s = 0; s <= n; ++s) {
     const double t = std::min(s * step, legs * leg_time);
     const int leg = std::min(legs - 1, static_cast<int>(t / leg_time));
@@ -69,7 +72,10 @@ Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, d
       m.rated_temperature_rise * (mean_sq / cycle_time) / (m.continuous_torque * m.continuous_torque);
   // S5 repeats the cycle; S2 makes one move and then rests.
   double rise = 0.0;
-  for (double t = 0.0; t <= thermal_duration + 1e-9; t += cycle_time) {
+  const std::size_t cycles = checked_count("thermal samples", std::floor(thermal_duration / cycle_time + 1e-9) + 1,
+                                           1'000'000, "the thermal duration over the cycle time, plus one");
+  for (std::size_t i = 0; i < cycles; ++i) {
+    const double t = static_cast<double>(i) * cycle_time;
     p.thermal.push_back({t, ambient + rise});
     const double target = (c.duty == DutyType::kS2 && t > 0) ? 0.0 : steady;
     rise = target + (rise - target) * std::exp(-cycle_time / m.thermal_time_constant);

@@ -18,7 +18,8 @@ Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, dou
   if (!(step > 0) || !std::isfinite(step) || !(hold >= 0) || !std::isfinite(hold))
     throw InputError(fmt::format("simulation: step {} s must be > 0 and hold {} s >= 0", step, hold));
   require_finite("start", start);
-  require_finite("elevation", elevation);
+  require_within("elevation", elevation, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
+  check_ambient(ambient);
   const Motor& m = a.motor;
   const double k = transmission(a), j = m.rotor_inertia + reflected_inertia(a);
   const double eta_f = a.screw.efficiency * a.reducer.efficiency;
@@ -31,7 +32,8 @@ Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, dou
   Simulation out;
   out.current_limit = std::min(a.drive.peak_current, m.peak_current);
   const double end = profile.duration() + hold;
-  const auto n = static_cast<std::size_t>(std::ceil(end / step));
+  const std::size_t n =
+      checked_count("simulation samples", std::ceil(end / step) + 1, 10'000'000, "the duration over the step, plus one") - 1;
   out.samples.reserve(n + 1);
   double rise = temp0 - ambient, sum_sq = 0.0;
   for (std::size_t s = 0; s <= n; ++s) {
@@ -78,6 +80,7 @@ PreLimitStop prelimit_stop(const Actuator& a, double speed, double ambient, doub
   validate(a);
   if (!(speed > 0) || !std::isfinite(speed) || !(step > 0))
     throw InputError(fmt::format("pre-limit stop: speed {} m/s and step {} s must be > 0", speed, step));
+  check_ambient(ambient);
   const Motor& m = a.motor;
   const double k = transmission(a), j = m.rotor_inertia + reflected_inertia(a);
   const ViscousFriction fr = at_temperature(a.friction, a.friction_model, ambient);

@@ -53,7 +53,8 @@ ScalarProfile::ScalarProfile(double distance, const Limits& l) : distance_(dista
       double v = V;
       if (distance < v * accel_time(v)) {
         v = 0.5 * A * (-A / J + std::sqrt(A * A / (J * J) + 4.0 * distance / A));  // v²/A + v·A/J = D
-        if (v < A * A / J) v = std::cbrt(distance * distance * J / 4.0);           // 2·v·√(v/J) = D
+        // 2·v·√(v/J) = D, written so that D² does not underflow for the tiniest (subnormal) distances.
+        if (v < A * A / J) v = std::pow(distance, 2.0 / 3.0) * std::cbrt(J / 4.0);
       }
       const double ap = v >= A * A / J ? A : std::sqrt(v * J);
       const double tj = ap / J, ta = v >= A * A / J ? v / A - A / J : 0.0;

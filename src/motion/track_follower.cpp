@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/core/range.hpp"
 
 namespace dishmotion::motion {
 
@@ -135,7 +136,9 @@ FollowResult follow(int axes, const std::vector<double>& times, const std::vecto
   TrackFollower f(axes, limits, strokes, targets.data(), times[0], period, tolerance);
   FollowResult out;
   const double end = times.back() + settle;
-  const auto steps = static_cast<std::size_t>(std::ceil((end - times[0]) / period));
+  const std::size_t steps =
+      checked_count("follower periods", std::ceil((end - times[0]) / period) + 1, 1'000'000,
+                    "the track's duration over the control period, plus one") - 1;
   out.samples.reserve(steps + 1);
   std::size_t next = 1;
   auto record = [&] {

@@ -173,21 +173,73 @@ AxisPositions default_focus_change_start(const Positioner& p, Focus to, double e
   return p.positions_for(p.receiver(default_receiver(other)), el);
 }
 
-BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el,
-                                double throw_angle, double dwell, int cycles, char about, double ambient) {
+namespace {
+
+// Beam switching, step 1: the arguments (spec operations.md, beam switching).
+void check_beam_switch_arguments(double throw_angle, double dwell, int cycles, char about, double ambient) {
   require_finite("throw", throw_angle);
   if (!(throw_angle > 0))
     throw InputError(fmt::format("throw = {}°: must be > 0", units::rad_to_deg(throw_angle)));
-  if (!(dwell >= 0) || !std::isfinite(dwell))
-    throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
+  if (!(dwell >= 0) || !std::isfinite(dwell)) throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
   if (cycles < 1) throw InputError(fmt::format("cycles = {}: must be >= 1", cycles));
-  if (about != 'x' && about != 'y')
-    throw InputError(fmt::format("rotation about '{}': must be x or y", about));
+  if (about != 'x' && about != 'y') throw InputError(fmt::format("rotation about '{}': must be x or y", about));
+  drives::check_ambient(ambient);
+}
+
+// Step 3: the Z motors' S5 cycle for this switch: each Z axis moves |Δ| with the synchronised profile's speed
+// and acceleration, then rests for settle + dwell.
+struct ZMotorCycle {
+  const drives::Actuator* actuator;
+  drives::MotionCycle cycle;
+};
+std::vector<ZMotorCycle> z_motor_cycles(const Positioner& p, const BeamSwitchPlan& b,
+                                        const motion::ScalarProfile& normalized) {
+  std::vector<ZMotorCycle> z;
+  for (int k = 0; k < p.subreflector().axis_count(); ++k) {
+    const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
+    const Axis& ax = p.axes()[I];
+    if (ax.name.rfind("AZ", 0) != 0) continue;
+    const double d = std::abs(b.minus[I] - b.plus[I]);
+    if (d == 0) continue;
+    z.push_back({&p.drive_of(ax).actuator,
+                 drives::MotionCycle{drives::DutyType::kS5, d, d * normalized.peak_velocity(),
+                                     d * normalized.peak_acceleration(), b.settle_time + b.dwell}});
+  }
+  return z;
+}
+
+// Step 4: when a Z motor fails, the shortest rest at each end at which every one passes. Resting longer only
+// helps the rms torque and the temperature; none when even 10⁶ s is not enough (a check resting does not help,
+// such as the peak torque). Bisection to 0.1 ms.
+std::optional<double> shortest_sustainable_rest(const std::vector<ZMotorCycle>& z, double from, double ambient) {
+  auto all_pass = [&](double rest) {
+    for (const ZMotorCycle& za : z) {
+      drives::MotionCycle c = za.cycle;
+      c.dwell = rest;
+      if (!drives::verify(*za.actuator, c, ambient).pass) return false;
+    }
+    return true;
+  };
+  double hi = std::max(1.0, 2 * from);
+  constexpr double kCap = 1e6;  // [s]: beyond this the cycle is no longer S5
+  while (!all_pass(hi) && hi < kCap) hi *= 2;
+  if (!all_pass(hi)) return std::nullopt;
+  double lo = from;
+  for (int it = 0; it < 60 && hi - lo > 1e-4; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (all_pass(mid) ? hi : lo) = mid;
+  }
+  return hi;
+}
+
+}  // namespace
+
+BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver, double el,
+                                double throw_angle, double dwell, int cycles, char about, double ambient) {
+  check_beam_switch_arguments(throw_angle, dwell, cycles, about, ambient);
   const subreflector::ReceiverTrack& r = p.receiver(receiver);
   if (r.focus != "secondary")
-    throw InputError(
-        fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
-  const subreflector::Subreflector& s = p.subreflector();
+    throw InputError(fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
   BeamSwitchPlan b;
   b.receiver = r.code;
   b.elevation = el;
@@ -195,8 +247,11 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   b.about = about;
   b.dwell = dwell;
   b.cycles = cycles;
-  const subreflector::ActuatorVector a0 = subreflector::readings_at(s, r, el);
-  const subreflector::ForwardSolution f0 = s.forward(a0);
+
+  // Step 2, kinematics: the pose at the receiver's readings, rotated by ±throw about the focus (spec
+  // subreflector.md §5), back to every axis; both ends checked against the strokes.
+  const subreflector::Subreflector& s = p.subreflector();
+  const subreflector::ForwardSolution f0 = s.forward(subreflector::readings_at(s, r, el));
   if (!f0.converged) {
     b.converged = false;
     return b;
@@ -209,12 +264,10 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   std::array<double, motion::kMaxAxes> from{}, to{};
   std::array<motion::Limits, motion::kMaxAxes> lim{};
   for (int k = 0; k < n; ++k) {
-    const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
-    b.plus[I] = qp[k];
-    b.minus[I] = qm[k];
-    from[static_cast<std::size_t>(k)] = qp[k];
-    to[static_cast<std::size_t>(k)] = qm[k];
-    lim[static_cast<std::size_t>(k)] = trapezoid(p.axes()[I].limits);
+    const auto I = static_cast<std::size_t>(p.subreflector_axis(k)), K = static_cast<std::size_t>(k);
+    b.plus[I] = from[K] = qp[k];
+    b.minus[I] = to[K] = qm[k];
+    lim[K] = trapezoid(p.axes()[I].limits);
   }
   p.check(b.plus);
   p.check(b.minus);
@@ -225,51 +278,18 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   b.on_source_fraction = 2.0 * dwell / b.cycle_time;
   b.total_time = cycles * b.cycle_time;
 
-  // The S5 checks of the Z motors for this cycle: each Z axis moves |Δ| with the synchronised profile's speed
-  // and acceleration, then rests for settle + dwell.
-  const motion::ScalarProfile& sp = move.normalized();
-  struct ZAxis {
-    const drives::Actuator* actuator;
-    drives::MotionCycle cycle;
-  };
-  std::vector<ZAxis> z;
-  for (int k = 0; k < n; ++k) {
-    const Axis& ax = p.axes()[static_cast<std::size_t>(p.subreflector_axis(k))];
-    if (ax.name.rfind("AZ", 0) != 0) continue;
-    const double d = std::abs(qm[k] - qp[k]);
-    if (d == 0) continue;
-    const double v = d * sp.peak_velocity(), acc = d * sp.peak_acceleration();
-    z.push_back({&p.drive_of(ax).actuator,
-                 drives::MotionCycle{drives::DutyType::kS5, d, v, acc, b.settle_time + dwell}});
-  }
-  // Every Z motor passes with `rest` at each end (stops at the first that does not).
-  auto all_pass = [&](double rest) {
-    for (const ZAxis& za : z) {
-      drives::MotionCycle c = za.cycle;
-      c.dwell = rest;
-      if (!drives::verify(*za.actuator, c, ambient).pass) return false;
-    }
-    return true;
-  };
-  for (const ZAxis& za : z) {
+  // Step 3, the Z motors' checks; step 4, the fastest sustainable cycle when one fails.
+  const std::vector<ZMotorCycle> z = z_motor_cycles(p, b, move.normalized());
+  for (const ZMotorCycle& za : z) {
     b.z_checks.push_back(drives::verify(*za.actuator, za.cycle, ambient));
-    const drives::ActuatorReport& r2 = b.z_checks.back();
-    if (!r2.pass && b.limiting.empty()) b.limiting = fmt::format("{} {}", r2.actuator, r2.first_failure);
+    const drives::ActuatorReport& rep = b.z_checks.back();
+    if (!rep.pass && b.limiting.empty()) b.limiting = fmt::format("{} {}", rep.actuator, rep.first_failure);
   }
   b.sustainable = b.limiting.empty();
   if (!b.sustainable) {
-    // Resting longer only helps the rms torque and the temperature: find the shortest rest that passes.
-    double hi = std::max(1.0, 2 * (b.settle_time + dwell));
-    const double cap = 1e6;  // [s]: beyond this the cycle is no longer S5
-    while (!all_pass(hi) && hi < cap) hi *= 2;
-    if (all_pass(hi)) {
-      double lo = b.settle_time + dwell;
-      for (int it = 0; it < 60 && hi - lo > 1e-4; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        (all_pass(mid) ? hi : lo) = mid;
-      }
-      b.min_dwell = std::max(0.0, hi - b.settle_time);
-      b.fastest_cycle = 2.0 * (b.move_time + hi);
+    if (const auto rest = shortest_sustainable_rest(z, b.settle_time + dwell, ambient)) {
+      b.min_dwell = std::max(0.0, *rest - b.settle_time);
+      b.fastest_cycle = 2.0 * (b.move_time + *rest);
     }
   }
   return b;
@@ -312,7 +332,12 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
     }
     return q;
   };
-  const auto steps = static_cast<std::size_t>(std::ceil(t.duration / step - 1e-9));
+  require_within("el_from", el_from, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
+  require_within("el_to", el_to, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
+  // A million samples, a million program-track points (2.3 days at 0.2 s): the most a plan holds.
+  const std::size_t steps =
+      checked_count("track plan samples", std::ceil(t.duration / step - 1e-9) + 1, 1'000'000,
+                    "the duration over the step, plus one") - 1;
   for (std::size_t i = 0; i <= steps; ++i)
     t.samples.push_back(sample(std::min(static_cast<double>(i) * step, t.duration)));
   t.peak_speed.assign(static_cast<std::size_t>(n), 0.0);
@@ -339,7 +364,9 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
   // The controllers follow program-track points every track_interval.
   const double dt = p.description().track_interval;
   std::vector<double> times, targets;
-  const auto points = static_cast<std::size_t>(std::ceil(t.duration / dt - 1e-9));
+  const std::size_t points =
+      checked_count("program-track points", std::ceil(t.duration / dt - 1e-9) + 1, 1'000'000,
+                    "the duration over the track interval, plus one") - 1;
   for (std::size_t i = 0; i <= points; ++i) {
     const TrackPlanSample q = sample(std::min(static_cast<double>(i) * dt, t.duration));
     times.push_back(q.time);

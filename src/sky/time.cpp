@@ -25,8 +25,17 @@ UtcInstant parse_utc(std::string_view iso) {
         fmt::format("'{}': not an ISO 8601 UTC time (expected YYYY-MM-DDTHH:MM:SS[.sss][Z])", iso));
   UtcInstant t;
   const int st = eraDtf2d("UTC", y, mo, d, h, mi, sec, &t.jd1, &t.jd2);
-  if (st < 0)
-    throw InputError(fmt::format("'{}': not a valid UTC date and time (ERFA eraDtf2d status {})", iso, st));
+  // eraDtf2d: < 0 a field out of range; 2 or 3 a time after the end of its day (a second 60 or more that is
+  // not a leap second: "05:00:61" must not become 05:01:01); 1 only a dubious year (before UTC or far ahead).
+  if (st < 0 || st >= 2)
+    throw InputError(fmt::format("'{}': not a valid UTC date and time ({})", iso,
+                                 st == -1   ? "year before -4799"
+                                 : st == -2 ? "month outside 1-12"
+                                 : st == -3 ? "day outside its month"
+                                 : st == -4 ? "hour outside 0-23"
+                                 : st == -5 ? "minute outside 0-59"
+                                 : st == -6 ? "negative second"
+                                            : "second 60 or more on a day without a leap second"));
   return t;
 }
 

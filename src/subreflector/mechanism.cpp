@@ -10,6 +10,7 @@
 #include "../core/vector_trig.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/rotation.hpp"
+#include "dishmotion/core/units.hpp"
 
 namespace dishmotion::subreflector {
 namespace {
@@ -461,8 +462,16 @@ ForwardSolution ExactModel::solve_m(const ActuatorVector& target, const Pose& in
   return out;
 }
 
+void check(const SolverOptions& o) {
+  if (!(o.tolerance > 0 && o.tolerance <= 1e-3))
+    throw InputError(fmt::format("solver tolerance = {} mm: must lie in (0, 1] mm", units::m_to_mm(o.tolerance)));
+  if (o.max_iterations < 1 || o.max_iterations > 1000)
+    throw InputError(fmt::format("solver iterations = {}: must lie in [1, 1000]", o.max_iterations));
+}
+
 ForwardSolution ExactModel::solve(const ActuatorVector& target, const Pose& initial,
                                   const SolverOptions& options) const {
+  check(options);
   if (target.size() != n_)
     throw InputError(
         fmt::format("mechanism '{}' has {} actuators, {} strokes were given", d_.name, n_, target.size()));

@@ -3,6 +3,7 @@
 /// A closed interval of admissible values, and the check that names the value and the limit when it fails.
 
 #include <cmath>
+#include <cstddef>
 #include <string_view>
 
 #include "dishmotion/core/units.hpp"
@@ -48,5 +49,11 @@ inline void require_within(std::string_view name, double value, const Range& ran
   if (!range.contains(value)) [[unlikely]]
     detail::fail_within(name, value, range, display_scale, unit, what);
 }
+
+/// A count derived from input (a span over a step, a circle over an angle step), checked before anything is
+/// computed or allocated, so that no step hangs the caller or fills its memory: InputError "<what>: <count>
+/// (<how>) must lie in [1, <max>]" unless 1 ≤ count ≤ max (a NaN or infinite count included). Returns the
+/// count, rounded down when it is not whole.
+std::size_t checked_count(std::string_view what, double count, std::size_t max, std::string_view how);
 
 }  // namespace dishmotion

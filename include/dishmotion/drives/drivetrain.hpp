@@ -104,6 +104,9 @@ double braking_torque(const Actuator& a, const Motor& m);
 /// Throws InputError naming the field for a negative inertia, an efficiency outside (0, 1], a non-finite
 /// value, a self-locking flag that contradicts the reverse efficiency, or a missing (zero) constant.
 void validate(const Actuator& a);
+/// The ambient (and oil) temperature a drive can work in: InputError unless within [−100, 150] °C (a NaN, or
+/// a temperature below absolute zero, among them), naming the value in °C.
+void check_ambient(double ambient);
 void validate(const Motor& m);
 
 }  // namespace dishmotion::drives

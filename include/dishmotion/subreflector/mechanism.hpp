@@ -69,6 +69,9 @@ struct SolverOptions {
   double tolerance = 1e-13;
   int max_iterations = 30;
 };
+/// Throws InputError unless 0 < tolerance ≤ 1e-3 m (a looser "convergence" would be no answer) and
+/// 1 ≤ max_iterations ≤ 1000, naming the value and the range.
+void check(const SolverOptions& options);
 
 /// Outcome of the forward solve: the caller must look at `converged`.
 struct [[nodiscard]] ForwardSolution {
