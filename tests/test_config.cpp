@@ -2,10 +2,19 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <functional>
+#include <regex>
 #include <string>
+#include <vector>
 
+#include "dishmotion/config/drives_config.hpp"
+#include "dishmotion/config/positioner_config.hpp"
+#include "dishmotion/config/receivers_config.hpp"
 #include "dishmotion/config/subreflector_config.hpp"
+#include "dishmotion/config/xy_config.hpp"
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
 
@@ -146,4 +155,151 @@ TEST(Config, InclinationNeedsAPerpendicularDirection) {
   const std::string text =
       replaced(preset(), "inclined_towards = [0, 0, -1]", "inclined_towards = [0, 1, 0]");
   EXPECT_NE(std::string(error_of(text).what()).find("perpendicular"), std::string::npos);
+}
+
+// ---- Physical ranges: every number of every preset, set to 1e308 (and, where it must be positive, to -1), is a
+// ConfigError at exactly that number's line. The lines are found here from the presets' text, not from the
+// readers, so a key that a reader takes without a range check fails this test.
+
+namespace {
+
+struct PresetFile {
+  std::string name;
+  std::string text;
+  std::function<void(const std::string&)> parse;
+};
+
+std::vector<PresetFile> all_presets() {
+  return {
+      {"medicina-subreflector", preset(), [](const std::string& t) { (void)config::parse_subreflector(t, "f.toml"); }},
+      {"hexapod", std::string(presets::hexapod_example_toml()),
+       [](const std::string& t) { (void)config::parse_subreflector(t, "f.toml"); }},
+      {"rpa-xy-mount", std::string(presets::rpa_xy_mount_toml()),
+       [](const std::string& t) { (void)config::parse_xy_mount(t, "f.toml"); }},
+      {"sites", std::string(presets::sites_toml()), [](const std::string& t) { (void)config::parse_sites(t, "f.toml"); }},
+      {"medicina-drives", std::string(presets::medicina_drives_toml()),
+       [](const std::string& t) { (void)config::parse_drives(t, "f.toml"); }},
+      {"motor-catalog", std::string(presets::motor_catalog_toml()),
+       [](const std::string& t) { (void)config::parse_motor_catalog(t, "f.toml"); }},
+      {"medicina-positioner", std::string(presets::medicina_positioner_toml()),
+       [](const std::string& t) { (void)config::parse_positioner(t, "f.toml"); }},
+      {"medicina-receivers", std::string(presets::medicina_receivers_toml()),
+       [](const std::string& t) { (void)config::parse_receivers(t, "f.toml"); }},
+  };
+}
+
+// Each "key = <number>" line (a plain number, not an array or a string) of a TOML text: (line, key, value span).
+struct NumberAt {
+  int line;
+  std::string key;
+  std::size_t begin, end;  // of the number in the text
+};
+std::vector<NumberAt> numbers_of(const std::string& text) {
+  std::vector<NumberAt> out;
+  const std::regex re(R"(^([A-Za-z_][A-Za-z0-9_]*)[ \t]*=[ \t]*([-+]?[0-9][0-9_.eE+-]*)[ \t]*(#.*)?$)");
+  std::size_t pos = 0;
+  int line = 0;
+  while (pos < text.size()) {
+    const std::size_t eol = std::min(text.find('\n', pos), text.size());
+    ++line;
+    const std::string l = text.substr(pos, eol - pos);
+    std::smatch m;
+    if (std::regex_match(l, m, re))
+      out.push_back({line, m[1].str(), pos + static_cast<std::size_t>(m.position(2)),
+                     pos + static_cast<std::size_t>(m.position(2) + m.length(2))});
+    pos = eol + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(ConfigRanges, EveryNumberOfEveryPresetHasAPhysicalRange) {
+  int checked = 0;
+  for (const PresetFile& f : all_presets()) {
+    ASSERT_NO_THROW(f.parse(f.text)) << f.name;
+    for (const NumberAt& n : numbers_of(f.text)) {
+      for (const char* bad : {"1e308", "-1e308"}) {
+        std::string t = f.text;
+        t.replace(n.begin, n.end - n.begin, bad);
+        try {
+          f.parse(t);
+          ADD_FAILURE() << f.name << ":" << n.line << ": " << n.key << " = " << bad << " was accepted";
+        } catch (const ConfigError& e) {
+          EXPECT_EQ(e.source(), "f.toml");
+          EXPECT_EQ(e.line(), n.line) << f.name << " " << n.key << ": " << e.what();
+          EXPECT_NE(std::string(e.what()).find(n.key), std::string::npos) << e.what();
+        }
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 300) << checked;  // the presets hold some 200 numbers; a regex matching none would pass
+}
+
+TEST(ConfigRanges, ValuesNoMechanismCanHaveAreRefused) {
+  // The audit's cases, each at its line, in the units of the file.
+  struct Case {
+    std::string file, from, to, says;
+  };
+  const std::vector<Case> cases = {
+      {"medicina-subreflector", "focus_distance_mm = 310.7", "focus_distance_mm = -310.7", "(0, 100000] mm"},
+      {"medicina-subreflector", "vertex_circle_distance_mm = 10030.4", "vertex_circle_distance_mm = -10030.4",
+       "(0, 100000] mm"},
+      {"medicina-drives", "encoder_counts_per_rev = 4096", "encoder_counts_per_rev = 0", "[1, 1e+09] counts"},
+      {"medicina-subreflector", "radius_mm = 1194", "radius_mm = -1194", "(0, 100000] mm"},
+      {"medicina-subreflector", "inclination_deg = 8            #", "inclination_deg = 1e308 #", "[0, 90] deg"},
+  };
+  for (const Case& c : cases) {
+    for (const PresetFile& f : all_presets()) {
+      if (f.name != c.file) continue;
+      const std::string t = replaced(f.text, c.from, c.to);
+      try {
+        f.parse(t);
+        ADD_FAILURE() << c.to << " accepted";
+      } catch (const ConfigError& e) {
+        EXPECT_EQ(e.line(), line_of(f.text, c.from)) << e.what();
+        EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+      }
+    }
+  }
+}
+
+TEST(ConfigRanges, ModelErrorsFoundAfterParsingNameTheFileAndThePartsLine) {
+  // A leg whose pivot is its joint (the mechanism finds it, not the reader): at the leg's [[mechanism.leg]].
+  const std::string hex(presets::hexapod_example_toml());
+  const auto legs = hex.find("[[mechanism.leg]]");
+  ASSERT_NE(legs, std::string::npos);
+  // The first leg's block: give its pivot the joint's coordinates.
+  const auto joint = hex.find("joint_", legs), pivot = hex.find("pivot_", legs);
+  ASSERT_TRUE(joint != std::string::npos && pivot != std::string::npos);
+  const std::string joint_line = hex.substr(joint, hex.find('\n', joint) - joint);
+  std::string t = hex;
+  const auto pivot_end = t.find('\n', pivot);
+  t.replace(pivot, pivot_end - pivot, "pivot_" + joint_line.substr(std::string("joint_").size()));
+  try {
+    (void)config::parse_subreflector(t, "hex.toml");
+    FAIL() << "a leg of zero length was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.source(), "hex.toml");
+    EXPECT_EQ(e.line(), line_of(hex, "[[mechanism.leg]]")) << e.what();
+    EXPECT_NE(std::string(e.what()).find("pivot and joint coincide"), std::string::npos) << e.what();
+  }
+  // A park position outside its stroke (the positioner finds it): at [focus_change] of the positioner file.
+  const std::string pos(presets::medicina_positioner_toml());
+  const std::regex park(R"(receiver_park_mm = \{ *YP = [-0-9.]+)");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(pos, m, park));
+  const std::string bad = std::regex_replace(pos, park, "receiver_park_mm = { YP = 9000", std::regex_constants::format_first_only);
+  presets::PositionerFiles files;
+  files.positioner = testing::TempDir() + "/park.toml";
+  std::ofstream(files.positioner) << bad;
+  try {
+    (void)presets::positioner(files);
+    FAIL() << "a park position outside its stroke was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.source(), files.positioner);
+    EXPECT_EQ(e.line(), line_of(pos, "[focus_change]")) << e.what();
+    EXPECT_NE(std::string(e.what()).find("YP = 9000 mm is outside its stroke"), std::string::npos) << e.what();
+  }
 }

@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+// GCC 12 reports a false -Wrestrict inside std::string for the table of CSV texts below (GCC bug 105329).
+#pragma GCC diagnostic ignored "-Wrestrict"
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -183,6 +186,34 @@ TEST(Drives, FrictionCsv) {
     FAIL();
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.line(), 2);
+  }
+}
+
+TEST(Drives, FrictionCsvRefusesRowsThatAreNotMeasurements) {
+  // The audit: nan/inf rows were dropped silently (taken as headers), and a current of 1e308 gave R² = -nan
+  // with exit 0. Each is refused at its line.
+  struct Case {
+    std::string text, says;
+    int line;
+  };
+  const std::vector<Case> cases = {
+      {"speed_rpm,current_a\n1000,1.2\nnan,1.3\n", "must be finite", 3},
+      {"nan,1.3\n1000,1.2\n", "must be finite", 1},
+      {"inf 1\n", "must be finite", 1},
+      {"1000,1.2\n2000,1e308\n", "outside the physical range", 2},
+      {"1000,1.2\n-1e9,1\n", "outside the physical range", 2},
+      {"speed_rpm,current_a\nrpm,amps\n", "must be numbers", 2},
+      {"speed_rpm,current_a\n", "no samples", 1},
+      {"1000,\xE9\n", "not UTF-8 text", 1},
+  };
+  for (const Case& c : cases) {
+    try {
+      (void)parse_friction_csv(c.text, "f.csv");
+      ADD_FAILURE() << "accepted: " << c.text;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.line(), c.line) << e.what();
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+    }
   }
 }
 

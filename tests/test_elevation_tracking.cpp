@@ -381,3 +381,39 @@ TEST(ElevationTracking, TheMeasuredFeedsAreNotARotationAboutTheFocus) {
   EXPECT_GT(std::abs(ex.joint.distance - D), 0.05 * D);
   EXPECT_GT(std::abs(ex.joint.distance - D), 20 * ex.joint.residual);
 }
+
+TEST(LaserTracker, RefusesWhatNoMeasurementGives) {
+  // The audit's cases, each at its line: numbers that are not finite, axes that are not the file's five,
+  // a feed missing an axis, two terms of one degree (once summed silently), bytes that are not UTF-8.
+  const std::string full = "Y = 1\nZ1 = 1\nZ2 = 2\nZ3 = 3\n";
+  struct Case {
+    std::string text, says;
+    int line;
+  };
+  const std::vector<Case> cases = {
+      {"P0\nX = nan\n" + full, "coefficient 'nan' is not a finite number", 2},
+      {"P0\nX = 1,0 + inf*El°\n" + full, "coefficient 'inf'", 2},
+      {"P0\nX = 1e400\n" + full, "cannot read a coefficient at '1e400'", 2},
+      {"P0\nX = 1e7\n" + full, "within ±1e+06", 2},
+      {"P0\nQ = 1\n" + full, "'Q' is not an axis", 2},
+      {"P0\nZ4 = 1\n" + full, "'Z4' is not an axis", 2},
+      {"P0\nz1 = 1\n", "'z1' is not an axis", 2},
+      {"P0\n= 1\n", "'' is not an axis", 2},
+      {"P0\nX = 1\nY = 1\nZ1 = 1\nZ2 = 1\n", "feed position P0 has no polynomial for Z3", 1},
+      {"P0\n" + full + "X = 1\nP1\nX = 1\n", "feed position P1 has no polynomial for Y", 7},
+      {"P0\nX = 1,0*El° + 2,0*El°\n" + full, "two terms of degree 1", 2},
+      {"P0\nX = 1 + 2\n" + full, "two terms of degree 0", 2},
+      {"P0\nX = 1\n" + full + "\xFF\n", "not UTF-8 text (byte 0xFF at column 1)", 7},
+      {"P0\nX = 1,0*El\xC2\n", "not UTF-8 text", 2},
+  };
+  for (const Case& c : cases) {
+    try {
+      (void)parse_laser_tracker(c.text, "lt.txt");
+      ADD_FAILURE() << "accepted: " << c.text;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.line(), c.line) << e.what();
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind("lt.txt:" + std::to_string(c.line) + ": ", 0), 0u) << e.what();
+    }
+  }
+}

@@ -174,4 +174,26 @@ TEST(TrackFile, EachBadRowIsRejectedWithItsLine) {
     }
   }
   EXPECT_THROW((void)xy::parse_azel_track("# nothing\n", "f.txt"), ConfigError);
+  // The audit: a row with az 1e308 once passed and corrupted its neighbours' speeds; a "nan" row was taken as
+  // a header. Each is refused at its line.
+  const std::string head = "time az_deg el_deg\n2026-12-13T20:00:00 10 45\n";
+  for (const auto& [row, says] : {std::pair{"2026-12-13T20:00:01 1e308 45", "azimuth 1e+308 deg is outside [-360, 720] deg"},
+                                  std::pair{"2026-12-13T20:00:01 nan 45", "must be finite"},
+                                  std::pair{"2026-12-13T20:00:01 10 inf", "must be finite"},
+                                  std::pair{"2026-12-13T20:00:61 10 45", "second 60 or more"},
+                                  std::pair{"2026-12-13T20:00:01 10 \xC3\x28", "not UTF-8 text"}}) {
+    try {
+      (void)xy::parse_azel_track(head + row + "\n", "f.txt");
+      ADD_FAILURE() << row;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.line(), 3) << e.what();
+      EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    }
+  }
+  try {  // a first row of "nan" is data, not a header
+    (void)xy::parse_azel_track("nan 10 45\n", "f.txt");
+    ADD_FAILURE();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.line(), 1) << e.what();
+  }
 }

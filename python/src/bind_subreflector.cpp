@@ -349,6 +349,8 @@ void bind_subreflector(py::module_& m) {
   m.def("parse_laser_tracker", &parse_laser_tracker, py::arg("text"), py::arg("source") = "<string>",
         "Laser-tracker polynomial files (decimal commas, El°^n).");
   m.def("format_laser_tracker", &format_laser_tracker, py::arg("tracks"));
+  m.def("load_laser_tracker", &load_laser_tracker_file, py::arg("path"),
+        "Reads a laser-tracker file (ConfigError with the file and line for anything it cannot read).");
   m.def(
       "readings_at",
       [](const Subreflector& s, const ReceiverTrack& t, const Array& el) {

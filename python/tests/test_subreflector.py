@@ -114,3 +114,22 @@ def test_elevation_tracking(medicina):
     with pytest.raises(dm.ConfigError) as err:
         dm.parse_laser_tracker("P0\nZ1 = 1,0*Eq\n", "axis.txt")
     assert err.value.line == 2
+
+
+def test_files_that_are_not_utf8_are_config_errors_with_their_line(tmp_path):
+    # The audit: such a file raised UnicodeDecodeError (the message quoted the bad bytes); it must be the
+    # library's ConfigError, at the line of the first bad byte, for every reader.
+    tracker = tmp_path / "tracker.txt"
+    tracker.write_bytes(b"P0\nX = 1\nY = 1,0\xff\n")
+    with pytest.raises(dm.ConfigError) as err:
+        dm.load_laser_tracker(str(tracker))
+    assert err.value.line == 3 and err.value.source == str(tracker)
+    assert "not UTF-8 text (byte 0xFF at column 8)" in str(err.value)
+    drives = tmp_path / "drives.toml"
+    drives.write_bytes(b'name = "d"\n# caf\xe9\n')
+    with pytest.raises(dm.ConfigError) as err:
+        dm.drives.load_drives(str(drives))
+    assert err.value.line == 2 and "not UTF-8" in str(err.value)
+    with pytest.raises(dm.ConfigError) as err:
+        dm.load_laser_tracker(str(tmp_path / "missing.txt"))
+    assert "cannot open" in str(err.value)

@@ -168,6 +168,10 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
   return out;
 }
 
+std::vector<ReceiverTrack> load_laser_tracker_file(const std::string& path) {
+  return parse_laser_tracker(dishmotion::detail::read_text_file(path, "laser-tracker file"), path);
+}
+
 std::string format_laser_tracker(const std::vector<ReceiverTrack>& tracks) {
   std::string out;
   for (const ReceiverTrack& t : tracks) {

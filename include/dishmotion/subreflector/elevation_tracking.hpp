@@ -47,6 +47,8 @@ struct ReceiverTrack {
 /// the degree sign). Actuator names are mapped Z1 → AZ1, Z2 → AZ2, Z3 → AZ3, X → AX, Y → AY. Any line it
 /// cannot read is a ConfigError "<source>:<line>: …".
 std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::string_view source);
+/// The same from a file (ConfigError "<path>:0: cannot open …" when it cannot be read).
+std::vector<ReceiverTrack> load_laser_tracker_file(const std::string& path);
 
 /// The inverse of parse_laser_tracker: the Cassegrain tracks in the laser-tracker format (decimal commas,
 /// `El°^n`, highest power first, names AZ1 → Z1, AX → X), as other controllers read them. Coefficients are
