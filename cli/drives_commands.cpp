@@ -248,7 +248,7 @@ int run_plot(const std::string& config, const std::string& actuator, const std::
   const drives::DriveSet set = presets::drives_or_preset(config);
   const drives::DriveActuator& da = set.find(actuator);
   const double t = ambients(ambient).front();
-  const drives::Profile p =
+  const drives::CycleProfile p =
       drives::cycle_profile(da.actuator, da.cycle, t, 0.005, 4 * da.actuator.motor.thermal_time_constant);
   namespace fs = std::filesystem;
   fs::create_directories(dir);

@@ -295,7 +295,7 @@ TEST(Drives, MedicinaPresetPassesOnAMildDayAndNotOnAWinterOne) {
 
 TEST(Drives, ProfileAgreesWithTheChecks) {
   const Actuator a = hand_actuator();
-  const Profile p = cycle_profile(a, hand_cycle(), 293.15, 0.001, 3600);
+  const CycleProfile p = cycle_profile(a, hand_cycle(), 293.15, 0.001, 3600);
   double peak = 0;
   for (const auto& s : p.cycle) peak = std::max(peak, std::abs(s.torque));
   EXPECT_NEAR(peak, check(verify(a, hand_cycle(), 293.15), "peak_torque").value, 1e-3);

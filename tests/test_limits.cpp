@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <random>
+#include <tuple>
 #include <limits>
 
 #include "dishmotion/core/units.hpp"
@@ -100,24 +104,112 @@ TEST(Limits, CoordinatesTheMechanismDoesNotHaveAreRefused) {
   EXPECT_THROW((void)medicina().forward(ActuatorVector::Zero(6)), InputError);
 }
 
-TEST(Limits, CheckedRoundTripWithinTheLimits) {
-  // Poses whose strokes are within the limits go both ways through the checked interface.
-  std::mt19937_64 rng(99);
-  int inside = 0;
-  for (int k = 0; k < 20000; ++k) {
-    const Pose p = test::random_pose(medicina(), rng);
+namespace {
+
+// A random value of `r`, exactly on one of its ends a third of the time each (the boundaries are where a
+// round trip once failed: 47.6 % of poses with a coordinate on a limit, exact model).
+double on_or_within(const Range& r, std::mt19937_64& rng) {
+  switch (std::uniform_int_distribution<int>(0, 2)(rng)) {
+    case 0:
+      return r.lower;
+    case 1:
+      return r.upper;
+    default:
+      return std::uniform_real_distribution<double>(r.lower, r.upper)(rng);
+  }
+}
+
+// Poses with coordinates on their limits, through the checked inverse and back: every pose that was accepted
+// must read back, to the solver's accuracy (positions 1e-12 m, angles 1e-12 rad). Returns how many were.
+int round_trips_on_the_limits(const Subreflector& s, Model model, std::uint64_t seed, int cases) {
+  std::mt19937_64 rng(seed);
+  int accepted = 0;
+  for (int k = 0; k < cases; ++k) {
+    Pose p;
+    for (Dof d : s.dofs()) p[d] = on_or_within(s.description().pose_limits[static_cast<int>(d)], rng);
     ActuatorVector a;
     try {
-      a = medicina().inverse(p);
+      a = s.inverse(p, model);
     } catch (const LimitError&) {
+      continue;  // a pose whose readings are outside the strokes: refused, fine
+    }
+    ++accepted;
+    ForwardSolution sol;
+    try {
+      sol = s.forward(a, model);
+    } catch (const LimitError& e) {
+      ADD_FAILURE() << "accepted pose did not read back: " << e.what();
       continue;
     }
-    ++inside;
-    const ForwardSolution sol = medicina().forward(a);
-    ASSERT_TRUE(sol.converged);
-    EXPECT_LT((sol.pose.position() - p.position()).cwiseAbs().maxCoeff(), 1e-12);
+    EXPECT_TRUE(sol.converged);
+    for (Dof d : s.dofs()) EXPECT_NEAR(sol.pose[d], p[d], 1e-12) << dof_name(d);
+    // And the readings of the pose read back are the readings (a second round).
+    EXPECT_NO_THROW((void)s.inverse(sol.pose, model));
   }
-  EXPECT_GT(inside, 1000);
+  return accepted;
+}
+
+}  // namespace
+
+TEST(Limits, PosesOnTheLimitsReadBack) {
+  const int cases = std::max(2000, test::kRandomCases / 10);
+  EXPECT_GT(round_trips_on_the_limits(medicina(), Model::kExact, 99, cases), cases / 20);
+  EXPECT_GT(round_trips_on_the_limits(medicina(), Model::kLinear, 98, cases), cases / 20);
+  EXPECT_GT(round_trips_on_the_limits(presets::hexapod_example(), Model::kExact, 97, cases), cases / 50);
+}
+
+TEST(Limits, ReadingsOnTheStrokeLimitsReadBack) {
+  // The other way: readings on their stroke limits, forward and back through the checked inverse.
+  static const Subreflector hexapod = presets::hexapod_example();
+  // Few random readings on their limits make a pose within the virtual axes (1 % for Medicina, 0.02 % for the
+  // hexapod): enough cases that some hundreds, and some tens, are.
+  for (const auto& [s, cases, least] : {std::tuple{&medicina(), 40000, 200}, std::tuple{&hexapod, 200000, 10}}) {
+    std::mt19937_64 rng(7);
+    int accepted = 0;
+    for (int k = 0; k < cases; ++k) {
+      ActuatorVector a(s->axis_count());
+      for (int i = 0; i < a.size(); ++i) a[i] = on_or_within(s->description().actuators[static_cast<std::size_t>(i)].stroke, rng);
+      ForwardSolution sol;
+      try {
+        sol = s->forward(a);
+      } catch (const LimitError&) {
+        continue;  // a pose outside the virtual axes
+      }
+      if (!sol.converged) continue;
+      ++accepted;
+      ActuatorVector back;
+      ASSERT_NO_THROW(back = s->inverse(sol.pose)) << "accepted readings did not read back";
+      EXPECT_LT((back - a).cwiseAbs().maxCoeff(), 1e-11);
+    }
+    EXPECT_GT(accepted, least);
+  }
+}
+
+TEST(Limits, TheAllowanceIsOneNanometreAndOneNanoradian) {
+  // On the limit plus the allowance: accepted; beyond it by as much again: refused, naming the limit itself.
+  const Subreflector& s = medicina();
+  const Range y = s.description().pose_limits[static_cast<int>(Dof::kY)];
+  Pose p;
+  p.y = y.upper + 0.999 * kLengthAllowance;
+  EXPECT_NO_THROW(s.check_pose(p));
+  p.y = y.upper + 2 * kLengthAllowance;
+  try {
+    s.check_pose(p);
+    FAIL();
+  } catch (const LimitError& e) {
+    EXPECT_EQ(e.upper(), y.upper);
+  }
+  const Range tx = s.description().pose_limits[static_cast<int>(Dof::kThetaX)];
+  Pose q;
+  q.theta_x = tx.lower - 0.999 * kAngleAllowance;
+  EXPECT_NO_THROW(s.check_pose(q));
+  q.theta_x = tx.lower - 2 * kAngleAllowance;
+  EXPECT_THROW(s.check_pose(q), LimitError);
+  ActuatorVector a = ActuatorVector::Zero(s.axis_count());
+  a[0] = s.description().actuators[0].stroke.upper + 2 * kLengthAllowance;
+  EXPECT_THROW(s.check_readings(a), LimitError);
+  a[0] = s.description().actuators[0].stroke.upper + 0.5 * kLengthAllowance;
+  EXPECT_NO_THROW(s.check_readings(a));
 }
 
 TEST(Limits, HomeReadingsOffsetTheStrokes) {

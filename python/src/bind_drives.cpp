@@ -172,7 +172,7 @@ void bind_drives(py::module_& m) {
   d.def(
       "cycle_profile",
       [](const Actuator& a, const MotionCycle& c, double ambient, double step, double duration) {
-        const Profile p = cycle_profile(a, c, ambient, step, duration);
+        const CycleProfile p = cycle_profile(a, c, ambient, step, duration);
         std::vector<SimulationSample> s;
         for (const auto& q : p.cycle)
           s.push_back({q.time, q.position, 0.0, 0.0, q.motor_speed, q.torque, q.current, ambient});

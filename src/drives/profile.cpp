@@ -10,7 +10,7 @@
 
 namespace dishmotion::drives {
 
-Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
+CycleProfile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
                       double thermal_duration) {
   validate(a);
   const MoveTiming mt = timing(c);
@@ -24,21 +24,12 @@ Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, d
   const ViscousFriction fr = at_temperature(a.friction, a.friction_model, ambient);
   const double t_res = rep.load_torque_resisting, t_asst = rep.load_torque_assisting;
   const double hold = a.reducer.self_locking ? 0.0 : std::max(0.0, -t_asst);
-  Profile p;
-  // Kinematics of one move from rest, as a function of time since its start.
+  CycleProfile p;
+  // Kinematics of one move from rest, as a function of time since its start: the motion layer's trapezoid.
+  const motion::ScalarProfile prof = trapezoid(c);
   auto move = [&](double t, double& x, double& v, double& acc) {
-    const double ta = mt.accel_time, tr = mt.run_time, vp = mt.peak_speed;
-    if (t < ta) {
-      acc = c.acceleration, v = c.acceleration * t, x = 0.5 * c.acceleration * t * t;
-    } else if (t < ta + tr) {
-      acc = 0, v = vp, x = 0.5 * vp * ta + vp * (t - ta);
-    } else if (t < 2 * ta + tr) {
-      const double u = t - ta - tr;
-      acc = -c.acceleration, v = vp - c.acceleration * u,
-      x = 0.5 * vp * ta + vp * tr + vp * u - 0.5 * c.acceleration * u * u;
-    } else {
-      acc = 0, v = 0, x = c.stroke;
-    }
+    const motion::State st = prof.at(t);
+    x = st.position, v = st.velocity, acc = st.acceleration;
   };
   const int legs = c.duty == DutyType::kS5 ? 2 : 1;
   const double leg_time = mt.move_time + c.dwell;
@@ -52,7 +43,7 @@ Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, d
     const double sign = leg == 0 ? 1.0 : -1.0;
     double x, v, acc;
     move(t - leg * leg_time, x, v, acc);
-    ProfileSample q;
+    CycleSample q;
     q.time = t;
     q.position = leg == 0 ? x : c.stroke - x;
     q.motor_speed = sign * v / k;

@@ -79,7 +79,7 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
     if (!(len > 1e-6)) invalid(d_, "leg:" + l.name, fmt::format("leg '{}': pivot and joint coincide", l.name));
     home_length_.push_back(len);
   }
-  if (n_ > kMaxAxes) invalid(d_, "", fmt::format("{} axes: at most {}", n_, kMaxAxes));
+  if (n_ > kMaxActuators) invalid(d_, "", fmt::format("{} axes: at most {}", n_, kMaxActuators));
   const Jacobian j0 = jacobian(Pose{});
   const Eigen::MatrixXd j0d = j0;
   const Eigen::JacobiSVD<Eigen::MatrixXd> svd(j0d);

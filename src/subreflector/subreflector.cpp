@@ -50,6 +50,14 @@ Subreflector::Subreflector(SubreflectorDescription description)
   if (!(d_.vertex_circle_distance > 0 && d_.vertex_circle_distance < 1e5))
     invalid(d_, "pivots", fmt::format("vertex-circle distance {} mm must lie in (0, 1e8) mm",
                                       units::m_to_mm(d_.vertex_circle_distance)));
+  for (int i = 0; i < 6; ++i) {
+    const double e = i < 3 ? kLengthAllowance : kAngleAllowance;
+    const Range& r = d_.pose_limits[static_cast<std::size_t>(i)];
+    pose_checked_[static_cast<std::size_t>(i)] = Range{r.lower - e, r.upper + e};
+  }
+  for (std::size_t i = 0; i < d_.actuators.size() && i < stroke_checked_.size(); ++i)
+    stroke_checked_[i] =
+        Range{d_.actuators[i].stroke.lower - kLengthAllowance, d_.actuators[i].stroke.upper + kLengthAllowance};
   if (d_.linear) {
     if (!(d_.linear->triangle_height > 0) || !(std::abs(d_.linear->y_inclination) < units::kPi / 2))
       invalid(d_, "linear_model",
@@ -80,7 +88,7 @@ void Subreflector::check_pose(const Pose& pose) const {
   for (int i = 0; i < 6; ++i) ok &= std::isfinite(v[i]);
   for (int i = 0; i < 3; ++i) ok &= free_rot[static_cast<std::size_t>(i)] || v[3 + i] == 0.0;
   for (Dof dof : exact_.dofs())
-    ok &= d_.pose_limits[static_cast<int>(dof)].contains(v[static_cast<int>(dof)]);
+    ok &= pose_checked_[static_cast<std::size_t>(dof)].contains(v[static_cast<int>(dof)]);
   if (ok) [[likely]]
     return;
   for (int i = 0; i < 6; ++i) require_finite(dof_name(static_cast<Dof>(i)), pose[static_cast<Dof>(i)]);
@@ -91,7 +99,8 @@ void Subreflector::check_pose(const Pose& pose) const {
       throw InputError(fmt::format("{} = {} deg: the mechanism '{}' has no {} axis", dof_name(rot[i]),
                                    units::rad_to_deg(pose[rot[i]]), d_.mechanism.name, dof_name(rot[i])));
   for (Dof dof : exact_.dofs())
-    require_within(dof_name(dof), pose[dof], d_.pose_limits[static_cast<int>(dof)],
+    if (!pose_checked_[static_cast<std::size_t>(dof)].contains(pose[dof]))  // beyond the allowance: the limit itself
+      require_within(dof_name(dof), pose[dof], d_.pose_limits[static_cast<int>(dof)],
                    is_angle(dof) ? units::Quantity::kAngle : units::Quantity::kLength, "virtual-axis limit");
 }
 
@@ -101,11 +110,12 @@ void Subreflector::check_readings(const ActuatorVector& readings) const {
         fmt::format("'{}' has {} actuators, {} readings were given", d_.name, axis_count(), readings.size()));
   bool ok = true;
   for (int i = 0; i < readings.size(); ++i)
-    ok &= d_.actuators[static_cast<std::size_t>(i)].stroke.contains(readings[i]);
+    ok &= stroke_checked_[static_cast<std::size_t>(i)].contains(readings[i]);
   if (ok) [[likely]]
     return;
   for (int i = 0; i < readings.size(); ++i)
-    require_within(d_.actuators[i].name, readings[i], d_.actuators[i].stroke, units::Quantity::kLength,
+    if (!stroke_checked_[static_cast<std::size_t>(i)].contains(readings[i]))
+      require_within(d_.actuators[i].name, readings[i], d_.actuators[i].stroke, units::Quantity::kLength,
                    "stroke limit");
 }
 
@@ -152,7 +162,7 @@ void Subreflector::inverse_many(const double* poses, std::size_t count, double* 
     std::size_t m = std::min(kBlock, count - b), bad = m;
     for (std::size_t i = 0; i < m && bad == m; ++i)
       for (std::size_t k = 0; k < n; ++k)
-        if (!d_.pose_limits[static_cast<int>(dofs[k])].contains(in[i * n + k])) bad = i;
+        if (!pose_checked_[static_cast<std::size_t>(dofs[k])].contains(in[i * n + k])) bad = i;
     m = bad;
     if (model == Model::kExact) {
       exact_.strokes_many(in, m, out);
@@ -169,7 +179,7 @@ void Subreflector::inverse_many(const double* poses, std::size_t count, double* 
       for (std::size_t k = 0; k < n; ++k) {
         double& r = out[i * n + k];
         r += d_.actuators[k].home;
-        ok &= d_.actuators[k].stroke.contains(r);
+        ok &= stroke_checked_[k].contains(r);
       }
       if (!ok) fail(b + i);
     }

@@ -8,6 +8,8 @@
 #include <array>
 #include <string_view>
 
+#include "dishmotion/motion/profile.hpp"
+
 namespace dishmotion::drives {
 
 enum class DutyType { kS1, kS2, kS5 };
@@ -33,5 +35,8 @@ struct MoveTiming {
 
 /// Throws InputError unless stroke, speed, acceleration > 0 and dwell ≥ 0, all finite.
 MoveTiming timing(const MotionCycle& c);
+/// The move itself: motion::ScalarProfile's trapezoid over the stroke within speed and acceleration (no
+/// validation of the dwell: call timing() for that).
+motion::ScalarProfile trapezoid(const MotionCycle& c);
 
 }  // namespace dishmotion::drives

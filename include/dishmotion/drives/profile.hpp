@@ -10,7 +10,7 @@
 
 namespace dishmotion::drives {
 
-struct ProfileSample {
+struct CycleSample {
   double time = 0.0;         ///< [s]
   double position = 0.0;     ///< stroke from the start [m]
   double motor_speed = 0.0;  ///< [rad/s], signed
@@ -23,14 +23,14 @@ struct ThermalSample {
   double temperature = 0.0;  ///< winding [K]
 };
 
-struct Profile {
-  std::vector<ProfileSample> cycle;    ///< one cycle (S5: out and back), every `step`
+struct CycleProfile {
+  std::vector<CycleSample> cycle;    ///< one cycle (S5: out and back), every `step`
   std::vector<ThermalSample> thermal;  ///< from cold (ambient) over `thermal_duration`, once per cycle
 };
 
 /// Throws InputError for an invalid actuator or cycle, or step ≤ 0. The load is taken resisting the way out
 /// (and assisting the way back), at its worst elevation, as in the checks.
-Profile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
+CycleProfile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
                       double thermal_duration);
 
 }  // namespace dishmotion::drives

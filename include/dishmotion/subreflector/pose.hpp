@@ -13,14 +13,14 @@
 namespace dishmotion::subreflector {
 
 /// Most actuators (and pose degrees of freedom) a mechanism can have: six, a hexapod.
-inline constexpr int kMaxAxes = 6;
+inline constexpr int kMaxActuators = 6;
 
 /// Actuator strokes [m] in the mechanism's actuator order; at most six, stored inline (no heap).
-using ActuatorVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxAxes, 1>;
+using ActuatorVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxActuators, 1>;
 /// The free pose coordinates [m, rad] in the mechanism's degree-of-freedom order; stored inline.
-using PoseVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxAxes, 1>;
+using PoseVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxActuators, 1>;
 /// ∂(actuator strokes)/∂(pose coordinates): rows actuators, columns degrees of freedom; stored inline.
-using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxAxes, kMaxAxes>;
+using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxActuators, kMaxActuators>;
 
 /// A pose coordinate ("virtual axis").
 enum class Dof : int { kX = 0, kY = 1, kZ = 2, kThetaX = 3, kThetaY = 4, kThetaZ = 5 };
