@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
-add_executable(dishmotion_cli main.cpp subreflector_commands.cpp xy_commands.cpp drives_commands.cpp operations_commands.cpp output.cpp)
+add_executable(dishmotion_cli main.cpp subreflector_commands.cpp xy_commands.cpp drives_commands.cpp operations_commands.cpp receivers_commands.cpp output.cpp)
 set_target_properties(dishmotion_cli PROPERTIES OUTPUT_NAME dishmotion)
 target_link_libraries(dishmotion_cli PRIVATE dishmotion::dishmotion CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)
 dishmotion_warnings(dishmotion_cli)

@@ -17,6 +17,8 @@ void add_xy_commands(CLI::App& app, Action& action);
 void add_drives_commands(CLI::App& app, Action& action);
 /// `dishmotion plan setup|focus-change|beam-switch|track` and `dishmotion simulate`.
 void add_operations_commands(CLI::App& app, Action& action);
+/// `dishmotion receivers list|import`.
+void add_receivers_commands(CLI::App& app, Action& action);
 /// The operations part of `summary`.
 int operations_summary();
 /// The drives part of `summary`.

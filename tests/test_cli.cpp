@@ -436,3 +436,62 @@ TEST(CliBadInput, EveryAuditCaseIsRefusedAtOnceWithItsLimit) {
   EXPECT_EQ(tiny.out.find("inf"), std::string::npos) << tiny.out;
   EXPECT_EQ(tiny.out.find("nan"), std::string::npos) << tiny.out;
 }
+
+TEST(CliReceivers, ListAndImportAgreeWithTheKinematics) {
+  const auto list = json_of(run("receivers list --json"));
+  ASSERT_EQ(list.size(), 7u);
+  EXPECT_EQ(list[0]["code"], "KQW");
+  EXPECT_EQ(list[5]["focus"], "primary");
+  // The Cassegrain feeds in the laser-tracker format, imported back.
+  const std::string file = testing::TempDir() + "/feeds.txt";
+  const CliRun exported = run("receivers list --laser-tracker");
+  ASSERT_EQ(exported.code, 0);
+  std::ofstream(file) << exported.out;
+  const auto imp = json_of(run("receivers import " + file + " --el-deg 30 --json"));
+  ASSERT_EQ(imp["receivers"].size(), 5u);
+  for (std::size_t i = 0; i < 5; ++i) {
+    const auto& r = imp["receivers"][i];
+    EXPECT_EQ(r["code"], list[i]["feed_position"]);
+    // The same polynomials as the preset's, to the 17 digits the format writes.
+    for (const char* ax : {"AX_mm", "AY_mm", "AZ1_mm", "AZ2_mm", "AZ3_mm"})
+      for (int k = 0; k < 5; ++k)
+        EXPECT_NEAR(r["polynomials_per_deg_n"][ax][k].get<double>(),
+                    list[i]["polynomials_mm_per_deg_n"][ax][k].get<double>(),
+                    1e-12 * (1 + std::abs(list[i]["polynomials_mm_per_deg_n"][ax][k].get<double>())));
+    // The pose it gives at 30° is what `subreflector forward` gives for the readings at 30° (two paths).
+    std::string args;
+    for (const char* ax : {"AX", "AY", "AZ1", "AZ2", "AZ3"}) {
+      double v = 0, e = 1;
+      for (int k = 0; k < 5; ++k, e *= 30.0) v += e * r["polynomials_per_deg_n"][std::string(ax) + "_mm"][k].get<double>();
+      std::string flag = std::string(" --") + ax + "-mm ";
+      for (auto& ch : flag) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+      args += flag + fmt::format("{:.12f}", v);
+    }
+    const auto fwd = json_of(run("subreflector forward" + args + " --json"));
+    for (const char* k : {"x_mm", "y_mm", "z_mm"})
+      EXPECT_NEAR(r["pose_at_el"][k].get<double>(), fwd[k].get<double>(), 1e-6) << r["code"] << " " << k;  // the fit: 3 nm
+    for (const char* k : {"theta_x_deg", "theta_y_deg"})
+      EXPECT_NEAR(r["pose_at_el"][k].get<double>(), fwd[k].get<double>(), 1e-6) << r["code"] << " " << k;
+  }
+  const auto& pivot = imp["pivot"];
+  ASSERT_TRUE(pivot.is_object());
+  EXPECT_EQ(pivot["focus_distance_mm"].get<double>(), 310.7);
+  // Per axis and jointly: the joint fit lies between the two per-axis ones (it is their weighted mean).
+  const double dx = pivot["theta_x"]["distance_mm"], dy = pivot["theta_y"]["distance_mm"], dj = pivot["joint"]["distance_mm"];
+  EXPECT_LE(std::min(dx, dy) - 1e-9, dj);
+  EXPECT_GE(std::max(dx, dy) + 1e-9, dj);
+  EXPECT_EQ(pivot["per_axis_agree"].get<bool>(), std::abs(dx - dy) <= 3 * std::hypot(pivot["theta_x"]["uncertainty_mm"].get<double>(), pivot["theta_y"]["uncertainty_mm"].get<double>()));
+  // The text names the meaning of a difference; a bad file names its line; one feed has no pivot.
+  const CliRun text = run("receivers import " + file);
+  EXPECT_NE(text.out.find("from θx alone"), std::string::npos) << text.out;
+  const std::string bad = testing::TempDir() + "/bad-feeds.txt";
+  std::ofstream(bad) << "P0\nX = 1\nY = 1\nQ = 1\n";
+  const CliRun b = run("receivers import " + bad);
+  EXPECT_EQ(b.code, 2);
+  EXPECT_NE(b.out.find(bad + ":4: 'Q' is not an axis"), std::string::npos) << b.out;
+  const std::string one = testing::TempDir() + "/one-feed.txt";
+  std::ofstream(one) << "P0\nX = 1\nY = 1\nZ1 = 1\nZ2 = 1\nZ3 = 1\n";
+  const CliRun o = run("receivers import " + one + " --json");
+  EXPECT_EQ(o.code, 0) << o.out;
+  EXPECT_TRUE(nlohmann::json::parse(o.out)["pivot"].is_null());
+}

@@ -72,6 +72,19 @@ std::array<double, 5> polynomial_to_mm_per_deg(const Polynomial& p) {
   return c;
 }
 
+std::array<double, 5> polynomial_to_display(const Polynomial& p, units::Quantity q) {
+  std::array<double, 5> c{};
+  for (std::size_t k = 0; k < 5; ++k)
+    c[k] = units::to_display(q, p.c[k]) * std::pow(units::kRadianPerDegree, static_cast<double>(k));
+  return c;
+}
+
+bool PivotFit::per_axis_agree() const {
+  if (!theta_x || !theta_y) return false;
+  const double u = std::hypot(theta_x->uncertainty(), theta_y->uncertainty());
+  return std::abs(theta_x->distance - theta_y->distance) <= 3.0 * u;
+}
+
 std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::string_view source) {
   const std::string src(source);
   dishmotion::detail::check_utf8(text, source);
@@ -300,8 +313,11 @@ PivotFit fit_pivot_distance(const Subreflector& s, Model model, const std::vecto
   fit.joint = {D, std::sqrt((ss_x(D) + ss_y(D)) / (2.0 * n))};
   // A tilt spread below 1e-12 rad rms carries no information about D.
   constexpr double kMinTiltSpread = 1e-24;
-  if (den_x / n > kMinTiltSpread) fit.theta_x = PivotAxisFit{num_x / den_x, std::sqrt(ss_x(num_x / den_x) / n)};
-  if (den_y / n > kMinTiltSpread) fit.theta_y = PivotAxisFit{num_y / den_y, std::sqrt(ss_y(num_y / den_y) / n)};
+  fit.joint.tilt_spread = std::sqrt((den_x + den_y) / (2.0 * n));
+  if (den_x / n > kMinTiltSpread)
+    fit.theta_x = PivotAxisFit{num_x / den_x, std::sqrt(ss_x(num_x / den_x) / n), std::sqrt(den_x / n)};
+  if (den_y / n > kMinTiltSpread)
+    fit.theta_y = PivotAxisFit{num_y / den_y, std::sqrt(ss_y(num_y / den_y) / n), std::sqrt(den_y / n)};
   return fit;
 }
 

@@ -31,6 +31,9 @@ struct Polynomial {
 Polynomial polynomial_from_mm_per_deg(const std::array<double, 5>& mm_per_deg_n);
 /// And back, for output.
 std::array<double, 5> polynomial_to_mm_per_deg(const Polynomial& p);
+/// A polynomial of a length [m/rad^n] or an angle [rad/rad^n] in the units of the edges: mm/deg^n or
+/// deg/deg^n (the quantity says which).
+std::array<double, 5> polynomial_to_display(const Polynomial& p, units::Quantity q);
 
 /// One receiver's actuator positions as functions of elevation.
 struct ReceiverTrack {
@@ -85,8 +88,11 @@ ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const 
 /// difference between the θx and θy fits says that the two rotations have different pivots (or that the
 /// feeds were placed by measurement, not by rotation).
 struct PivotAxisFit {
-  double distance = 0.0;  ///< [m]
-  double residual = 0.0;  ///< rms misfit of the fitted component [m]
+  double distance = 0.0;     ///< [m]
+  double residual = 0.0;     ///< rms misfit of the fitted component [m]
+  double tilt_spread = 0.0;  ///< rms of the tilts about their mean [rad]
+  /// One-sigma uncertainty of `distance` from the misfit: residual / tilt_spread [m].
+  double uncertainty() const { return residual / tilt_spread; }
 };
 struct [[nodiscard]] PivotFit {
   PivotAxisFit joint;                     ///< both tilts
@@ -95,6 +101,9 @@ struct [[nodiscard]] PivotFit {
   int receivers = 0;
   bool converged = true;                  ///< false: the forward model failed for `failed_receiver`
   std::string failed_receiver;
+  /// The θx and θy fits agree within three times their combined uncertainty (false when either is missing):
+  /// one pivot explains both tilts.
+  bool per_axis_agree() const;
 };
 /// InputError with fewer than two receivers, or receivers that do not differ in tilt at all.
 PivotFit fit_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,

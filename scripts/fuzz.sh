@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets of the parsers (clang, ASan + UBSan; fuzz/CMakeLists.txt) and runs each on its
+# seed corpus (fuzz/corpus/<name>, copied to build/fuzz/work so that the repository's corpus stays as it is).
+#   scripts/fuzz.sh --seconds S [NAME...]   each target for S seconds (the test command: a short bounded run)
+#   scripts/fuzz.sh --runs N [NAME...]      each target for N executions (the long run: 10000000)
+# FUZZ_MAX_LEN (bytes, default 16384) bounds the inputs; the long run used 4096 (the presets are seeds either way).
+# Prints one line per target: executions, time, and the corpus size; exits non-zero on the first finding
+# (libFuzzer leaves the crashing input in build/fuzz/findings/<name>/).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+limit=(-max_total_time=10)
+if [ "${1:-}" = "--seconds" ]; then limit=(-max_total_time="$2"); shift 2;
+elif [ "${1:-}" = "--runs" ]; then limit=(-runs="$2"); shift 2; fi
+gen=()
+command -v ninja >/dev/null && gen=(-G Ninja)
+cmake -S . -B build/fuzz "${gen[@]}" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+      -DDISHMOTION_FUZZ=ON > /dev/null
+cmake --build build/fuzz -j "$(nproc)" > /dev/null
+names=("$@")
+if ((${#names[@]} == 0)); then
+  names=(); for d in fuzz/corpus/*/; do names+=("$(basename "$d")"); done
+fi
+for name in "${names[@]}"; do
+  work=build/fuzz/work/$name findings=build/fuzz/findings/$name
+  mkdir -p "$work" "$findings"
+  cp -n fuzz/corpus/"$name"/* "$work"/ 2>/dev/null || true
+  log=build/fuzz/$name.log
+  # -timeout: an input that takes 5 s is a hang; -rss_limit_mb: one that takes 2 GB is a finding too.
+  if ! ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+       build/fuzz/fuzz/fuzz_"$name" "${limit[@]}" -timeout=5 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
+       -artifact_prefix="$findings/" -print_final_stats=1 "$work" > "$log" 2>&1; then
+    echo "fuzz $name: FINDING (see $log and $findings/)"; tail -30 "$log"; exit 1
+  fi
+  runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
+  secs=$(grep -o 'Done [0-9]* runs in [0-9]* second' "$log" | grep -o 'in [0-9]*' | grep -o '[0-9]*' || echo "?")
+  echo "fuzz $name: $runs executions in ${secs} s, no finding; corpus $(ls "$work" | wc -l) inputs"
+done
