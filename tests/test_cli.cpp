@@ -354,7 +354,9 @@ TEST(CliPlan, SetupAndFocusChangeJson) {
 
 TEST(CliPlan, BeamSwitchAndTrack) {
   const auto b = json_of(run("plan beam-switch --throw-deg 0.1 --dwell-s 5 --cycles 3 --json"));
-  EXPECT_NEAR(b["total_time_s"].get<double>(), 3 * b["cycle_time_s"].get<double>(), 1e-9);
+  // By hand from the plan's own move time and the preset's 0.2 s settle: three cycles of two moves.
+  EXPECT_NEAR(b["total_time_s"].get<double>(), 3 * 2 * (b["move_time_s"].get<double>() + 0.2 + 5.0), 1e-9);
+  EXPECT_NEAR(b["on_source_fraction"].get<double>(), 10.0 / (2 * (b["move_time_s"].get<double>() + 0.2 + 5.0)), 1e-12);
   EXPECT_EQ(b["z_checks"].size(), 3u);
   EXPECT_EQ(b["z_checks"][0]["checks"].size(), 10u);
   EXPECT_TRUE(b["sustainable"].get<bool>());

@@ -191,8 +191,9 @@ TEST(Receivers, MalformedFilesNameTheLine) {
   EXPECT_EQ(line_of("[[receiver]]\ncode = \"A\"\nfocus = \"primary\"\ncolour = 1\n[receiver.positions_mm]\n"
                     "YP = 1\nZP = 2\n"),
             4);  // unknown key
-  EXPECT_GT(line_of("[[receiver]]\ncode = \"A\"\nfocus = \"primary\"\n[receiver.positions_mm]\nYP = [1\n"),
-            0);
+  // A syntax error: the array opened on line 5 is never closed; toml++ reports its line.
+  EXPECT_EQ(line_of("[[receiver]]\ncode = \"A\"\nfocus = \"primary\"\n[receiver.positions_mm]\nYP = [1\n"),
+            5);
 }
 
 TEST(ElevationTracking, OutsideTheRangeIsRefusedNotClamped) {

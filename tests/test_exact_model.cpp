@@ -114,14 +114,40 @@ TEST(ExactModel, AnalyticJacobianMatchesFiniteDifferences) {
   }
 }
 
-TEST(ExactModel, EvaluateAgreesWithStrokes) {
+TEST(ExactModel, HexapodStrokesAreTheLegLengthsByGeometry) {
+  // A second model of the same legs, written here from the geometry alone: the mirror frame is turned by
+  // R = Rx(θx)·Ry(θy)·Rz(θz) (Eigen's angle-axis, not the library's rotation code) and moved by (x, y, z); each
+  // leg's stroke is its length |R·joint + t − pivot| less its length at the alignment position. evaluate()'s
+  // strokes must equal it, and its Jacobian the finite differences of it.
+  const auto& legs = hexapod().description().mechanism.legs;
+  auto geometric = [&](const Pose& p) {
+    const Eigen::Matrix3d R = (Eigen::AngleAxisd(p.theta_x, Eigen::Vector3d::UnitX()) *
+                               Eigen::AngleAxisd(p.theta_y, Eigen::Vector3d::UnitY()) *
+                               Eigen::AngleAxisd(p.theta_z, Eigen::Vector3d::UnitZ()))
+                                  .toRotationMatrix();
+    const Eigen::Vector3d t(p.x, p.y, p.z);
+    Eigen::VectorXd out(static_cast<Eigen::Index>(legs.size()));
+    for (std::size_t i = 0; i < legs.size(); ++i)
+      out[static_cast<Eigen::Index>(i)] = (R * legs[i].joint + t - legs[i].pivot).norm() - (legs[i].joint - legs[i].pivot).norm();
+    return out;
+  };
   std::mt19937_64 rng(3);
   for (int k = 0; k < 1000; ++k) {
     const Pose p = test::random_pose(hexapod(), rng);
     ActuatorVector s;
     Jacobian J;
     hexapod().exact().evaluate(p, s, J);
-    EXPECT_LT((s - hexapod().exact().strokes(p)).cwiseAbs().maxCoeff(), 1e-16);
+    const Eigen::VectorXd g = geometric(p);
+    for (int i = 0; i < s.size(); ++i) EXPECT_NEAR(s[i], g[i], 1e-14) << "leg " << i << " case " << k;
+    // Columns in the pose order x, y, z, θx, θy, θz: central differences of the geometric lengths.
+    const double h[6] = {1e-6, 1e-6, 1e-6, 1e-7, 1e-7, 1e-7};
+    for (int c = 0; c < 6; ++c) {
+      Pose a = p, b = p;
+      a[static_cast<Dof>(c)] += h[c];
+      b[static_cast<Dof>(c)] -= h[c];
+      const Eigen::VectorXd d = (geometric(a) - geometric(b)) / (2 * h[c]);
+      for (int i = 0; i < s.size(); ++i) EXPECT_NEAR(J(i, c), d[i], 1e-7) << "J(" << i << "," << c << ")";
+    }
   }
 }
 

@@ -80,14 +80,6 @@ TEST(Pivot, ReportFormulaAndItsDifferenceFromTheExactRotation) {
   EXPECT_NEAR(off.z, 0.03 + D * (1 - std::cos(t)), 1e-16);
 }
 
-TEST(FeedCircle, ReportFigures) {
-  const double t = deg_to_rad(4);
-  EXPECT_NEAR(units::rad_to_deg(std::tan(t) - t), 0.0065, 0.00005);  // report 0.0065°
-  EXPECT_NEAR(m_to_mm((std::tan(t) - t) * 10.0304), 1.14, 0.005);    // report 1.1 mm
-  EXPECT_NEAR(m_to_mm(t * 8.7071), 607.9, 0.05);                     // report 607.7 mm
-  EXPECT_NEAR(m_to_mm(std::tan(t) * 8.7071), 608.9, 0.05);           // measured 609 mm
-}
-
 TEST(Figures, ErrorsCommandFiguresMatchTheSpec) {
   std::map<std::string, Figure> f;
   for (auto& x : section5_figures(medicina())) f[x.name] = x;

@@ -60,9 +60,9 @@ TEST(DriveSimulation, TorquesByHandOnATrapezoid) {
   const double j = z1.motor.rotor_inertia + rep.reflected_inertia;
   bool saw_run = false, saw_accel = false;
   for (const auto& s : sim.samples) {
-    ASSERT_NEAR(s.current, s.torque / z1.motor.torque_constant, 1e-12);
     if (std::abs(s.velocity + 0.014) < 1e-12 && s.acceleration == 0.0) {
       EXPECT_NEAR(s.torque, run, 1e-9);
+      EXPECT_NEAR(s.current, run / z1.motor.torque_constant, 1e-9);  // the hand torque's current
       saw_run = true;
     }
     if (s.time > 0.01 && s.time < 0.27 && s.acceleration < 0) {
@@ -186,7 +186,7 @@ TEST(PositionerConfig, MalformedFilesNameTheLine) {
             9);  // the unit is wrong: the line of the wrong key
   EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [-80, 80]\n"), 6);  // missing
   EXPECT_EQ(line_of(head + axis + fc + "colour = 3\n"), 18);
-  EXPECT_GT(line_of(head + axis + "[focus_change\n"), 0);
+  EXPECT_EQ(line_of(head + axis + "[focus_change\n"), 13);  // the unclosed table header on line 13
 }
 
 // ---- Setup and focus change
@@ -322,7 +322,7 @@ TEST(BeamSwitch, TimeBudgetByHand) {
   const double settle = p.description().settle_time;
   EXPECT_NEAR(b.cycle_time, 2 * (move + settle + dwell), 1e-12);
   EXPECT_NEAR(b.on_source_fraction, 2 * dwell / (2 * (move + settle + dwell)), 1e-12);
-  EXPECT_NEAR(b.total_time, 10 * b.cycle_time, 1e-9);
+  EXPECT_NEAR(b.total_time, 10 * 2 * (move + settle + dwell), 1e-9);  // ten cycles, by hand
   // The two positions are the receiver's pose rotated by ±T about the focus.
   const auto& s = p.subreflector();
   const auto pose0 = s.forward(subreflector::readings_at(s, p.receiver("KQW"), deg_to_rad(45.0))).pose;

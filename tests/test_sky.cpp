@@ -1,5 +1,6 @@
 // ICRS → observed with ERFA: the fast path against eraAtco13, time parsing, and XY tracks of real sources.
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -144,9 +145,27 @@ TEST(TrackFile, GoodRows) {
       "pass.csv");
   ASSERT_EQ(rows.size(), 3u);
   EXPECT_EQ(rows[1].line, 4);
-  const xy::Track t = xy::track_azel(presets::rpa_xy_mount(), rows);
-  // dt from the two-part Julian dates: good to ~1e-11 s.
-  EXPECT_NEAR(t.samples[1].xdot, (t.samples[2].x - t.samples[0].x) / 2.0, 1e-9 * std::abs(t.samples[1].xdot));
+}
+
+TEST(TrackFile, SpeedsAreTheChainRuleOfTheDirectionsRates) {
+  // A pass with known rates (az = 100° + 0.5°/s·t + 0.002°/s²·t², el = 30° + 0.2°/s·t), one row a second. The
+  // speeds from the file must be the chain rule through the mount's analytic partials, ẋ = ∂x/∂A·Ȧ + ∂x/∂E·Ė
+  // (the partials are checked against finite differences in test_xy_mount.cpp): a second model of the same
+  // speed. Central differences over 1 s err by ~h²·x‴/6: measured ≤ 4e-5 relative here; the bound is 2e-4.
+  std::string text;
+  for (int k = 0; k <= 20; ++k)
+    text += fmt::format("2026-12-13T20:00:{:02d} {:.12f} {:.12f}\n", k, 100.0 + 0.5 * k + 0.002 * k * k, 30.0 + 0.2 * k);
+  const xy::XyMount mount = presets::rpa_xy_mount();
+  const xy::Track t = xy::track_azel(mount, xy::parse_azel_track(text, "pass.txt"));
+  ASSERT_EQ(t.samples.size(), 21u);
+  for (int k = 1; k < 20; ++k) {
+    const double az = deg_to_rad(100.0 + 0.5 * k + 0.002 * k * k), el = deg_to_rad(30.0 + 0.2 * k);
+    const double az_dot = deg_to_rad(0.5 + 0.004 * k), el_dot = deg_to_rad(0.2);
+    const xy::XyPoint p = mount.inverse(az, el);
+    const double xdot = p.dx_dA * az_dot + p.dx_dE * el_dot, ydot = p.dy_dA * az_dot + p.dy_dE * el_dot;
+    EXPECT_NEAR(t.samples[static_cast<std::size_t>(k)].xdot, xdot, 2e-4 * std::abs(xdot) + 1e-12) << k;
+    EXPECT_NEAR(t.samples[static_cast<std::size_t>(k)].ydot, ydot, 2e-4 * std::abs(ydot) + 1e-12) << k;
+  }
 }
 
 TEST(TrackFile, EachBadRowIsRejectedWithItsLine) {

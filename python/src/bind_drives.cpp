@@ -119,7 +119,7 @@ void bind_drives(py::module_& m) {
       .def("__repr__", [](const ActuatorReport& r) {
         std::string s =
             fmt::format("ActuatorReport({} with {}, {}, {:.2f} °C ambient: {}", r.actuator, r.motor,
-                        duty_name(r.duty), r.ambient - 273.15,
+                        duty_name(r.duty), units::kelvin_to_celsius(r.ambient),
                         r.pass ? std::string("all ten pass") : "fails " + std::string(r.first_failure));
         for (const Check& c : r.checks)
           s += fmt::format("\n  {:<26} {:>12.6g} {:>12.6g} {:<6} {:+7.1f} % {}", c.name, c.value, c.limit,

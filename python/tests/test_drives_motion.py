@@ -29,7 +29,16 @@ def test_simulation_and_prelimit_stop():
     z1 = drives.medicina_drives()["Z1"].actuator
     s = drives.simulate(z1, 0.04, 0.014, 0.05, 0.5)
     assert s["position"][-1] == pytest.approx(0.04, abs=1e-15)
-    np.testing.assert_allclose(s["current"], s["torque"] / z1.motor.torque_constant)
+    # Physics, not the code's own formula: moving against friction costs energy, so the motor's mechanical
+    # work over a rest-to-rest move (∫T·ω dt, trapezoidal rule) is positive; the motor never exceeds its peak
+    # torque, and the move takes the jerk-limited profile's time by hand (0.04 m at 14 mm/s, 50 mm/s², 0.5 m/s³,
+    # with a plateau of acceleration: D/V + V/A + A/J).
+    t, torque, w = s["time"], s["torque"], s["motor_speed"]
+    work = np.sum(0.5 * (torque[1:] * w[1:] + torque[:-1] * w[:-1]) * np.diff(t))
+    assert work > 0
+    assert np.abs(torque).max() <= z1.motor.peak_torque
+    moving = t[np.abs(s["velocity"]) > 0]
+    assert moving.max() - moving.min() == pytest.approx(0.04 / 0.014 + 0.014 / 0.05 + 0.05 / 0.5, abs=0.011)  # two 5 ms samples
     stop = drives.prelimit_stop(z1, 0.014)
     assert stop["stops_before_final_limit"] and stop["distance"] < stop["gap"]
 
@@ -65,7 +74,10 @@ def test_operations():
     assert plan.state == "transfer to primary"
     assert [s.moves[-1].axis for s in plan.steps][-1] == "ZP"
     b = pos.plan_beam_switch(np.radians(0.1), 5.0, cycles=3)
-    assert b.total_time == pytest.approx(3 * b.cycle_time)
+    # By hand: three cycles of two moves, each followed by the preset's 0.2 s settle and the 5 s dwell.
+    assert b.converged
+    assert b.total_time == pytest.approx(3 * 2 * (b.move_time + 0.2 + 5.0))
+    assert b.on_source_fraction == pytest.approx(2 * 5.0 / (2 * (b.move_time + 0.2 + 5.0)))
     assert b.sustainable and len(b.z_checks) == 3
     with pytest.raises(dm.LimitError):
         pos.plan_setup("KQW", np.radians(95.0))

@@ -83,6 +83,13 @@ def test_hexapod_takes_six_coordinates():
     assert len(h.dof_names) == 6
     out = h.inverse_many(np.zeros((3, 6)))
     assert out.shape == (3, 6)
+    np.testing.assert_array_equal(out, 0.0)  # the alignment pose reads the home readings (zero here)
+    # Random six-coordinate poses within 1 mm and 0.05° go there and back.
+    rng = np.random.default_rng(6)
+    poses = np.concatenate([rng.uniform(-1e-3, 1e-3, (200, 3)), rng.uniform(-8.7e-4, 8.7e-4, (200, 3))], axis=1)
+    back = h.forward_many(h.inverse_many(poses))
+    assert back["converged"].all()
+    np.testing.assert_allclose(back["pose"], poses, rtol=0, atol=1e-12)
 
 
 def test_elevation_tracking(medicina):

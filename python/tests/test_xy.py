@@ -61,9 +61,16 @@ def test_partials_against_finite_differences(rpa):
 
 def test_track_source(rpa):
     t = dm.track_source(rpa, np.radians(83.633), np.radians(22.0145), "2026-12-14T05:00:00", 600.0, 60.0)
-    assert len(t["utc"]) == 11
-    assert t["x"].shape == (11,)
-    assert t["utc"][0].startswith("2026-12-14T05:00:00")
-    assert (np.diff(t["az"]) != 0).all()
+    assert len(t["utc"]) == 11 and t["utc"][0].startswith("2026-12-14T05:00:00")
+    # The lengths are the mount's at the track's directions (the track and evaluate, two paths).
+    r = rpa.evaluate(t["az"], t["el"])
+    np.testing.assert_allclose(t["x"], r["x"], rtol=0, atol=1e-12)
+    # Physics: a fixed source moves along its diurnal circle by 2·asin(cos δ·sin(Δh/2)) in Δh of hour angle,
+    # Δh = 60 s of sidereal time (1.0027379 × 15"/s); refraction changes it by well under 0.2 %.
+    dec, dh = np.radians(22.0145), 60.0 * 1.00273790935 * 2 * np.pi / 86400.0
+    expected = 2 * np.arcsin(np.cos(dec) * np.sin(dh / 2))
+    a, e = t["az"], t["el"]
+    sep = np.arccos(np.clip(np.sin(e[1:]) * np.sin(e[:-1]) + np.cos(e[1:]) * np.cos(e[:-1]) * np.cos(np.diff(a)), -1, 1))
+    np.testing.assert_allclose(sep, expected, rtol=2e-3)
     with pytest.raises(dm.InputError):
         dm.track_source(rpa, 0.0, 0.0, "not a date", 10.0, 1.0)

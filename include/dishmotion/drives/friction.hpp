@@ -46,7 +46,7 @@ struct ViscousFriction {
 
 /// How friction changes with the oil temperature.
 struct FrictionTemperatureModel {
-  ViscosityLaw viscosity{313.15, 200e-6, 273.15, 2200e-6};  ///< the report's worm-gear oil by default
+  ViscosityLaw viscosity{units::celsius_to_kelvin(40.0), 200e-6, units::celsius_to_kelvin(0.0), 2200e-6};  ///< the report's worm-gear oil by default (200 mm²/s at 40 °C, 2200 at 0 °C)
   double viscosity_exponent = 1.0;                          ///< n ≥ 0 (1: the speed terms follow viscosity)
 };
 
