@@ -270,3 +270,20 @@ TEST(SkyMap, ReachableSkyWithinTheStrokes) {
   EXPECT_NEAR(reachable_sky(XyMount(d), g).fraction, ok / total, 1e-12);
   EXPECT_GT(reachable_sky(XyMount(d), g).fraction, r.fraction);
 }
+
+TEST(SkyMap, AxisRateCurveIsTheDerivativeOfTheTrianglesAngle) {
+  // Memo fig. 3: dα/dx along each triangle, against central differences of the inverse (angle from length).
+  for (const ActuatorTriangle* t : {&rpa().x_axis(), &rpa().y_axis()}) {
+    const auto curve = axis_rate_curve(*t, 50);
+    ASSERT_EQ(curve.size(), 50u);
+    for (const AxisRateSample& s : curve) {
+      EXPECT_NEAR(t->length(s.angle), s.length, 1e-15);
+      const double h = 1e-7;  // [m]
+      if (!t->length_range().contains(s.length - h) || !t->length_range().contains(s.length + h)) continue;
+      const double fd = (t->angle(s.length + h) - t->angle(s.length - h)) / (2 * h);
+      EXPECT_NEAR(s.angle_per_length, fd, 1e-6 * std::abs(fd)) << t->name();
+    }
+  }
+  EXPECT_THROW((void)axis_rate_curve(rpa().x_axis(), 1), InputError);
+  EXPECT_THROW((void)axis_rate_curve(rpa().x_axis(), 1'000'000), InputError);
+}

@@ -26,6 +26,19 @@ void check_grid(const SkyGrid& g) {
   (void)checked_count("sky grid directions", na * ne, 10'000'000, "azimuths times elevations");
 }
 
+std::vector<AxisRateSample> axis_rate_curve(const ActuatorTriangle& t, int samples) {
+  if (samples < 2 || samples > 100000)
+    throw InputError(fmt::format("axis rate curve: {} samples must lie in [2, 100000]", samples));
+  const Range r = t.angle_range();
+  std::vector<AxisRateSample> out;
+  out.reserve(static_cast<std::size_t>(samples));
+  for (int k = 1; k <= samples; ++k) {
+    const double a = r.lower + (r.upper - r.lower) * k / (samples + 1.0);
+    out.push_back({t.length(a), a, 1.0 / t.rate(a)});
+  }
+  return out;
+}
+
 EncoderRequirement encoder_resolution(const XyMount& mount, double spec, const SkyGrid& grid) {
   require_finite("pointing specification", spec);
   if (!(spec > 0)) throw InputError("pointing specification must be > 0");

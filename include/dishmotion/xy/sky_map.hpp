@@ -23,8 +23,19 @@ struct SkyGrid {
   int el_count() const { return static_cast<int>(std::floor((el_max - el_min) / el_step + 1e-9)) + 1; }
 };
 
-/// Throws InputError unless the steps are positive and the elevations within [0, 90°], min ≤ max.
+/// Throws InputError unless the steps are positive and the elevations within [0, 90°], min ≤ max, and the
+/// grid has at most 10 million directions.
 void check_grid(const SkyGrid& grid);
+
+/// One point of the memo's figure 3 (Bock 2000): the axis angle and the sky angle per unit actuator length at
+/// an actuator length, for one triangle.
+struct AxisRateSample {
+  double length = 0.0;          ///< actuator length [m]
+  double angle = 0.0;           ///< axis angle [rad]
+  double angle_per_length = 0.0;  ///< dα/dx (or dβ/dy) [rad/m]
+};
+/// `samples` points (2 to 100 000) strictly inside the triangle's angle range, evenly in angle.
+std::vector<AxisRateSample> axis_rate_curve(const ActuatorTriangle& t, int samples = 399);
 
 /// Calls f(azimuth, elevation, status, point) for every direction of the grid, elevation outer, azimuth
 /// inner. sin and cos of the grid angles are computed once per row and column, so the loop itself makes no
