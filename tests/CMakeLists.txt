@@ -13,9 +13,11 @@ add_executable(dishmotion_tests
   test_config.cpp
   test_xy_mount.cpp
   test_sky.cpp
+  test_xy_track.cpp
   test_drives.cpp
   test_motion.cpp
   test_elevation_tracking.cpp
+  test_drive_simulation.cpp
   test_operations.cpp)
 target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion GTest::gtest_main fmt::fmt)
 target_compile_definitions(dishmotion_tests PRIVATE

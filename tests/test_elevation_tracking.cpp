@@ -13,6 +13,7 @@
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
+#include "test_support.hpp"
 #include "dishmotion/subreflector/elevation_tracking.hpp"
 #include "dishmotion/subreflector/pivot.hpp"
 
@@ -23,10 +24,7 @@ using units::mm_to_m;
 
 namespace {
 
-const Subreflector& medicina() {
-  static const Subreflector s = presets::medicina_subreflector();
-  return s;
-}
+const Subreflector& medicina() { return test::medicina_subreflector(); }
 
 const ReceiverTrack& receiver(const std::vector<ReceiverTrack>& all, const std::string& code) {
   for (const auto& r : all)

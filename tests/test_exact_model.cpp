@@ -21,14 +21,8 @@ using namespace dishmotion::subreflector;
 
 namespace {
 
-const Subreflector& medicina() {
-  static const Subreflector s = presets::medicina_subreflector();
-  return s;
-}
-const Subreflector& hexapod() {
-  static const Subreflector s = presets::hexapod_example();
-  return s;
-}
+const Subreflector& medicina() { return test::medicina_subreflector(); }
+const Subreflector& hexapod() { return test::hexapod(); }
 
 // Central finite differences of the closed-form inverse; step 1e-6 m or rad gives ~1e-10 truncation error.
 Jacobian numeric_jacobian(const ExactModel& m, const Pose& p) {

@@ -8,6 +8,7 @@
 #include "dishmotion/core/rotation.hpp"
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
+#include "test_support.hpp"
 #include "dishmotion/subreflector/arc.hpp"
 #include "dishmotion/subreflector/feed_table.hpp"
 #include "dishmotion/subreflector/figures.hpp"
@@ -19,10 +20,7 @@ using units::deg_to_rad;
 using units::m_to_mm;
 
 namespace {
-const Subreflector& medicina() {
-  static const Subreflector s = presets::medicina_subreflector();
-  return s;
-}
+const Subreflector& medicina() { return test::medicina_subreflector(); }
 }  // namespace
 
 TEST(Arc, ReportFiguresForAZ1At80mm) {

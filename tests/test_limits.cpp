@@ -17,10 +17,7 @@ using namespace dishmotion;
 using namespace dishmotion::subreflector;
 
 namespace {
-const Subreflector& medicina() {
-  static const Subreflector s = presets::medicina_subreflector();
-  return s;
-}
+const Subreflector& medicina() { return test::medicina_subreflector(); }
 std::string message_of(const std::function<void()>& f) {
   try {
     f();

@@ -15,10 +15,7 @@ using namespace dishmotion::subreflector;
 
 namespace {
 
-const Subreflector& medicina() {
-  static const Subreflector s = presets::medicina_subreflector();
-  return s;
-}
+const Subreflector& medicina() { return test::medicina_subreflector(); }
 
 // Relative agreement to four significant figures: |a − b| ≤ 0.5 unit of the 4th figure of b.
 void expect_4sf(double computed, double printed, const char* what) {

@@ -1,15 +1,43 @@
 #pragma once
-// Shared helpers of the tests: seeded random poses across the virtual-axis ranges.
+// Shared helpers of the tests: the presets as fixtures (parsed once), seeded random poses across the
+// virtual-axis ranges, and an angular separation.
 
 #include <cmath>
 #include <random>
+#include <string>
 
+#include "dishmotion/operations/positioner.hpp"
+#include "dishmotion/presets.hpp"
+#include "dishmotion/sky/observer.hpp"
 #include "dishmotion/subreflector/subreflector.hpp"
+#include "dishmotion/xy/xy_mount.hpp"
 
 namespace dishmotion::test {
 
 /// Random cases per seeded test (DISHMOTION_RANDOM_CASES at configure time).
 inline constexpr int kRandomCases = DISHMOTION_RANDOM_CASES;
+
+/// The built-in presets, parsed once per test program.
+inline const subreflector::Subreflector& medicina_subreflector() {
+  static const subreflector::Subreflector s = presets::medicina_subreflector();
+  return s;
+}
+inline const subreflector::Subreflector& hexapod() {
+  static const subreflector::Subreflector s = presets::hexapod_example();
+  return s;
+}
+inline const xy::XyMount& rpa() {
+  static const xy::XyMount m = presets::rpa_xy_mount();
+  return m;
+}
+inline const operations::Positioner& medicina_positioner() {
+  static const operations::Positioner p = presets::medicina_positioner();
+  return p;
+}
+/// The Medicina positioner's drive named `name` (Z1, X, …).
+inline const drives::Actuator& medicina_drive(const std::string& name) {
+  return medicina_positioner().drives().find(name).actuator;
+}
 
 /// Uniform random pose within the free virtual-axis ranges of `s` (the others zero).
 inline subreflector::Pose random_pose(const subreflector::Subreflector& s, std::mt19937_64& rng) {
@@ -30,6 +58,16 @@ inline subreflector::ActuatorVector random_readings(const subreflector::Subrefle
     a[i] = std::uniform_real_distribution<double>(r.lower, r.upper)(rng);
   }
   return a;
+}
+
+/// The weather of the HCRO tests (1043 m, 5 °C, 40 %, 21 cm).
+inline sky::Weather hcro_weather() {
+  sky::Weather w;
+  w.pressure = sky::standard_pressure(1043);
+  w.temperature = units::celsius_to_kelvin(5);
+  w.relative_humidity = 0.4;
+  w.wavelength = 0.21;
+  return w;
 }
 
 /// Angle between two directions given as (azimuth, elevation) [rad], accurate at all separations.

@@ -18,10 +18,7 @@ using units::m_to_in;
 
 namespace {
 
-const XyMount& rpa() {
-  static const XyMount m = presets::rpa_xy_mount();
-  return m;
-}
+const XyMount& rpa() { return test::rpa(); }
 
 XyMount variant(Orientation o, int sa, int sb) {
   XyMountDescription d = rpa().description();
