@@ -17,7 +17,7 @@ using namespace dishmotion;
 namespace {
 
 const drives::DriveSet& medicina() {
-  static const drives::DriveSet s = config::parse_drives(presets::medicina_drives_toml(), "preset");
+  static const drives::DriveSet s = presets::medicina_drives();
   return s;
 }
 
@@ -36,7 +36,7 @@ BENCHMARK(BM_TenChecks_Z1_Validated);
 
 // 10 000 motors: the example catalogue's 24, each scaled by a random size factor (constants kept consistent).
 std::vector<drives::Motor> big_catalog() {
-  const auto base = config::parse_motor_catalog(presets::motor_catalog_toml(), "catalog");
+  const auto base = presets::motor_catalog();
   std::mt19937_64 rng(10000);
   std::uniform_real_distribution<double> f(0.7, 1.4);
   std::vector<drives::Motor> out;

@@ -17,6 +17,7 @@ packages=(
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format
+  clang libclang-rt-14-dev            # libFuzzer, ASan and UBSan for the parsers' fuzz targets (fuzz/)
   python3 python3-dev pybind11-dev   # the Python module
   python3-numpy python3-pytest python3-matplotlib  # its arrays, tests and examples
 )

@@ -3,7 +3,9 @@
 #   1. a Release build with warnings as errors, its unit tests (ctest) and a short benchmark smoke run;
 #   2. the tests again under AddressSanitizer and UndefinedBehaviorSanitizer;
 #   3. an install, a small program built against the installed package with find_package(dishmotion), and the
-#      installed Python module imported from the install prefix.
+#      installed Python module imported from the install prefix;
+#   4. every parser under libFuzzer with ASan and UBSan, a short bounded run each (scripts/fuzz.sh).
+# The layer order of the includes is checked by ctest (test `layers`, scripts/check_layers.py).
 # The Python tests (pytest) run in step 1 as the ctest test python_tests.
 # Run scripts/setup.sh first on a fresh machine (the README's command does). Build folders: build/ci-*.
 set -euo pipefail
@@ -12,7 +14,7 @@ jobs=$(nproc)
 gen=()
 command -v ninja >/dev/null && gen=(-G Ninja)
 
-echo "== 1/3 Release build, -Werror, tests"
+echo "== 1/4 Release build, -Werror, tests"
 cmake -S . -B build/ci-release "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DDISHMOTION_WERROR=ON
 cmake --build build/ci-release -j "$jobs"
 ctest --test-dir build/ci-release --output-on-failure -j "$jobs"
@@ -20,14 +22,14 @@ ctest --test-dir build/ci-release --output-on-failure -j "$jobs"
 build/ci-release/bench/dishmotion_bench --benchmark_min_time=0.01 > build/ci-release/bench-smoke.txt
 echo "benchmark smoke run: ok"
 
-echo "== 2/3 AddressSanitizer + UndefinedBehaviorSanitizer"
+echo "== 2/4 AddressSanitizer + UndefinedBehaviorSanitizer"
 cmake -S . -B build/ci-sanitize "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDISHMOTION_WERROR=ON \
       -DDISHMOTION_SANITIZE=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF
 cmake --build build/ci-sanitize -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build/ci-sanitize --output-on-failure -j "$jobs"
 
-echo "== 3/3 install, and find_package(dishmotion) from a separate project"
+echo "== 3/4 install, and find_package(dishmotion) from a separate project"
 prefix="$PWD/build/ci-install"
 rm -rf "$prefix" build/ci-consumer
 cmake --install build/ci-release --prefix "$prefix"
@@ -37,4 +39,7 @@ build/ci-consumer/point_feed
 "$prefix/bin/dishmotion" --version
 PYTHONPATH="$prefix/lib/python3/dist-packages" /usr/bin/python3 -c \
   'import dishmotion as dm; print("python module", dm.__version__, "from", dm.__file__); dm.medicina_subreflector()'
+
+echo "== 4/4 fuzzing: each parser for 8 s (the long runs: scripts/fuzz.sh --runs 10000000)"
+scripts/fuzz.sh --seconds 8
 echo "all tests passed"

@@ -246,7 +246,7 @@ TEST(Drives, OverhaulingLoadWithAndWithoutSelfLocking) {
 }
 
 TEST(Drives, SelectionPicksTheSmallestMotorThatPasses) {
-  const auto catalog = config::parse_motor_catalog(presets::motor_catalog_toml(), "catalog");
+  const auto catalog = presets::motor_catalog();
   const Actuator a = hand_actuator();
   const Selection s = select_motors(a, hand_cycle(), 293.15, catalog);
   ASSERT_FALSE(s.passing.empty());
@@ -267,7 +267,7 @@ TEST(Drives, SelectionPicksTheSmallestMotorThatPasses) {
 }
 
 TEST(Drives, CatalogueConstantsAreConsistent) {
-  const auto catalog = config::parse_motor_catalog(presets::motor_catalog_toml(), "catalog");
+  const auto catalog = presets::motor_catalog();
   EXPECT_GE(catalog.size(), 20u);
   for (const Motor& m : catalog) {
     EXPECT_NEAR(m.torque_constant, m.back_emf_constant, 1e-12) << m.name;  // the K_t = K_e convention
@@ -278,7 +278,7 @@ TEST(Drives, CatalogueConstantsAreConsistent) {
 }
 
 TEST(Drives, MedicinaPresetPassesOnAMildDayAndNotOnAWinterOne) {
-  const drives::DriveSet set = config::parse_drives(presets::medicina_drives_toml(), "preset");
+  const drives::DriveSet set = presets::medicina_drives();
   ASSERT_EQ(set.actuators.size(), 7u);
   int cold_failures = 0;
   for (const auto& da : set.actuators) {
