@@ -47,18 +47,7 @@ void add_config_option(CLI::App* cmd, std::string& config) {
 
 Model parse_model(const std::string& s) { return s == "linear" ? Model::kLinear : Model::kExact; }
 
-/// What a model assumes, for the output header (spec §4: stated in the output).
-std::string model_assumptions(const Subreflector& s, Model m) {
-  if (m == Model::kLinear)
-    return "linear model (report §3.2-3.3): superposition, tan θ = θ, Z actuators parallel to z";
-  const auto& d = s.exact().description();
-  std::string guides;
-  for (const auto& g : d.guides) guides += std::string(guides.empty() ? "" : ", ") + "xyz"[g.axis];
-  return fmt::format("exact model: {} stages, {} legs of fixed pivots{}, R = Rx(θx)·Ry(θy)·Rz(θz){}",
-                     d.stages.size(), d.legs.size(),
-                     guides.empty() ? std::string() : fmt::format(", guides hold {}", guides),
-                     d.free_rotations[2] ? "" : " with θz = 0");
-}
+std::string model_assumptions(const Subreflector& s, Model m) { return s.assumptions(m); }
 
 std::string key_of(Dof d) {
   return fmt::format("{}_{}", subreflector::dof_name(d), is_angle(d) ? "deg" : "mm");

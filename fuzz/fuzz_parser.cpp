@@ -4,6 +4,7 @@
 // hang (libFuzzer's -timeout) — is a finding. What parses is also built into its model, since the models
 // validate what the readers pass on.
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -55,11 +56,14 @@ void parse(std::string_view text) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view text(reinterpret_cast<const char*>(data), size);
   try {
-    parse(std::string_view(reinterpret_cast<const char*>(data), size));
+    parse(text);
   } catch (const dm::ConfigError& e) {
-    // A refusal must say where: the source and a line within the input (0 only for no line at all).
-    if (e.source() != "fuzz" || e.line() < 0) {
+    // A refusal must say where: the source and a line of the input (1-based; an empty input has line 1, and
+    // the last line is one past the last newline).
+    const long lines = static_cast<long>(std::count(text.begin(), text.end(), '\n')) + 1;
+    if (e.source() != "fuzz" || e.line() < 1 || e.line() > lines) {
       std::fprintf(stderr, "ConfigError without its place: %s\n", e.what());
       std::abort();
     }

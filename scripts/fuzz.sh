@@ -25,9 +25,10 @@ for name in "${names[@]}"; do
   mkdir -p "$work" "$findings"
   cp -n fuzz/corpus/"$name"/* "$work"/ 2>/dev/null || true
   log=build/fuzz/$name.log
-  # -timeout: an input that takes 5 s is a hang; -rss_limit_mb: one that takes 2 GB is a finding too.
+  # -timeout: an input that takes 20 s is a hang (wall clock: generous, so that a loaded machine gives no false
+  # finding; an input takes milliseconds); -rss_limit_mb: one that takes 2 GB is a finding too.
   if ! ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-       build/fuzz/fuzz/fuzz_"$name" "${limit[@]}" -timeout=5 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
+       build/fuzz/fuzz/fuzz_"$name" "${limit[@]}" -timeout=20 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
        -artifact_prefix="$findings/" -print_final_stats=1 "$work" > "$log" 2>&1; then
     echo "fuzz $name: FINDING (see $log and $findings/)"; tail -30 "$log"; exit 1
   fi

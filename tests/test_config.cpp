@@ -6,7 +6,8 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
-#include <regex>
+#include <cctype>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -195,18 +196,30 @@ struct NumberAt {
   std::size_t begin, end;  // of the number in the text
 };
 std::vector<NumberAt> numbers_of(const std::string& text) {
+  // Plain scanning rather than <regex> (whose GCC 12 code trips -Wmaybe-uninitialized under the sanitizers).
+  auto is_key_char = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '_'; };
   std::vector<NumberAt> out;
-  const std::regex re(R"(^([A-Za-z_][A-Za-z0-9_]*)[ \t]*=[ \t]*([-+]?[0-9][0-9_.eE+-]*)[ \t]*(#.*)?$)");
   std::size_t pos = 0;
   int line = 0;
   while (pos < text.size()) {
     const std::size_t eol = std::min(text.find('\n', pos), text.size());
     ++line;
-    const std::string l = text.substr(pos, eol - pos);
-    std::smatch m;
-    if (std::regex_match(l, m, re))
-      out.push_back({line, m[1].str(), pos + static_cast<std::size_t>(m.position(2)),
-                     pos + static_cast<std::size_t>(m.position(2) + m.length(2))});
+    std::size_t i = pos;
+    while (i < eol && is_key_char(text[i])) ++i;
+    const std::string key = text.substr(pos, i - pos);
+    while (i < eol && (text[i] == ' ' || text[i] == '\t')) ++i;
+    if (!key.empty() && !std::isdigit(static_cast<unsigned char>(key[0])) && i < eol && text[i] == '=') {
+      ++i;
+      while (i < eol && (text[i] == ' ' || text[i] == '\t')) ++i;
+      const std::size_t begin = i;
+      if (i < eol && (text[i] == '-' || text[i] == '+')) ++i;
+      if (i < eol && std::isdigit(static_cast<unsigned char>(text[i]))) {
+        while (i < eol && (std::isdigit(static_cast<unsigned char>(text[i])) || std::strchr("_.eE+-", text[i]))) ++i;
+        const std::size_t end = i;
+        while (i < eol && (text[i] == ' ' || text[i] == '\t')) ++i;
+        if (i == eol || text[i] == '#') out.push_back({line, key, begin, end});
+      }
+    }
     pos = eol + 1;
   }
   return out;
@@ -234,7 +247,7 @@ TEST(ConfigRanges, EveryNumberOfEveryPresetHasAPhysicalRange) {
       }
     }
   }
-  EXPECT_GT(checked, 300) << checked;  // the presets hold some 200 numbers; a regex matching none would pass
+  EXPECT_GT(checked, 1000) << checked;  // the presets hold 675 plain numbers (two values each); a scan matching none would pass
 }
 
 TEST(ConfigRanges, ValuesNoMechanismCanHaveAreRefused) {
@@ -287,10 +300,9 @@ TEST(ConfigRanges, ModelErrorsFoundAfterParsingNameTheFileAndThePartsLine) {
   }
   // A park position outside its stroke (the positioner finds it): at [focus_change] of the positioner file.
   const std::string pos(presets::medicina_positioner_toml());
-  const std::regex park(R"(receiver_park_mm = \{ *YP = [-0-9.]+)");
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(pos, m, park));
-  const std::string bad = std::regex_replace(pos, park, "receiver_park_mm = { YP = 9000", std::regex_constants::format_first_only);
+  const std::string park = "receiver_park_mm = { YP = 0,";
+  ASSERT_NE(pos.find(park), std::string::npos);
+  const std::string bad = replaced(pos, park, "receiver_park_mm = { YP = 9000,");
   presets::PositionerFiles files;
   files.positioner = testing::TempDir() + "/park.toml";
   std::ofstream(files.positioner) << bad;

@@ -25,6 +25,15 @@ def test_drive_report_and_repr():
     assert sel["passing"] and set(sel["failing"]).isdisjoint(sel["passing"])
 
 
+def test_drive_set_lookup_names_what_there_is():
+    drives_ = drives.medicina_drives()
+    assert drives_["Z1"].actuator.name == "Z1"
+    with pytest.raises(dm.InputError, match=r"no actuator 'Q9' in the drives .* \(it has Z1, Z2, Z3, X, Y"):
+        drives_["Q9"]
+    with pytest.raises(dm.InputError, match="ambient = -273.15 °C: must lie in"):
+        drives.verify(drives_["Z1"].actuator, drives_["Z1"].cycle, 0.0)
+
+
 def test_simulation_and_prelimit_stop():
     z1 = drives.medicina_drives()["Z1"].actuator
     s = drives.simulate(z1, 0.04, 0.014, 0.05, 0.5)

@@ -119,6 +119,18 @@ void Subreflector::check_readings(const ActuatorVector& readings) const {
                    "stroke limit");
 }
 
+std::string Subreflector::assumptions(Model m) const {
+  if (m == Model::kLinear)
+    return "linear model (report §3.2-3.3): superposition, tan θ = θ, Z actuators parallel to z";
+  const auto& d = exact_.description();
+  std::string guides;
+  for (const auto& g : d.guides) guides += std::string(guides.empty() ? "" : ", ") + "xyz"[g.axis];
+  return fmt::format("exact model: {} stages, {} legs of fixed pivots{}, R = Rx(θx)·Ry(θy)·Rz(θz){}",
+                     d.stages.size(), d.legs.size(),
+                     guides.empty() ? std::string() : fmt::format(", guides hold {}", guides),
+                     d.free_rotations[2] ? "" : " with θz = 0");
+}
+
 ActuatorVector Subreflector::readings_from_strokes(const ActuatorVector& strokes) const {
   ActuatorVector a = strokes;
   for (int i = 0; i < a.size(); ++i) a[i] += d_.actuators[i].home;

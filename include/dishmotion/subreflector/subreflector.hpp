@@ -108,6 +108,10 @@ class Subreflector {
   /// Throws unless there is one finite reading per actuator, each within its stroke limit.
   void check_readings(const ActuatorVector& readings) const;
 
+  /// What a model assumes, in words, for the header of an output (spec §4: the assumptions are stated with
+  /// the result): "exact model: 2 stages, 3 legs of fixed pivots, guides hold x, y, …".
+  std::string assumptions(Model model) const;
+
   /// Readings from strokes and back: A = A0 + ΔA.
   ActuatorVector readings_from_strokes(const ActuatorVector& strokes) const;
   ActuatorVector strokes_from_readings(const ActuatorVector& readings) const;
