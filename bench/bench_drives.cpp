@@ -7,8 +7,8 @@
 
 #include <random>
 
-#include "dishmotion/core/units.hpp"
 #include "dishmotion/config/drives_config.hpp"
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/selection.hpp"
 #include "dishmotion/presets.hpp"
 
@@ -24,13 +24,15 @@ const drives::DriveSet& medicina() {
 void BM_TenChecks_Z1(benchmark::State& state) {
   const auto& da = medicina().actuators[0];
   for (auto _ : state)
-    benchmark::DoNotOptimize(drives::verify_with_motor(da.actuator, da.actuator.motor, da.cycle, units::kStandardAmbient));
+    benchmark::DoNotOptimize(
+        drives::verify_with_motor(da.actuator, da.actuator.motor, da.cycle, units::kStandardAmbient));
 }
 BENCHMARK(BM_TenChecks_Z1);
 
 void BM_TenChecks_Z1_Validated(benchmark::State& state) {
   const auto& da = medicina().actuators[0];
-  for (auto _ : state) benchmark::DoNotOptimize(drives::verify(da.actuator, da.cycle, units::kStandardAmbient));
+  for (auto _ : state)
+    benchmark::DoNotOptimize(drives::verify(da.actuator, da.cycle, units::kStandardAmbient));
 }
 BENCHMARK(BM_TenChecks_Z1_Validated);
 
@@ -60,7 +62,8 @@ void BM_Selection_10000Motors_7Actuators(benchmark::State& state) {
   for (auto _ : state) {
     passing = 0;
     for (const auto& da : medicina().actuators)
-      passing += drives::select_motors(da.actuator, da.cycle, units::kStandardAmbient, catalog).passing.size();
+      passing +=
+          drives::select_motors(da.actuator, da.cycle, units::kStandardAmbient, catalog).passing.size();
     benchmark::DoNotOptimize(passing);
   }
   state.counters["passing"] = static_cast<double>(passing);

@@ -25,7 +25,6 @@ using nlohmann::ordered_json;
 using units::celsius_to_kelvin;
 using units::kelvin_to_celsius;
 
-
 // "20" or "-10:40:10" [°C] → temperatures [K].
 std::vector<double> ambients(const std::string& spec) {
   auto num = [&](const std::string& s) {
@@ -262,7 +261,8 @@ int run_plot(const std::string& config, const std::string& actuator, const std::
   {
     std::ofstream f(fs::path(dir) / "temperature.csv");
     f << "time_min,winding_temperature_c\n";
-    for (const auto& s : p.thermal) f << units::s_to_min(s.time) << ',' << kelvin_to_celsius(s.temperature) << '\n';
+    for (const auto& s : p.thermal)
+      f << units::s_to_min(s.time) << ',' << kelvin_to_celsius(s.temperature) << '\n';
   }
   const auto& m = da.actuator.motor;
   const std::string script =

@@ -56,7 +56,9 @@ int run_list(const std::string& path, bool json, bool laser_tracker) {
   if (json) {
     ordered_json j = ordered_json::array();
     for (const auto& r : receivers) {
-      ordered_json jr{{"code", r.code}, {"feed_position", r.feed_position}, {"focus", r.focus},
+      ordered_json jr{{"code", r.code},
+                      {"feed_position", r.feed_position},
+                      {"focus", r.focus},
                       {"description", r.description}};
       ordered_json axes;
       for (std::size_t k = 0; k < r.actuators.size(); ++k)
@@ -101,7 +103,8 @@ int run_import(const ImportOptions& o) {
   if (feeds.size() >= 2) {
     pivot = subreflector::fit_pivot_distance(s, model, feeds, el);
     if (!pivot->converged) {
-      print_error(fmt::format("{}: the forward model did not converge for {}", o.file, pivot->failed_receiver));
+      print_error(
+          fmt::format("{}: the forward model did not converge for {}", o.file, pivot->failed_receiver));
       return kNotConverged;
     }
   }
@@ -147,7 +150,8 @@ int run_import(const ImportOptions& o) {
     fmt::print("{}\n", j.dump(2));
     return kOk;
   }
-  fmt::print("{}: {} feed position(s), through the {} model of {}\n", o.file, feeds.size(), o.model, s.name());
+  fmt::print("{}: {} feed position(s), through the {} model of {}\n", o.file, feeds.size(), o.model,
+             s.name());
   for (std::size_t i = 0; i < feeds.size(); ++i) {
     const auto& f = feeds[i];
     const auto& pp = poses[i];
@@ -184,7 +188,8 @@ int run_import(const ImportOptions& o) {
     fmt::print("the θx and θy fits agree within their uncertainties: one pivot explains both tilts\n");
   else if (pivot->theta_x && pivot->theta_y)
     fmt::print(
-        "the θx and θy fits differ by more than three times their uncertainty: the two tilts do not turn about "
+        "the θx and θy fits differ by more than three times their uncertainty: the two tilts do not turn "
+        "about "
         "one point — different pivots for the two axes, or feeds placed by measurement rather than by "
         "rotation\n");
   return kOk;
@@ -198,10 +203,12 @@ void add_receivers_commands(CLI::App& app, Action& action) {
   {
     auto path = std::make_shared<std::string>();
     auto json = std::make_shared<bool>(false), tracker = std::make_shared<bool>(false);
-    CLI::App* c = sub->add_subcommand("list", "The receivers of a receivers file (default: the Medicina preset)");
+    CLI::App* c =
+        sub->add_subcommand("list", "The receivers of a receivers file (default: the Medicina preset)");
     c->add_option("--receivers", *path, "receivers file (TOML; default: the built-in Medicina receivers)")
         ->check(CLI::ExistingFile);
-    auto* j = c->add_flag("--json", *json, "print JSON: code, feed_position, focus, description, polynomials");
+    auto* j =
+        c->add_flag("--json", *json, "print JSON: code, feed_position, focus, description, polynomials");
     auto* t = c->add_flag("--laser-tracker", *tracker,
                           "print the Cassegrain feeds in the laser-tracker format (what `import` reads)");
     j->excludes(t);
@@ -212,14 +219,17 @@ void add_receivers_commands(CLI::App& app, Action& action) {
   {
     auto o = std::make_shared<ImportOptions>();
     CLI::App* c = sub->add_subcommand(
-        "import", "Read a laser-tracker file: its feeds, their polynomials as poses through the model, the pivot");
-    c->add_option("file", o->file, "laser-tracker file (DISCOS MedicinaAxisPositions.txt format)")->required();
+        "import",
+        "Read a laser-tracker file: its feeds, their polynomials as poses through the model, the pivot");
+    c->add_option("file", o->file, "laser-tracker file (DISCOS MedicinaAxisPositions.txt format)")
+        ->required();
     c->add_option("--el-deg", o->el_deg, "elevation of the poses shown and of the pivot fit [deg]")
         ->capture_default_str();
     c->add_option("--model", o->model, "linear (report §3) or exact (mechanism as built)")
         ->check(CLI::IsMember({"linear", "exact"}))
         ->capture_default_str();
-    c->add_option("--config", o->config, "subreflector configuration (TOML; default: the built-in Medicina preset)")
+    c->add_option("--config", o->config,
+                  "subreflector configuration (TOML; default: the built-in Medicina preset)")
         ->check(CLI::ExistingFile);
     c->add_flag("--json", o->json, "print JSON: receivers with polynomials and poses, and the pivot fit");
     c->callback([o, &action] { action = [o] { return run_import(*o); }; });

@@ -221,8 +221,8 @@ void write_sky_grid_dat(const XyMount& m, const xy::SkyGrid& g, const std::files
       f << "NaN NaN NaN NaN NaN NaN 0\n";
       return;
     }
-    f << m_to_in(p.x) << ' ' << m_to_in(p.y) << ' ' << in_per_deg(p.dx_dA) << ' ' << in_per_deg(p.dx_dE) << ' '
-      << in_per_deg(p.dy_dA) << ' ' << in_per_deg(p.dy_dE) << ' '
+    f << m_to_in(p.x) << ' ' << m_to_in(p.y) << ' ' << in_per_deg(p.dx_dA) << ' ' << in_per_deg(p.dx_dE)
+      << ' ' << in_per_deg(p.dy_dA) << ' ' << in_per_deg(p.dy_dE) << ' '
       << (d.x_stroke.contains(p.x) && d.y_stroke.contains(p.y) ? 1 : 0) << '\n';
   });
 }

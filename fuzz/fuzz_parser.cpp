@@ -1,7 +1,7 @@
 // libFuzzer target for one of the library's parsers, chosen at compile time by DISHMOTION_FUZZ_PARSER (see
 // fuzz/CMakeLists.txt): every input must either parse, or be refused with one of the library's errors
-// (dishmotion::Error). Anything else — another exception, a crash, a leak, undefined behaviour (ASan/UBSan), a
-// hang (libFuzzer's -timeout) — is a finding. What parses is also built into its model, since the models
+// (dishmotion::Error). Anything else — another exception, a crash, a leak, undefined behaviour (ASan/UBSan),
+// a hang (libFuzzer's -timeout) — is a finding. What parses is also built into its model, since the models
 // validate what the readers pass on.
 
 #include <algorithm>

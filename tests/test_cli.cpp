@@ -129,8 +129,8 @@ TEST(Cli, BadConfigurationFileGivesItsLine) {
   std::ofstream(neg) << text;
   const CliRun n = run("subreflector errors --config " + neg);
   EXPECT_EQ(n.code, 2);
-  EXPECT_NE(n.out.find(fmt::format("{}:{}: 'pivots.focus_distance_mm' = -310.7: outside the physical range", neg,
-                                   line)),
+  EXPECT_NE(n.out.find(fmt::format("{}:{}: 'pivots.focus_distance_mm' = -310.7: outside the physical range",
+                                   neg, line)),
             std::string::npos)
       << n.out;
 }
@@ -177,9 +177,9 @@ TEST(Cli, SummaryAndHelp) {
   EXPECT_EQ(run("summary").code, 0);
   // The unit convention of the edges: every length flag ends in -mm and says [mm], every angle flag ends in
   // -deg and says [deg]; a help text that breaks it fails here.
-  for (const char* cmd : {"subreflector inverse", "subreflector forward", "subreflector feed-table",
-                          "subreflector errors", "plan setup", "plan beam-switch", "plan track", "simulate",
-                          "xy inverse", "xy map", "summary"}) {
+  for (const char* cmd :
+       {"subreflector inverse", "subreflector forward", "subreflector feed-table", "subreflector errors",
+        "plan setup", "plan beam-switch", "plan track", "simulate", "xy inverse", "xy map", "summary"}) {
     const CliRun r = run(std::string(cmd) + " --help");
     EXPECT_EQ(r.code, 0) << cmd;
     // One entry per option: its line and CLI11's continuation lines (indented, without "--").
@@ -199,7 +199,8 @@ TEST(Cli, SummaryAndHelp) {
       for (const auto& [suffix, unit] : {std::pair{"-mm", "[mm]"}, std::pair{"-deg", "[deg]"}})
         if (flag.size() > std::string(suffix).size() && flag.ends_with(suffix)) {
           ++flags_with_units;
-          EXPECT_NE(rest.find(unit), std::string::npos) << cmd << ": " << flag << " does not say " << unit << ": " << l;
+          EXPECT_NE(rest.find(unit), std::string::npos)
+              << cmd << ": " << flag << " does not say " << unit << ": " << l;
         }
     }
     if (std::string(cmd) == "subreflector inverse") {
@@ -317,7 +318,8 @@ TEST(CliDrives, FitSelectPlot) {
   ASSERT_EQ(sel.size(), 1u);
   EXPECT_GT(sel[0]["passing"].size(), 0u);
   EXPECT_TRUE(sel[0]["failing"][0].contains("failed_check"));
-  const CliRun unknown = run("drives select --actuator Q9");  // no such actuator: an error naming the known ones
+  const CliRun unknown =
+      run("drives select --actuator Q9");  // no such actuator: an error naming the known ones
   EXPECT_EQ(unknown.code, 2);
   EXPECT_NE(unknown.out.find("no actuator 'Q9'"), std::string::npos) << unknown.out;
   EXPECT_NE(unknown.out.find("Z1"), std::string::npos) << unknown.out;
@@ -356,7 +358,8 @@ TEST(CliPlan, BeamSwitchAndTrack) {
   const auto b = json_of(run("plan beam-switch --throw-deg 0.1 --dwell-s 5 --cycles 3 --json"));
   // By hand from the plan's own move time and the preset's 0.2 s settle: three cycles of two moves.
   EXPECT_NEAR(b["total_time_s"].get<double>(), 3 * 2 * (b["move_time_s"].get<double>() + 0.2 + 5.0), 1e-9);
-  EXPECT_NEAR(b["on_source_fraction"].get<double>(), 10.0 / (2 * (b["move_time_s"].get<double>() + 0.2 + 5.0)), 1e-12);
+  EXPECT_NEAR(b["on_source_fraction"].get<double>(),
+              10.0 / (2 * (b["move_time_s"].get<double>() + 0.2 + 5.0)), 1e-12);
   EXPECT_EQ(b["z_checks"].size(), 3u);
   EXPECT_EQ(b["z_checks"][0]["checks"].size(), 10u);
   EXPECT_TRUE(b["sustainable"].get<bool>());
@@ -407,25 +410,36 @@ TEST(CliBadInput, EveryAuditCaseIsRefusedAtOnceWithItsLimit) {
     std::string says;
   };
   const std::vector<Case> cases = {
-      {"xy map --step-deg 0.001", 2, "sky grid directions: 3.24004e+10 (azimuths times elevations) must lie in [1, 10000000]"},
+      {"xy map --step-deg 0.001", 2,
+       "sky grid directions: 3.24004e+10 (azimuths times elevations) must lie in [1, 10000000]"},
       {"xy map --step-deg 0.01", 2, "sky grid directions"},
-      {"xy map --step-deg 400", 2, "sky grid azimuths: 0.9 (360° over the azimuth step) must lie in [1, 360000]"},
-      {"plan track --el-from-deg 10 --el-to-deg 80 --rate-deg-s 0.5 --step-s 1e-9", 2, "track plan samples: 1.4e+11"},
+      {"xy map --step-deg 400", 2,
+       "sky grid azimuths: 0.9 (360° over the azimuth step) must lie in [1, 360000]"},
+      {"plan track --el-from-deg 10 --el-to-deg 80 --rate-deg-s 0.5 --step-s 1e-9", 2,
+       "track plan samples: 1.4e+11"},
       {"plan track --el-from-deg 10 --el-to-deg 80 --rate-deg-s 1e-9", 2, "track plan samples: 7e+10"},
-      {"plan track --el-from-deg 10 --el-to-deg 1e308 --rate-deg-s 0.5", 3, "el_to = 1e+308 deg is outside its range [0, 90] deg"},
-      {"subreflector feed-table --step-deg 1e-6", 2, "feed table rows: 3.6e+08 (360° over the step) must lie in [1, 36000]"},
+      {"plan track --el-from-deg 10 --el-to-deg 1e308 --rate-deg-s 0.5", 3,
+       "el_to = 1e+308 deg is outside its range [0, 90] deg"},
+      {"subreflector feed-table --step-deg 1e-6", 2,
+       "feed table rows: 3.6e+08 (360° over the step) must lie in [1, 36000]"},
       {"subreflector feed-table --step-deg 1e-9", 2, "feed table rows: 3.6e+11"},
-      {"plan beam-switch --throw-deg 0.1 --dwell-s 5 --ambient-c nan", 2, "ambient = nan °C: must lie in [-100, 150] °C"},
+      {"plan beam-switch --throw-deg 0.1 --dwell-s 5 --ambient-c nan", 2,
+       "ambient = nan °C: must lie in [-100, 150] °C"},
       {"drives report --ambient-c -300", 2, "ambient = -300 °C: must lie in [-100, 150] °C"},
-      {"subreflector forward --strokes-mm 1 1 1 1 1 --tolerance-mm inf", 2, "solver tolerance = inf mm: must lie in (0, 1] mm"},
+      {"subreflector forward --strokes-mm 1 1 1 1 1 --tolerance-mm inf", 2,
+       "solver tolerance = inf mm: must lie in (0, 1] mm"},
       {"drives select --actuator nonexistent", 2, "no actuator 'nonexistent'"},
-      {"simulate --axis AX --from-mm 0 --to-mm 10 --el-deg 200 --out " + out, 3, "elevation = 200 deg is outside its range [0, 90] deg"},
+      {"simulate --axis AX --from-mm 0 --to-mm 10 --el-deg 200 --out " + out, 3,
+       "elevation = 200 deg is outside its range [0, 90] deg"},
       {"xy track --ra-deg 10 --dec-deg 20 --start 2026-01-01T05:00:61 --duration-s 10 --step-s 1", 2,
-       "'2026-01-01T05:00:61': not a valid UTC date and time (second 60 or more on a day without a leap second)"},
-      {"xy track --ra-deg 10 --dec-deg 20 --start 2026-02-30T05:00:00 --duration-s 10 --step-s 1", 2, "day outside its month"},
+       "'2026-01-01T05:00:61': not a valid UTC date and time (second 60 or more on a day without a leap "
+       "second)"},
+      {"xy track --ra-deg 10 --dec-deg 20 --start 2026-02-30T05:00:00 --duration-s 10 --step-s 1", 2,
+       "day outside its month"},
   };
   for (const Case& c : cases) {
-    const CliRun r = run("--version > /dev/null; timeout 30 " + std::string(DISHMOTION_CLI) + " " + c.args);  // bounded
+    const CliRun r =
+        run("--version > /dev/null; timeout 30 " + std::string(DISHMOTION_CLI) + " " + c.args);  // bounded
     EXPECT_EQ(r.code, c.code) << c.args << "\n" << r.out;
     EXPECT_NE(r.out.find(c.says), std::string::npos) << c.args << "\n" << r.out;
     EXPECT_EQ(r.out.find("dishmotion: error:"), r.out.rfind("dishmotion: error:")) << c.args;  // one message
@@ -464,14 +478,16 @@ TEST(CliReceivers, ListAndImportAgreeWithTheKinematics) {
     std::string args;
     for (const char* ax : {"AX", "AY", "AZ1", "AZ2", "AZ3"}) {
       double v = 0, e = 1;
-      for (int k = 0; k < 5; ++k, e *= 30.0) v += e * r["polynomials_per_deg_n"][std::string(ax) + "_mm"][k].get<double>();
+      for (int k = 0; k < 5; ++k, e *= 30.0)
+        v += e * r["polynomials_per_deg_n"][std::string(ax) + "_mm"][k].get<double>();
       std::string flag = std::string(" --") + ax + "-mm ";
       for (auto& ch : flag) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
       args += flag + fmt::format("{:.12f}", v);
     }
     const auto fwd = json_of(run("subreflector forward" + args + " --json"));
     for (const char* k : {"x_mm", "y_mm", "z_mm"})
-      EXPECT_NEAR(r["pose_at_el"][k].get<double>(), fwd[k].get<double>(), 1e-6) << r["code"] << " " << k;  // the fit: 3 nm
+      EXPECT_NEAR(r["pose_at_el"][k].get<double>(), fwd[k].get<double>(), 1e-6)
+          << r["code"] << " " << k;  // the fit: 3 nm
     for (const char* k : {"theta_x_deg", "theta_y_deg"})
       EXPECT_NEAR(r["pose_at_el"][k].get<double>(), fwd[k].get<double>(), 1e-6) << r["code"] << " " << k;
   }
@@ -479,10 +495,13 @@ TEST(CliReceivers, ListAndImportAgreeWithTheKinematics) {
   ASSERT_TRUE(pivot.is_object());
   EXPECT_EQ(pivot["focus_distance_mm"].get<double>(), 310.7);
   // Per axis and jointly: the joint fit lies between the two per-axis ones (it is their weighted mean).
-  const double dx = pivot["theta_x"]["distance_mm"], dy = pivot["theta_y"]["distance_mm"], dj = pivot["joint"]["distance_mm"];
+  const double dx = pivot["theta_x"]["distance_mm"], dy = pivot["theta_y"]["distance_mm"],
+               dj = pivot["joint"]["distance_mm"];
   EXPECT_LE(std::min(dx, dy) - 1e-9, dj);
   EXPECT_GE(std::max(dx, dy) + 1e-9, dj);
-  EXPECT_EQ(pivot["per_axis_agree"].get<bool>(), std::abs(dx - dy) <= 3 * std::hypot(pivot["theta_x"]["uncertainty_mm"].get<double>(), pivot["theta_y"]["uncertainty_mm"].get<double>()));
+  EXPECT_EQ(pivot["per_axis_agree"].get<bool>(),
+            std::abs(dx - dy) <= 3 * std::hypot(pivot["theta_x"]["uncertainty_mm"].get<double>(),
+                                                pivot["theta_y"]["uncertainty_mm"].get<double>()));
   // The text names the meaning of a difference; a bad file names its line; one feed has no pivot.
   const CliRun text = run("receivers import " + file);
   EXPECT_NE(text.out.find("from θx alone"), std::string::npos) << text.out;

@@ -3,11 +3,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <functional>
-#include <cctype>
-#include <cstring>
 #include <string>
 #include <vector>
 
@@ -158,9 +158,9 @@ TEST(Config, InclinationNeedsAPerpendicularDirection) {
   EXPECT_NE(std::string(error_of(text).what()).find("perpendicular"), std::string::npos);
 }
 
-// ---- Physical ranges: every number of every preset, set to 1e308 (and, where it must be positive, to -1), is a
-// ConfigError at exactly that number's line. The lines are found here from the presets' text, not from the
-// readers, so a key that a reader takes without a range check fails this test.
+// ---- Physical ranges: every number of every preset, set to 1e308 (and, where it must be positive, to -1),
+// is a ConfigError at exactly that number's line. The lines are found here from the presets' text, not from
+// the readers, so a key that a reader takes without a range check fails this test.
 
 namespace {
 
@@ -172,12 +172,14 @@ struct PresetFile {
 
 std::vector<PresetFile> all_presets() {
   return {
-      {"medicina-subreflector", preset(), [](const std::string& t) { (void)config::parse_subreflector(t, "f.toml"); }},
+      {"medicina-subreflector", preset(),
+       [](const std::string& t) { (void)config::parse_subreflector(t, "f.toml"); }},
       {"hexapod", std::string(presets::hexapod_example_toml()),
        [](const std::string& t) { (void)config::parse_subreflector(t, "f.toml"); }},
       {"rpa-xy-mount", std::string(presets::rpa_xy_mount_toml()),
        [](const std::string& t) { (void)config::parse_xy_mount(t, "f.toml"); }},
-      {"sites", std::string(presets::sites_toml()), [](const std::string& t) { (void)config::parse_sites(t, "f.toml"); }},
+      {"sites", std::string(presets::sites_toml()),
+       [](const std::string& t) { (void)config::parse_sites(t, "f.toml"); }},
       {"medicina-drives", std::string(presets::medicina_drives_toml()),
        [](const std::string& t) { (void)config::parse_drives(t, "f.toml"); }},
       {"motor-catalog", std::string(presets::motor_catalog_toml()),
@@ -189,7 +191,8 @@ std::vector<PresetFile> all_presets() {
   };
 }
 
-// Each "key = <number>" line (a plain number, not an array or a string) of a TOML text: (line, key, value span).
+// Each "key = <number>" line (a plain number, not an array or a string) of a TOML text: (line, key, value
+// span).
 struct NumberAt {
   int line;
   std::string key;
@@ -214,7 +217,9 @@ std::vector<NumberAt> numbers_of(const std::string& text) {
       const std::size_t begin = i;
       if (i < eol && (text[i] == '-' || text[i] == '+')) ++i;
       if (i < eol && std::isdigit(static_cast<unsigned char>(text[i]))) {
-        while (i < eol && (std::isdigit(static_cast<unsigned char>(text[i])) || std::strchr("_.eE+-", text[i]))) ++i;
+        while (i < eol &&
+               (std::isdigit(static_cast<unsigned char>(text[i])) || std::strchr("_.eE+-", text[i])))
+          ++i;
         const std::size_t end = i;
         while (i < eol && (text[i] == ' ' || text[i] == '\t')) ++i;
         if (i == eol || text[i] == '#') out.push_back({line, key, begin, end});
@@ -247,7 +252,8 @@ TEST(ConfigRanges, EveryNumberOfEveryPresetHasAPhysicalRange) {
       }
     }
   }
-  EXPECT_GT(checked, 1000) << checked;  // the presets hold 675 plain numbers (two values each); a scan matching none would pass
+  EXPECT_GT(checked, 1000)
+      << checked;  // the presets hold 675 plain numbers (two values each); a scan matching none would pass
 }
 
 TEST(ConfigRanges, ValuesNoMechanismCanHaveAreRefused) {
@@ -261,7 +267,8 @@ TEST(ConfigRanges, ValuesNoMechanismCanHaveAreRefused) {
        "(0, 100000] mm"},
       {"medicina-drives", "encoder_counts_per_rev = 4096", "encoder_counts_per_rev = 0", "[1, 1e+09] counts"},
       {"medicina-subreflector", "radius_mm = 1194", "radius_mm = -1194", "(0, 100000] mm"},
-      {"medicina-subreflector", "inclination_deg = 8            #", "inclination_deg = 1e308 #", "[0, 90] deg"},
+      {"medicina-subreflector", "inclination_deg = 8            #", "inclination_deg = 1e308 #",
+       "[0, 90] deg"},
   };
   for (const Case& c : cases) {
     for (const PresetFile& f : all_presets()) {
@@ -312,6 +319,7 @@ TEST(ConfigRanges, ModelErrorsFoundAfterParsingNameTheFileAndThePartsLine) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.source(), files.positioner);
     EXPECT_EQ(e.line(), line_of(pos, "[focus_change]")) << e.what();
-    EXPECT_NE(std::string(e.what()).find("YP = 9000 mm is outside its stroke"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("YP = 9000 mm is outside its stroke"), std::string::npos)
+        << e.what();
   }
 }

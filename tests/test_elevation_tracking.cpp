@@ -13,9 +13,9 @@
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
-#include "test_support.hpp"
 #include "dishmotion/subreflector/elevation_tracking.hpp"
 #include "dishmotion/subreflector/pivot.hpp"
+#include "test_support.hpp"
 
 using namespace dishmotion;
 using namespace dishmotion::subreflector;
@@ -97,7 +97,7 @@ TEST(LaserTracker, MalformedLinesNameTheirLine) {
   EXPECT_EQ(error_line("P0\n(garbage line)\n"), 2);
   EXPECT_EQ(error_line("P0\nZ1 = 1,0 + -2,0*El\n"), 2);  // two signs in a row
   EXPECT_EQ(error_line(""), 1);                          // no feed positions at all
-  EXPECT_EQ(error_line("P0\n\n\n"), 1);                   // ... and at the end of a longer file, its last line
+  EXPECT_EQ(error_line("P0\n\n\n"), 1);                  // ... and at the end of a longer file, its last line
   EXPECT_EQ(error_line("\n\n\n"), 3);
   try {
     (void)parse_laser_tracker("P0\nZ1 = 1,0*Eq\n", "axis.txt");

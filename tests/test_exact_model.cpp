@@ -110,9 +110,9 @@ TEST(ExactModel, AnalyticJacobianMatchesFiniteDifferences) {
 
 TEST(ExactModel, HexapodStrokesAreTheLegLengthsByGeometry) {
   // A second model of the same legs, written here from the geometry alone: the mirror frame is turned by
-  // R = Rx(θx)·Ry(θy)·Rz(θz) (Eigen's angle-axis, not the library's rotation code) and moved by (x, y, z); each
-  // leg's stroke is its length |R·joint + t − pivot| less its length at the alignment position. evaluate()'s
-  // strokes must equal it, and its Jacobian the finite differences of it.
+  // R = Rx(θx)·Ry(θy)·Rz(θz) (Eigen's angle-axis, not the library's rotation code) and moved by (x, y, z);
+  // each leg's stroke is its length |R·joint + t − pivot| less its length at the alignment position.
+  // evaluate()'s strokes must equal it, and its Jacobian the finite differences of it.
   const auto& legs = hexapod().description().mechanism.legs;
   auto geometric = [&](const Pose& p) {
     const Eigen::Matrix3d R = (Eigen::AngleAxisd(p.theta_x, Eigen::Vector3d::UnitX()) *
@@ -122,7 +122,8 @@ TEST(ExactModel, HexapodStrokesAreTheLegLengthsByGeometry) {
     const Eigen::Vector3d t(p.x, p.y, p.z);
     Eigen::VectorXd out(static_cast<Eigen::Index>(legs.size()));
     for (std::size_t i = 0; i < legs.size(); ++i)
-      out[static_cast<Eigen::Index>(i)] = (R * legs[i].joint + t - legs[i].pivot).norm() - (legs[i].joint - legs[i].pivot).norm();
+      out[static_cast<Eigen::Index>(i)] =
+          (R * legs[i].joint + t - legs[i].pivot).norm() - (legs[i].joint - legs[i].pivot).norm();
     return out;
   };
   std::mt19937_64 rng(3);

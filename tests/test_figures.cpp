@@ -8,11 +8,11 @@
 #include "dishmotion/core/rotation.hpp"
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
-#include "test_support.hpp"
 #include "dishmotion/subreflector/arc.hpp"
 #include "dishmotion/subreflector/feed_table.hpp"
 #include "dishmotion/subreflector/figures.hpp"
 #include "dishmotion/subreflector/pivot.hpp"
+#include "test_support.hpp"
 
 using namespace dishmotion;
 using namespace dishmotion::subreflector;

@@ -5,9 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <tuple>
-#include <limits>
 
 #include "dishmotion/core/units.hpp"
 #include "dishmotion/presets.hpp"
@@ -160,12 +160,14 @@ TEST(Limits, ReadingsOnTheStrokeLimitsReadBack) {
   static const Subreflector hexapod = presets::hexapod_example();
   // Few random readings on their limits make a pose within the virtual axes (1 % for Medicina, 0.02 % for the
   // hexapod): enough cases that some hundreds, and some tens, are.
-  for (const auto& [s, cases, least] : {std::tuple{&medicina(), 40000, 200}, std::tuple{&hexapod, 200000, 10}}) {
+  for (const auto& [s, cases, least] :
+       {std::tuple{&medicina(), 40000, 200}, std::tuple{&hexapod, 200000, 10}}) {
     std::mt19937_64 rng(7);
     int accepted = 0;
     for (int k = 0; k < cases; ++k) {
       ActuatorVector a(s->axis_count());
-      for (int i = 0; i < a.size(); ++i) a[i] = on_or_within(s->description().actuators[static_cast<std::size_t>(i)].stroke, rng);
+      for (int i = 0; i < a.size(); ++i)
+        a[i] = on_or_within(s->description().actuators[static_cast<std::size_t>(i)].stroke, rng);
       ForwardSolution sol;
       try {
         sol = s->forward(a);

@@ -1,4 +1,5 @@
-// ICRS → observed with ERFA: the fast path against eraAtco13, and time parsing. (XY tracks: test_xy_track.cpp.)
+// ICRS → observed with ERFA: the fast path against eraAtco13, and time parsing. (XY tracks:
+// test_xy_track.cpp.)
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -70,4 +71,3 @@ TEST(Observer, BadInput) {
   s.dec = deg_to_rad(95);
   EXPECT_THROW(check_source(s), LimitError);
 }
-

@@ -202,8 +202,10 @@ TEST(SkyMap, GridAndValuesEqualThePointwiseInverse) {
           << p.alpha << " " << p.beta;
       return;
     }
-    if (count % 97 == 0 && rpa().description().x_stroke.contains(p.x) && rpa().description().y_stroke.contains(p.y)) {
-      // The grid's lengths through the other direction's equations (forward kinematics) give the direction back.
+    if (count % 97 == 0 && rpa().description().x_stroke.contains(p.x) &&
+        rpa().description().y_stroke.contains(p.y)) {
+      // The grid's lengths through the other direction's equations (forward kinematics) give the direction
+      // back.
       const XyMount::Sky back = rpa().forward(p.x, p.y);
       EXPECT_LT(test::angular_separation(A, E, back.azimuth, back.elevation), 1e-10) << A << " " << E;
     }
@@ -227,19 +229,20 @@ TEST(SkyMap, EncoderResolutionIsSetAtLowElevation) {
   // turns the beam by one arcsecond, to first order (1e-3); one count of y likewise at its worst direction.
   const XyPoint p = rpa().inverse(r.x_worst_azimuth, r.x_worst_elevation);
   const XyMount::Sky s0 = rpa().forward(p.x, p.y), sx = rpa().forward(p.x + r.x_resolution, p.y);
-  EXPECT_NEAR(test::angular_separation(s0.azimuth, s0.elevation, sx.azimuth, sx.elevation), units::kRadianPerArcsec,
-              1e-3 * units::kRadianPerArcsec);
+  EXPECT_NEAR(test::angular_separation(s0.azimuth, s0.elevation, sx.azimuth, sx.elevation),
+              units::kRadianPerArcsec, 1e-3 * units::kRadianPerArcsec);
   const XyPoint q = rpa().inverse(r.y_worst_azimuth, r.y_worst_elevation);
   const XyMount::Sky t0 = rpa().forward(q.x, q.y), ty = rpa().forward(q.x, q.y + r.y_resolution);
-  EXPECT_NEAR(test::angular_separation(t0.azimuth, t0.elevation, ty.azimuth, ty.elevation), units::kRadianPerArcsec,
-              1e-3 * units::kRadianPerArcsec);
+  EXPECT_NEAR(test::angular_separation(t0.azimuth, t0.elevation, ty.azimuth, ty.elevation),
+              units::kRadianPerArcsec, 1e-3 * units::kRadianPerArcsec);
   // Elsewhere on the grid a count turns the beam by less (the worst direction is the worst).
   std::mt19937_64 rng(5);
   for (int k = 0; k < 200; ++k) {
     const double A = std::uniform_real_distribution<double>(0, 2 * units::kPi)(rng);
     const double E = std::uniform_real_distribution<double>(g.el_min, g.el_max)(rng);
     XyPoint d;
-    if (rpa().evaluate(std::sin(A), std::cos(A), std::sin(E), std::cos(E), true, d) != PointStatus::kOk) continue;
+    if (rpa().evaluate(std::sin(A), std::cos(A), std::sin(E), std::cos(E), true, d) != PointStatus::kOk)
+      continue;
     if (!rpa().description().x_stroke.contains(d.x) || !rpa().description().y_stroke.contains(d.y)) continue;
     if (!rpa().description().x_stroke.contains(d.x + r.x_resolution)) continue;
     const XyMount::Sky a0 = rpa().forward(d.x, d.y), a1 = rpa().forward(d.x + r.x_resolution, d.y);

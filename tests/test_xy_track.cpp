@@ -1,4 +1,5 @@
-// XY mount tracks: real sources through the meridian, near the pole and setting (ERFA), and az/el track files.
+// XY mount tracks: real sources through the meridian, near the pole and setting (ERFA), and az/el track
+// files.
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -13,8 +14,8 @@
 
 using namespace dishmotion;
 using namespace dishmotion::sky;
-using units::deg_to_rad;
 using test::hcro_weather;
+using units::deg_to_rad;
 
 TEST(Track, ASourceThroughTheMeridian) {
   // Crab-like source at dec 22°: transits at HCRO around 07:00 UTC on 2026-12-14 (local midnight).
@@ -88,7 +89,8 @@ TEST(TrackFile, SpeedsAreTheChainRuleOfTheDirectionsRates) {
   // speed. Central differences over 1 s err by ~h²·x‴/6: measured ≤ 4e-5 relative here; the bound is 2e-4.
   std::string text;
   for (int k = 0; k <= 20; ++k)
-    text += fmt::format("2026-12-13T20:00:{:02d} {:.12f} {:.12f}\n", k, 100.0 + 0.5 * k + 0.002 * k * k, 30.0 + 0.2 * k);
+    text += fmt::format("2026-12-13T20:00:{:02d} {:.12f} {:.12f}\n", k, 100.0 + 0.5 * k + 0.002 * k * k,
+                        30.0 + 0.2 * k);
   const xy::XyMount mount = presets::rpa_xy_mount();
   const xy::Track t = xy::track_azel(mount, xy::parse_azel_track(text, "pass.txt"));
   ASSERT_EQ(t.samples.size(), 21u);
@@ -130,11 +132,12 @@ TEST(TrackFile, EachBadRowIsRejectedWithItsLine) {
   // The audit: a row with az 1e308 once passed and corrupted its neighbours' speeds; a "nan" row was taken as
   // a header. Each is refused at its line.
   const std::string head = "time az_deg el_deg\n2026-12-13T20:00:00 10 45\n";
-  for (const auto& [row, says] : {std::pair{"2026-12-13T20:00:01 1e308 45", "azimuth 1e+308 deg is outside [-360, 720] deg"},
-                                  std::pair{"2026-12-13T20:00:01 nan 45", "must be finite"},
-                                  std::pair{"2026-12-13T20:00:01 10 inf", "must be finite"},
-                                  std::pair{"2026-12-13T20:00:61 10 45", "second 60 or more"},
-                                  std::pair{"2026-12-13T20:00:01 10 \xC3\x28", "not UTF-8 text"}}) {
+  for (const auto& [row, says] :
+       {std::pair{"2026-12-13T20:00:01 1e308 45", "azimuth 1e+308 deg is outside [-360, 720] deg"},
+        std::pair{"2026-12-13T20:00:01 nan 45", "must be finite"},
+        std::pair{"2026-12-13T20:00:01 10 inf", "must be finite"},
+        std::pair{"2026-12-13T20:00:61 10 45", "second 60 or more"},
+        std::pair{"2026-12-13T20:00:01 10 \xC3\x28", "not UTF-8 text"}}) {
     try {
       (void)xy::parse_azel_track(head + row + "\n", "f.txt");
       ADD_FAILURE() << row;

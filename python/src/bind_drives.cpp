@@ -4,8 +4,8 @@
 #include <fmt/format.h>
 
 #include "bindings.hpp"
-#include "dishmotion/core/units.hpp"
 #include "dishmotion/config/drives_config.hpp"
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/checks.hpp"
 #include "dishmotion/drives/profile.hpp"
 #include "dishmotion/drives/selection.hpp"
@@ -138,8 +138,7 @@ void bind_drives(py::module_& m) {
       .def_readonly("name", &drives::DriveSet::name)
       .def_readonly("source", &drives::DriveSet::source)
       .def_readonly("actuators", &drives::DriveSet::actuators)
-      .def("__getitem__",
-           [](const drives::DriveSet& s, const std::string& name) { return s.find(name); })
+      .def("__getitem__", [](const drives::DriveSet& s, const std::string& name) { return s.find(name); })
       .def("__repr__", [](const drives::DriveSet& s) {
         std::vector<std::string> names;
         for (const auto& a : s.actuators) names.push_back(a.actuator.name);
@@ -149,8 +148,8 @@ void bind_drives(py::module_& m) {
   d.def("medicina_drives", &presets::medicina_drives, "The built-in (illustrative) Medicina drives.");
   d.def("load_drives", &config::load_drives_file, py::arg("path"));
   d.def("motor_catalog", &presets::motor_catalog, "The built-in (illustrative) motor catalogue.");
-  d.def("verify", &verify, py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = units::kStandardAmbient,
-        "The ten checks at ambient [K].");
+  d.def("verify", &verify, py::arg("actuator"), py::arg("cycle"),
+        py::arg("ambient") = units::kStandardAmbient, "The ten checks at ambient [K].");
   d.def("verify_with_motor", &verify_with_motor, py::arg("actuator"), py::arg("motor"), py::arg("cycle"),
         py::arg("ambient") = units::kStandardAmbient);
   d.def(
@@ -183,8 +182,8 @@ void bind_drives(py::module_& m) {
         out["thermal_temperature"] = py::array_t<double>(static_cast<py::ssize_t>(tk.size()), tk.data());
         return out;
       },
-      py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = units::kStandardAmbient, py::arg("step") = 0.005,
-      py::arg("thermal_duration") = 7200.0,
+      py::arg("actuator"), py::arg("cycle"), py::arg("ambient") = units::kStandardAmbient,
+      py::arg("step") = 0.005, py::arg("thermal_duration") = 7200.0,
       "One cycle's motor speed, torque and current; the winding from cold.");
   d.def(
       "simulate",
@@ -203,8 +202,8 @@ void bind_drives(py::module_& m) {
       },
       py::arg("actuator"), py::arg("distance"), py::arg("velocity"), py::arg("acceleration"),
       py::arg("jerk") = std::numeric_limits<double>::infinity(), py::arg("start") = 0.0,
-      py::arg("direction") = 1, py::arg("elevation") = units::kReferenceElevation, py::arg("ambient") = units::kStandardAmbient,
-      py::arg("step") = 0.005, py::arg("hold") = 0.0,
+      py::arg("direction") = 1, py::arg("elevation") = units::kReferenceElevation,
+      py::arg("ambient") = units::kStandardAmbient, py::arg("step") = 0.005, py::arg("hold") = 0.0,
       "One axis through a rest-to-rest move with its drive (simulation.hpp).");
   d.def(
       "prelimit_stop",

@@ -63,8 +63,9 @@ void bind_operations(py::module_& m) {
       .def_readonly("receiver", &BeamSwitchPlan::receiver)
       .def_readonly("move_time", &BeamSwitchPlan::move_time)
       .def_readonly("settle_time", &BeamSwitchPlan::settle_time)
-      .def_readonly("converged", &BeamSwitchPlan::converged,
-                    "False when the forward model found no pose for the receiver's readings (nothing else set)")
+      .def_readonly(
+          "converged", &BeamSwitchPlan::converged,
+          "False when the forward model found no pose for the receiver's readings (nothing else set)")
       .def_readonly("cycle_time", &BeamSwitchPlan::cycle_time)
       .def_readonly("on_source_fraction", &BeamSwitchPlan::on_source_fraction)
       .def_readonly("total_time", &BeamSwitchPlan::total_time)
@@ -129,7 +130,8 @@ void bind_operations(py::module_& m) {
             return plan_beam_switch(p, receiver, el, throw_angle, dwell, cycles, about[0], ambient);
           },
           py::arg("throw_angle"), py::arg("dwell"), py::arg("cycles") = 1, py::arg("receiver") = "KQW",
-          py::arg("el") = units::kReferenceElevation, py::arg("about") = "x", py::arg("ambient") = units::kStandardAmbient)
+          py::arg("el") = units::kReferenceElevation, py::arg("about") = "x",
+          py::arg("ambient") = units::kStandardAmbient)
       .def("__repr__", [](const Positioner& p) {
         return fmt::format("Positioner('{}', {} axes, {} receivers)", p.description().name, p.axes().size(),
                            p.receivers().size());

@@ -386,7 +386,8 @@ void bind_subreflector(py::module_& m) {
       .def_readonly("failed_elevation", &PosePolynomials::failed_elevation)
       .def("__repr__", [](const PosePolynomials& p) {
         if (!p.converged)
-          return fmt::format("PosePolynomials(converged=False, failed_elevation={:.6g} rad)", p.failed_elevation);
+          return fmt::format("PosePolynomials(converged=False, failed_elevation={:.6g} rad)",
+                             p.failed_elevation);
         return fmt::format("PosePolynomials(position_fit_error={:.3g} m, angle_fit_error={:.3g} rad)",
                            p.position_fit_error, p.angle_fit_error);
       });
@@ -398,14 +399,16 @@ void bind_subreflector(py::module_& m) {
       });
   py::class_<PivotFit>(m, "PivotFit")
       .def_readonly("joint", &PivotFit::joint, "both tilts together")
-      .def_readonly("theta_x", &PivotFit::theta_x, "from dy = D*dtheta_x alone; None without a spread in theta_x")
-      .def_readonly("theta_y", &PivotFit::theta_y, "from dx = -D*dtheta_y alone; None without a spread in theta_y")
+      .def_readonly("theta_x", &PivotFit::theta_x,
+                    "from dy = D*dtheta_x alone; None without a spread in theta_x")
+      .def_readonly("theta_y", &PivotFit::theta_y,
+                    "from dx = -D*dtheta_y alone; None without a spread in theta_y")
       .def_readonly("receivers", &PivotFit::receivers)
       .def_readonly("converged", &PivotFit::converged)
       .def_readonly("failed_receiver", &PivotFit::failed_receiver)
       .def("__repr__", [](const PivotFit& f) {
-        return fmt::format("PivotFit(joint={:.6g} m, receivers={}, converged={})", f.joint.distance, f.receivers,
-                           f.converged ? "True" : "False");
+        return fmt::format("PivotFit(joint={:.6g} m, receivers={}, converged={})", f.joint.distance,
+                           f.receivers, f.converged ? "True" : "False");
       });
   m.def(
       "to_pose_polynomials",

@@ -33,14 +33,22 @@ void check_utf8(std::string_view s, std::string_view source) {
     }
     int n = 0;
     unsigned lo = 0x80, hi = 0xBF;  // allowed range of the second byte
-    if (b >= 0xC2 && b <= 0xDF) n = 1;
-    else if (b == 0xE0) n = 2, lo = 0xA0;
-    else if (b >= 0xE1 && b <= 0xEC) n = 2;
-    else if (b == 0xED) n = 2, hi = 0x9F;  // no UTF-16 surrogates
-    else if (b >= 0xEE && b <= 0xEF) n = 2;
-    else if (b == 0xF0) n = 3, lo = 0x90;
-    else if (b >= 0xF1 && b <= 0xF3) n = 3;
-    else if (b == 0xF4) n = 3, hi = 0x8F;  // nothing above U+10FFFF
+    if (b >= 0xC2 && b <= 0xDF)
+      n = 1;
+    else if (b == 0xE0)
+      n = 2, lo = 0xA0;
+    else if (b >= 0xE1 && b <= 0xEC)
+      n = 2;
+    else if (b == 0xED)
+      n = 2, hi = 0x9F;  // no UTF-16 surrogates
+    else if (b >= 0xEE && b <= 0xEF)
+      n = 2;
+    else if (b == 0xF0)
+      n = 3, lo = 0x90;
+    else if (b >= 0xF1 && b <= 0xF3)
+      n = 3;
+    else if (b == 0xF4)
+      n = 3, hi = 0x8F;  // nothing above U+10FFFF
     bool ok = n > 0;
     for (int k = 1; ok && k <= n; ++k) {
       if (i + static_cast<std::size_t>(k) >= s.size()) {
@@ -52,9 +60,9 @@ void check_utf8(std::string_view s, std::string_view source) {
     }
     if (!ok) {
       const std::string src(source);
-      throw ConfigError(fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {})", src, line, b,
-                                    i - line_start + 1),
-                        src, line);
+      throw ConfigError(
+          fmt::format("{}:{}: not UTF-8 text (byte 0x{:02X} at column {})", src, line, b, i - line_start + 1),
+          src, line);
     }
     i += static_cast<std::size_t>(n) + 1;
   }

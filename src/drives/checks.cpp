@@ -38,7 +38,18 @@ struct AtTheShaft {
 
 AtTheShaft at_the_shaft(const Actuator& a, const Motor& m, const MotionCycle& c, double ambient,
                         ActuatorReport& r) {
-  AtTheShaft s{a, m, c, timing(c), ambient, transmission(a), 0, 0, 0, 0, 0, 0,
+  AtTheShaft s{a,
+               m,
+               c,
+               timing(c),
+               ambient,
+               transmission(a),
+               0,
+               0,
+               0,
+               0,
+               0,
+               0,
                at_temperature(a.friction, a.friction_model, ambient)};
   const double force = worst_load_force(a.load);
   const double eta_f = a.screw.efficiency * a.reducer.efficiency;
@@ -99,7 +110,8 @@ SegmentTorques segment_torques(const AtTheShaft& s, ActuatorReport& r) {
       r.segments.push_back({dir == 0 ? "accelerate against the load" : "accelerate with the load",
                             mt.accel_time, acc_pk, s.w_pk});
       if (mt.run_time > 0)
-        r.segments.push_back({dir == 0 ? "run against the load" : "run with the load", mt.run_time, run, s.w_pk});
+        r.segments.push_back(
+            {dir == 0 ? "run against the load" : "run with the load", mt.run_time, run, s.w_pk});
       r.segments.push_back({dir == 0 ? "decelerate against the load" : "decelerate with the load",
                             mt.accel_time, dec_pk, 0.0});
       if (s.c.dwell > 0) r.segments.push_back({"rest", s.c.dwell, s.t_hold, 0.0});
@@ -117,7 +129,8 @@ Check peak_torque(const AtTheShaft& s, const SegmentTorques& t) {
 
 // 5. Motor speed at the peak linear speed.
 Check motor_speed(const AtTheShaft& s) {
-  return make("motor_speed", s.w_pk, s.m.max_speed, "rad/s", "motor speed at the peak linear speed against the maximum");
+  return make("motor_speed", s.w_pk, s.m.max_speed, "rad/s",
+              "motor speed at the peak linear speed against the maximum");
 }
 
 // 6. Reflected load inertia over the rotor's.
@@ -137,8 +150,8 @@ Check rms_torque(const AtTheShaft& s, const SegmentTorques& t, ActuatorReport& r
       break;
     case DutyType::kS2:
       rms = t.rms_move_worst;
-      limit = std::min(m.peak_torque,
-                       m.continuous_torque / std::sqrt(-std::expm1(-s.mt.move_time / m.thermal_time_constant)));
+      limit = std::min(m.peak_torque, m.continuous_torque /
+                                          std::sqrt(-std::expm1(-s.mt.move_time / m.thermal_time_constant)));
       break;
     case DutyType::kS1:
       rms = t.run_worst;
@@ -146,14 +159,16 @@ Check rms_torque(const AtTheShaft& s, const SegmentTorques& t, ActuatorReport& r
   }
   r.rms_torque = rms;
   return make("rms_torque", rms, limit, "N·m",
-              s.c.duty == DutyType::kS2   ? "rms over the move against the torque that reaches the rated rise in one move"
+              s.c.duty == DutyType::kS2
+                  ? "rms over the move against the torque that reaches the rated rise in one move"
               : s.c.duty == DutyType::kS5 ? "rms over the cycle against the continuous torque"
                                           : "running torque against the continuous torque");
 }
 
 // 8. Peak current: the peak torque over K_t against the smaller of the drive's and the motor's peak.
 Check peak_current(const AtTheShaft& s, const SegmentTorques& t) {
-  return make("peak_current", t.peak / s.m.torque_constant, std::min(s.a.drive.peak_current, s.m.peak_current), "A",
+  return make("peak_current", t.peak / s.m.torque_constant,
+              std::min(s.a.drive.peak_current, s.m.peak_current), "A",
               "peak torque over K_t against the smaller of drive and motor peak");
 }
 
@@ -185,8 +200,8 @@ Check braking_distance(const AtTheShaft& s, const SegmentTorques& t, ActuatorRep
   return ch;
 }
 
-// 10. Winding temperature: ambient + ΔT_nom·(T_rms/T_cont)² (S2: reached in one move). Its margin is of the rise
-// that is left: (T_limit − T)/(T_limit − ambient).
+// 10. Winding temperature: ambient + ΔT_nom·(T_rms/T_cont)² (S2: reached in one move). Its margin is of the
+// rise that is left: (T_limit − T)/(T_limit − ambient).
 Check max_temperature(const AtTheShaft& s, ActuatorReport& r) {
   const Motor& m = s.m;
   const double steady = steady_rise(r.rms_torque, m.continuous_torque, m.rated_temperature_rise);
@@ -221,9 +236,10 @@ ActuatorReport verify_with_motor(const Actuator& a, const Motor& m, const Motion
   r.linear_resolution = a.encoder_counts > 0 ? a.screw.lead / (a.reducer.ratio * a.encoder_counts) : 0.0;
   const SegmentTorques t = segment_torques(s, r);
   // The ten checks in the report's order (§2.3; spec drives.md §3).
-  r.checks = {load_torque(s),        acceleration_torque(s),   viscous_friction_torque(s), peak_torque(s, t),
-              motor_speed(s),        inertia_ratio(s, r),      rms_torque(s, t, r),        peak_current(s, t),
-              braking_distance(s, t, r), max_temperature(s, r)};
+  r.checks = {load_torque(s),       acceleration_torque(s), viscous_friction_torque(s),
+              peak_torque(s, t),    motor_speed(s),         inertia_ratio(s, r),
+              rms_torque(s, t, r),  peak_current(s, t),     braking_distance(s, t, r),
+              max_temperature(s, r)};
   r.pass = true;
   for (const Check& x : r.checks)
     if (!x.pass) {

@@ -16,7 +16,8 @@ std::string_view duty_name(DutyType d) {
 }
 
 motion::ScalarProfile trapezoid(const MotionCycle& c) {
-  return motion::ScalarProfile(c.stroke, motion::Limits{c.speed, c.acceleration, std::numeric_limits<double>::infinity()});
+  return motion::ScalarProfile(
+      c.stroke, motion::Limits{c.speed, c.acceleration, std::numeric_limits<double>::infinity()});
 }
 
 MoveTiming timing(const MotionCycle& c) {

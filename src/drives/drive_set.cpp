@@ -20,7 +20,8 @@ std::string DriveSet::names() const {
 
 const DriveActuator& DriveSet::find(std::string_view actuator_name) const {
   if (const DriveActuator* a = find_if_any(actuator_name)) return *a;
-  throw InputError(fmt::format("no actuator '{}' in the drives '{}' (it has {})", actuator_name, name, names()));
+  throw InputError(
+      fmt::format("no actuator '{}' in the drives '{}' (it has {})", actuator_name, name, names()));
 }
 
 }  // namespace dishmotion::drives

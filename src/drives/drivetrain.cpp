@@ -1,5 +1,5 @@
-#include "dishmotion/core/units.hpp"
 #include "dishmotion/drives/drivetrain.hpp"
+#include "dishmotion/core/units.hpp"
 
 #include <fmt/format.h>
 
@@ -48,7 +48,8 @@ double worst_load_force(const Load& l) {
 void check_ambient(double ambient) {
   constexpr double kLowest = units::celsius_to_kelvin(-100.0), kHighest = units::celsius_to_kelvin(150.0);
   if (!(ambient >= kLowest && ambient <= kHighest))
-    throw InputError(fmt::format("ambient = {} °C: must lie in [-100, 150] °C", units::kelvin_to_celsius(ambient)));
+    throw InputError(
+        fmt::format("ambient = {} °C: must lie in [-100, 150] °C", units::kelvin_to_celsius(ambient)));
 }
 
 double transmission(const Actuator& a) { return a.screw.lead / (2.0 * units::kPi * a.reducer.ratio); }

@@ -132,14 +132,16 @@ std::vector<FrictionSample> parse_friction_csv(const std::string& text, const st
       fail(fmt::format("speed {} rpm and current {} A must be finite", a, b));
     // Physical range: any servo motor of a telescope drive.
     if (std::abs(rpm) > kMaxSpeedRpm || std::abs(amps) > kMaxCurrentA)
-      fail(fmt::format("speed {} rpm or current {} A is outside the physical range (|speed| <= {} rpm, |current| "
-                       "<= {} A)",
-                       rpm, amps, kMaxSpeedRpm, kMaxCurrentA));
+      fail(fmt::format(
+          "speed {} rpm or current {} A is outside the physical range (|speed| <= {} rpm, |current| "
+          "<= {} A)",
+          rpm, amps, kMaxSpeedRpm, kMaxCurrentA));
     out.push_back({units::rpm_to_rad_s(rpm), amps});
   }
   if (out.empty()) {
     const int last = std::max(number, 1);
-    throw ConfigError(fmt::format("{}:{}: no samples (speed_rpm current_a rows)", source, last), source, last);
+    throw ConfigError(fmt::format("{}:{}: no samples (speed_rpm current_a rows)", source, last), source,
+                      last);
   }
   return out;
 }

@@ -11,7 +11,7 @@
 namespace dishmotion::drives {
 
 CycleProfile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
-                      double thermal_duration) {
+                           double thermal_duration) {
   validate(a);
   const MoveTiming mt = timing(c);
   if (!(step > 0) || !(thermal_duration >= 0))
@@ -34,9 +34,10 @@ CycleProfile cycle_profile(const Actuator& a, const MotionCycle& c, double ambie
   const int legs = c.duty == DutyType::kS5 ? 2 : 1;
   const double leg_time = mt.move_time + c.dwell;
   double mean_sq = 0.0;
-  const auto n = static_cast<int>(
-      checked_count("cycle profile samples", std::ceil(legs * leg_time / step) + 1, 10'000'000,
-                    "the cycle time over the step, plus one") - 1);
+  const auto n =
+      static_cast<int>(checked_count("cycle profile samples", std::ceil(legs * leg_time / step) + 1,
+                                     10'000'000, "the cycle time over the step, plus one") -
+                       1);
   for (int s = 0; s <= n; ++s) {
     const double t = std::min(s * step, legs * leg_time);
     const int leg = std::min(legs - 1, static_cast<int>(t / leg_time));
@@ -63,8 +64,9 @@ CycleProfile cycle_profile(const Actuator& a, const MotionCycle& c, double ambie
       m.rated_temperature_rise * (mean_sq / cycle_time) / (m.continuous_torque * m.continuous_torque);
   // S5 repeats the cycle; S2 makes one move and then rests.
   double rise = 0.0;
-  const std::size_t cycles = checked_count("thermal samples", std::floor(thermal_duration / cycle_time + 1e-9) + 1,
-                                           1'000'000, "the thermal duration over the cycle time, plus one");
+  const std::size_t cycles =
+      checked_count("thermal samples", std::floor(thermal_duration / cycle_time + 1e-9) + 1, 1'000'000,
+                    "the thermal duration over the cycle time, plus one");
   for (std::size_t i = 0; i < cycles; ++i) {
     const double t = static_cast<double>(i) * cycle_time;
     p.thermal.push_back({t, ambient + rise});

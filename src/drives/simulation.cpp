@@ -32,8 +32,9 @@ Simulation simulate(const Actuator& a, const motion::ScalarProfile& profile, dou
   Simulation out;
   out.current_limit = std::min(a.drive.peak_current, m.peak_current);
   const double end = profile.duration() + hold;
-  const std::size_t n =
-      checked_count("simulation samples", std::ceil(end / step) + 1, 10'000'000, "the duration over the step, plus one") - 1;
+  const std::size_t n = checked_count("simulation samples", std::ceil(end / step) + 1, 10'000'000,
+                                      "the duration over the step, plus one") -
+                        1;
   out.samples.reserve(n + 1);
   double rise = temp0 - ambient, sum_sq = 0.0;
   for (std::size_t s = 0; s <= n; ++s) {

@@ -138,7 +138,8 @@ FollowResult follow(int axes, const std::vector<double>& times, const std::vecto
   const double end = times.back() + settle;
   const std::size_t steps =
       checked_count("follower periods", std::ceil((end - times[0]) / period) + 1, 1'000'000,
-                    "the track's duration over the control period, plus one") - 1;
+                    "the track's duration over the control period, plus one") -
+      1;
   out.samples.reserve(steps + 1);
   std::size_t next = 1;
   auto record = [&] {

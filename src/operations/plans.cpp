@@ -180,9 +180,11 @@ void check_beam_switch_arguments(double throw_angle, double dwell, int cycles, c
   require_finite("throw", throw_angle);
   if (!(throw_angle > 0))
     throw InputError(fmt::format("throw = {}°: must be > 0", units::rad_to_deg(throw_angle)));
-  if (!(dwell >= 0) || !std::isfinite(dwell)) throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
+  if (!(dwell >= 0) || !std::isfinite(dwell))
+    throw InputError(fmt::format("dwell = {} s: must be >= 0", dwell));
   if (cycles < 1) throw InputError(fmt::format("cycles = {}: must be >= 1", cycles));
-  if (about != 'x' && about != 'y') throw InputError(fmt::format("rotation about '{}': must be x or y", about));
+  if (about != 'x' && about != 'y')
+    throw InputError(fmt::format("rotation about '{}': must be x or y", about));
   drives::check_ambient(ambient);
 }
 
@@ -209,9 +211,10 @@ std::vector<ZMotorCycle> z_motor_cycles(const Positioner& p, const BeamSwitchPla
 }
 
 // Step 4: when a Z motor fails, the shortest rest at each end at which every one passes. Resting longer only
-// helps the rms torque and the temperature; none when even 10⁶ s is not enough (a check resting does not help,
-// such as the peak torque). Bisection to 0.1 ms.
-std::optional<double> shortest_sustainable_rest(const std::vector<ZMotorCycle>& z, double from, double ambient) {
+// helps the rms torque and the temperature; none when even 10⁶ s is not enough (a check resting does not
+// help, such as the peak torque). Bisection to 0.1 ms.
+std::optional<double> shortest_sustainable_rest(const std::vector<ZMotorCycle>& z, double from,
+                                                double ambient) {
   auto all_pass = [&](double rest) {
     for (const ZMotorCycle& za : z) {
       drives::MotionCycle c = za.cycle;
@@ -239,7 +242,8 @@ BeamSwitchPlan plan_beam_switch(const Positioner& p, const std::string& receiver
   check_beam_switch_arguments(throw_angle, dwell, cycles, about, ambient);
   const subreflector::ReceiverTrack& r = p.receiver(receiver);
   if (r.focus != "secondary")
-    throw InputError(fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
+    throw InputError(
+        fmt::format("beam switching moves the subreflector: {} is at the primary focus", r.code));
   BeamSwitchPlan b;
   b.receiver = r.code;
   b.elevation = el;
@@ -335,9 +339,9 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
   require_within("el_from", el_from, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
   require_within("el_to", el_to, Range{0.0, units::kPi / 2}, units::Quantity::kAngle, "range");
   // A million samples, a million program-track points (2.3 days at 0.2 s): the most a plan holds.
-  const std::size_t steps =
-      checked_count("track plan samples", std::ceil(t.duration / step - 1e-9) + 1, 1'000'000,
-                    "the duration over the step, plus one") - 1;
+  const std::size_t steps = checked_count("track plan samples", std::ceil(t.duration / step - 1e-9) + 1,
+                                          1'000'000, "the duration over the step, plus one") -
+                            1;
   for (std::size_t i = 0; i <= steps; ++i)
     t.samples.push_back(sample(std::min(static_cast<double>(i) * step, t.duration)));
   t.peak_speed.assign(static_cast<std::size_t>(n), 0.0);
@@ -364,9 +368,9 @@ TrackPlan plan_track(const Positioner& p, const std::string& receiver, double el
   // The controllers follow program-track points every track_interval.
   const double dt = p.description().track_interval;
   std::vector<double> times, targets;
-  const std::size_t points =
-      checked_count("program-track points", std::ceil(t.duration / dt - 1e-9) + 1, 1'000'000,
-                    "the duration over the track interval, plus one") - 1;
+  const std::size_t points = checked_count("program-track points", std::ceil(t.duration / dt - 1e-9) + 1,
+                                           1'000'000, "the duration over the track interval, plus one") -
+                             1;
   for (std::size_t i = 0; i <= points; ++i) {
     const TrackPlanSample q = sample(std::min(static_cast<double>(i) * dt, t.duration));
     times.push_back(q.time);

@@ -16,12 +16,14 @@ Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
   for (const std::string& n : s_.actuator_names()) {
     const int i = find_axis(n);
     if (i < 0)
-      d_.origin.fail("", fmt::format("positioner '{}': no axis for the subreflector actuator {}", d_.name, n));
+      d_.origin.fail("",
+                     fmt::format("positioner '{}': no axis for the subreflector actuator {}", d_.name, n));
     sub_axes_.push_back(i);
   }
   yp_ = find_axis("YP"), zp_ = find_axis("ZP"), ay_ = find_axis("AY");
   if (yp_ < 0 || zp_ < 0 || ay_ < 0)
-    d_.origin.fail("", fmt::format("positioner '{}': the focus change needs the axes AY, YP and ZP", d_.name));
+    d_.origin.fail("",
+                   fmt::format("positioner '{}': the focus change needs the axes AY, YP and ZP", d_.name));
   for (const Axis& a : d_.axes) (void)drive_of(a);
   auto check_park = [&](const std::vector<std::pair<std::string, double>>& park) {
     for (const auto& [name, v] : park) {
@@ -29,10 +31,11 @@ Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
       if (i < 0)
         d_.origin.fail("focus_change", fmt::format("positioner: park position for an unknown axis {}", name));
       if (!d_.axes[static_cast<std::size_t>(i)].stroke.contains(v))
-        d_.origin.fail("focus_change",
-                       fmt::format("positioner: park position {} = {} mm is outside its stroke [{}, {}] mm", name,
-                                   units::m_to_mm(v), units::m_to_mm(d_.axes[static_cast<std::size_t>(i)].stroke.lower),
-                                   units::m_to_mm(d_.axes[static_cast<std::size_t>(i)].stroke.upper)));
+        d_.origin.fail(
+            "focus_change",
+            fmt::format("positioner: park position {} = {} mm is outside its stroke [{}, {}] mm", name,
+                        units::m_to_mm(v), units::m_to_mm(d_.axes[static_cast<std::size_t>(i)].stroke.lower),
+                        units::m_to_mm(d_.axes[static_cast<std::size_t>(i)].stroke.upper)));
     }
   };
   check_park(d_.focus_change.subreflector_park);
@@ -40,19 +43,20 @@ Positioner::Positioner(PositionerDescription d, subreflector::Subreflector s,
   for (const auto& [name, v] : d_.focus_change.subreflector_park)
     if (name == "AY" && v < d_.focus_change.ay_clear)
       d_.origin.fail("focus_change",
-                  fmt::format("positioner: the mirror's primary-focus park AY = {} mm is not clear "
-                              "of the receivers (ay_clear_mm = {})",
-                              units::m_to_mm(v), units::m_to_mm(d_.focus_change.ay_clear)));
+                     fmt::format("positioner: the mirror's primary-focus park AY = {} mm is not clear "
+                                 "of the receivers (ay_clear_mm = {})",
+                                 units::m_to_mm(v), units::m_to_mm(d_.focus_change.ay_clear)));
   for (const auto& [name, v] : d_.focus_change.receiver_park)
     if (name == "ZP" && v < d_.focus_change.zp_retracted)
       d_.origin.fail("focus_change",
-                  fmt::format("positioner: the receivers' park ZP = {} mm is below the retracted "
-                              "height (zp_retracted_mm = {})",
-                              units::m_to_mm(v), units::m_to_mm(d_.focus_change.zp_retracted)));
+                     fmt::format("positioner: the receivers' park ZP = {} mm is below the retracted "
+                                 "height (zp_retracted_mm = {})",
+                                 units::m_to_mm(v), units::m_to_mm(d_.focus_change.zp_retracted)));
   for (const auto& rec : r_)
     for (const std::string& n : rec.actuators)
       if (find_axis(n) < 0)
-        d_.origin.fail("", fmt::format("receiver {}: no axis {} in the positioner '{}'", rec.code, n, d_.name));
+        d_.origin.fail("",
+                       fmt::format("receiver {}: no axis {} in the positioner '{}'", rec.code, n, d_.name));
 }
 
 int Positioner::find_axis(const std::string& name) const {
@@ -80,8 +84,8 @@ const subreflector::ReceiverTrack& Positioner::receiver(const std::string& code)
 
 const drives::DriveActuator& Positioner::drive_of(const Axis& a) const {
   if (const drives::DriveActuator* da = drives_.find_if_any(a.drive)) return *da;
-  d_.origin.fail("axis:" + a.name, fmt::format("axis {}: no drive '{}' in the drives '{}' (it has {})", a.name,
-                                               a.drive, drives_.name, drives_.names()));
+  d_.origin.fail("axis:" + a.name, fmt::format("axis {}: no drive '{}' in the drives '{}' (it has {})",
+                                               a.name, a.drive, drives_.name, drives_.names()));
 }
 
 void Positioner::check(const AxisPositions& p) const {

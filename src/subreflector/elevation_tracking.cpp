@@ -100,9 +100,11 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
   auto complete = [&] {
     if (out.empty()) return;
     for (const auto& [file, lib] : kTrackerAxes)
-      if (std::find(out.back().actuators.begin(), out.back().actuators.end(), lib) == out.back().actuators.end())
-        fail_at(header_line, fmt::format("feed position {} has no polynomial for {} (each needs X, Y, Z1, Z2, Z3)",
-                                         out.back().code, file));
+      if (std::find(out.back().actuators.begin(), out.back().actuators.end(), lib) ==
+          out.back().actuators.end())
+        fail_at(header_line,
+                fmt::format("feed position {} has no polynomial for {} (each needs X, Y, Z1, Z2, Z3)",
+                            out.back().code, file));
   };
   while (std::getline(in, line)) {
     ++number;
@@ -148,8 +150,8 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
       }
       if (poly[i] == '+' || poly[i] == '-') fail(fmt::format("{}: two signs in a row", axis));
       if (!std::isfinite(coef) || std::abs(coef) > kMaxCoefficient)
-        fail(fmt::format("{}: coefficient '{}' is not a finite number within ±{:g}", axis, poly.substr(i, used),
-                         kMaxCoefficient));
+        fail(fmt::format("{}: coefficient '{}' is not a finite number within ±{:g}", axis,
+                         poly.substr(i, used), kMaxCoefficient));
       i += used;
       int degree = 0;
       if (poly.compare(i, 3, "*El") == 0) {
@@ -176,7 +178,8 @@ std::vector<ReceiverTrack> parse_laser_tracker(std::string_view text, std::strin
     r.actuators.emplace_back(name);
     r.polynomials.push_back(polynomial_from_mm_per_deg(c));
   }
-  if (out.empty()) fail_at(std::max(number, 1), "no feed positions (a line such as 'P0' before its polynomials)");
+  if (out.empty())
+    fail_at(std::max(number, 1), "no feed positions (a line such as 'P0' before its polynomials)");
   complete();
   return out;
 }
@@ -272,7 +275,8 @@ ReceiverTrack to_actuator_polynomials(const Subreflector& s, Model model, const 
 PivotFit fit_pivot_distance(const Subreflector& s, Model model, const std::vector<ReceiverTrack>& tracks,
                             double e) {
   if (tracks.size() < 2)
-    throw InputError(fmt::format("the pivot distance needs at least two receivers ({} given)", tracks.size()));
+    throw InputError(
+        fmt::format("the pivot distance needs at least two receivers ({} given)", tracks.size()));
   PivotFit fit;
   fit.receivers = static_cast<int>(tracks.size());
   std::vector<Pose> poses;

@@ -23,8 +23,8 @@ FeedTable feed_table(const Subreflector& s, const FeedTableOptions& options) {
   FeedTable table;
   table.options = options;
   // 0.01° over the circle is already finer than any table a report prints.
-  const auto count = static_cast<int>(checked_count("feed table rows", 2.0 * units::kPi / options.step + 1e-9,
-                                                    36000, "360° over the step"));
+  const auto count = static_cast<int>(
+      checked_count("feed table rows", 2.0 * units::kPi / options.step + 1e-9, 36000, "360° over the step"));
   for (int i = 0; i < count; ++i) {
     FeedRow row;
     row.phi = i * options.step;

@@ -36,14 +36,16 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
                         n_stages, n_guides));
   if (n_guides > 3) invalid(d_, "", fmt::format("{} guides: at most 3 (x, y, z)", n_guides));
   if (n_legs != 3 - n_guides + n_rot)
-    invalid(d_, "", fmt::format("{} legs, but {} free pose coordinates (3 positions + {} rotations) less {} "
-                                 "guided ones need {} legs",
-                                 n_legs, n_, n_rot, n_guides, 3 - n_guides + n_rot));
+    invalid(d_, "",
+            fmt::format("{} legs, but {} free pose coordinates (3 positions + {} rotations) less {} "
+                        "guided ones need {} legs",
+                        n_legs, n_, n_rot, n_guides, 3 - n_guides + n_rot));
 
   for (const auto& s : d_.stages) {
     if (!s.direction.allFinite() || std::abs(s.direction.norm() - 1.0) > 1e-9)
-      invalid(d_, "stage:" + s.name, fmt::format("stage '{}': direction must be a unit vector (norm {})", s.name,
-                                   s.direction.norm()));
+      invalid(
+          d_, "stage:" + s.name,
+          fmt::format("stage '{}': direction must be a unit vector (norm {})", s.name, s.direction.norm()));
     names_.push_back(s.name);
   }
   for (const auto& l : d_.legs) names_.push_back(l.name);
@@ -58,7 +60,8 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
     for (int g = 0; g < n_guides; ++g) {
       const int axis = d_.guides[g].axis;
       if (axis < 0 || axis > 2)
-        invalid(d_, "guide:" + std::to_string(g + 1), fmt::format("guide {}: axis {} is not x, y or z", g + 1, axis));
+        invalid(d_, "guide:" + std::to_string(g + 1),
+                fmt::format("guide {}: axis {} is not x, y or z", g + 1, axis));
       gu.row(g) = stage_dirs_.row(axis);
       guide_home_.push_back(d_.guides[g].point[axis]);
     }
@@ -76,7 +79,8 @@ ExactModel::ExactModel(MechanismDescription description) : d_(std::move(descript
   }
   for (const auto& l : d_.legs) {
     const double len = (l.joint - l.pivot).norm();
-    if (!(len > 1e-6)) invalid(d_, "leg:" + l.name, fmt::format("leg '{}': pivot and joint coincide", l.name));
+    if (!(len > 1e-6))
+      invalid(d_, "leg:" + l.name, fmt::format("leg '{}': pivot and joint coincide", l.name));
     home_length_.push_back(len);
   }
   if (n_ > kMaxActuators) invalid(d_, "", fmt::format("{} axes: at most {}", n_, kMaxActuators));
@@ -464,7 +468,8 @@ ForwardSolution ExactModel::solve_m(const ActuatorVector& target, const Pose& in
 
 void check(const SolverOptions& o) {
   if (!(o.tolerance > 0 && o.tolerance <= 1e-3))
-    throw InputError(fmt::format("solver tolerance = {} mm: must lie in (0, 1] mm", units::m_to_mm(o.tolerance)));
+    throw InputError(
+        fmt::format("solver tolerance = {} mm: must lie in (0, 1] mm", units::m_to_mm(o.tolerance)));
   if (o.max_iterations < 1 || o.max_iterations > 1000)
     throw InputError(fmt::format("solver iterations = {}: must lie in [1, 1000]", o.max_iterations));
 }

@@ -31,40 +31,46 @@ Subreflector::Subreflector(SubreflectorDescription description)
       invalid(d_, "",
               fmt::format("actuator {} is '{}' but the mechanism's is '{}'", i + 1, a.name, names[i]));
     if (!(std::isfinite(a.stroke.lower) && std::isfinite(a.stroke.upper) && a.stroke.lower <= a.stroke.upper))
-      invalid(d_, "actuator:" + a.name, fmt::format("actuator '{}': stroke limit [{}, {}] mm is not an interval", a.name,
-                                   units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
+      invalid(d_, "actuator:" + a.name,
+              fmt::format("actuator '{}': stroke limit [{}, {}] mm is not an interval", a.name,
+                          units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
     if (!std::isfinite(a.home) || !a.stroke.contains(a.home))
       invalid(d_, "actuator:" + a.name,
               fmt::format("actuator '{}': home reading {} mm is outside its stroke limit [{}, {}] mm", a.name,
-                          units::m_to_mm(a.home), units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)));
+                          units::m_to_mm(a.home), units::m_to_mm(a.stroke.lower),
+                          units::m_to_mm(a.stroke.upper)));
   }
   for (Dof dof : exact_.dofs()) {
     const Range& r = d_.pose_limits[static_cast<int>(dof)];
     if (!(std::isfinite(r.lower) && std::isfinite(r.upper) && r.lower <= r.upper))
       invalid(d_, "virtual_axes", fmt::format("virtual axis '{}': limit is not an interval", dof_name(dof)));
   }
-  // Physical sense of the pivots (spec subreflector.md §5): the primary focus lies in front of the mirror, the
-  // vertex-room feed circle beyond it.
+  // Physical sense of the pivots (spec subreflector.md §5): the primary focus lies in front of the mirror,
+  // the vertex-room feed circle beyond it.
   if (!(d_.focus_distance > 0 && d_.focus_distance < 1e5))
-    invalid(d_, "pivots", fmt::format("focus distance {} mm must lie in (0, 1e8) mm", units::m_to_mm(d_.focus_distance)));
+    invalid(d_, "pivots",
+            fmt::format("focus distance {} mm must lie in (0, 1e8) mm", units::m_to_mm(d_.focus_distance)));
   if (!(d_.vertex_circle_distance > 0 && d_.vertex_circle_distance < 1e5))
-    invalid(d_, "pivots", fmt::format("vertex-circle distance {} mm must lie in (0, 1e8) mm",
-                                      units::m_to_mm(d_.vertex_circle_distance)));
+    invalid(d_, "pivots",
+            fmt::format("vertex-circle distance {} mm must lie in (0, 1e8) mm",
+                        units::m_to_mm(d_.vertex_circle_distance)));
   for (int i = 0; i < 6; ++i) {
     const double e = i < 3 ? kLengthAllowance : kAngleAllowance;
     const Range& r = d_.pose_limits[static_cast<std::size_t>(i)];
     pose_checked_[static_cast<std::size_t>(i)] = Range{r.lower - e, r.upper + e};
   }
   for (std::size_t i = 0; i < d_.actuators.size() && i < stroke_checked_.size(); ++i)
-    stroke_checked_[i] =
-        Range{d_.actuators[i].stroke.lower - kLengthAllowance, d_.actuators[i].stroke.upper + kLengthAllowance};
+    stroke_checked_[i] = Range{d_.actuators[i].stroke.lower - kLengthAllowance,
+                               d_.actuators[i].stroke.upper + kLengthAllowance};
   if (d_.linear) {
     if (!(d_.linear->triangle_height > 0) || !(std::abs(d_.linear->y_inclination) < units::kPi / 2))
       invalid(d_, "linear_model",
               fmt::format("triangle height {} mm must be > 0 and the y inclination {} deg within (-90, 90)",
-                          units::m_to_mm(d_.linear->triangle_height), units::rad_to_deg(d_.linear->y_inclination)));
+                          units::m_to_mm(d_.linear->triangle_height),
+                          units::rad_to_deg(d_.linear->y_inclination)));
     if (exact_.axis_count() != 5 || exact_.description().free_rotations[2])
-      invalid(d_, "linear_model", "the report's linear model applies to a five-axis mechanism (x, y, z, θx, θy) only");
+      invalid(d_, "linear_model",
+              "the report's linear model applies to a five-axis mechanism (x, y, z, θx, θy) only");
     linear_.emplace(*d_.linear);
   }
 }
@@ -99,9 +105,11 @@ void Subreflector::check_pose(const Pose& pose) const {
       throw InputError(fmt::format("{} = {} deg: the mechanism '{}' has no {} axis", dof_name(rot[i]),
                                    units::rad_to_deg(pose[rot[i]]), d_.mechanism.name, dof_name(rot[i])));
   for (Dof dof : exact_.dofs())
-    if (!pose_checked_[static_cast<std::size_t>(dof)].contains(pose[dof]))  // beyond the allowance: the limit itself
+    if (!pose_checked_[static_cast<std::size_t>(dof)].contains(
+            pose[dof]))  // beyond the allowance: the limit itself
       require_within(dof_name(dof), pose[dof], d_.pose_limits[static_cast<int>(dof)],
-                   is_angle(dof) ? units::Quantity::kAngle : units::Quantity::kLength, "virtual-axis limit");
+                     is_angle(dof) ? units::Quantity::kAngle : units::Quantity::kLength,
+                     "virtual-axis limit");
 }
 
 void Subreflector::check_readings(const ActuatorVector& readings) const {
@@ -116,7 +124,7 @@ void Subreflector::check_readings(const ActuatorVector& readings) const {
   for (int i = 0; i < readings.size(); ++i)
     if (!stroke_checked_[static_cast<std::size_t>(i)].contains(readings[i]))
       require_within(d_.actuators[i].name, readings[i], d_.actuators[i].stroke, units::Quantity::kLength,
-                   "stroke limit");
+                     "stroke limit");
 }
 
 std::string Subreflector::assumptions(Model m) const {

@@ -19,10 +19,11 @@ void check_grid(const SkyGrid& g) {
   require_within("el_max", g.el_max, sky, units::Quantity::kAngle, "range");
   if (g.el_min > g.el_max) throw InputError("sky grid: el_min must not exceed el_max");
   // 10 million directions (0.03° over the hemisphere) is a 0.3 GB map: the most a map is allowed to be.
-  const double na = static_cast<double>(checked_count("sky grid azimuths", 2.0 * units::kPi / g.az_step + 1e-9, 360000,
-                                                      "360° over the azimuth step"));
-  const double ne = static_cast<double>(checked_count("sky grid elevations", (g.el_max - g.el_min) / g.el_step + 1e-9 + 1,
-                                                      90001, "the elevation span over its step, plus one"));
+  const double na = static_cast<double>(checked_count(
+      "sky grid azimuths", 2.0 * units::kPi / g.az_step + 1e-9, 360000, "360° over the azimuth step"));
+  const double ne =
+      static_cast<double>(checked_count("sky grid elevations", (g.el_max - g.el_min) / g.el_step + 1e-9 + 1,
+                                        90001, "the elevation span over its step, plus one"));
   (void)checked_count("sky grid directions", na * ne, 10'000'000, "azimuths times elevations");
 }
 

@@ -46,7 +46,8 @@ void check_span(double duration, double step) {
   require_finite("step", step);
   if (!(duration >= 0)) throw InputError(fmt::format("duration = {} s: must be >= 0", duration));
   if (!(step > 0)) throw InputError(fmt::format("step = {} s: must be > 0", step));
-  (void)checked_count("track samples", duration / step + 1, 10'000'000, "the duration over the step, plus one");
+  (void)checked_count("track samples", duration / step + 1, 10'000'000,
+                      "the duration over the step, plus one");
 }
 
 }  // namespace

@@ -33,14 +33,15 @@ XyMount::XyMount(XyMountDescription d)
                      fmt::format("XY mount '{}': {} stroke is not an interval", d_.name, name));
   for (const auto& [name, v] : {std::pair{"x", d_.max_speed_x}, std::pair{"y", d_.max_speed_y}})
     if (!(v > 0 && std::isfinite(v)))
-      d_.origin.fail(std::string("axis:") + name,
-                     fmt::format("XY mount '{}': {} speed {} in/s must be > 0", d_.name, name, units::m_to_in(v)));
+      d_.origin.fail(std::string("axis:") + name, fmt::format("XY mount '{}': {} speed {} in/s must be > 0",
+                                                              d_.name, name, units::m_to_in(v)));
   if (!(d_.elevation_limit >= 0 && d_.elevation_limit <= units::kPi / 2) ||
       !(d_.keyhole_warning >= 0 && d_.keyhole_warning <= units::kPi / 2))
-    d_.origin.fail("limits", fmt::format("XY mount '{}': elevation limit {} deg and keyhole warning {} deg must "
-                                         "lie in [0, 90] deg",
-                                         d_.name, units::rad_to_deg(d_.elevation_limit),
-                                         units::rad_to_deg(d_.keyhole_warning)));
+    d_.origin.fail(
+        "limits",
+        fmt::format("XY mount '{}': elevation limit {} deg and keyhole warning {} deg must "
+                    "lie in [0, 90] deg",
+                    d_.name, units::rad_to_deg(d_.elevation_limit), units::rad_to_deg(d_.keyhole_warning)));
 }
 
 XyPoint XyMount::inverse(double azimuth, double elevation) const {
@@ -54,11 +55,10 @@ XyPoint XyMount::inverse(double azimuth, double elevation) const {
     case PointStatus::kOk:
       return p;
     case PointStatus::kKeyhole:
-      throw SingularityError(
-          fmt::format("az = {:.6g} deg, el = {:.6g} deg is a keyhole of the {} mount: the lower axis angle "
-                      "α is undefined there",
-                      units::rad_to_deg(azimuth), units::rad_to_deg(elevation),
-                      orientation_name(d_.orientation)));
+      throw SingularityError(fmt::format(
+          "az = {:.6g} deg, el = {:.6g} deg is a keyhole of the {} mount: the lower axis angle "
+          "α is undefined there",
+          units::rad_to_deg(azimuth), units::rad_to_deg(elevation), orientation_name(d_.orientation)));
     case PointStatus::kOutsideAxisX:
     case PointStatus::kOutsideAxisY: {
       const bool is_x = st == PointStatus::kOutsideAxisX;

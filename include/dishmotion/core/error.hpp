@@ -21,8 +21,8 @@ enum class ErrorKind {
   kSingularity,  ///< a configuration at which the requested quantity does not exist
 };
 
-/// Base of every error the library throws; only its typed subclasses are thrown (the constructor is protected),
-/// so that a caller can catch exactly the kind it handles.
+/// Base of every error the library throws; only its typed subclasses are thrown (the constructor is
+/// protected), so that a caller can catch exactly the kind it handles.
 class Error : public std::runtime_error {
  public:
   ErrorKind kind() const noexcept { return kind_; }
@@ -89,8 +89,8 @@ struct Origin {
   void add(std::string part, int line) { lines.emplace_back(std::move(part), line); }
   /// The part's line, else the top's, else 1 (0 when there is no file).
   int line(std::string_view part) const;
-  /// Throws ConfigError "<file>:<line>: <message>" at the part's line ("(built in code): …", line 0, without a
-  /// file).
+  /// Throws ConfigError "<file>:<line>: <message>" at the part's line ("(built in code): …", line 0, without
+  /// a file).
   [[noreturn]] void fail(std::string_view part, const std::string& message) const;
 };
 

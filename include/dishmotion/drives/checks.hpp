@@ -44,8 +44,8 @@ struct ActuatorReport {
   std::string actuator;
   std::string motor;
   DutyType duty = DutyType::kS5;
-  double ambient = units::kStandardAmbient;       ///< [K]
-  std::array<Check, 10> checks;  ///< in the report's order
+  double ambient = units::kStandardAmbient;  ///< [K]
+  std::array<Check, 10> checks;              ///< in the report's order
   std::vector<Segment> segments;
   double rms_torque = 0.0;             ///< [N·m]
   double max_temperature = 0.0;        ///< [K]

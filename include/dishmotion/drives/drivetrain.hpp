@@ -18,20 +18,20 @@ namespace dishmotion::drives {
 
 struct Motor {
   std::string name;
-  double torque_constant = 0.0;             ///< K_t [N·m/A]
-  double back_emf_constant = 0.0;           ///< K_e [V·s/rad]
-  double resistance = 0.0;                  ///< R [Ω]
-  double inductance = 0.0;                  ///< L [H]
-  double rotor_inertia = 0.0;               ///< [kg·m²]
-  double continuous_torque = 0.0;           ///< at the rated temperature rise [N·m]
-  double peak_torque = 0.0;                 ///< [N·m]
-  double continuous_current = 0.0;          ///< [A]
-  double peak_current = 0.0;                ///< [A]
-  double max_speed = 0.0;                   ///< [rad/s]
-  double rated_temperature_rise = 105.0;    ///< ΔT_nom at continuous torque [K]
-  double rated_ambient = units::kStandardAmbient;            ///< ambient of the rating [K]
-  double thermal_time_constant = 1800.0;    ///< τ [s]
-  double max_winding_temperature = 393.15;  ///< what the user accepts [K]
+  double torque_constant = 0.0;                    ///< K_t [N·m/A]
+  double back_emf_constant = 0.0;                  ///< K_e [V·s/rad]
+  double resistance = 0.0;                         ///< R [Ω]
+  double inductance = 0.0;                         ///< L [H]
+  double rotor_inertia = 0.0;                      ///< [kg·m²]
+  double continuous_torque = 0.0;                  ///< at the rated temperature rise [N·m]
+  double peak_torque = 0.0;                        ///< [N·m]
+  double continuous_current = 0.0;                 ///< [A]
+  double peak_current = 0.0;                       ///< [A]
+  double max_speed = 0.0;                          ///< [rad/s]
+  double rated_temperature_rise = 105.0;           ///< ΔT_nom at continuous torque [K]
+  double rated_ambient = units::kStandardAmbient;  ///< ambient of the rating [K]
+  double thermal_time_constant = 1800.0;           ///< τ [s]
+  double max_winding_temperature = 393.15;         ///< what the user accepts [K]
 };
 
 enum class ReducerKind { kWormGear, kEpicyclic, kSpur };

@@ -33,9 +33,9 @@ class ViscosityLaw {
 
 /// T_v(ω) = c0 + c1·ω + c2·ω² [N·m], ω the motor speed [rad/s] (|ω|: friction opposes the motion).
 struct ViscousFriction {
-  double c0 = 0.0;                        ///< [N·m]
-  double c1 = 0.0;                        ///< [N·m·s/rad]
-  double c2 = 0.0;                        ///< [N·m·s²/rad²]
+  double c0 = 0.0;                                         ///< [N·m]
+  double c1 = 0.0;                                         ///< [N·m·s/rad]
+  double c2 = 0.0;                                         ///< [N·m·s²/rad²]
   double reference_temperature = units::kStandardAmbient;  ///< oil temperature of the measurement [K]
 
   double torque(double speed) const {
@@ -46,8 +46,10 @@ struct ViscousFriction {
 
 /// How friction changes with the oil temperature.
 struct FrictionTemperatureModel {
-  ViscosityLaw viscosity{units::celsius_to_kelvin(40.0), 200e-6, units::celsius_to_kelvin(0.0), 2200e-6};  ///< the report's worm-gear oil by default (200 mm²/s at 40 °C, 2200 at 0 °C)
-  double viscosity_exponent = 1.0;                          ///< n ≥ 0 (1: the speed terms follow viscosity)
+  ViscosityLaw viscosity{
+      units::celsius_to_kelvin(40.0), 200e-6, units::celsius_to_kelvin(0.0),
+      2200e-6};  ///< the report's worm-gear oil by default (200 mm²/s at 40 °C, 2200 at 0 °C)
+  double viscosity_exponent = 1.0;  ///< n ≥ 0 (1: the speed terms follow viscosity)
 };
 
 /// The friction at oil temperature `temperature` [K].

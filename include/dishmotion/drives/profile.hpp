@@ -24,13 +24,13 @@ struct ThermalSample {
 };
 
 struct CycleProfile {
-  std::vector<CycleSample> cycle;    ///< one cycle (S5: out and back), every `step`
+  std::vector<CycleSample> cycle;      ///< one cycle (S5: out and back), every `step`
   std::vector<ThermalSample> thermal;  ///< from cold (ambient) over `thermal_duration`, once per cycle
 };
 
 /// Throws InputError for an invalid actuator or cycle, or step ≤ 0. The load is taken resisting the way out
 /// (and assisting the way back), at its worst elevation, as in the checks.
 CycleProfile cycle_profile(const Actuator& a, const MotionCycle& c, double ambient, double step,
-                      double thermal_duration);
+                           double thermal_duration);
 
 }  // namespace dishmotion::drives

@@ -52,9 +52,9 @@ using AxisPositions = std::vector<double>;
 
 class Positioner {
  public:
-  /// Throws ConfigError (at the positioner file's line of the part) when the parts disagree: a subreflector actuator without an axis, an axis whose
-  /// drive the drives configuration lacks, a park position outside its stroke, a receiver with an unknown
-  /// axis.
+  /// Throws ConfigError (at the positioner file's line of the part) when the parts disagree: a subreflector
+  /// actuator without an axis, an axis whose drive the drives configuration lacks, a park position outside
+  /// its stroke, a receiver with an unknown axis.
   Positioner(PositionerDescription d, subreflector::Subreflector s,
              std::vector<subreflector::ReceiverTrack> r, drives::DriveSet drives);
 

@@ -95,11 +95,11 @@ struct PivotAxisFit {
   double uncertainty() const { return residual / tilt_spread; }
 };
 struct [[nodiscard]] PivotFit {
-  PivotAxisFit joint;                     ///< both tilts
-  std::optional<PivotAxisFit> theta_x;    ///< from Δy = D·Δθx; none when the receivers do not differ in θx
-  std::optional<PivotAxisFit> theta_y;    ///< from Δx = −D·Δθy; none when they do not differ in θy
+  PivotAxisFit joint;                   ///< both tilts
+  std::optional<PivotAxisFit> theta_x;  ///< from Δy = D·Δθx; none when the receivers do not differ in θx
+  std::optional<PivotAxisFit> theta_y;  ///< from Δx = −D·Δθy; none when they do not differ in θy
   int receivers = 0;
-  bool converged = true;                  ///< false: the forward model failed for `failed_receiver`
+  bool converged = true;  ///< false: the forward model failed for `failed_receiver`
   std::string failed_receiver;
   /// The θx and θy fits agree within three times their combined uncertainty (false when either is missing):
   /// one pivot explains both tilts.

@@ -83,9 +83,9 @@ struct [[nodiscard]] ForwardSolution {
 
 class ExactModel {
  public:
-  /// Validates the description; throws ConfigError (at the file and line of description.origin) naming what is inconsistent (counts, a stage direction
-  /// that is not a unit vector, guides that the stages cannot satisfy, a leg of zero length, a mechanism that
-  /// is singular in the alignment position).
+  /// Validates the description; throws ConfigError (at the file and line of description.origin) naming what
+  /// is inconsistent (counts, a stage direction that is not a unit vector, guides that the stages cannot
+  /// satisfy, a leg of zero length, a mechanism that is singular in the alignment position).
   explicit ExactModel(MechanismDescription description);
 
   const MechanismDescription& description() const { return d_; }

@@ -20,7 +20,8 @@ using ActuatorVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor,
 /// The free pose coordinates [m, rad] in the mechanism's degree-of-freedom order; stored inline.
 using PoseVector = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxActuators, 1>;
 /// ∂(actuator strokes)/∂(pose coordinates): rows actuators, columns degrees of freedom; stored inline.
-using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxActuators, kMaxActuators>;
+using Jacobian =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxActuators, kMaxActuators>;
 
 /// A pose coordinate ("virtual axis").
 enum class Dof : int { kX = 0, kY = 1, kZ = 2, kThetaX = 3, kThetaY = 4, kThetaZ = 5 };

@@ -55,25 +55,28 @@ struct SubreflectorDescription {
   double vertex_circle_distance = 0.0;  ///< L_v: distance to the vertex-room feed circle [m]
 };
 
-/// The rounding allowance of the limit checks: a pose coordinate or a reading is refused only beyond its limit
-/// by more than 1 nm (lengths) or 1 nrad (0.2 mas, angles). A pose on a limit gives readings that the forward
-/// model turns back into a pose a few ulp away; without the allowance that pose, accepted going in, could be
-/// refused coming back. 1 nm and 1 nrad are 10⁴ times the solver's residual and 10⁻⁴ of any encoder step, and
-/// the printed readings (9 decimals of a mm) round well within them. A refusal names the limit itself.
+/// The rounding allowance of the limit checks: a pose coordinate or a reading is refused only beyond its
+/// limit by more than 1 nm (lengths) or 1 nrad (0.2 mas, angles). A pose on a limit gives readings that the
+/// forward model turns back into a pose a few ulp away; without the allowance that pose, accepted going in,
+/// could be refused coming back. 1 nm and 1 nrad are 10⁴ times the solver's residual and 10⁻⁴ of any encoder
+/// step, and the printed readings (9 decimals of a mm) round well within them. A refusal names the limit
+/// itself.
 inline constexpr double kLengthAllowance = 1e-9;  ///< [m]
 inline constexpr double kAngleAllowance = 1e-9;   ///< [rad]
 
 class Subreflector {
  public:
-  /// Throws ConfigError (at the file and line of the part, mechanism.origin) when the parts disagree (actuator names or counts, a linear model on a mechanism
-  /// that is not five-axis, an empty or inverted range).
+  /// Throws ConfigError (at the file and line of the part, mechanism.origin) when the parts disagree
+  /// (actuator names or counts, a linear model on a mechanism that is not five-axis, an empty or inverted
+  /// range).
   explicit Subreflector(SubreflectorDescription description);
 
   const SubreflectorDescription& description() const { return d_; }
   const std::string& name() const { return d_.name; }
   const ExactModel& exact() const { return exact_; }
   bool has_linear() const { return linear_.has_value(); }
-  /// Throws ConfigError (at the file and line of the part, mechanism.origin) if the configuration has no linear model.
+  /// Throws ConfigError (at the file and line of the part, mechanism.origin) if the configuration has no
+  /// linear model.
   const LinearModel& linear() const;
   int axis_count() const { return exact_.axis_count(); }
   const std::vector<std::string>& actuator_names() const { return exact_.actuator_names(); }

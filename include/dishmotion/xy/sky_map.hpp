@@ -30,8 +30,8 @@ void check_grid(const SkyGrid& grid);
 /// One point of the memo's figure 3 (Bock 2000): the axis angle and the sky angle per unit actuator length at
 /// an actuator length, for one triangle.
 struct AxisRateSample {
-  double length = 0.0;          ///< actuator length [m]
-  double angle = 0.0;           ///< axis angle [rad]
+  double length = 0.0;            ///< actuator length [m]
+  double angle = 0.0;             ///< axis angle [rad]
   double angle_per_length = 0.0;  ///< dα/dx (or dβ/dy) [rad/m]
 };
 /// `samples` points (2 to 100 000) strictly inside the triangle's angle range, evenly in angle.
