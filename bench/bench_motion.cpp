@@ -11,6 +11,7 @@
 
 #include "bench_support.hpp"
 #include "dishmotion/motion/profile.hpp"
+#include "dishmotion/motion/retarget.hpp"
 #include "dishmotion/motion/track_follower.hpp"
 #include "latency.hpp"
 
@@ -171,4 +172,57 @@ const bool registered = [] {
   return true;
 }();
 
+}  // namespace
+
+// Superseding a motion (service.md §2): seven axes retargeted from arbitrary states (position, speed and
+// acceleration not zero, within the limits) to targets at rest, and to moving program-track points, all
+// arriving together. Target ≤ 0.5 µs for seven axes; a general jerk-limited library takes about 8 µs for
+// seven axes from arbitrary states on this machine (the figure, not measured here). The baseline in
+// the same run: the seven-axis rest-to-rest synchronised move above.
+namespace {
+struct RetargetCase {
+  State from[7];
+  double target[7], velocity[7];
+};
+const std::vector<RetargetCase>& retarget_cases() {
+  static const std::vector<RetargetCase> c = [] {
+    std::vector<RetargetCase> out(kCases);
+    std::mt19937_64 rng(2);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (auto& k : out)
+      for (int i = 0; i < 7; ++i) {
+        // Brakeable states of the Medicina-size limits below: |v| ≤ 0.5 V, |a| ≤ 0.5 A.
+        k.from[i] = State{0.1 * u(rng), 0.007 * u(rng), 0.025 * u(rng)};
+        k.target[i] = 0.1 * u(rng);
+        k.velocity[i] = 0.005 * u(rng);
+      }
+    return out;
+  }();
+  return c;
+}
+void retarget(benchmark::State& state, bool moving) {
+  Limits l[7];
+  for (auto& x : l) x = Limits{0.014, 0.05, 0.5};
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const RetargetCase& c = retarget_cases()[k++ & (kCases - 1)];
+    benchmark::DoNotOptimize(Retarget(7, c.from, c.target, moving ? c.velocity : nullptr, l));
+  }
+}
+void BM_Retarget7Axes_ToRest(benchmark::State& s) { retarget(s, false); }
+void BM_Retarget7Axes_ToMovingPoint(benchmark::State& s) { retarget(s, true); }
+void BM_Plan7Axes_RestToRest(benchmark::State& state) {
+  Limits l[7];
+  for (auto& x : l) x = Limits{0.014, 0.05, 0.5};
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const RetargetCase& c = retarget_cases()[k++ & (kCases - 1)];
+    double a[7];
+    for (int i = 0; i < 7; ++i) a[i] = c.from[i].position;
+    benchmark::DoNotOptimize(SynchronizedMove(7, a, c.target, l));
+  }
+}
+BENCHMARK(BM_Plan7Axes_RestToRest);
+BENCHMARK(BM_Retarget7Axes_ToRest);
+BENCHMARK(BM_Retarget7Axes_ToMovingPoint);
 }  // namespace

@@ -50,6 +50,7 @@ add_library(dishmotion
   motion/profile.cpp
   motion/track_follower.cpp
   motion/pose_move.cpp
+  motion/retarget.cpp
   drives/drive_set.cpp
   drives/simulation.cpp
   drives/friction.cpp

@@ -16,6 +16,7 @@ add_executable(dishmotion_tests
   test_xy_track.cpp
   test_drives.cpp
   test_motion.cpp
+  test_retarget.cpp
   test_elevation_tracking.cpp
   test_drive_simulation.cpp
   test_operations.cpp)

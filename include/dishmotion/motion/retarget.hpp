@@ -1,0 +1,93 @@
+#pragma once
+/// @file
+/// Profiles from a moving state (spec service.md §2, "supersede without a jump"): one axis from any position,
+/// velocity and acceleration to a target that is at rest or moving at a constant velocity (a program-track
+/// point), jerk-limited, within the velocity, acceleration and jerk limits; and several axes retargeted
+/// together so that they arrive at the same time.
+///
+/// Method. A moving target x(t) = p_f + v_f·t is a target at rest in the frame that moves with it; there the
+/// axis's velocity limits are the asymmetric [−V − v_f, V − v_f]. In that frame a profile is a velocity change
+/// from (v_0 − v_f, a_0) to a cruise velocity v_c with zero acceleration (at most three segments of constant
+/// jerk ±J, the middle one at ±A), an optional cruise, and a velocity change from (v_c, 0) to rest (three
+/// more). The distance covered without a cruise, D(v_c), is increasing in v_c outside the band between the
+/// velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there (the
+/// Illinois variant of regula falsi, to 1e-13 m), or cruises at the limit when Δ is beyond D(±V). This is the
+/// time-optimal bang-bang profile (jerk ±J, cruise only at the velocity limit) except for targets in that
+/// band (between the nearest stop and the stop after the acceleration first reaches zero): there the profile
+/// passes through zero acceleration once, which costs at most |a_0|/J more than the optimum.
+///
+/// Synchronisation: every axis arrives at T, the longest of their minimum times. A faster axis cruises at the
+/// v_c where D(v_c) + v_c·(T − t(v_c)) = Δ (t(v_c) the time of its two velocity changes), found in the same
+/// way between its time-optimal v_c and zero. When no such profile exists for an axis (rare: its state forces
+/// it past the target and back), it takes its time-optimal profile and waits, moving with the target;
+/// `synchronized()` says whether every axis arrives together.
+///
+/// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
+/// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (the profile brings it back as fast as
+/// the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes takes a few
+/// hundred nanoseconds (bench_motion.cpp). Units are the caller's (SI: m, m/s, m/s², m/s³, s).
+#include <array>
+
+#include "dishmotion/motion/profile.hpp"
+
+namespace dishmotion::motion {
+namespace detail {
+struct Problem;
+}
+
+/// One axis's profile: up to seven segments of constant jerk, then the target's constant velocity.
+class StateProfile {
+ public:
+  StateProfile() = default;
+  /// Time-optimal from `from` to the moving target p(t) = target + target_velocity·t (t from now), within
+  /// `limits` (jerk finite or infinite). Throws InputError for a non-finite value, bad limits,
+  /// |from.acceleration| > limits.acceleration or |target_velocity| ≥ limits.velocity.
+  StateProfile(const State& from, double target, double target_velocity, const Limits& limits);
+  /// The same, arriving at `duration` (≥ the minimum: otherwise the minimum). `arrives()` false when no
+  /// profile of that duration exists (the time-optimal one is taken).
+  StateProfile(const State& from, double target, double target_velocity, const Limits& limits,
+               double duration);
+  double duration() const { return t_[static_cast<std::size_t>(n_)]; }
+  /// Cruise velocity [relative to the target].
+  double cruise_velocity() const { return cruise_; }
+  bool arrives() const { return arrives_; }
+  /// At time t from the start: the start state before 0; exactly on the moving target from duration() on.
+  State at(double t) const;
+  /// The same motion stretched to arrive at `duration` (see the second constructor).
+  void retime(double duration);
+
+ private:
+  void build(const detail::Problem& p, double vc, double cruise_time, double wait);
+  State from_{};
+  Limits limits_{};
+  int n_ = 0;
+  std::array<double, 10> t_{};  // segment start times; t_[n_] = duration
+  std::array<double, 9> j_{};
+  std::array<State, 9> s_{};  // state at the start of each segment, relative to the target's frame
+  double target_ = 0.0, target_velocity_ = 0.0, cruise_ = 0.0;
+  bool arrives_ = true;
+};
+
+/// Several axes retargeted together (see the file comment). ≤ kMaxAxes axes.
+class Retarget {
+ public:
+  Retarget() = default;
+  /// `target_velocity` may be null (targets at rest). Throws InputError as StateProfile does, naming the axis
+  /// index.
+  Retarget(int axes, const State* from, const double* target, const double* target_velocity,
+           const Limits* limits);
+  int axes() const { return n_; }
+  double duration() const { return duration_; }
+  /// Whether every axis arrives at duration(), not only the slowest.
+  bool synchronized() const { return synchronized_; }
+  const StateProfile& axis(int i) const { return p_[static_cast<std::size_t>(i)]; }
+  void sample(double t, double* position, double* velocity = nullptr, double* acceleration = nullptr) const;
+
+ private:
+  int n_ = 0;
+  double duration_ = 0.0;
+  bool synchronized_ = true;
+  std::array<StateProfile, kMaxAxes> p_{};
+};
+
+}  // namespace dishmotion::motion

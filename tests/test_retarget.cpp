@@ -1,0 +1,181 @@
+// Profiles from a moving state (motion/retarget.hpp): seeded random states and targets by the hundred
+// thousand, checked by sampling against the limits, for continuity with the start state, for the exact
+// target, against the rest-to-rest profile (an independent model) from rest, and for synchronised arrival.
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/motion/profile.hpp"
+#include "dishmotion/motion/retarget.hpp"
+
+using namespace dishmotion;
+using namespace dishmotion::motion;
+
+namespace {
+
+// Limits of the size of the Medicina axes (tens of mm/s, ~mm/s², jerk a few times that), varied.
+Limits random_limits(std::mt19937_64& rng, bool infinite_jerk) {
+  std::uniform_real_distribution<double> u(0.3, 3.0);
+  Limits l;
+  l.velocity = 0.01 * u(rng);
+  l.acceleration = 0.01 * u(rng);
+  l.jerk = infinite_jerk ? std::numeric_limits<double>::infinity() : 0.05 * u(rng);
+  return l;
+}
+
+// A state the axis can be in: within the limits, and brakeable within the velocity limit (the velocity once
+// the acceleration is brought to zero at the jerk limit is within ±V).
+State random_state(std::mt19937_64& rng, const Limits& l, bool infinite_jerk) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (;;) {
+    State s{0.2 * u(rng), l.velocity * u(rng), infinite_jerk ? 0.0 : l.acceleration * u(rng)};
+    if (std::uniform_int_distribution<int>(0, 9)(rng) == 0) s.acceleration = 0;  // on the limits and at rest
+    if (std::uniform_int_distribution<int>(0, 9)(rng) == 0) s.velocity = std::copysign(l.velocity, s.velocity);
+    if (std::uniform_int_distribution<int>(0, 19)(rng) == 0) s.velocity = s.acceleration = 0;
+    const double vz = infinite_jerk ? s.velocity : s.velocity + s.acceleration * std::abs(s.acceleration) / (2 * l.jerk);
+    if (std::abs(vz) <= l.velocity) return s;
+  }
+}
+
+// Samples a profile densely and at either side of every instant of interest; returns the failures.
+void check(const StateProfile& p, const State& from, double target, double vf, const Limits& l) {
+  const double T = p.duration();
+  ASSERT_TRUE(std::isfinite(T) && T >= 0);
+  // Continuity with the start state: no jump.
+  const State s0 = p.at(0.0);
+  ASSERT_NEAR(s0.position, from.position, 1e-12);
+  ASSERT_NEAR(s0.velocity, from.velocity, 1e-12);
+  if (std::isfinite(l.jerk)) {
+    ASSERT_NEAR(s0.acceleration, from.acceleration, 1e-12);
+  }
+  const double tolv = l.velocity * 1e-9, tola = l.acceleration * 1e-9;
+  State prev = s0;
+  const int n = 64;
+  const double dt = T / n;
+  for (int k = 1; k <= n; ++k) {
+    const double t = dt * k;
+    const State s = p.at(t);
+    ASSERT_LE(std::abs(s.velocity), l.velocity + tolv) << "t " << t << " of " << T;
+    ASSERT_LE(std::abs(s.acceleration), l.acceleration + tola) << "t " << t;
+    // Position and velocity continuous: the change over dt is bounded by the limits.
+    ASSERT_LE(std::abs(s.position - prev.position), (l.velocity + tolv) * dt + 1e-12) << "t " << t;
+    ASSERT_LE(std::abs(s.velocity - prev.velocity), (l.acceleration + tola) * dt + 1e-12) << "t " << t;
+    if (std::isfinite(l.jerk)) {
+      ASSERT_LE(std::abs(s.acceleration - prev.acceleration), l.jerk * dt * (1 + 1e-9) + 1e-12) << "t " << t;
+    }
+    prev = s;
+  }
+  // On the moving target from T on, and just before T already there to rounding.
+  const State end = p.at(T);
+  ASSERT_NEAR(end.position, target + vf * T, 1e-12);
+  ASSERT_EQ(end.velocity, vf);
+  const State before = p.at(T - 1e-9);
+  ASSERT_NEAR(before.position, target + vf * (T - 1e-9), 1e-9);
+  ASSERT_NEAR(before.velocity, vf, 1e-6);
+  const State later = p.at(T + 5.0);
+  ASSERT_NEAR(later.position, target + vf * (T + 5.0), 1e-12);
+}
+
+}  // namespace
+
+TEST(Retarget, FromRestMatchesTheRestToRestProfile) {
+  // Two models against each other: from rest to a target at rest, the time-optimal profile is the
+  // rest-to-rest one of profile.hpp (the same seven segments), to 1e-9 s.
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> d(-0.3, 0.3);
+  for (int i = 0; i < 20000; ++i) {
+    const bool inf = i % 4 == 0;
+    const Limits l = random_limits(rng, inf);
+    const double target = d(rng);
+    const StateProfile p({0.0, 0.0, 0.0}, target, 0.0, l);
+    const ScalarProfile r(std::abs(target), l);
+    ASSERT_NEAR(p.duration(), r.duration(), 1e-9 * (1 + r.duration())) << "target " << target;
+    for (double f : {0.1, 0.37, 0.5, 0.81}) {
+      const double t = f * r.duration();
+      ASSERT_NEAR(p.at(t).position, std::copysign(r.at(t).position, target), 1e-9) << "t " << t;
+    }
+  }
+}
+
+TEST(Retarget, RandomStatesStayWithinTheLimitsAndMeetTheTarget) {
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int cases = DISHMOTION_RANDOM_CASES;
+  for (int i = 0; i < cases; ++i) {
+    const bool inf = i % 5 == 0;
+    const Limits l = random_limits(rng, inf);
+    const State from = random_state(rng, l, inf);
+    const double target = i % 7 == 0 ? from.position : 0.25 * u(rng);
+    const double vf = i % 3 == 0 ? 0.0 : 0.9 * l.velocity * u(rng);  // a moving program-track point
+    const StateProfile p(from, target, vf, l);
+    ASSERT_NO_FATAL_FAILURE(check(p, from, target, vf, l))
+        << "case " << i << " from " << from.position << " " << from.velocity << " " << from.acceleration << " to "
+        << target << " " << vf << " limits " << l.velocity << " " << l.acceleration << " " << l.jerk;
+  }
+}
+
+TEST(Retarget, SpeedTowardsTheTargetNeverSlowsTheMove) {
+  // A consequence of time-optimality that the construction does not assume: an axis already moving towards
+  // its target at rest arrives no later than the same axis starting at rest.
+  std::mt19937_64 rng(13);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int i = 0; i < 20000; ++i) {
+    const Limits l = random_limits(rng, false);
+    const double v = l.velocity * u(rng), target = 0.3 * u(rng) + 0.01;
+    // Only targets beyond the stop: a generous bound on the jerk-limited stopping distance from v.
+    const double A = l.acceleration, J = l.jerk;
+    if (target < v * (v / A + A / J) + v * std::sqrt(v / J)) continue;
+    const StateProfile moving({0.0, v, 0.0}, target, 0.0, l);
+    const StateProfile rest({0.0, 0.0, 0.0}, target, 0.0, l);
+    ASSERT_LE(moving.duration(), rest.duration() + 1e-9) << "v " << v << " target " << target;
+  }
+}
+
+TEST(Retarget, AxesArriveTogether) {
+  std::mt19937_64 rng(14);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int unsynchronized = 0;
+  const int cases = DISHMOTION_RANDOM_CASES / 2;
+  for (int i = 0; i < cases; ++i) {
+    const int n = 1 + i % kMaxAxes;
+    const bool inf = i % 11 == 0;
+    std::array<State, kMaxAxes> from{};
+    std::array<double, kMaxAxes> target{}, vf{};
+    std::array<Limits, kMaxAxes> l{};
+    for (int k = 0; k < n; ++k) {
+      l[k] = random_limits(rng, inf);
+      from[k] = random_state(rng, l[k], inf);
+      target[k] = 0.25 * u(rng);
+      vf[k] = i % 2 ? 0.0 : 0.5 * l[k].velocity * u(rng);
+    }
+    const Retarget r(n, from.data(), target.data(), vf.data(), l.data());
+    if (!r.synchronized()) ++unsynchronized;
+    for (int k = 0; k < n; ++k) {
+      ASSERT_NO_FATAL_FAILURE(check(r.axis(k), from[k], target[k], vf[k], l[k])) << "case " << i << " axis " << k;
+      ASSERT_NEAR(r.axis(k).duration(), r.duration(), 1e-9) << "case " << i << " axis " << k;
+    }
+    std::array<double, kMaxAxes> p{}, v{};
+    r.sample(r.duration(), p.data(), v.data());
+    for (int k = 0; k < n; ++k) ASSERT_NEAR(p[k], target[k] + vf[k] * r.duration(), 1e-11);
+  }
+  // Axes that cannot take a profile of the common duration wait on their target instead; few do.
+  RecordProperty("unsynchronized", unsynchronized);
+  EXPECT_LT(unsynchronized, cases / 100) << unsynchronized << " of " << cases;
+}
+
+TEST(Retarget, BadInputIsAnError) {
+  const Limits l{0.01, 0.01, 0.05};
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.02}, 0.1, 0.0, l), InputError);   // acceleration beyond its limit
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.01, l), InputError);   // target velocity at the limit
+  EXPECT_THROW(StateProfile({NAN, 0.0, 0.0}, 0.1, 0.0, l), InputError);
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, INFINITY, 0.0, l), InputError);
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.0, Limits{0.0, 0.01, 0.05}), InputError);
+  const State s{};
+  const double t = 0.0;
+  EXPECT_THROW(Retarget(0, &s, &t, nullptr, &l), InputError);
+  EXPECT_THROW(Retarget(kMaxAxes + 1, &s, &t, nullptr, &l), InputError);
+}
