@@ -82,3 +82,20 @@ target_compile_features(dishmotion PUBLIC cxx_std_20)
 target_link_libraries(dishmotion PUBLIC Eigen3::Eigen PRIVATE fmt::fmt tomlplusplus::tomlplusplus PkgConfig::ERFA)
 set_target_properties(dishmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
 dishmotion_warnings(dishmotion)
+
+# The positioner service (service.md): the control loop, simulated drives, the command layer and the record.
+# Its own library, so that the kinematics library needs neither SQLite nor threads. Not under the fuzz build.
+if(NOT DISHMOTION_FUZZ)
+  find_package(SQLite3 REQUIRED)
+  find_package(Threads REQUIRED)
+  add_library(dishmotion_service STATIC
+    service/drive.cpp
+    service/controller.cpp
+    service/record.cpp
+    service/service.cpp)
+  add_library(dishmotion::service ALIAS dishmotion_service)
+  target_link_libraries(dishmotion_service PUBLIC dishmotion Threads::Threads nlohmann_json::nlohmann_json
+                        PRIVATE fmt::fmt SQLite::SQLite3 tomlplusplus::tomlplusplus)
+  set_target_properties(dishmotion_service PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  dishmotion_warnings(dishmotion_service)
+endif()

@@ -225,6 +225,11 @@ StateProfile::StateProfile(const State& from, double target, double target_veloc
   retime(duration);
 }
 
+StateProfile StateProfile::stop(const State& from, const Limits& l) {
+  const detail::Problem p = problem(from, from.position, 0.0, l);
+  return StateProfile(from, from.position + change(p.v, p.a, 0.0, p.A, p.J).distance, 0.0, l);
+}
+
 void StateProfile::retime(double duration) {
   const double tmin = this->duration();
   if (!(duration > tmin + 1e-12) || !std::isfinite(duration)) return;

@@ -53,6 +53,8 @@ class StateProfile {
   bool arrives() const { return arrives_; }
   /// At time t from the start: the start state before 0; exactly on the moving target from duration() on.
   State at(double t) const;
+  /// The time-optimal stop from `from`: to rest where the jerk and acceleration limits first allow.
+  static StateProfile stop(const State& from, const Limits& limits);
   /// The same motion stretched to arrive at `duration` (see the second constructor).
   void retime(double duration);
 

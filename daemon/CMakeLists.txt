@@ -1,0 +1,11 @@
+# dishmotiond, the positioner service (docs/service.md). Boost.Beast/Asio from Debian's libboost-dev.
+find_package(Boost 1.74 REQUIRED)
+find_package(CLI11 REQUIRED)
+add_executable(dishmotiond dishmotiond.cpp)
+target_link_libraries(dishmotiond PRIVATE dishmotion::service Boost::headers CLI11::CLI11 fmt::fmt
+                      tomlplusplus::tomlplusplus)
+dishmotion_warnings(dishmotiond)
+install(TARGETS dishmotiond RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES ${PROJECT_SOURCE_DIR}/packaging/dishmotiond.service DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/systemd)
+# Asio's scheduler, inlined here, trips GCC 12's -Wnull-dereference (a false positive inside Boost 1.74).
+target_compile_options(dishmotiond PRIVATE -Wno-null-dereference)

@@ -1,0 +1,539 @@
+// dishmotiond: the positioner service (docs/service.md). A thin front: flags, the HTTP/WebSocket protocol
+// (Boost.Beast, Debian's libboost-dev: header-only, the HTTP and WebSocket parsers of a well-kept library, and
+// Asio's sockets without a second event library), the token, signals and the demonstration script. Everything
+// it answers comes from dishmotion::service::Service.
+
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <fmt/format.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <toml++/toml.h>
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <thread>
+
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/service/service.hpp"
+#include "dishmotion/version.hpp"
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+using tcp = boost::asio::ip::tcp;
+using nlohmann::json;
+namespace ds = dishmotion::service;
+
+namespace {
+
+constexpr std::size_t kMaxBody = 1 << 20;    // 1 MiB: a program track of ~10 000 points
+constexpr int kMaxConnections = 64;
+constexpr std::size_t kMaxStreamQueue = 256;  // messages queued for a slow WebSocket client, then dropped
+
+std::atomic<int> g_connections{0};
+std::atomic<bool> g_stop{false};
+
+std::string read_or_create_token(const std::string& path, bool create) {
+  if (std::filesystem::exists(path)) {
+    std::ifstream in(path);
+    std::string t;
+    std::getline(in, t);
+    if (t.size() < 16) throw dishmotion::InputError(fmt::format("{}:1: the token is shorter than 16 characters", path));
+    return t;
+  }
+  if (!create) throw dishmotion::InputError(fmt::format("{}: no such token file", path));
+  std::random_device rd;
+  std::string t;
+  for (int i = 0; i < 32; ++i) t += "0123456789abcdef"[rd() % 16];
+  const mode_t old = umask(077);
+  {
+    std::ofstream out(path);
+    out << t << "\n";
+  }
+  umask(old);
+  chmod(path.c_str(), 0600);
+  return t;
+}
+
+bool same(const std::string& a, const std::string& b) {
+  // Constant time in the token's length.
+  if (a.size() != b.size()) return false;
+  unsigned char d = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) d |= static_cast<unsigned char>(a[i] ^ b[i]);
+  return d == 0;
+}
+
+std::map<std::string, std::string> query(std::string_view target) {
+  std::map<std::string, std::string> q;
+  const auto p = target.find('?');
+  if (p == std::string_view::npos) return q;
+  std::string_view s = target.substr(p + 1);
+  while (!s.empty()) {
+    const auto amp = s.find('&');
+    const std::string_view kv = s.substr(0, amp);
+    const auto eq = kv.find('=');
+    std::string k(kv.substr(0, eq)), v(eq == std::string_view::npos ? "" : kv.substr(eq + 1));
+    std::string dec;
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (v[i] == '%' && i + 2 < v.size() + 0 && i + 2 <= v.size() - 1 + 1) {
+        dec += static_cast<char>(std::stoi(v.substr(i + 1, 2), nullptr, 16));
+        i += 2;
+      } else {
+        dec += v[i] == '+' ? ' ' : v[i];
+      }
+    }
+    q[k] = dec;
+    if (amp == std::string_view::npos) break;
+    s = s.substr(amp + 1);
+  }
+  return q;
+}
+
+double parse_time(const std::string& s, const char* what) {
+  // Seconds since 1970, or ISO 8601 UTC "YYYY-MM-DDTHH:MM:SS[.fff][Z]".
+  char* end = nullptr;
+  const double x = std::strtod(s.c_str(), &end);
+  if (!s.empty() && end && *end == '\0' && std::isfinite(x)) return x;
+  std::tm tm{};
+  double frac = 0;
+  int Y, M, D, h, m;
+  double sec;
+  if (std::sscanf(s.c_str(), "%d-%d-%dT%d:%d:%lf", &Y, &M, &D, &h, &m, &sec) == 6) {
+    tm.tm_year = Y - 1900;
+    tm.tm_mon = M - 1;
+    tm.tm_mday = D;
+    tm.tm_hour = h;
+    tm.tm_min = m;
+    tm.tm_sec = static_cast<int>(sec);
+    frac = sec - tm.tm_sec;
+    return static_cast<double>(timegm(&tm)) + frac;
+  }
+  throw dishmotion::InputError(fmt::format("{} = '{}': a time in seconds since 1970 or ISO 8601 UTC", what, s));
+}
+
+struct Server {
+  ds::Service& service;
+  std::string token;
+  bool loopback_only = true;
+
+  http::response<http::string_body> reply(const http::request<http::string_body>& req, http::status st,
+                                          const json& body) {
+    http::response<http::string_body> res{st, req.version()};
+    res.set(http::field::server, std::string("dishmotiond/") + dishmotion::kVersion);
+    res.set(http::field::content_type, "application/json");
+    res.keep_alive(req.keep_alive());
+    res.body() = body.dump() + "\n";
+    res.prepare_payload();
+    return res;
+  }
+
+  bool authorised(const http::request<http::string_body>& req) {
+    const auto h = req.find(http::field::authorization);
+    if (h == req.end()) return false;
+    const std::string v(h->value());
+    return v.rfind("Bearer ", 0) == 0 && same(v.substr(7), token);
+  }
+
+  http::response<http::string_body> handle(const http::request<http::string_body>& req, const std::string& who) {
+    const std::string target(req.target());
+    const std::string path = target.substr(0, target.find('?'));
+    auto error = [&](http::status st, const std::string& why) { return reply(req, st, {{"error", why}}); };
+    try {
+      const bool read_only = req.method() == http::verb::get;
+      if (!loopback_only && !authorised(req)) return error(http::status::unauthorized, "a valid bearer token is needed");
+      if (req.method() == http::verb::post && path == "/api/v1/commands") {
+        if (!authorised(req))
+          return error(http::status::unauthorized,
+                       "commands need 'Authorization: Bearer TOKEN' (the token is in the state directory)");
+        const json body = json::parse(req.body(), nullptr, false);
+        if (body.is_discarded()) return error(http::status::bad_request, "the body is not valid JSON");
+        int status = 200;
+        json answer = service.submit(body, "http", who, status);
+        return reply(req, static_cast<http::status>(status), answer);
+      }
+      if (!read_only) return error(http::status::method_not_allowed, fmt::format("{} {} is not an API call", std::string(req.method_string()), path));
+      const auto q = query(target);
+      if (path == "/api/v1/status") return reply(req, http::status::ok, service.status());
+      if (path == "/api/v1/axes") return reply(req, http::status::ok, service.axes());
+      if (path == "/api/v1/config") return reply(req, http::status::ok, service.config());
+      if (path == "/api/v1/events") {
+        const std::uint64_t since = q.count("since") ? std::stoull(q.at("since")) : 0;
+        return reply(req, http::status::ok, service.events(since, q.count("limit") ? std::stoi(q.at("limit")) : 1000));
+      }
+      if (path.rfind("/api/v1/commands/", 0) == 0) {
+        const json c = service.command(std::stoull(path.substr(17)));
+        if (c.is_null()) return error(http::status::not_found, fmt::format("no command {}", path.substr(17)));
+        return reply(req, http::status::ok, c);
+      }
+      if (path == "/api/v1/telemetry") {
+        const double to = q.count("to") ? parse_time(q.at("to"), "to") : service.now();
+        const double from = q.count("from") ? parse_time(q.at("from"), "from") : to - 60;
+        std::vector<std::string> axes;
+        if (q.count("axes")) {
+          std::string s = q.at("axes");
+          for (std::size_t p = 0; p <= s.size();) {
+            const std::size_t c = std::min(s.find(',', p), s.size());
+            if (c > p) axes.push_back(s.substr(p, c - p));
+            p = c + 1;
+          }
+        }
+        json rows = service.telemetry(from, to, axes);
+        if (q.count("format") && q.at("format") == "csv") {
+          http::response<http::string_body> res{http::status::ok, req.version()};
+          res.set(http::field::content_type, "text/csv");
+          std::string csv = "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,winding_temperature_c,motion_state\n";
+          for (const json& r : rows)
+            csv += fmt::format("{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.3f},{}\n", r["time"].get<double>(),
+                               r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
+                               r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
+                               r["winding_temperature_c"].get<double>(), r["motion_state"].get<std::string>());
+          res.body() = std::move(csv);
+          res.keep_alive(req.keep_alive());
+          res.prepare_payload();
+          return res;
+        }
+        return reply(req, http::status::ok, rows);
+      }
+      return error(http::status::not_found, fmt::format("no such resource {} (see /api/v1/status, /api/v1/axes, "
+                                                        "/api/v1/config, /api/v1/events, /api/v1/telemetry, "
+                                                        "/api/v1/commands, /api/v1/stream)",
+                                                        path));
+    } catch (const std::exception& e) {
+      return error(http::status::bad_request, e.what());
+    }
+  }
+
+  void stream(tcp::socket socket, http::request<http::string_body> req) {
+    websocket::stream<tcp::socket> ws(std::move(socket));
+    ws.accept(req);
+    std::mutex m;
+    std::condition_variable cv;
+    std::deque<std::string> queue;
+    bool closed = false;
+    const int id = service.subscribe([&](const std::string& msg) {
+      std::lock_guard<std::mutex> lock(m);
+      if (queue.size() < kMaxStreamQueue) queue.push_back(msg);  // a slow client loses messages, not memory
+      cv.notify_one();
+    });
+    // A reader notices the close.
+    std::thread reader([&] {
+      beast::flat_buffer b;
+      beast::error_code ec;
+      while (!ec) ws.read(b, ec), b.clear();
+      std::lock_guard<std::mutex> lock(m);
+      closed = true;
+      cv.notify_one();
+    });
+    beast::error_code ec;
+    ws.text(true);
+    {
+      const std::string hello = json{{"type", "status"}, {"status", service.status()}}.dump();
+      ws.write(boost::asio::buffer(hello), ec);
+    }
+    while (!ec && !g_stop.load()) {
+      std::unique_lock<std::mutex> lock(m);
+      cv.wait_for(lock, std::chrono::milliseconds(200), [&] { return closed || !queue.empty(); });
+      if (closed) break;
+      std::deque<std::string> out;
+      out.swap(queue);
+      lock.unlock();
+      for (const std::string& s : out) {
+        ws.write(boost::asio::buffer(s), ec);
+        if (ec) break;
+      }
+    }
+    service.unsubscribe(id);
+    beast::error_code ignore;
+    ws.next_layer().shutdown(tcp::socket::shutdown_both, ignore);
+    reader.join();
+  }
+
+  void session(tcp::socket socket) {
+    struct Count {
+      Count() { ++g_connections; }
+      ~Count() { --g_connections; }
+    } count;
+    beast::error_code ec;
+    const std::string who = socket.remote_endpoint(ec).address().to_string();
+    // A client that sends nothing for 60 s is dropped (bounded: no thread waits for ever).
+    timeval tv{60, 0};
+    setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    beast::flat_buffer buffer(64 * 1024);
+    for (;;) {
+      http::request_parser<http::string_body> parser;
+      parser.body_limit(kMaxBody);
+      parser.header_limit(16 * 1024);
+      http::read(socket, buffer, parser, ec);
+      if (ec == http::error::end_of_stream || ec == beast::errc::not_connected) break;
+      if (ec) {
+        // Malformed or too large: answer once and close (the parser cannot resynchronise).
+        http::request<http::string_body> dummy;
+        http::response<http::string_body> res = reply(dummy, ec == http::error::body_limit ? http::status::payload_too_large
+                                                                                          : http::status::bad_request,
+                                                      {{"error", fmt::format("bad request: {}", ec.message())}});
+        res.keep_alive(false);
+        beast::error_code ignore;
+        http::write(socket, res, ignore);
+        break;
+      }
+      http::request<http::string_body> req = parser.release();
+      if (websocket::is_upgrade(req) && std::string(req.target()).rfind("/api/v1/stream", 0) == 0) {
+        stream(std::move(socket), std::move(req));
+        return;
+      }
+      http::response<http::string_body> res = handle(req, who);
+      http::write(socket, res, ec);
+      if (ec || !res.keep_alive()) break;
+    }
+    socket.shutdown(tcp::socket::shutdown_send, ec);
+  }
+};
+
+struct Options {
+  std::string config, listen = "127.0.0.1:8470", state_dir = "dishmotion-state", token_file, preset = "medicina";
+  double time_scale = 0, loop_rate = 100, telemetry_rate = 10;
+  bool demo = false, allow_remote = false;
+};
+
+// The service configuration file (docs/service.md): strict like the others, every key known.
+void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
+  toml::table t;
+  try {
+    t = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw dishmotion::ConfigError(std::string(e.description()), path, static_cast<int>(e.source().begin.line));
+  }
+  const std::set<std::string> known = {"preset", "positioner_file", "subreflector_file", "receivers_file",
+                                       "drives_file", "drive_backend", "loop_rate_hz", "telemetry_rate_hz",
+                                       "listen", "state_dir", "token_file", "retention_days", "elevation_stale_s",
+                                       "following_error_mm", "time_scale"};
+  for (const auto& [k, v] : t) {
+    const std::string key(k.str());
+    if (!known.count(key))
+      throw dishmotion::ConfigError(fmt::format("unknown key '{}'", key), path, static_cast<int>(v.source().begin.line));
+  }
+  auto str = [&](const char* k, std::string& out) {
+    if (auto v = t[k].value<std::string>()) out = *v;
+    else if (t.contains(k))
+      throw dishmotion::ConfigError(fmt::format("'{}' must be a string", k), path, static_cast<int>(t[k].node()->source().begin.line));
+  };
+  auto num = [&](const char* k, double& out, double lo, double hi) {
+    if (!t.contains(k)) return;
+    const auto v = t[k].value<double>();
+    const int line = static_cast<int>(t[k].node()->source().begin.line);
+    if (!v) throw dishmotion::ConfigError(fmt::format("'{}' must be a number", k), path, line);
+    if (!(*v >= lo && *v <= hi))
+      throw dishmotion::ConfigError(fmt::format("{} = {} is outside [{}, {}]", k, *v, lo, hi), path, line);
+    out = *v;
+  };
+  str("preset", o.preset);
+  str("positioner_file", c.files.positioner);
+  str("subreflector_file", c.files.subreflector);
+  str("receivers_file", c.files.receivers);
+  str("drives_file", c.files.drives);
+  std::string backend = "simulated";
+  str("drive_backend", backend);
+  if (backend != "simulated")
+    throw dishmotion::ConfigError(fmt::format("drive_backend = '{}': this build has the simulated drives only", backend),
+                                  path, static_cast<int>(t["drive_backend"].node()->source().begin.line));
+  num("loop_rate_hz", o.loop_rate, 10, 1000);
+  num("telemetry_rate_hz", o.telemetry_rate, 0.1, 100);
+  str("listen", o.listen);
+  str("state_dir", o.state_dir);
+  str("token_file", o.token_file);
+  double days = c.retention / 86400;
+  num("retention_days", days, 0.001, 3650);
+  c.retention = days * 86400;
+  num("elevation_stale_s", c.controller.elevation_stale, 0.1, 3600);
+  double fe = dishmotion::units::m_to_mm(c.controller.following_error);
+  num("following_error_mm", fe, 0.01, 100);
+  c.controller.following_error = dishmotion::units::mm_to_m(fe);
+  num("time_scale", o.time_scale, 1, 1000);
+}
+
+// The demonstration (README's first command): a short scripted observation through the same command layer.
+void demo(ds::Service& s) {
+  // The demo plays the antenna's mount too: it sends the elevation every simulated second, as DISCOS does
+  // (without it the elevation goes stale and the service holds, as it must).
+  double elevation = 45.0, sent = -1e300;
+  auto mount = [&] {
+    if (s.now() - sent < 1.0) return;
+    sent = s.now();
+    int code = 0;
+    (void)s.submit({{"command", "set_elevation"}, {"args", {{"elevation_deg", elevation}}}}, "demo", "mount", code);
+  };
+  auto wait = [&](const std::function<bool(const json&)>& until, double seconds) {
+    std::string last;
+    const double t0 = s.now();
+    while (!g_stop.load() && s.now() - t0 < seconds) {
+      mount();
+      const json st = s.status();
+      const std::string now = fmt::format("{}/{}", st["summary_state"].get<std::string>(), st["motion_state"].get<std::string>());
+      if (now != last) {
+        fmt::print("    state {}\n", now);
+        last = now;
+      }
+      if (until(st)) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return false;
+  };
+  auto send = [&](json cmd, const std::function<bool(const json&)>& until, double seconds) {
+    int code = 0;
+    const json a = s.submit(cmd, "demo", "demo", code);
+    fmt::print("> {}  ->  {}\n", cmd.dump(), a.dump());
+    std::fflush(stdout);
+    if (until) wait(until, seconds);
+  };
+  auto motion_is = [](const char* m) { return [m](const json& st) { return st["motion_state"] == m; }; };
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  mount();
+  send({{"command", "enable"}}, [](const json& st) { return st["summary_state"] == "ENABLED"; }, 10);
+  send({{"command", "setup"}, {"args", {{"receiver", "KQW"}}}}, motion_is("READY"), 600);
+  send({{"command", "elevation_tracking"}, {"args", {{"on", true}}}}, motion_is("TRACKING"), 10);
+  for (double el : {50.0, 55.0, 60.0}) {
+    elevation = el;
+    fmt::print("  (the mount moves to {}°: the axes follow the receiver's elevation polynomials)\n", el);
+    wait([](const json&) { return false; }, 10);
+  }
+  send({{"command", "beam_switch"}, {"args", {{"throw_deg", 0.05}, {"about", "x"}, {"dwell_s", 2.0}, {"cycles", 3}}}},
+       motion_is("TRACKING"), 600);
+  send({{"command", "focus_change"}, {"args", {{"to", "primary"}, {"receiver", "XXP"}}}}, motion_is("READY"), 900);
+  send({{"command", "focus_change"}, {"args", {{"to", "secondary"}, {"receiver", "KQW"}}}},
+       [](const json& st) { return st["motion_state"] == "READY" || st["motion_state"] == "TRACKING"; }, 900);
+  send({{"command", "park"}}, motion_is("PARKED"), 900);
+  fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"dishmotiond: the positioner service (docs/service.md)"};
+  Options o;
+  app.add_option("--config", o.config, "service configuration (TOML)");
+  app.add_option("--listen", o.listen, "address:port of the API (port 0: a free one)");
+  app.add_option("--state-dir", o.state_dir, "where the record and the token are kept");
+  app.add_option("--token-file", o.token_file, "the API token (default: <state dir>/token, created 0600)");
+  app.add_option("--preset", o.preset, "positioner preset: medicina");
+  app.add_option("--time-scale", o.time_scale, "simulated clock K times faster than real time (1 to 1000)");
+  app.add_option("--loop-rate-hz", o.loop_rate, "control loop rate (10 to 1000 Hz)");
+  app.add_option("--telemetry-rate-hz", o.telemetry_rate, "telemetry rate (0.1 to 100 Hz)");
+  app.add_flag("--demo", o.demo, "run a short scripted observation (setup, tracking, beam switch, focus change, park)");
+  app.add_flag("--allow-remote", o.allow_remote, "allow listening on a non-loopback address (every request then needs the token)");
+  app.set_version_flag("--version", dishmotion::kVersion);
+  CLI11_PARSE(app, argc, argv);
+  try {
+    ds::ServiceConfig c;
+    if (!o.config.empty()) {
+      // The file, then the flags given on the command line over it.
+      Options f = o;
+      read_config(o.config, f, c);
+      if (!app.count("--listen")) o.listen = f.listen;
+      if (!app.count("--state-dir")) o.state_dir = f.state_dir;
+      if (!app.count("--token-file")) o.token_file = f.token_file;
+      if (!app.count("--preset")) o.preset = f.preset;
+      if (!app.count("--time-scale")) o.time_scale = f.time_scale;
+      if (!app.count("--loop-rate-hz")) o.loop_rate = f.loop_rate;
+      if (!app.count("--telemetry-rate-hz")) o.telemetry_rate = f.telemetry_rate;
+    }
+    if (o.preset != "medicina")
+      throw dishmotion::InputError(fmt::format("--preset {}: this build runs the medicina positioner only (the RPA "
+                                               "XY mount service is not built yet)",
+                                               o.preset));
+    if (!(o.loop_rate >= 10 && o.loop_rate <= 1000))
+      throw dishmotion::InputError(fmt::format("--loop-rate-hz {} is outside [10, 1000]", o.loop_rate));
+    if (!(o.telemetry_rate >= 0.1 && o.telemetry_rate <= o.loop_rate))
+      throw dishmotion::InputError(fmt::format("--telemetry-rate-hz {} is outside [0.1, the loop rate {}]", o.telemetry_rate, o.loop_rate));
+    c.controller.period = 1.0 / o.loop_rate;
+    c.controller.telemetry_interval = 1.0 / o.telemetry_rate;
+    c.state_dir = o.state_dir;
+    c.time_scale = o.time_scale > 0 ? o.time_scale : (o.demo ? 5.0 : 1.0);
+    const auto colon = o.listen.rfind(':');
+    if (colon == std::string::npos) throw dishmotion::InputError(fmt::format("--listen {}: must be ADDRESS:PORT", o.listen));
+    const auto address = boost::asio::ip::make_address(o.listen.substr(0, colon));
+    const int port = std::stoi(o.listen.substr(colon + 1));
+    if (port < 0 || port > 65535) throw dishmotion::InputError(fmt::format("--listen port {} is outside [0, 65535]", port));
+    if (!address.is_loopback() && !o.allow_remote)
+      throw dishmotion::InputError(fmt::format("--listen {}: not a loopback address; add --allow-remote to mean it", o.listen));
+
+    // Signals go to one thread (sigwait), not to whichever thread runs.
+    sigset_t set;
+    sigemptyset(&set);
+    sigaddset(&set, SIGTERM);
+    sigaddset(&set, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &set, nullptr);
+    signal(SIGPIPE, SIG_IGN);
+
+    ds::Service service(c);
+    const std::string token_path = o.token_file.empty() ? (std::filesystem::path(o.state_dir) / "token").string() : o.token_file;
+    Server server{service, read_or_create_token(token_path, o.token_file.empty()), address.is_loopback()};
+
+    boost::asio::io_context io;
+    tcp::acceptor acceptor(io, tcp::endpoint(address, static_cast<unsigned short>(port)));
+    const auto ep = acceptor.local_endpoint();
+    fmt::print("dishmotiond listening on {}:{}\n", ep.address().to_string(), ep.port());
+    fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
+               ep.address().to_string(), ep.port(), token_path);
+    fmt::print("  positioner {} ({} axes, simulated drives, loop {} Hz, clock x{})\n",
+               service.positioner().description().name, service.positioner().axes().size(), o.loop_rate, c.time_scale);
+    std::fflush(stdout);
+    service.start();
+
+    std::thread acceptor_thread([&] {
+      for (;;) {
+        beast::error_code ec;
+        tcp::socket socket(io);
+        acceptor.accept(socket, ec);
+        if (g_stop.load()) break;
+        if (ec) continue;
+        if (g_connections.load() >= kMaxConnections) {
+          socket.close(ec);  // bounded: the client retries
+          continue;
+        }
+        std::thread([&server, s = std::move(socket)]() mutable {
+          try {
+            server.session(std::move(s));
+          } catch (const std::exception&) {
+          }
+        }).detach();
+      }
+    });
+    std::thread demo_thread;
+    if (o.demo) demo_thread = std::thread([&] { demo(service); });
+
+    int sig = 0;
+    sigwait(&set, &sig);
+    g_stop = true;
+    fmt::print("dishmotiond: signal {}: every axis to rest, record flushed\n", sig);
+    std::fflush(stdout);
+    service.stop();
+    beast::error_code ec;
+    {
+      // Wake the acceptor with a connection to itself (loopback) so that it sees the flag.
+      tcp::socket wake(io);
+      wake.connect(ep, ec);
+    }
+    acceptor_thread.join();
+    acceptor.close(ec);
+    if (demo_thread.joinable()) demo_thread.join();
+    // Sessions still open are detached threads; exit without waiting for their clients.
+    std::fflush(stdout);
+    std::_Exit(0);
+  } catch (const dishmotion::ConfigError& e) {
+    fmt::print(stderr, "dishmotiond: {}:{}: {}\n", e.source(), e.line(), e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "dishmotiond: {}\n", e.what());
+    return 2;
+  }
+}

@@ -1,0 +1,252 @@
+#pragma once
+/// @file
+/// The control loop and the command layer of the positioner service (spec service.md §1-§4).
+///
+/// Two sides. The command side (`prepare`, `dispatch`: any thread, one at a time; the Service serialises
+/// them) checks a command against the state and the limits, plans it with the library's operations
+/// (operations/plans.hpp) and hands the loop a ready motion through a bounded lock-free queue. The loop side
+/// (`step`, its own thread, fixed period) never allocates, blocks or locks: each period it reads the drives,
+/// applies the queued messages, advances the motion (every change of target is a jerk-limited profile from
+/// the axes' present state: motion/retarget.hpp, so a new command supersedes the running one without a jump),
+/// checks every set point against its stroke and the focus-change interlocks, writes the drives and publishes
+/// a status (seqlock) and, at the telemetry rate, a sample and the events (lock-free queues to the record).
+///
+/// Positions are SI (m, rad, s); time is seconds since 1970-01-01 UTC on the service's clock (real or
+/// simulated).
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dishmotion/motion/retarget.hpp"
+#include "dishmotion/operations/plans.hpp"
+#include "dishmotion/service/drive.hpp"
+#include "dishmotion/service/spsc.hpp"
+
+namespace dishmotion::service {
+
+inline constexpr int kMaxAxes = motion::kMaxAxes;
+
+enum class SummaryState : std::uint8_t { kOffline, kStandby, kDisabled, kEnabled, kFault };
+enum class MotionState : std::uint8_t {
+  kUnconfigured,
+  kStarting,
+  kReady,
+  kTracking,
+  kScanning,
+  kBeamSwitching,
+  kTransferToPrimary,
+  kTransferToSecondary,
+  kParking,
+  kParked,
+  kStopping,
+};
+std::string_view to_string(SummaryState s);
+std::string_view to_string(MotionState s);
+
+enum class CommandKind : std::uint8_t {
+  kEnable,
+  kDisable,
+  kStandby,
+  kReset,
+  kSetup,
+  kPark,
+  kStop,
+  kMove,
+  kSetOffset,
+  kClearOffset,
+  kElevationTracking,
+  kSetElevation,
+  kBeamSwitch,
+  kFocusChange,
+  kScan,
+  kConfigure,
+  kSimulateFault,
+};
+std::string_view to_string(CommandKind k);
+
+/// A command with its arguments in SI units (the fronts convert: service/json.hpp).
+struct Command {
+  CommandKind kind = CommandKind::kStop;
+  std::string receiver;                         ///< setup, focus_change
+  std::vector<std::pair<int, double>> strokes;  ///< move, set_offset: (axis index, value [m])
+  std::optional<subreflector::Pose> pose;       ///< move by pose (m, rad)
+  double elevation = 0.0;                       ///< set_elevation [rad]
+  bool on = false;                              ///< elevation_tracking, simulate_fault
+  double throw_angle = 0.0, dwell = 0.0;        ///< beam_switch [rad, s]
+  char about = 'x';
+  int cycles = 1;
+  operations::Focus focus = operations::Focus::kSecondary;
+  int axis = -1;           ///< clear_offset (−1: all), scan, simulate_fault (−1: every axis)
+  bool system = false;     ///< offsets: system (true) or user
+  double range = 0.0;      ///< scan [m]
+  double duration = 0.0;   ///< scan [s]
+  double start_time = 0.0; ///< scan, move: when to start (0: at once) [s since 1970]
+  FaultKind fault = FaultKind::kDriveFault;
+  std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
+};
+
+/// The answer to a command, at once.
+struct [[nodiscard]] Answer {
+  bool accepted = false;
+  std::string reason;  ///< when rejected: the value and the limit, or the state
+};
+
+/// How a command ended (an event).
+enum class Completion : std::uint8_t { kNone, kDone, kFailed, kSuperseded };
+std::string_view to_string(Completion c);
+
+/// An event: a state change, a completion, a fault or warning (with the axis, the value and the limit).
+struct Event {
+  enum class Kind : std::uint8_t { kState, kCompletion, kFault, kWarning, kInfo };
+  Kind kind = Kind::kInfo;
+  double time = 0.0;
+  std::uint64_t command = 0;  ///< the command it completes (kCompletion)
+  Completion completion = Completion::kNone;
+  std::int8_t axis = -1;
+  double value = 0.0, limit = 0.0;  ///< SI
+  char text[200] = {};
+};
+std::string_view to_string(Event::Kind k);
+
+struct AxisStatus {
+  double demand = 0.0, actual = 0.0, error = 0.0, speed = 0.0;  ///< m, m/s
+  double current = 0.0, torque = 0.0, temperature = 0.0;        ///< A, N·m, K
+  double user_offset = 0.0, system_offset = 0.0;                ///< m
+  LimitSwitches limits;
+  DriveStatus drive = DriveStatus::kDisabled;
+};
+
+/// What the loop publishes each period (fixed size: copied without allocation).
+struct Status {
+  double time = 0.0;
+  SummaryState summary = SummaryState::kStandby;
+  MotionState motion = MotionState::kUnconfigured;
+  char receiver[16] = {};
+  double elevation = 0.0;  ///< the elevation the positions follow [rad]
+  bool elevation_known = false, elevation_stale = false, elevation_tracking = false;
+  bool moving = false;
+  int axes = 0;
+  std::array<AxisStatus, kMaxAxes> axis{};
+  std::uint32_t faults = 0;    ///< bits: FaultKind, plus kFollowingError, kInterlock
+  std::uint32_t warnings = 0;  ///< bits: kWarnElevationStale, kWarnQueueFull
+  std::uint64_t active_command = 0;
+  std::uint64_t periods = 0, overruns = 0;
+  double compute_time = 0.0;  ///< of the last period [s]
+};
+inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
+                               kFaultLimitSwitch = 1U << 10;
+inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1;
+
+/// A telemetry sample (spec §5).
+struct Sample {
+  double time = 0.0;
+  SummaryState summary = SummaryState::kStandby;
+  MotionState motion = MotionState::kUnconfigured;
+  double elevation = 0.0;
+  int axes = 0;
+  std::array<AxisStatus, kMaxAxes> axis{};
+};
+
+struct ControllerConfig {
+  double period = 0.01;              ///< control period [s] (100 Hz; ≥ 1 kHz sustained)
+  double telemetry_interval = 0.1;   ///< [s] (10 Hz)
+  double elevation_stale = 10.0;     ///< no set_elevation for this long: warn and hold [s]
+  double following_error = 5e-3;     ///< beyond it on any axis: FAULT [m]
+  double ambient = units::kStandardAmbient;  ///< of the simulated drives [K]
+  bool simulated = true;
+};
+
+struct Motion;  // a planned operation (controller.cpp)
+
+class Controller {
+ public:
+  /// Simulated drives on `p`'s axes, at rest at the secondary focus's rest state, STANDBY.
+  Controller(operations::Positioner p, ControllerConfig c, double now);
+  ~Controller();
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
+
+  const operations::Positioner& positioner() const { return p_; }
+  const ControllerConfig& config() const { return c_; }
+  /// The axes' limits as configured now (configure changes them within the preset's).
+  const std::vector<motion::Limits>& limits() const { return limits_; }
+
+  // ---- command side ----
+  /// Checks and plans `cmd` (id `id`, at time `now`) and, when accepted, queues it for the loop.
+  Answer submit(const Command& cmd, std::uint64_t id, double now);
+
+  // ---- loop side ----
+  /// One control period at time `now`.
+  void step(double now);
+
+  // ---- any thread ----
+  Status status() const;
+  /// The record's consumer: events and samples in order. False when there is none.
+  bool next_event(Event& e) { return events_.pop(e); }
+  bool next_sample(Sample& s) { return samples_.pop(s); }
+  /// An event from the command side (through the same queue as the loop's, so the record keeps one order).
+  void post(const Event& e);
+
+ private:
+  struct Message;
+  Answer check_state(const Command& cmd, const Status& s) const;
+  std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
+                               std::string& reason) const;
+  void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
+            int axis = -1, double value = 0.0, double limit = 0.0);
+  void apply(const Message& m);
+  void set_summary(SummaryState s);
+  void set_motion(MotionState s);
+  void end_motion(Completion c, const char* why);
+  void fault(std::uint32_t bit, int axis, double value, double limit, const char* what);
+  void brake_all();
+  void detect_faults();
+  void advance_motion();
+  void goal(int i, double& position, double& velocity) const;
+  bool check_set_points(const std::array<double, kMaxAxes>& x);
+  void publish();
+
+  operations::Positioner p_;
+  ControllerConfig c_;
+  int n_ = 0;
+  std::vector<motion::Limits> limits_, hard_limits_;
+  std::vector<std::unique_ptr<SimulatedDrive>> drives_;
+  int yp_ = -1, zp_ = -1, ay_ = -1;
+  std::uint32_t subreflector_mask_ = 0;
+
+  // Queues: command side → loop, loop → command side (retired motions), loop → record.
+  SpscQueue<Message>* to_loop_;
+  SpscQueue<Motion*> retired_{256};
+  SpscQueue<Event> events_{8192};
+  SpscQueue<Sample> samples_{4096};
+  std::atomic<bool> estop_{false};
+  std::vector<double> max_temperature_;  ///< of each axis's motor winding [K]
+
+  // Published status (seqlock).
+  mutable std::atomic<std::uint64_t> seq_{0};
+  Status published_{};
+
+  // Elevation source (command side writes, loop reads).
+  std::atomic<double> elevation_{units::kReferenceElevation}, elevation_time_{-1.0};
+
+  // Loop state (loop thread only).
+  Status s_{};
+  Motion* motion_ = nullptr;
+  std::size_t waypoint_ = 0;
+  double waypoint_since_ = -1.0;  ///< arrival time at the current waypoint, −1 while moving
+  std::array<double, kMaxAxes> base_{}, user_{}, system_{};
+  std::array<motion::State, kMaxAxes> demand_{};
+  motion::Retarget profile_;
+  double profile_start_ = 0.0;
+  std::array<double, kMaxAxes> profile_goal_{}, profile_goal_v_{};
+  bool profile_valid_ = false, braking_ = false, tracking_ = false;
+  const double* track_table_ = nullptr;  ///< of the motion: positions every 0.1° of elevation
+  double now_ = 0.0, last_sample_ = -1e300, last_time_ = 0.0;
+  std::uint64_t follow_up_ = 0;  ///< the command whose completion is pending
+};
+
+}  // namespace dishmotion::service

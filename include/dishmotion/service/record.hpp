@@ -1,0 +1,73 @@
+#pragma once
+/// @file
+/// The record (spec service.md §5): every command (who, which front, arguments, answer, completion), every
+/// event, and the telemetry samples, in SQLite in WAL mode. Commands and events are committed before they are
+/// acknowledged (synchronous=FULL); telemetry in batches, one transaction each. After a kill -9 or a power
+/// cut the file opens, passes PRAGMA integrity_check and holds every acknowledged command and event.
+/// Retention by age. One interface (`Store`) so that a time-series back-end can be added.
+///
+/// Times are seconds since 1970-01-01 UTC (REAL); positions are stored in SI (m, m/s, A, N·m, K); the API
+/// and the export convert at the edge.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "dishmotion/service/controller.hpp"
+
+struct sqlite3;
+struct sqlite3_stmt;
+
+namespace dishmotion::service {
+
+class Store {
+ public:
+  virtual ~Store() = default;
+  /// A command as it arrives, before it is answered; its id.
+  virtual std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
+                                    const std::string& front, const std::string& who) = 0;
+  virtual void answer_command(std::uint64_t id, bool accepted, const std::string& reason) = 0;
+  virtual void complete_command(std::uint64_t id, Completion c, const std::string& reason) = 0;
+  /// The event's id.
+  virtual std::uint64_t add_event(const Event& e, const std::string& axis_name) = 0;
+  virtual void add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& axis_names) = 0;
+  /// Null when there is no such command.
+  virtual nlohmann::json command(std::uint64_t id) = 0;
+  virtual nlohmann::json events_since(std::uint64_t id, int limit) = 0;
+  /// Rows (time, axis, …) over [from, to], for the axes named (all when empty), at most `limit`.
+  virtual nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit) = 0;
+  /// Deletes telemetry and events older than `before`.
+  virtual void retain(double before) = 0;
+};
+
+class SqliteStore final : public Store {
+ public:
+  /// Opens (creating) `path`. Throws InputError naming the file when SQLite cannot.
+  explicit SqliteStore(const std::string& path);
+  ~SqliteStore() override;
+  SqliteStore(const SqliteStore&) = delete;
+  SqliteStore& operator=(const SqliteStore&) = delete;
+
+  std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
+                            const std::string& front, const std::string& who) override;
+  void answer_command(std::uint64_t id, bool accepted, const std::string& reason) override;
+  void complete_command(std::uint64_t id, Completion c, const std::string& reason) override;
+  std::uint64_t add_event(const Event& e, const std::string& axis_name) override;
+  void add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& axis_names) override;
+  nlohmann::json command(std::uint64_t id) override;
+  nlohmann::json events_since(std::uint64_t id, int limit) override;
+  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit) override;
+  void retain(double before) override;
+
+ private:
+  void exec(const char* sql);
+  sqlite3_stmt* prepare(const char* sql);
+  sqlite3* db_ = nullptr;
+  std::string path_;
+};
+
+/// Event → JSON (units at the edge: mm where the value is a length).
+nlohmann::json event_json(std::uint64_t id, const Event& e, const std::string& axis_name);
+
+}  // namespace dishmotion::service

@@ -1,0 +1,108 @@
+#pragma once
+/// @file
+/// The positioner service without its sockets (spec service.md): a Controller run by a loop thread at a fixed
+/// period on a real or simulated clock, the record (SQLite) written by a recorder thread, and the JSON command
+/// layer that every front calls (HTTP, WebSocket, and the protocols of issue 11): requests in, answers,
+/// status, events and telemetry out, with the units in the keys (`elevation_deg`, `AX_mm`, …) converted here,
+/// in one place.
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "dishmotion/presets.hpp"
+#include "dishmotion/service/controller.hpp"
+#include "dishmotion/service/record.hpp"
+
+namespace dishmotion::service {
+
+struct ServiceConfig {
+  presets::PositionerFiles files;  ///< empty paths: the Medicina presets
+  ControllerConfig controller;
+  std::string state_dir = "dishmotion-state";
+  double time_scale = 1.0;          ///< simulated clock K times real time (simulated drives only), 1 … 1000
+  double retention = 30 * 86400.0;  ///< telemetry and events older than this are deleted [s]
+  double start_time = 0.0;          ///< of the simulated clock [s since 1970]; 0: now
+};
+
+/// A command request `{"command": NAME, "args": {…}}` → Command (SI). Throws InputError naming the argument,
+/// its value and what it must be.
+Command parse_command(const nlohmann::json& request, const operations::Positioner& p);
+
+/// Status → JSON (spec: summary_state, motion_state, receiver, elevation_deg, axes[], pose, offsets, faults,
+/// warnings).
+nlohmann::json status_json(const Status& s, const operations::Positioner& p);
+nlohmann::json sample_json(const Sample& s, const operations::Positioner& p);
+
+/// Loop timing, for the benchmark and `status`: period lateness and compute time [s].
+struct LoopStats {
+  std::uint64_t periods = 0, overruns = 0;
+  double late_p50 = 0, late_p99 = 0, late_max = 0;
+  double compute_p50 = 0, compute_p99 = 0, compute_max = 0;
+};
+
+class Service {
+ public:
+  /// Builds the positioner and opens the record in `state_dir` (created). Throws ConfigError/InputError.
+  explicit Service(ServiceConfig c);
+  ~Service();
+  Service(const Service&) = delete;
+  Service& operator=(const Service&) = delete;
+
+  void start();
+  /// Every axis to rest (within its limits, on the service's clock), the record flushed, threads joined.
+  void stop();
+  /// The service's clock [s since 1970].
+  double now() const;
+
+  /// Records, answers and (when accepted) queues a command: `{"id", "answer", "reason"?}`. `http_status` 200
+  /// for an answer (accepted or rejected), 400 for a malformed request.
+  nlohmann::json submit(const nlohmann::json& request, const std::string& front, const std::string& who,
+                        int& http_status);
+  nlohmann::json status();
+  nlohmann::json axes() const;
+  nlohmann::json config() const;
+  nlohmann::json command(std::uint64_t id);
+  nlohmann::json events(std::uint64_t since, int limit = 1000);
+  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit = 200000);
+  LoopStats loop_stats() const;
+
+  /// Stream listeners (WebSocket): called from the recorder thread with each sample and event as JSON text.
+  /// A listener must not block (queue and return).
+  int subscribe(std::function<void(const std::string&)> listener);
+  void unsubscribe(int id);
+
+  const ServiceConfig& configuration() const { return c_; }
+  const operations::Positioner& positioner() const { return controller_->positioner(); }
+
+ private:
+  void loop();
+  void recorder();
+  void drain();
+  ServiceConfig c_;
+  std::unique_ptr<Controller> controller_;
+  std::unique_ptr<SqliteStore> store_;
+  std::mutex store_mutex_;    // the record: API threads and the recorder, never the loop
+  std::mutex command_mutex_;  // one command at a time through the command side
+  std::mutex listeners_mutex_;
+  std::map<int, std::function<void(const std::string&)>> listeners_;
+  int next_listener_ = 1;
+  std::thread loop_thread_, recorder_thread_;
+  std::atomic<bool> running_{false}, stopping_{false};
+  double t0_real_ = 0.0, t0_sim_ = 0.0;
+  std::atomic<double> sim_now_{0.0};
+  std::vector<std::string> axis_names_;
+  // Loop timing: fixed rings, written by the loop only.
+  static constexpr std::size_t kTimingRing = 1 << 16;
+  std::unique_ptr<float[]> late_, compute_;
+  std::atomic<std::uint64_t> timing_count_{0}, overruns_{0};
+};
+
+}  // namespace dishmotion::service

@@ -1,0 +1,1023 @@
+#include "dishmotion/service/controller.hpp"
+
+// GCC 12 reports a false -Wrestrict inside std::string's inlined copies here (GCC bug 105329).
+#pragma GCC diagnostic ignored "-Wrestrict"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "dishmotion/core/error.hpp"
+
+namespace dishmotion::service {
+
+// ---- names -----------------------------------------------------------------------------------------------
+
+std::string_view to_string(SummaryState s) {
+  constexpr std::string_view n[] = {"OFFLINE", "STANDBY", "DISABLED", "ENABLED", "FAULT"};
+  return n[static_cast<int>(s)];
+}
+std::string_view to_string(MotionState s) {
+  constexpr std::string_view n[] = {"UNCONFIGURED", "STARTING",  "READY",   "TRACKING",
+                                    "SCANNING",     "BEAM_SWITCHING", "TRANSFER_TO_PRIMARY",
+                                    "TRANSFER_TO_SECONDARY", "PARKING", "PARKED", "STOPPING"};
+  return n[static_cast<int>(s)];
+}
+std::string_view to_string(CommandKind k) {
+  constexpr std::string_view n[] = {"enable",     "disable",      "standby",
+                                    "reset",      "setup",        "park",
+                                    "stop",       "move",         "set_offset",
+                                    "clear_offset", "elevation_tracking", "set_elevation",
+                                    "beam_switch", "focus_change", "scan",
+                                    "configure",  "simulate_fault"};
+  return n[static_cast<int>(k)];
+}
+std::string_view to_string(Completion c) {
+  constexpr std::string_view n[] = {"", "done", "failed", "superseded"};
+  return n[static_cast<int>(c)];
+}
+std::string_view to_string(Event::Kind k) {
+  constexpr std::string_view n[] = {"state", "completion", "fault", "warning", "info"};
+  return n[static_cast<int>(k)];
+}
+
+// ---- what the loop is given ------------------------------------------------------------------------------
+
+namespace {
+constexpr int kTableSteps = 900;  // elevation table: 0° to 90° every 0.1°
+constexpr double kTableStep = units::kPi / 2 / kTableSteps;
+constexpr double kStill = 1e-9;  // [m]: "does not move" (the plans' threshold)
+
+struct Waypoint {
+  std::array<double, kMaxAxes> target{};
+  std::uint32_t mask = 0;                  ///< axes that move to `target`; the others keep their goal
+  double hold = 0.0;                       ///< after arrival [s]
+  bool trapezoid = false;                  ///< infinite jerk (beam switching: what its S5 checks assume)
+  std::array<double, kMaxAxes> velocity{};  ///< per-axis velocity limit for this move (0: the axis's)
+};
+
+void copy_text(char* dst, std::size_t n, std::string_view s) {
+  const std::size_t k = std::min(n - 1, s.size());
+  std::memcpy(dst, s.data(), k);
+  dst[k] = '\0';
+}
+}  // namespace
+
+struct Motion {
+  std::uint64_t id = 0;
+  MotionState state = MotionState::kStarting, end_state = MotionState::kReady;
+  std::string receiver;  ///< set on completion (empty: unchanged)
+  double start_time = 0.0;
+  std::vector<Waypoint> waypoints;
+  bool stop = false;          ///< brake to rest (stop)
+  std::vector<double> table;  ///< elevation tracking: (kTableSteps + 1) × axes, NaN where unreachable
+  bool clear_table = false;   ///< the motion ends tracking (park, focus change to primary)
+};
+
+struct Controller::Message {
+  enum class Type : std::uint8_t {
+    kEnable,
+    kDisable,
+    kStandby,
+    kReset,
+    kMotion,
+    kOffsets,
+    kTracking,
+    kFault,
+    kConfigure
+  };
+  Type type = Type::kEnable;
+  std::uint64_t id = 0;
+  Motion* motion = nullptr;
+  int axis = -1;
+  FaultKind fault = FaultKind::kDriveFault;
+  bool on = false;
+  std::array<double, kMaxAxes> user{}, system{};
+  std::array<motion::Limits, kMaxAxes> limits{};
+};
+
+// ---- construction ----------------------------------------------------------------------------------------
+
+Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
+    : p_(std::move(p)), c_(c), to_loop_(new SpscQueue<Message>(1024)) {
+  if (!(c_.period >= 1e-4 && c_.period <= 0.1))
+    throw InputError(fmt::format("loop period {} s is outside [1e-4, 0.1] s", c_.period));
+  if (!(c_.telemetry_interval >= c_.period && c_.telemetry_interval <= 10))
+    throw InputError(fmt::format("telemetry interval {} s must be within [the loop period {} s, 10 s]",
+                                 c_.telemetry_interval, c_.period));
+  n_ = static_cast<int>(p_.axes().size());
+  if (n_ < 1 || n_ > kMaxAxes)
+    throw InputError(fmt::format("positioner '{}': {} axes, the service takes 1 to {}",
+                                 p_.description().name, n_, kMaxAxes));
+  const operations::AxisPositions rest = p_.rest_at_secondary();
+  for (int i = 0; i < n_; ++i) {
+    const operations::Axis& a = p_.axes()[static_cast<std::size_t>(i)];
+    limits_.push_back(a.limits);
+    max_temperature_.push_back(p_.drive_of(a).actuator.motor.max_winding_temperature);
+    drives_.push_back(std::make_unique<SimulatedDrive>(a, p_.drive_of(a).actuator, rest[static_cast<std::size_t>(i)],
+                                                       c_.ambient, now));
+    base_[static_cast<std::size_t>(i)] = rest[static_cast<std::size_t>(i)];
+    demand_[static_cast<std::size_t>(i)] = motion::State{rest[static_cast<std::size_t>(i)], 0.0, 0.0};
+  }
+  hard_limits_ = limits_;
+  yp_ = p_.find_axis("YP");
+  zp_ = p_.find_axis("ZP");
+  ay_ = p_.find_axis("AY");
+  for (int k = 0; k < p_.subreflector().axis_count(); ++k) subreflector_mask_ |= 1U << p_.subreflector_axis(k);
+  s_.axes = n_;
+  s_.summary = SummaryState::kStandby;
+  s_.time = now_ = last_time_ = now;
+  for (int i = 0; i < n_; ++i) s_.axis[static_cast<std::size_t>(i)].demand = base_[static_cast<std::size_t>(i)];
+  published_ = s_;
+}
+
+Controller::~Controller() {
+  Motion* m = nullptr;
+  while (retired_.pop(m)) delete m;
+  Message msg;
+  while (to_loop_->pop(msg)) delete msg.motion;
+  delete motion_;
+  delete to_loop_;
+}
+
+// ---- any thread ------------------------------------------------------------------------------------------
+
+Status Controller::status() const {
+  for (;;) {
+    const std::uint64_t a = seq_.load(std::memory_order_acquire);
+    if (a & 1U) continue;
+    Status s;
+    std::atomic_thread_fence(std::memory_order_acquire);
+    std::memcpy(static_cast<void*>(&s), &published_, sizeof s);
+    std::atomic_thread_fence(std::memory_order_acquire);
+    if (seq_.load(std::memory_order_relaxed) == a) return s;
+  }
+}
+
+void Controller::publish() {
+  seq_.fetch_add(1, std::memory_order_relaxed);
+  std::atomic_thread_fence(std::memory_order_release);
+  std::memcpy(static_cast<void*>(&published_), &s_, sizeof s_);
+  std::atomic_thread_fence(std::memory_order_release);
+  seq_.fetch_add(1, std::memory_order_release);
+}
+
+void Controller::post(const Event& e) {
+  // The command side is one thread at a time; the loop never posts through here.
+  if (!events_.push(e)) s_.warnings |= kWarnQueueFull;
+}
+
+// ---- command side ----------------------------------------------------------------------------------------
+
+namespace {
+bool is_motion(CommandKind k) {
+  switch (k) {
+    case CommandKind::kSetup:
+    case CommandKind::kPark:
+    case CommandKind::kStop:
+    case CommandKind::kMove:
+    case CommandKind::kBeamSwitch:
+    case CommandKind::kFocusChange:
+    case CommandKind::kScan: return true;
+    default: return false;
+  }
+}
+std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
+}  // namespace
+
+Answer Controller::check_state(const Command& cmd, const Status& s) const {
+  auto no = [&](std::string why) { return Answer{false, std::move(why)}; };
+  const std::string_view name = to_string(cmd.kind);
+  if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking) {
+    if (s.summary != SummaryState::kEnabled)
+      return no(fmt::format("{} needs the ENABLED state; the service is {}", name, to_string(s.summary)));
+    if ((cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kPark) &&
+        (s.motion == MotionState::kStarting || s.motion == MotionState::kParking ||
+         s.motion == MotionState::kScanning))
+      return no(fmt::format("{} is refused while {} (DISCOS's rule: wait for it to end, or stop it)", name,
+                            to_string(s.motion)));
+    if (cmd.kind != CommandKind::kSetup && cmd.kind != CommandKind::kPark && cmd.kind != CommandKind::kStop &&
+        cmd.kind != CommandKind::kMove && cmd.kind != CommandKind::kFocusChange &&
+        s.motion == MotionState::kUnconfigured)
+      return no(fmt::format("{} needs a setup first; the motion state is UNCONFIGURED", name));
+  }
+  switch (cmd.kind) {
+    case CommandKind::kEnable:
+      if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset first, once the cause is gone");
+      break;
+    case CommandKind::kDisable:
+      if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset or standby");
+      if (s.summary == SummaryState::kStandby) return no("the drives are not connected (STANDBY): enable first");
+      break;
+    case CommandKind::kReset:
+      if (s.summary != SummaryState::kFault) return no(fmt::format("nothing to reset: the service is {}", to_string(s.summary)));
+      break;
+    case CommandKind::kConfigure:
+      if (s.moving) return no("configure only when stationary: the axes are moving");
+      break;
+    case CommandKind::kSimulateFault:
+      if (!c_.simulated) return no("simulate_fault needs simulated drives");
+      break;
+    case CommandKind::kBeamSwitch:
+    case CommandKind::kScan:
+      if (s.motion == MotionState::kParked || s.motion == MotionState::kParking)
+        return no(fmt::format("{} needs a receiver set up; the positioner is {}", name, to_string(s.motion)));
+      break;
+    default: break;
+  }
+  return Answer{true, {}};
+}
+
+std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
+                                         std::string& reason) const {
+  auto m = std::make_unique<Motion>();
+  m->id = id;
+  auto reject = [&](std::string why) {
+    reason = std::move(why);
+    return std::unique_ptr<Motion>{};
+  };
+  operations::AxisPositions from(static_cast<std::size_t>(n_));
+  for (int i = 0; i < n_; ++i) from[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand -
+                                                                     s.axis[static_cast<std::size_t>(i)].user_offset -
+                                                                     s.axis[static_cast<std::size_t>(i)].system_offset;
+  const double el = elevation_.load();
+  const bool el_ok = elevation_time_.load() >= 0 && now - elevation_time_.load() <= c_.elevation_stale;
+  auto need_elevation = [&]() {
+    if (el_ok) return true;
+    reason = elevation_time_.load() < 0
+                 ? std::string("no elevation: send set_elevation first (the service never assumes 45°)")
+                 : fmt::format("the elevation is stale (last set_elevation {:.1f} s ago, limit {} s)",
+                               now - elevation_time_.load(), c_.elevation_stale);
+    return false;
+  };
+  auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
+    Waypoint w;
+    for (int i = 0; i < n_; ++i) w.target[static_cast<std::size_t>(i)] = to[static_cast<std::size_t>(i)];
+    w.mask = mask;
+    w.hold = hold;
+    return w;
+  };
+  const std::uint32_t all = (1U << n_) - 1;
+  const double settle = p_.description().settle_time;
+  auto from_plan = [&](const operations::MovePlan& plan) {
+    operations::AxisPositions cur = from;
+    for (const operations::Step& st : plan.steps) {
+      std::uint32_t mask = 0;
+      for (const operations::AxisMove& mv : st.moves) {
+        const int i = p_.axis_index(mv.axis);
+        mask |= 1U << i;
+        cur[static_cast<std::size_t>(i)] = mv.to;
+      }
+      m->waypoints.push_back(full(cur, mask, settle));
+    }
+    if (m->waypoints.empty()) m->waypoints.push_back(full(plan.to, all, 0.0));
+  };
+  auto table_for = [&](const subreflector::ReceiverTrack& r) {
+    if (r.focus == "primary") return;
+    m->table.assign(static_cast<std::size_t>((kTableSteps + 1) * n_), std::nan(""));
+    for (int k = 0; k <= kTableSteps; ++k) {
+      try {
+        const operations::AxisPositions q = p_.positions_for(r, k * kTableStep);
+        for (int i = 0; i < n_; ++i)
+          m->table[static_cast<std::size_t>(k * n_ + i)] = q[static_cast<std::size_t>(i)];
+      } catch (const Error&) {
+        // unreachable at this elevation: the loop warns and holds there
+      }
+    }
+  };
+  try {
+    switch (cmd.kind) {
+      case CommandKind::kSetup: {
+        if (!need_elevation()) return nullptr;
+        const subreflector::ReceiverTrack& r = p_.receiver(cmd.receiver);
+        const operations::MovePlan plan = operations::plan_setup(p_, from, cmd.receiver, el);
+        from_plan(plan);
+        m->state = plan.state == "transfer to primary"     ? MotionState::kTransferToPrimary
+                   : plan.state == "transfer to secondary" ? MotionState::kTransferToSecondary
+                                                           : MotionState::kStarting;
+        m->receiver = r.code;
+        table_for(r);
+        m->clear_table = m->table.empty();
+        break;
+      }
+      case CommandKind::kFocusChange: {
+        if (!need_elevation()) return nullptr;
+        const operations::MovePlan plan = operations::plan_focus_change(p_, from, cmd.focus, el, cmd.receiver);
+        from_plan(plan);
+        m->state = cmd.focus == operations::Focus::kPrimary ? MotionState::kTransferToPrimary
+                                                           : MotionState::kTransferToSecondary;
+        m->receiver = plan.receiver;
+        table_for(p_.receiver(plan.receiver));
+        m->clear_table = m->table.empty();
+        break;
+      }
+      case CommandKind::kPark: {
+        // Receivers up first when they are down, then everything to its park together (the safe order).
+        operations::AxisPositions to = p_.rest_at_secondary();
+        for (const auto& [n, v] : p_.description().focus_change.subreflector_park)
+          to[static_cast<std::size_t>(p_.axis_index(n))] = v;
+        for (const auto& [n, v] : p_.description().focus_change.receiver_park)
+          to[static_cast<std::size_t>(p_.axis_index(n))] = v;
+        if (zp_ >= 0 && p_.at_primary(from)) {
+          operations::AxisPositions up = from;
+          up[static_cast<std::size_t>(zp_)] = to[static_cast<std::size_t>(zp_)];
+          m->waypoints.push_back(full(up, 1U << zp_, settle));
+        }
+        m->waypoints.push_back(full(to, all, settle));
+        m->state = MotionState::kParking;
+        m->end_state = MotionState::kParked;
+        m->receiver = "-";
+        m->clear_table = true;
+        break;
+      }
+      case CommandKind::kStop:
+        m->stop = true;
+        m->state = MotionState::kStopping;
+        m->end_state = s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+        break;
+      case CommandKind::kMove: {
+        operations::AxisPositions to = from;
+        std::uint32_t mask = 0;
+        if (cmd.pose) {
+          const subreflector::ActuatorVector a = p_.subreflector().inverse(*cmd.pose);
+          for (int k = 0; k < p_.subreflector().axis_count(); ++k) {
+            to[static_cast<std::size_t>(p_.subreflector_axis(k))] = a[k];
+            mask |= 1U << p_.subreflector_axis(k);
+          }
+        }
+        for (const auto& [i, v] : cmd.strokes) {
+          to[static_cast<std::size_t>(i)] = v;
+          mask |= 1U << i;
+        }
+        for (int i = 0; i < n_; ++i) {
+          const auto I = static_cast<std::size_t>(i);
+          const double with = to[I] + s.axis[I].user_offset + s.axis[I].system_offset;
+          const Range& r = p_.axes()[I].stroke;
+          if (!(with >= r.lower && with <= r.upper))
+            return reject(fmt::format("{} = {} (with its offsets) is outside its stroke [{}, {}]",
+                                         p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper)));
+        }
+        // The focus-change interlocks, for the target and for the move.
+        if (zp_ >= 0 && ay_ >= 0) {
+          const auto& fc = p_.description().focus_change;
+          const bool down_now = from[static_cast<std::size_t>(zp_)] < fc.zp_retracted;
+          const bool down_after = to[static_cast<std::size_t>(zp_)] < fc.zp_retracted;
+          if (down_after && to[static_cast<std::size_t>(ay_)] < fc.ay_clear) {
+            reason = fmt::format("interlock: ZP = {} is below the retracted height {} while AY = {} is below "
+                                 "its clearance {}",
+                                 mm(to[static_cast<std::size_t>(zp_)]), mm(fc.zp_retracted),
+                                 mm(to[static_cast<std::size_t>(ay_)]), mm(fc.ay_clear));
+            return nullptr;
+          }
+          std::uint32_t others = subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U);
+          bool moves_others = false;
+          for (int i = 0; i < n_; ++i)
+            if ((others >> i) & 1U)
+              moves_others |= std::abs(to[static_cast<std::size_t>(i)] - from[static_cast<std::size_t>(i)]) > kStill;
+          if ((down_now || down_after) && moves_others) {
+            reason = fmt::format("interlock: the subreflector and YP move only while the receivers are up (ZP ≥ "
+                                 "{}); use focus_change or setup, which raise them first",
+                                 mm(fc.zp_retracted));
+            return nullptr;
+          }
+        }
+        m->waypoints.push_back(full(to, mask, settle));
+        m->state = s.motion == MotionState::kUnconfigured ? MotionState::kStarting : s.motion;
+        if (m->state == MotionState::kTracking || m->state == MotionState::kParked) m->state = MotionState::kStarting;
+        m->end_state = s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+        m->start_time = cmd.start_time;
+        m->clear_table = true;
+        break;
+      }
+      case CommandKind::kBeamSwitch: {
+        if (!need_elevation()) return nullptr;
+        if (s.receiver[0] == '\0' || s.receiver[0] == '-') {
+          reason = "beam_switch needs a Cassegrain receiver set up";
+          return nullptr;
+        }
+        const operations::BeamSwitchPlan b =
+            operations::plan_beam_switch(p_, s.receiver, el, cmd.throw_angle, cmd.dwell, cmd.cycles, cmd.about,
+                                         c_.ambient);
+        if (!b.converged) {
+          reason = fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°", s.receiver, units::rad_to_deg(el));
+          return nullptr;
+        }
+        if (!b.sustainable) {
+          reason = b.min_dwell
+                       ? fmt::format("beam_switch: {} fails its S5 check at dwell {} s; the shortest dwell that "
+                                     "passes is {:.3f} s (cycle {:.3f} s)",
+                                     b.limiting, cmd.dwell, *b.min_dwell, *b.fastest_cycle)
+                       : fmt::format("beam_switch: {} fails its S5 check at any dwell", b.limiting);
+          return nullptr;
+        }
+        for (int c = 0; c < b.cycles; ++c)
+          for (const operations::AxisPositions* q : {&b.plus, &b.minus}) {
+            Waypoint w = full(*q, subreflector_mask_, b.settle_time + b.dwell);
+            w.trapezoid = true;
+            m->waypoints.push_back(w);
+          }
+        Waypoint back = full(from, subreflector_mask_, 0.0);
+        back.trapezoid = true;
+        m->waypoints.push_back(back);
+        m->state = MotionState::kBeamSwitching;
+        m->end_state = s.elevation_tracking ? MotionState::kTracking : MotionState::kReady;
+        break;
+      }
+      case CommandKind::kScan: {
+        const int i = cmd.axis;
+        const auto I = static_cast<std::size_t>(i);
+        const double c = from[I], lo = c - cmd.range / 2, hi = c + cmd.range / 2;
+        const double off = s.axis[I].user_offset + s.axis[I].system_offset;
+        const Range& r = p_.axes()[I].stroke;
+        if (!(lo + off >= r.lower && hi + off <= r.upper))
+          return reject(fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
+                                       p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
+        const double v = cmd.range / cmd.duration;
+        if (!(v <= limits_[I].velocity))
+          return reject(fmt::format("scan speed of {} = {:.4f} mm/s is above its limit {:.4f} mm/s (range over "
+                                       "duration)",
+                                       p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(limits_[I].velocity)));
+        operations::AxisPositions q = from;
+        q[I] = lo;
+        m->waypoints.push_back(full(q, 1U << i, settle));
+        q[I] = hi;
+        Waypoint w = full(q, 1U << i, 0.0);
+        w.velocity[I] = v;
+        m->waypoints.push_back(w);
+        q[I] = c;
+        m->waypoints.push_back(full(q, 1U << i, settle));
+        m->state = MotionState::kScanning;
+        m->end_state = MotionState::kReady;
+        m->start_time = cmd.start_time;
+        break;
+      }
+      default: break;
+    }
+  } catch (const Error& e) {
+    reason = e.what();
+    return nullptr;
+  }
+  return m;
+}
+
+Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
+  // Free what the loop is done with.
+  Motion* old = nullptr;
+  while (retired_.pop(old)) delete old;
+  const Status s = status();
+  Answer a = check_state(cmd, s);
+  if (!a.accepted) return a;
+  Message msg;
+  msg.id = id;
+  switch (cmd.kind) {
+    case CommandKind::kEnable: msg.type = Message::Type::kEnable; break;
+    case CommandKind::kDisable: msg.type = Message::Type::kDisable; break;
+    case CommandKind::kStandby: msg.type = Message::Type::kStandby; break;
+    case CommandKind::kReset: {
+      // Only once the cause is gone.
+      for (int i = 0; i < n_; ++i) {
+        const SimulatedDrive& d = *drives_[static_cast<std::size_t>(i)];
+        for (int k = 0; k < kFaultKinds; ++k)
+          if (d.fault_active(static_cast<FaultKind>(k)))
+            return Answer{false, fmt::format("reset refused: {} on {} is still active",
+                                             to_string(static_cast<FaultKind>(k)),
+                                             p_.axes()[static_cast<std::size_t>(i)].name)};
+        const AxisStatus& ax = s.axis[static_cast<std::size_t>(i)];
+        if (ax.limits.any())
+          return Answer{false, fmt::format("reset refused: a limit switch of {} is still pressed",
+                                           p_.axes()[static_cast<std::size_t>(i)].name)};
+      }
+      if (estop_.load())
+        return Answer{false, "reset refused: the emergency stop is still pressed"};
+      msg.type = Message::Type::kReset;
+      break;
+    }
+    case CommandKind::kSetOffset:
+    case CommandKind::kClearOffset: {
+      msg.type = Message::Type::kOffsets;
+      for (int i = 0; i < n_; ++i) {
+        msg.user[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].user_offset;
+        msg.system[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].system_offset;
+      }
+      auto& dst = cmd.system ? msg.system : msg.user;
+      if (cmd.kind == CommandKind::kClearOffset) {
+        for (int i = 0; i < n_; ++i)
+          if (cmd.axis < 0 || cmd.axis == i) dst[static_cast<std::size_t>(i)] = 0.0;
+      } else {
+        for (const auto& [i, v] : cmd.strokes) dst[static_cast<std::size_t>(i)] = v;
+      }
+      // The offsets on the present positions must stay within the strokes (checked now, and in the loop).
+      for (int i = 0; i < n_; ++i) {
+        const auto I = static_cast<std::size_t>(i);
+        const double base = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
+        const double with = base + msg.user[I] + msg.system[I];
+        const Range& r = p_.axes()[I].stroke;
+        if (!(with >= r.lower && with <= r.upper))
+          return Answer{false, fmt::format("{} with its offsets would be at {}, outside its stroke [{}, {}]",
+                                           p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper))};
+        if (zp_ >= 0 && s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
+            (((subreflector_mask_ >> i) & 1U) || i == yp_) && std::abs(with - s.axis[I].demand) > kStill)
+          return Answer{false, fmt::format("interlock: an offset on {} would move it while the receivers are "
+                                           "down",
+                                           p_.axes()[I].name)};
+      }
+      break;
+    }
+    case CommandKind::kElevationTracking:
+      msg.type = Message::Type::kTracking;
+      msg.on = cmd.on;
+      break;
+    case CommandKind::kSetElevation:
+      if (!(cmd.elevation >= 0 && cmd.elevation <= units::kPi / 2))
+        return Answer{false, fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation))};
+      elevation_.store(cmd.elevation);
+      elevation_time_.store(now);
+      return Answer{true, {}};
+    case CommandKind::kConfigure:
+      msg.type = Message::Type::kConfigure;
+      for (int i = 0; i < n_; ++i) msg.limits[static_cast<std::size_t>(i)] = limits_[static_cast<std::size_t>(i)];
+      for (const auto& [i, l] : cmd.limits) {
+        const motion::Limits& h = hard_limits_[static_cast<std::size_t>(i)];
+        const std::string& name = p_.axes()[static_cast<std::size_t>(i)].name;
+        if (!(l.velocity > 0 && l.velocity <= h.velocity))
+          return Answer{false, fmt::format("{} speed {:.4f} mm/s is outside (0, {:.4f}] mm/s (the preset's limit)",
+                                           name, units::m_to_mm(l.velocity), units::m_to_mm(h.velocity))};
+        if (!(l.acceleration > 0 && l.acceleration <= h.acceleration))
+          return Answer{false, fmt::format("{} acceleration {:.4f} mm/s² is outside (0, {:.4f}] mm/s² (the "
+                                           "preset's limit)",
+                                           name, units::m_to_mm(l.acceleration), units::m_to_mm(h.acceleration))};
+        msg.limits[static_cast<std::size_t>(i)] = motion::Limits{l.velocity, l.acceleration, h.jerk};
+      }
+      // The command side keeps its copy for checks (configure is refused while moving, so no race with the loop
+      // that matters: the loop takes the new limits with the message).
+      for (int i = 0; i < n_; ++i) limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
+      break;
+    case CommandKind::kSimulateFault:
+      msg.type = Message::Type::kFault;
+      msg.axis = cmd.axis;
+      msg.fault = cmd.fault;
+      msg.on = cmd.on;
+      if (cmd.fault == FaultKind::kEmergencyStop) estop_.store(cmd.on);
+      break;
+    default: {
+      std::string reason;
+      std::unique_ptr<Motion> m = plan(cmd, s, id, now, reason);
+      if (!m) return Answer{false, reason};
+      msg.type = Message::Type::kMotion;
+      msg.motion = m.release();
+      break;
+    }
+  }
+  if (!to_loop_->push(msg)) {
+    delete msg.motion;
+    return Answer{false, "the loop's command queue is full (1024 commands): try again"};
+  }
+  return Answer{true, {}};
+}
+
+// ---- loop side -------------------------------------------------------------------------------------------
+
+void Controller::emit(Event::Kind kind, const char* text, std::uint64_t command, Completion c, int axis,
+                      double value, double limit) {
+  Event e;
+  e.kind = kind;
+  e.time = now_;
+  e.command = command;
+  e.completion = c;
+  e.axis = static_cast<std::int8_t>(axis);
+  e.value = value;
+  e.limit = limit;
+  copy_text(e.text, sizeof e.text, text);
+  if (!events_.push(e)) s_.warnings |= kWarnQueueFull;
+}
+
+void Controller::set_summary(SummaryState st) {
+  if (s_.summary == st) return;
+  char t[96];
+  fmt::format_to_n(t, sizeof t - 1, "summary state {} -> {}", to_string(s_.summary), to_string(st)).out[0] = 0;
+  s_.summary = st;
+  emit(Event::Kind::kState, t);
+}
+
+void Controller::set_motion(MotionState st) {
+  if (s_.motion == st) return;
+  char t[96];
+  fmt::format_to_n(t, sizeof t - 1, "motion state {} -> {}", to_string(s_.motion), to_string(st)).out[0] = 0;
+  s_.motion = st;
+  emit(Event::Kind::kState, t);
+}
+
+void Controller::end_motion(Completion c, const char* why) {
+  if (!motion_) return;
+  emit(Event::Kind::kCompletion, why, motion_->id, c);
+  if (!retired_.push(motion_)) {
+    // The command side frees retired motions at each submit; 256 pending means nothing has been submitted for
+    // a long time and these are all old: keep the newest, leak nothing by holding it until there is room.
+  }
+  motion_ = nullptr;
+  s_.active_command = 0;
+  waypoint_ = 0;
+  waypoint_since_ = -1;
+}
+
+void Controller::brake_all() {
+  // Every axis to rest within its deceleration limit, from where it is going now.
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    const motion::StateProfile stop = motion::StateProfile::stop(demand_[I], limits_[I]);
+    profile_goal_[I] = stop.at(stop.duration()).position;
+    profile_goal_v_[I] = 0.0;
+  }
+  std::array<double, kMaxAxes> v{};
+  profile_ = motion::Retarget(n_, demand_.data(), profile_goal_.data(), v.data(), limits_.data());
+  profile_start_ = now_;
+  profile_valid_ = true;
+  braking_ = true;
+  for (int i = 0; i < n_; ++i) base_[static_cast<std::size_t>(i)] = profile_goal_[static_cast<std::size_t>(i)] -
+                                                                     user_[static_cast<std::size_t>(i)] -
+                                                                     system_[static_cast<std::size_t>(i)];
+}
+
+void Controller::fault(std::uint32_t bit, int axis, double value, double limit, const char* what) {
+  const bool new_bit = !(s_.faults & bit);
+  s_.faults |= bit;
+  if (new_bit) emit(Event::Kind::kFault, what, 0, Completion::kNone, axis, value, limit);
+  if (s_.summary == SummaryState::kFault) return;
+  end_motion(Completion::kFailed, what);
+  set_summary(SummaryState::kFault);
+  if (bit == (1U << static_cast<int>(FaultKind::kEmergencyStop))) {
+    for (auto& d : drives_) d->disable();  // at once: the brakes
+    profile_valid_ = false;
+  } else {
+    brake_all();
+  }
+}
+
+void Controller::apply(const Message& m) {
+  switch (m.type) {
+    case Message::Type::kEnable:
+      if (s_.summary == SummaryState::kFault) break;
+      for (auto& d : drives_) d->enable();
+      for (int i = 0; i < n_; ++i) {
+        // Take over from where the axes are (no jump on enable).
+        const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
+        demand_[static_cast<std::size_t>(i)] = motion::State{r.position, 0.0, 0.0};
+        base_[static_cast<std::size_t>(i)] = r.position - user_[static_cast<std::size_t>(i)] -
+                                             system_[static_cast<std::size_t>(i)];
+      }
+      profile_valid_ = false;
+      if (s_.summary == SummaryState::kStandby) set_summary(SummaryState::kDisabled);
+      set_summary(SummaryState::kEnabled);
+      emit(Event::Kind::kCompletion, "enabled", m.id, Completion::kDone);
+      break;
+    case Message::Type::kDisable:
+    case Message::Type::kStandby:
+      end_motion(Completion::kSuperseded, "the drives were disabled");
+      for (auto& d : drives_) d->disable();
+      profile_valid_ = false;
+      if (m.type == Message::Type::kStandby) {
+        s_.faults = 0;
+        set_summary(SummaryState::kStandby);
+      } else {
+        set_summary(SummaryState::kDisabled);
+      }
+      emit(Event::Kind::kCompletion, m.type == Message::Type::kStandby ? "standby" : "disabled", m.id,
+           Completion::kDone);
+      break;
+    case Message::Type::kReset:
+      for (auto& d : drives_) d->reset();
+      for (auto& d : drives_) d->disable();
+      s_.faults = 0;
+      braking_ = false;
+      profile_valid_ = false;
+      set_summary(SummaryState::kDisabled);
+      emit(Event::Kind::kCompletion, "reset: the faults are cleared; enable to move", m.id, Completion::kDone);
+      break;
+    case Message::Type::kOffsets:
+      for (int i = 0; i < n_; ++i) {
+        user_[static_cast<std::size_t>(i)] = m.user[static_cast<std::size_t>(i)];
+        system_[static_cast<std::size_t>(i)] = m.system[static_cast<std::size_t>(i)];
+      }
+      emit(Event::Kind::kCompletion, "offsets applied", m.id, Completion::kDone);
+      break;
+    case Message::Type::kTracking:
+      s_.elevation_tracking = m.on;
+      if (m.on && !motion_ && track_table_ && s_.motion == MotionState::kReady) set_motion(MotionState::kTracking);
+      if (!m.on && s_.motion == MotionState::kTracking) set_motion(MotionState::kReady);
+      emit(Event::Kind::kCompletion, m.on ? "elevation tracking on" : "elevation tracking off", m.id,
+           Completion::kDone);
+      break;
+    case Message::Type::kFault:
+      if (m.fault == FaultKind::kEmergencyStop) {
+        if (m.on) fault(1U << static_cast<int>(FaultKind::kEmergencyStop), -1, 0, 0, "emergency stop");
+      } else {
+        for (int i = 0; i < n_; ++i)
+          if (m.axis < 0 || m.axis == i) drives_[static_cast<std::size_t>(i)]->simulate(m.fault, m.on);
+      }
+      emit(Event::Kind::kCompletion, m.on ? "simulated fault set" : "simulated fault cleared", m.id,
+           Completion::kDone);
+      break;
+    case Message::Type::kConfigure:
+      for (int i = 0; i < n_; ++i) limits_[static_cast<std::size_t>(i)] = m.limits[static_cast<std::size_t>(i)];
+      profile_valid_ = false;
+      emit(Event::Kind::kCompletion, "limits configured", m.id, Completion::kDone);
+      break;
+    case Message::Type::kMotion:
+      if (s_.summary != SummaryState::kEnabled) {
+        emit(Event::Kind::kCompletion, "not run: the service left ENABLED before it started", m.motion->id,
+             Completion::kFailed);
+        if (!retired_.push(m.motion)) {
+        }
+        break;
+      }
+      end_motion(Completion::kSuperseded, "superseded by a new command");
+      motion_ = m.motion;
+      s_.active_command = motion_->id;
+      waypoint_ = 0;
+      waypoint_since_ = -1;
+      braking_ = motion_->stop;
+      if (motion_->stop) brake_all();
+      if (!motion_->table.empty()) track_table_ = motion_->table.data();
+      if (motion_->clear_table) track_table_ = nullptr;
+      profile_valid_ = false;
+      set_motion(motion_->state);
+      break;
+  }
+}
+
+void Controller::detect_faults() {
+  if (s_.summary == SummaryState::kStandby || s_.summary == SummaryState::kOffline) return;
+  char t[200];
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    const AxisStatus& a = s_.axis[I];
+    const std::string& name = p_.axes()[I].name;
+    const double max_t = max_temperature_[I];
+    if (a.drive == DriveStatus::kFault) {
+      fmt::format_to_n(t, sizeof t - 1, "{}: drive fault", name).out[0] = 0;
+      fault(1U << static_cast<int>(FaultKind::kDriveFault), i, 0, 0, t);
+    }
+    if (a.drive == DriveStatus::kLinkLost) {
+      fmt::format_to_n(t, sizeof t - 1, "{}: link to the drive lost", name).out[0] = 0;
+      fault(1U << static_cast<int>(FaultKind::kLinkLoss), i, 0, 0, t);
+    }
+    if (a.temperature > max_t) {
+      fmt::format_to_n(t, sizeof t - 1, "{}: winding at {:.1f} °C, above its limit {:.1f} °C", name,
+                       units::kelvin_to_celsius(a.temperature), units::kelvin_to_celsius(max_t))
+          .out[0] = 0;
+      fault(1U << static_cast<int>(FaultKind::kOvertemperature), i, a.temperature, max_t, t);
+    }
+    if (a.limits.any()) {
+      const bool neg = a.limits.prelimit_negative || a.limits.final_negative;
+      const Range& r = p_.axes()[I].stroke;
+      fmt::format_to_n(t, sizeof t - 1, "{}: {} limit switch at {:.3f} mm (stroke [{:.3f}, {:.3f}] mm)", name,
+                       neg ? "negative" : "positive", units::m_to_mm(a.actual), units::m_to_mm(r.lower),
+                       units::m_to_mm(r.upper))
+          .out[0] = 0;
+      fault(1U << static_cast<int>(FaultKind::kPrelimit), i, a.actual, neg ? r.lower : r.upper, t);
+    }
+    if (s_.summary == SummaryState::kEnabled && std::abs(a.error) > c_.following_error) {
+      fmt::format_to_n(t, sizeof t - 1, "{}: following error {:.3f} mm beyond its limit {:.3f} mm", name,
+                       units::m_to_mm(a.error), units::m_to_mm(c_.following_error))
+          .out[0] = 0;
+      fault(kFaultFollowingError, i, std::abs(a.error), c_.following_error, t);
+    }
+  }
+}
+
+void Controller::goal(int i, double& position, double& velocity) const {
+  const auto I = static_cast<std::size_t>(i);
+  position = base_[I] + user_[I] + system_[I];
+  velocity = 0.0;
+}
+
+bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
+  char t[200];
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    const Range& r = p_.axes()[I].stroke;
+    // The exact value against the limit: no truncation, no clamping (spec §4).
+    if (!(x[I] >= r.lower && x[I] <= r.upper)) {
+      fmt::format_to_n(t, sizeof t - 1, "{}: set point {:.4f} mm refused, outside its stroke [{:.3f}, {:.3f}] mm",
+                       p_.axes()[I].name, units::m_to_mm(x[I]), units::m_to_mm(r.lower), units::m_to_mm(r.upper))
+          .out[0] = 0;
+      fault(kFaultInterlock, i, x[I], x[I] < r.lower ? r.lower : r.upper, t);
+      return false;
+    }
+  }
+  if (zp_ >= 0 && ay_ >= 0) {
+    const auto& fc = p_.description().focus_change;
+    const double zp = x[static_cast<std::size_t>(zp_)];
+    const double zp_before = s_.axis[static_cast<std::size_t>(zp_)].demand;
+    if (zp < fc.zp_retracted && x[static_cast<std::size_t>(ay_)] < fc.ay_clear) {
+      fmt::format_to_n(t, sizeof t - 1, "interlock: ZP {:.3f} mm below {:.3f} mm with AY {:.3f} mm below {:.3f} mm",
+                       units::m_to_mm(zp), units::m_to_mm(fc.zp_retracted),
+                       units::m_to_mm(x[static_cast<std::size_t>(ay_)]), units::m_to_mm(fc.ay_clear))
+          .out[0] = 0;
+      fault(kFaultInterlock, ay_, x[static_cast<std::size_t>(ay_)], fc.ay_clear, t);
+      return false;
+    }
+    if (zp < fc.zp_retracted || zp_before < fc.zp_retracted) {
+      for (int i = 0; i < n_; ++i) {
+        if (!(((subreflector_mask_ >> i) & 1U) || i == yp_)) continue;
+        const double before = s_.axis[static_cast<std::size_t>(i)].demand;
+        if (std::abs(x[static_cast<std::size_t>(i)] - before) > kStill) {
+          fmt::format_to_n(t, sizeof t - 1, "interlock: {} would move ({:.4f} mm) while the receivers are down "
+                           "(ZP {:.3f} mm below {:.3f} mm)",
+                           p_.axes()[static_cast<std::size_t>(i)].name,
+                           units::m_to_mm(x[static_cast<std::size_t>(i)] - before), units::m_to_mm(zp),
+                           units::m_to_mm(fc.zp_retracted))
+              .out[0] = 0;
+          fault(kFaultInterlock, i, x[static_cast<std::size_t>(i)], before, t);
+          return false;
+        }
+      }
+    }
+  }
+  return true;
+}
+
+void Controller::advance_motion() {
+  // The goal of every axis, and whether the present profile still leads to it.
+  std::array<double, kMaxAxes> gp{}, gv{};
+  const bool track = !motion_ && !braking_ && s_.elevation_tracking && track_table_ &&
+                     s_.motion == MotionState::kTracking;
+  if (motion_ && !motion_->stop && now_ >= motion_->start_time && waypoint_ < motion_->waypoints.size()) {
+    const Waypoint& w = motion_->waypoints[waypoint_];
+    for (int i = 0; i < n_; ++i)
+      if ((w.mask >> i) & 1U) base_[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
+  }
+  bool hold_track = false;
+  if (track) {
+    // Elevation tracking: the receiver's positions at the elevation, linear in the 0.1° table (the
+    // polynomials' curvature over 0.1° is far below a nanometre), moving at the table's slope times the
+    // elevation rate (the elevation source gives none: zero).
+    const double el = s_.elevation;
+    const double k = std::clamp(el / kTableStep, 0.0, static_cast<double>(kTableSteps));
+    const int k0 = std::min(static_cast<int>(k), kTableSteps - 1);
+    const double f = k - k0;
+    for (int i = 0; i < n_; ++i) {
+      const double a = track_table_[k0 * n_ + i], b = track_table_[(k0 + 1) * n_ + i];
+      if (std::isnan(a) || std::isnan(b)) {
+        hold_track = true;
+        break;
+      }
+    }
+    if (!hold_track && !s_.elevation_stale)
+      for (int i = 0; i < n_; ++i) {
+        const double a = track_table_[k0 * n_ + i], b = track_table_[(k0 + 1) * n_ + i];
+        base_[static_cast<std::size_t>(i)] = a + f * (b - a);
+      }
+  }
+  for (int i = 0; i < n_; ++i) goal(i, gp[static_cast<std::size_t>(i)], gv[static_cast<std::size_t>(i)]);
+  if (!braking_) {
+    bool same = profile_valid_;
+    for (int i = 0; i < n_ && same; ++i)
+      same = gp[static_cast<std::size_t>(i)] == profile_goal_[static_cast<std::size_t>(i)] &&
+             gv[static_cast<std::size_t>(i)] == profile_goal_v_[static_cast<std::size_t>(i)];
+    if (!same) {
+      std::array<motion::Limits, kMaxAxes> l{};
+      const Waypoint* w = motion_ && !motion_->stop && waypoint_ < motion_->waypoints.size()
+                              ? &motion_->waypoints[waypoint_]
+                              : nullptr;
+      for (int i = 0; i < n_; ++i) {
+        const auto I = static_cast<std::size_t>(i);
+        l[I] = limits_[I];
+        if (w && w->trapezoid) l[I].jerk = std::numeric_limits<double>::infinity();
+        if (w && w->velocity[I] > 0) l[I].velocity = w->velocity[I];
+        // A state beyond the (re)configured limits is brought within them by the profile's first segment.
+        demand_[I].acceleration = std::clamp(demand_[I].acceleration, -l[I].acceleration, l[I].acceleration);
+      }
+      profile_ = motion::Retarget(n_, demand_.data(), gp.data(), gv.data(), l.data());
+      profile_start_ = now_;
+      profile_goal_ = gp;
+      profile_goal_v_ = gv;
+      profile_valid_ = true;
+    }
+  }
+  // The set points of this period.
+  std::array<double, kMaxAxes> x{}, v{}, a{};
+  profile_.sample(now_ - profile_start_, x.data(), v.data(), a.data());
+  const bool arrived = now_ - profile_start_ >= profile_.duration();
+  if (!check_set_points(x)) {
+    // Refused: hold the last accepted set points (fault() has latched FAULT and braked what can brake).
+    for (int i = 0; i < n_; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      demand_[I] = motion::State{s_.axis[I].demand, 0.0, 0.0};
+      base_[I] = s_.axis[I].demand - user_[I] - system_[I];
+    }
+    profile_valid_ = false;
+    braking_ = false;
+    for (int i = 0; i < n_; ++i) drives_[static_cast<std::size_t>(i)]->set_point(demand_[static_cast<std::size_t>(i)].position, 0, 0);
+    return;
+  }
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    demand_[I] = motion::State{x[I], v[I], a[I]};
+    drives_[I]->set_point(x[I], v[I], a[I]);
+  }
+  s_.moving = !arrived;
+  if (braking_ && arrived) {
+    braking_ = false;
+    if (s_.summary == SummaryState::kFault) {
+      for (auto& d : drives_) d->disable();  // at rest: the brakes hold it
+    } else if (motion_ && motion_->stop) {
+      set_motion(motion_->end_state);
+      end_motion(Completion::kDone, "stopped: every axis at rest");
+    }
+  }
+  if (!motion_ || motion_->stop || !arrived) return;
+  // Arrival at a waypoint: within the tolerance on every axis, then its hold (settling, dwell).
+  bool within = true;
+  for (int i = 0; i < n_; ++i)
+    within = within && std::abs(s_.axis[static_cast<std::size_t>(i)].actual - x[static_cast<std::size_t>(i)]) <=
+                           p_.description().position_tolerance;
+  if (!within) return;
+  if (waypoint_since_ < 0) waypoint_since_ = now_;
+  if (now_ - waypoint_since_ + 1e-9 < motion_->waypoints[waypoint_].hold) return;
+  ++waypoint_;
+  waypoint_since_ = -1;
+  if (waypoint_ < motion_->waypoints.size()) return;
+  // Done.
+  if (!motion_->receiver.empty()) copy_text(s_.receiver, sizeof s_.receiver, motion_->receiver);
+  MotionState end = motion_->end_state;
+  if (end == MotionState::kReady && s_.elevation_tracking && track_table_) end = MotionState::kTracking;
+  set_motion(end);
+  end_motion(Completion::kDone, "done");
+}
+
+void Controller::step(double now) {
+  now_ = now;
+  // Read the drives.
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    SimulatedDrive& d = *drives_[I];
+    d.set_elevation(s_.elevation_known ? s_.elevation : units::kReferenceElevation);
+    d.advance(now);
+    const DriveReading r = d.read();
+    AxisStatus& a = s_.axis[I];
+    a.actual = r.position;
+    a.speed = r.speed;
+    a.current = r.current;
+    a.torque = r.torque;
+    a.temperature = r.temperature;
+    a.limits = r.limits;
+    a.drive = r.status;
+    a.error = a.demand - a.actual;
+  }
+  // The elevation source.
+  const double et = elevation_time_.load(std::memory_order_relaxed);
+  s_.elevation_known = et >= 0;
+  if (s_.elevation_known) s_.elevation = elevation_.load(std::memory_order_relaxed);
+  const bool stale = s_.elevation_known && now - et > c_.elevation_stale;
+  if (stale && !s_.elevation_stale) {
+    char t[120];
+    fmt::format_to_n(t, sizeof t - 1, "elevation stale: no set_elevation for {:.1f} s (limit {} s); holding",
+                     now - et, c_.elevation_stale)
+        .out[0] = 0;
+    emit(Event::Kind::kWarning, t, 0, Completion::kNone, -1, now - et, c_.elevation_stale);
+  }
+  s_.elevation_stale = stale;
+  s_.warnings = (s_.warnings & ~kWarnElevationStale) | (stale ? kWarnElevationStale : 0U);
+  // Commands.
+  Message m;
+  for (int k = 0; k < 64 && to_loop_->pop(m); ++k) apply(m);
+  detect_faults();
+  // Motion.
+  const bool powered = s_.summary == SummaryState::kEnabled || (s_.summary == SummaryState::kFault && braking_);
+  if (powered) {
+    advance_motion();
+  } else {
+    // No motion: the demand follows the axes, so that enabling takes over without a jump.
+    for (int i = 0; i < n_; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      demand_[I] = motion::State{s_.axis[I].actual, 0.0, 0.0};
+      drives_[I]->set_point(s_.axis[I].actual, 0.0, 0.0);
+    }
+    s_.moving = false;
+  }
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    s_.axis[I].demand = demand_[I].position;
+    s_.axis[I].user_offset = user_[I];
+    s_.axis[I].system_offset = system_[I];
+  }
+  s_.time = now;
+  ++s_.periods;
+  publish();
+  if (now - last_sample_ >= c_.telemetry_interval - 1e-9) {
+    last_sample_ = now;
+    Sample q;
+    q.time = now;
+    q.summary = s_.summary;
+    q.motion = s_.motion;
+    q.elevation = s_.elevation;
+    q.axes = n_;
+    q.axis = s_.axis;
+    if (!samples_.push(q)) s_.warnings |= kWarnQueueFull;
+  }
+}
+
+}  // namespace dishmotion::service

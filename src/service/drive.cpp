@@ -1,0 +1,157 @@
+#include "dishmotion/service/drive.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "dishmotion/drives/simulation.hpp"
+
+namespace dishmotion::service {
+namespace {
+constexpr std::array<std::string_view, kFaultKinds> kFaultNames = {
+    "drive_fault", "encoder_freeze", "overtemperature", "stuck", "prelimit", "emergency_stop", "link_loss"};
+constexpr double kBandwidth = 2 * units::kPi * 5.0;  // position loop [rad/s]
+constexpr double kMaxSubstep = 1e-3;                  // [s]
+}  // namespace
+
+std::string_view to_string(DriveStatus s) {
+  switch (s) {
+    case DriveStatus::kDisabled: return "disabled";
+    case DriveStatus::kEnabled: return "enabled";
+    case DriveStatus::kFault: return "fault";
+    case DriveStatus::kLinkLost: return "link_lost";
+  }
+  return "?";
+}
+
+std::string_view to_string(FaultKind k) { return kFaultNames[static_cast<std::size_t>(k)]; }
+
+bool parse_fault_kind(std::string_view name, FaultKind& out) {
+  for (std::size_t i = 0; i < kFaultNames.size(); ++i)
+    if (kFaultNames[i] == name) {
+      out = static_cast<FaultKind>(i);
+      return true;
+    }
+  return false;
+}
+
+SimulatedDrive::SimulatedDrive(const operations::Axis& axis, const drives::Actuator& actuator, double position,
+                               double ambient, double now)
+    : axis_(axis), a_(actuator), ambient_(ambient), now_(now), x_(position), xd_(position) {
+  drives::validate(a_);
+  drives::check_ambient(ambient);
+  k_ = drives::transmission(a_);
+  inertia_ = a_.motor.rotor_inertia + drives::reflected_inertia(a_);
+  tau_max_ = drives::braking_torque(a_, a_.motor);
+  eta_f_ = a_.screw.efficiency * a_.reducer.efficiency;
+  eta_r_ = a_.screw.efficiency * a_.reducer.reverse_efficiency;
+  friction_ = drives::at_temperature(a_.friction, a_.friction_model, ambient);
+  set_elevation(units::kReferenceElevation);
+}
+
+void SimulatedDrive::set_elevation(double e) { force_ = drives::load_force(a_.load, e); }
+
+void SimulatedDrive::enable() {
+  if (!latched_ && !fault_active(FaultKind::kLinkLoss)) {
+    enabled_ = true;
+    xd_ = x_;
+    vd_ = ad_ = 0.0;
+  }
+}
+void SimulatedDrive::disable() { enabled_ = false; }
+void SimulatedDrive::reset() {
+  if (!fault_active(FaultKind::kDriveFault) && !fault_active(FaultKind::kOvertemperature)) latched_ = false;
+}
+
+void SimulatedDrive::set_point(double position, double velocity, double acceleration) {
+  if (fault_active(FaultKind::kLinkLoss)) return;  // the command never arrives
+  xd_ = position;
+  vd_ = velocity;
+  ad_ = acceleration;
+}
+
+void SimulatedDrive::simulate(FaultKind kind, bool on) {
+  const std::uint32_t bit = 1U << static_cast<int>(kind);
+  if (on && kind == FaultKind::kEncoderFreeze && !fault_active(kind)) frozen_ = x_;
+  faults_ = on ? (faults_ | bit) : (faults_ & ~bit);
+  if (on && (kind == FaultKind::kDriveFault || kind == FaultKind::kOvertemperature)) latched_ = true;
+}
+
+void SimulatedDrive::integrate(double dt) {
+  const drives::Motor& m = a_.motor;
+  const bool powered = enabled_ && !latched_;
+  const bool stuck = fault_active(FaultKind::kStuck);
+  const double w = v_ / k_;  // motor speed [rad/s]
+  // Load torque at the shaft (drives/simulation.hpp's convention): the motor supplies +force at the nut.
+  double load;
+  if (v_ == 0.0)
+    load = a_.reducer.self_locking ? 0.0 : force_ * k_ * eta_r_;
+  else if (force_ * v_ >= 0)
+    load = force_ * k_ / eta_f_;
+  else
+    load = force_ * k_ * eta_r_;
+  const double fr = v_ != 0.0 ? std::copysign(friction_.torque(w), v_) : 0.0;
+  double tau = 0.0;
+  if (powered) {
+    const double a_cmd = ad_ + 2 * kBandwidth * (vd_ - v_) + kBandwidth * kBandwidth * (xd_ - x_);
+    tau = std::clamp(inertia_ * a_cmd / k_ + fr + load, -tau_max_, tau_max_);
+  }
+  if (stuck || (!powered && (a_.reducer.self_locking || v_ == 0.0))) {
+    // Held: a jammed screw, or the brake (self-locking gear) with the power off: at rest at once.
+    torque_ = powered ? tau : 0.0;
+    v_ = 0.0;
+  } else if (!powered) {
+    // Brake: the drive's braking torque against the motion until rest (pre-limit stop, check 9).
+    const double brake = drives::braking_torque(a_, m) + std::abs(fr);
+    const double dv = brake / inertia_ * k_ * dt;
+    v_ = std::abs(v_) <= dv ? 0.0 : v_ - std::copysign(dv, v_);
+    torque_ = 0.0;
+  } else {
+    const double acc = (tau - fr - load) * k_ / inertia_;
+    const double v_new = v_ + acc * dt;
+    // Friction cannot reverse the motion within a step: stop at zero when the drive holds.
+    v_ = (v_ != 0.0 && v_new * v_ < 0 && std::abs(tau - load) < std::abs(fr)) ? 0.0 : v_new;
+    torque_ = tau;
+  }
+  x_ += v_ * dt;
+  // Winding: first-order, exact over the step for a constant τ² (thermal.hpp).
+  const double steady =
+      m.rated_temperature_rise * torque_ * torque_ / (m.continuous_torque * m.continuous_torque);
+  rise_ = steady + (rise_ - steady) * std::exp(-dt / m.thermal_time_constant);
+  // The final limit switches cut the power and latch a fault.
+  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
+  if (x_ <= axis_.stroke.lower - fin || x_ >= axis_.stroke.upper + fin) latched_ = true;
+  (void)pre;
+}
+
+void SimulatedDrive::advance(double now) {
+  double dt = now - now_;
+  if (!(dt > 0)) return;
+  now_ = now;
+  const int n = std::max(1, static_cast<int>(std::ceil(dt / kMaxSubstep)));
+  const double h = dt / n;
+  for (int i = 0; i < n && i < 100000; ++i) integrate(h);
+}
+
+DriveReading SimulatedDrive::read() const {
+  DriveReading r;
+  const bool link = !fault_active(FaultKind::kLinkLoss);
+  r.position = fault_active(FaultKind::kEncoderFreeze) ? frozen_ : x_;
+  r.speed = fault_active(FaultKind::kEncoderFreeze) ? 0.0 : v_;
+  r.torque = torque_;
+  r.current = torque_ / a_.motor.torque_constant;
+  r.temperature = ambient_ + rise_;
+  if (fault_active(FaultKind::kOvertemperature)) r.temperature = a_.motor.max_winding_temperature + 5.0;
+  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
+  r.limits.prelimit_negative = x_ <= axis_.stroke.lower - pre;
+  r.limits.prelimit_positive = x_ >= axis_.stroke.upper + pre || fault_active(FaultKind::kPrelimit);
+  r.limits.final_negative = x_ <= axis_.stroke.lower - fin;
+  r.limits.final_positive = x_ >= axis_.stroke.upper + fin;
+  r.status = !link ? DriveStatus::kLinkLost
+             : latched_ ? DriveStatus::kFault
+             : enabled_ ? DriveStatus::kEnabled
+                        : DriveStatus::kDisabled;
+  return r;
+}
+
+}  // namespace dishmotion::service

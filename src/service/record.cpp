@@ -1,0 +1,237 @@
+#include "dishmotion/service/record.hpp"
+
+#include <fmt/format.h>
+#include <sqlite3.h>
+
+#include <memory>
+
+#include "dishmotion/core/error.hpp"
+
+namespace dishmotion::service {
+namespace {
+struct Finalize {
+  void operator()(sqlite3_stmt* s) const { sqlite3_finalize(s); }
+};
+using Stmt = std::unique_ptr<sqlite3_stmt, Finalize>;
+
+void bind_text(sqlite3_stmt* s, int i, const std::string& v) {
+  sqlite3_bind_text(s, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+}
+std::string text(sqlite3_stmt* s, int i) {
+  const unsigned char* t = sqlite3_column_text(s, i);
+  return t ? reinterpret_cast<const char*>(t) : "";
+}
+}  // namespace
+
+nlohmann::json event_json(std::uint64_t id, const Event& e, const std::string& axis_name) {
+  nlohmann::json j = {{"id", id}, {"time", e.time}, {"kind", to_string(e.kind)}, {"text", e.text}};
+  if (e.command) j["command"] = e.command;
+  if (e.completion != Completion::kNone) j["completion"] = to_string(e.completion);
+  if (!axis_name.empty()) j["axis"] = axis_name;
+  if (e.kind == Event::Kind::kFault || e.kind == Event::Kind::kWarning) {
+    j["value"] = e.value;
+    j["limit"] = e.limit;
+  }
+  return j;
+}
+
+SqliteStore::SqliteStore(const std::string& path) : path_(path) {
+  if (sqlite3_open(path.c_str(), &db_) != SQLITE_OK) {
+    const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw InputError(fmt::format("{}: cannot open the record: {}", path, why));
+  }
+  sqlite3_busy_timeout(db_, 2000);
+  exec("PRAGMA journal_mode=WAL");
+  exec("PRAGMA synchronous=FULL");
+  exec("CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
+       "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
+       "reason TEXT, completion TEXT, completion_reason TEXT)");
+  exec("CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
+       "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
+       "text TEXT NOT NULL)");
+  exec("CREATE TABLE IF NOT EXISTS telemetry (time REAL NOT NULL, axis TEXT NOT NULL, demand REAL, actual "
+       "REAL, error REAL, speed REAL, current REAL, torque REAL, temperature REAL, user_offset REAL, "
+       "system_offset REAL, limit_switches INTEGER, drive_status TEXT, summary_state TEXT, motion_state TEXT, "
+       "elevation REAL)");
+  exec("CREATE INDEX IF NOT EXISTS telemetry_time ON telemetry(time)");
+  exec("CREATE INDEX IF NOT EXISTS events_time ON events(time)");
+}
+
+SqliteStore::~SqliteStore() { sqlite3_close(db_); }
+
+void SqliteStore::exec(const char* sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string why = err ? err : "?";
+    sqlite3_free(err);
+    throw InputError(fmt::format("{}: {}: {}", path_, sql, why));
+  }
+}
+
+sqlite3_stmt* SqliteStore::prepare(const char* sql) {
+  sqlite3_stmt* s = nullptr;
+  if (sqlite3_prepare_v2(db_, sql, -1, &s, nullptr) != SQLITE_OK)
+    throw InputError(fmt::format("{}: {}: {}", path_, sql, sqlite3_errmsg(db_)));
+  return s;
+}
+
+std::uint64_t SqliteStore::add_command(double time, const std::string& command, const std::string& args,
+                                       const std::string& front, const std::string& who) {
+  Stmt s(prepare("INSERT INTO commands (time, command, args, front, who) VALUES (?, ?, ?, ?, ?)"));
+  sqlite3_bind_double(s.get(), 1, time);
+  bind_text(s.get(), 2, command);
+  bind_text(s.get(), 3, args);
+  bind_text(s.get(), 4, front);
+  bind_text(s.get(), 5, who);
+  if (sqlite3_step(s.get()) != SQLITE_DONE)
+    throw InputError(fmt::format("{}: cannot record the command: {}", path_, sqlite3_errmsg(db_)));
+  return static_cast<std::uint64_t>(sqlite3_last_insert_rowid(db_));
+}
+
+void SqliteStore::answer_command(std::uint64_t id, bool accepted, const std::string& reason) {
+  Stmt s(prepare("UPDATE commands SET answer = ?, reason = ? WHERE id = ?"));
+  bind_text(s.get(), 1, accepted ? "accepted" : "rejected");
+  bind_text(s.get(), 2, reason);
+  sqlite3_bind_int64(s.get(), 3, static_cast<sqlite3_int64>(id));
+  if (sqlite3_step(s.get()) != SQLITE_DONE)
+    throw InputError(fmt::format("{}: cannot record the answer: {}", path_, sqlite3_errmsg(db_)));
+}
+
+void SqliteStore::complete_command(std::uint64_t id, Completion c, const std::string& reason) {
+  Stmt s(prepare("UPDATE commands SET completion = ?, completion_reason = ? WHERE id = ?"));
+  bind_text(s.get(), 1, std::string(to_string(c)));
+  bind_text(s.get(), 2, reason);
+  sqlite3_bind_int64(s.get(), 3, static_cast<sqlite3_int64>(id));
+  sqlite3_step(s.get());
+}
+
+std::uint64_t SqliteStore::add_event(const Event& e, const std::string& axis) {
+  Stmt s(prepare("INSERT INTO events (time, kind, command, completion, axis, value, limit_value, text) VALUES "
+                 "(?, ?, ?, ?, ?, ?, ?, ?)"));
+  sqlite3_bind_double(s.get(), 1, e.time);
+  bind_text(s.get(), 2, std::string(to_string(e.kind)));
+  if (e.command)
+    sqlite3_bind_int64(s.get(), 3, static_cast<sqlite3_int64>(e.command));
+  else
+    sqlite3_bind_null(s.get(), 3);
+  bind_text(s.get(), 4, std::string(to_string(e.completion)));
+  bind_text(s.get(), 5, axis);
+  sqlite3_bind_double(s.get(), 6, e.value);
+  sqlite3_bind_double(s.get(), 7, e.limit);
+  bind_text(s.get(), 8, e.text);
+  if (sqlite3_step(s.get()) != SQLITE_DONE)
+    throw InputError(fmt::format("{}: cannot record the event: {}", path_, sqlite3_errmsg(db_)));
+  return static_cast<std::uint64_t>(sqlite3_last_insert_rowid(db_));
+}
+
+void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& names) {
+  if (samples.empty()) return;
+  exec("BEGIN");
+  Stmt s(prepare("INSERT INTO telemetry VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+  for (const Sample& q : samples)
+    for (int i = 0; i < q.axes; ++i) {
+      const AxisStatus& a = q.axis[static_cast<std::size_t>(i)];
+      sqlite3_reset(s.get());
+      sqlite3_bind_double(s.get(), 1, q.time);
+      bind_text(s.get(), 2, names[static_cast<std::size_t>(i)]);
+      const double v[] = {a.demand, a.actual, a.error, a.speed, a.current, a.torque, a.temperature,
+                          a.user_offset, a.system_offset};
+      for (int k = 0; k < 9; ++k) sqlite3_bind_double(s.get(), 3 + k, v[k]);
+      sqlite3_bind_int(s.get(), 12, (a.limits.prelimit_negative ? 1 : 0) | (a.limits.prelimit_positive ? 2 : 0) |
+                                        (a.limits.final_negative ? 4 : 0) | (a.limits.final_positive ? 8 : 0));
+      bind_text(s.get(), 13, std::string(to_string(a.drive)));
+      bind_text(s.get(), 14, std::string(to_string(q.summary)));
+      bind_text(s.get(), 15, std::string(to_string(q.motion)));
+      sqlite3_bind_double(s.get(), 16, q.elevation);
+      sqlite3_step(s.get());
+    }
+  s.reset();
+  exec("COMMIT");
+}
+
+nlohmann::json SqliteStore::command(std::uint64_t id) {
+  Stmt s(prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason "
+                 "FROM commands WHERE id = ?"));
+  sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
+  if (sqlite3_step(s.get()) != SQLITE_ROW) return nullptr;
+  nlohmann::json j = {{"id", sqlite3_column_int64(s.get(), 0)},
+                      {"time", sqlite3_column_double(s.get(), 1)},
+                      {"command", text(s.get(), 2)},
+                      {"args", nlohmann::json::parse(text(s.get(), 3), nullptr, false)},
+                      {"front", text(s.get(), 4)},
+                      {"who", text(s.get(), 5)},
+                      {"answer", text(s.get(), 6)}};
+  if (!text(s.get(), 7).empty()) j["reason"] = text(s.get(), 7);
+  const std::string c = text(s.get(), 8);
+  j["completion"] = c.empty() ? nlohmann::json(nullptr) : nlohmann::json(c);
+  if (!text(s.get(), 9).empty()) j["completion_reason"] = text(s.get(), 9);
+  return j;
+}
+
+nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
+  Stmt s(prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text FROM events "
+                 "WHERE id > ? ORDER BY id LIMIT ?"));
+  sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
+  sqlite3_bind_int(s.get(), 2, limit);
+  nlohmann::json out = nlohmann::json::array();
+  while (sqlite3_step(s.get()) == SQLITE_ROW) {
+    nlohmann::json j = {{"id", sqlite3_column_int64(s.get(), 0)},
+                        {"time", sqlite3_column_double(s.get(), 1)},
+                        {"kind", text(s.get(), 2)},
+                        {"text", text(s.get(), 8)}};
+    if (sqlite3_column_type(s.get(), 3) != SQLITE_NULL) j["command"] = sqlite3_column_int64(s.get(), 3);
+    if (!text(s.get(), 4).empty()) j["completion"] = text(s.get(), 4);
+    if (!text(s.get(), 5).empty()) j["axis"] = text(s.get(), 5);
+    if (j["kind"] == "fault" || j["kind"] == "warning") {
+      j["value"] = sqlite3_column_double(s.get(), 6);
+      j["limit"] = sqlite3_column_double(s.get(), 7);
+    }
+    out.push_back(std::move(j));
+  }
+  return out;
+}
+
+nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<std::string>& axes, int limit) {
+  Stmt s(prepare("SELECT time, axis, demand, actual, error, speed, current, torque, temperature, user_offset, "
+                 "system_offset, limit_switches, drive_status, summary_state, motion_state, elevation FROM "
+                 "telemetry WHERE time >= ? AND time <= ? ORDER BY time, rowid LIMIT ?"));
+  sqlite3_bind_double(s.get(), 1, from);
+  sqlite3_bind_double(s.get(), 2, to);
+  sqlite3_bind_int(s.get(), 3, limit);
+  nlohmann::json out = nlohmann::json::array();
+  while (sqlite3_step(s.get()) == SQLITE_ROW) {
+    const std::string axis = text(s.get(), 1);
+    if (!axes.empty() && std::find(axes.begin(), axes.end(), axis) == axes.end()) continue;
+    auto mm = [&](int c) { return units::m_to_mm(sqlite3_column_double(s.get(), c)); };
+    out.push_back({{"time", sqlite3_column_double(s.get(), 0)},
+                   {"axis", axis},
+                   {"demand_mm", mm(2)},
+                   {"actual_mm", mm(3)},
+                   {"error_mm", mm(4)},
+                   {"speed_mm_s", mm(5)},
+                   {"current_a", sqlite3_column_double(s.get(), 6)},
+                   {"torque_nm", sqlite3_column_double(s.get(), 7)},
+                   {"winding_temperature_c", units::kelvin_to_celsius(sqlite3_column_double(s.get(), 8))},
+                   {"user_offset_mm", mm(9)},
+                   {"system_offset_mm", mm(10)},
+                   {"limit_switches", sqlite3_column_int(s.get(), 11)},
+                   {"drive_status", text(s.get(), 12)},
+                   {"summary_state", text(s.get(), 13)},
+                   {"motion_state", text(s.get(), 14)},
+                   {"elevation_deg", units::rad_to_deg(sqlite3_column_double(s.get(), 15))}});
+  }
+  return out;
+}
+
+void SqliteStore::retain(double before) {
+  Stmt a(prepare("DELETE FROM telemetry WHERE time < ?"));
+  sqlite3_bind_double(a.get(), 1, before);
+  sqlite3_step(a.get());
+  Stmt b(prepare("DELETE FROM events WHERE time < ?"));
+  sqlite3_bind_double(b.get(), 1, before);
+  sqlite3_step(b.get());
+}
+
+}  // namespace dishmotion::service

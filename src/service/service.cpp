@@ -1,0 +1,574 @@
+#include "dishmotion/service/service.hpp"
+
+#include <fmt/format.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include "dishmotion/core/error.hpp"
+
+// GCC 12 reports a false -Wrestrict inside std::string's inlined copies here (GCC bug 105329).
+#pragma GCC diagnostic ignored "-Wrestrict"
+
+namespace dishmotion::service {
+
+using nlohmann::json;
+
+namespace {
+
+double wall_now() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// ---- the argument reader: every value checked for its type and range, named in the error ----
+
+class Args {
+ public:
+  Args(const json& j, std::string_view command) : j_(j), command_(command) {
+    if (!j.is_object()) fail("", "args must be a JSON object");
+  }
+  [[noreturn]] void fail(const std::string& key, const std::string& why) const {
+    throw InputError(key.empty() ? fmt::format("{}: {}", command_, why)
+                                 : fmt::format("{}: argument '{}' {}", command_, key, why));
+  }
+  bool has(const std::string& k) const { return j_.contains(k); }
+  double number(const std::string& k) const {
+    if (!has(k)) fail(k, "is missing");
+    const json& v = j_.at(k);
+    if (!v.is_number()) fail(k, fmt::format("must be a number, not {}", v.dump()));
+    const double x = v.get<double>();
+    if (!std::isfinite(x)) fail(k, "must be finite");
+    return x;
+  }
+  double number_in(const std::string& k, double lo, double hi) const {
+    const double x = number(k);
+    if (!(x >= lo && x <= hi)) fail(k, fmt::format("= {} is outside [{}, {}]", x, lo, hi));
+    return x;
+  }
+  std::string string(const std::string& k) const {
+    if (!has(k)) fail(k, "is missing");
+    const json& v = j_.at(k);
+    if (!v.is_string()) fail(k, fmt::format("must be a string, not {}", v.dump()));
+    return v.get<std::string>();
+  }
+  bool boolean(const std::string& k) const {
+    if (!has(k)) fail(k, "is missing");
+    const json& v = j_.at(k);
+    if (!v.is_boolean()) fail(k, fmt::format("must be true or false, not {}", v.dump()));
+    return v.get<bool>();
+  }
+  void only(std::initializer_list<std::string_view> allowed) const {
+    for (const auto& [k, v] : j_.items())
+      if (std::find(allowed.begin(), allowed.end(), k) == allowed.end()) {
+        std::string list;
+        for (std::string_view a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
+        fail(k, fmt::format("is not an argument of {} (it takes: {})", command_, list.empty() ? "none" : list));
+      }
+  }
+  const json& raw() const { return j_; }
+
+ private:
+  const json& j_;
+  std::string_view command_;
+};
+
+// "AX_mm" → the axis index, −1 when the key is not an axis with its unit.
+int axis_key(const std::string& key, const operations::Positioner& p) {
+  if (key.size() < 4 || key.compare(key.size() - 3, 3, "_mm") != 0) return -1;
+  return p.find_axis(key.substr(0, key.size() - 3));
+}
+
+const std::map<std::string, CommandKind>& command_names() {
+  static const std::map<std::string, CommandKind> m = [] {
+    std::map<std::string, CommandKind> out;
+    for (int k = 0; k <= static_cast<int>(CommandKind::kSimulateFault); ++k)
+      out[std::string(to_string(static_cast<CommandKind>(k)))] = static_cast<CommandKind>(k);
+    out["stow"] = CommandKind::kPark;
+    return out;
+  }();
+  return m;
+}
+
+}  // namespace
+
+Command parse_command(const json& request, const operations::Positioner& p) {
+  if (!request.is_object()) throw InputError("the request must be a JSON object {\"command\": …, \"args\": {…}}");
+  for (const auto& [k, v] : request.items())
+    if (k != "command" && k != "args")
+      throw InputError(fmt::format("unknown key '{}' in the request (it takes \"command\" and \"args\")", k));
+  if (!request.contains("command") || !request["command"].is_string())
+    throw InputError("the request needs \"command\": a string");
+  const std::string name = request["command"].get<std::string>();
+  const auto it = command_names().find(name);
+  if (it == command_names().end()) {
+    std::string list;
+    for (const auto& [n, k] : command_names()) list += (list.empty() ? "" : ", ") + n;
+    throw InputError(fmt::format("unknown command '{}' (commands: {})", name, list));
+  }
+  static const json kEmpty = json::object();
+  const json& aj = request.contains("args") ? request["args"] : kEmpty;
+  const Args a(aj, name);
+  Command c;
+  c.kind = it->second;
+  auto axis_named = [&](const std::string& key) {
+    const std::string n = a.string(key);
+    const int i = p.find_axis(n);
+    if (i < 0) {
+      std::string list;
+      for (const auto& ax : p.axes()) list += (list.empty() ? "" : ", ") + ax.name;
+      a.fail(key, fmt::format("= '{}' is not an axis (axes: {})", n, list));
+    }
+    return i;
+  };
+  switch (c.kind) {
+    case CommandKind::kEnable:
+    case CommandKind::kDisable:
+    case CommandKind::kStandby:
+    case CommandKind::kReset:
+    case CommandKind::kPark:
+    case CommandKind::kStop: a.only({}); break;
+    case CommandKind::kSetup:
+      a.only({"receiver"});
+      c.receiver = a.string("receiver");
+      try {
+        c.receiver = p.receiver(c.receiver).code;
+      } catch (const Error& e) {
+        a.fail("receiver", e.what());
+      }
+      break;
+    case CommandKind::kSetElevation:
+      a.only({"elevation_deg"});
+      c.elevation = units::deg_to_rad(a.number_in("elevation_deg", 0.0, 90.0));
+      break;
+    case CommandKind::kElevationTracking:
+      a.only({"on"});
+      c.on = a.boolean("on");
+      break;
+    case CommandKind::kMove: {
+      subreflector::Pose pose;
+      bool any_pose = false;
+      for (const auto& [k, v] : aj.items()) {
+        if (k == "start_utc") {
+          c.start_time = a.number("start_utc");
+          continue;
+        }
+        const int i = axis_key(k, p);
+        if (i >= 0) {
+          c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
+        } else if (k == "x_mm" || k == "y_mm" || k == "z_mm") {
+          const double m = units::mm_to_m(a.number(k));
+          (k == "x_mm" ? pose.x : k == "y_mm" ? pose.y : pose.z) = m;
+          any_pose = true;
+        } else if (k == "theta_x_deg" || k == "theta_y_deg") {
+          (k == "theta_x_deg" ? pose.theta_x : pose.theta_y) = units::deg_to_rad(a.number(k));
+          any_pose = true;
+        } else {
+          a.fail(k, "is neither an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, y_mm, z_mm, "
+                    "theta_x_deg, theta_y_deg)");
+        }
+      }
+      if (any_pose) c.pose = pose;
+      if (c.strokes.empty() && !any_pose) a.fail("", "move needs axis positions (AX_mm, …) or a pose (x_mm, …)");
+      break;
+    }
+    case CommandKind::kSetOffset:
+    case CommandKind::kClearOffset: {
+      const std::string kind = a.string("kind");
+      if (kind != "user" && kind != "system") a.fail("kind", fmt::format("= '{}' must be user or system", kind));
+      c.system = kind == "system";
+      if (c.kind == CommandKind::kClearOffset) {
+        a.only({"kind", "axis"});
+        const std::string ax = a.has("axis") ? a.string("axis") : "ALL";
+        c.axis = ax == "ALL" ? -1 : axis_named("axis");
+        break;
+      }
+      for (const auto& [k, v] : aj.items()) {
+        if (k == "kind") continue;
+        const int i = axis_key(k, p);
+        if (i < 0) a.fail(k, "is not an axis with its unit (AX_mm, …)");
+        c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
+      }
+      if (c.strokes.empty()) a.fail("", "set_offset needs at least one <axis>_mm");
+      break;
+    }
+    case CommandKind::kBeamSwitch: {
+      a.only({"throw_deg", "about", "dwell_s", "cycles"});
+      c.throw_angle = units::deg_to_rad(a.number_in("throw_deg", 1e-6, 5.0));
+      c.dwell = a.number_in("dwell_s", 0.0, 3600.0);
+      c.cycles = static_cast<int>(a.number_in("cycles", 1, 10000));
+      if (a.number("cycles") != c.cycles) a.fail("cycles", "must be a whole number");
+      const std::string about = a.has("about") ? a.string("about") : "x";
+      if (about != "x" && about != "y") a.fail("about", fmt::format("= '{}' must be x or y", about));
+      c.about = about[0];
+      break;
+    }
+    case CommandKind::kFocusChange: {
+      a.only({"to", "receiver"});
+      const std::string to = a.string("to");
+      if (to != "primary" && to != "secondary") a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
+      c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+      if (a.has("receiver")) {
+        c.receiver = a.string("receiver");
+        try {
+          c.receiver = p.receiver(c.receiver).code;
+        } catch (const Error& e) {
+          a.fail("receiver", e.what());
+        }
+      }
+      break;
+    }
+    case CommandKind::kScan: {
+      a.only({"axis", "range_mm", "duration_s", "start_utc"});
+      c.axis = axis_named("axis");
+      c.range = units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
+      c.duration = a.number_in("duration_s", 0.1, 3600.0);
+      if (a.has("start_utc")) c.start_time = a.number("start_utc");
+      break;
+    }
+    case CommandKind::kConfigure:
+      for (const auto& [k, v] : aj.items()) {
+        const int i = p.find_axis(k);
+        if (i < 0) a.fail(k, "is not an axis");
+        const Args b(v, name + " " + k);
+        b.only({"speed_mm_s", "acceleration_mm_s2"});
+        const motion::Limits& cur = p.axes()[static_cast<std::size_t>(i)].limits;
+        motion::Limits l = cur;
+        if (b.has("speed_mm_s")) l.velocity = units::mm_to_m(b.number("speed_mm_s"));
+        if (b.has("acceleration_mm_s2")) l.acceleration = units::mm_to_m(b.number("acceleration_mm_s2"));
+        c.limits.emplace_back(i, l);
+      }
+      if (c.limits.empty()) a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
+      break;
+    case CommandKind::kSimulateFault: {
+      a.only({"axis", "kind", "on"});
+      const std::string kind = a.string("kind");
+      if (!parse_fault_kind(kind, c.fault))
+        a.fail("kind", fmt::format("= '{}' is not a fault (drive_fault, encoder_freeze, overtemperature, stuck, "
+                                   "prelimit, emergency_stop, link_loss)",
+                                   kind));
+      c.on = a.has("on") ? a.boolean("on") : true;
+      c.axis = a.has("axis") ? (a.string("axis") == "ALL" ? -1 : axis_named("axis")) : -1;
+      if (c.fault != FaultKind::kEmergencyStop && c.axis < 0 && !a.has("axis")) a.fail("axis", "is missing");
+      break;
+    }
+  }
+  return c;
+}
+
+json status_json(const Status& s, const operations::Positioner& p) {
+  json axes = json::array(), offsets = json::object(), faults = json::array(), warnings = json::array();
+  for (int i = 0; i < s.axes; ++i) {
+    const AxisStatus& a = s.axis[static_cast<std::size_t>(i)];
+    const std::string& n = p.axes()[static_cast<std::size_t>(i)].name;
+    json ls = json::array();
+    if (a.limits.prelimit_negative) ls.push_back("prelimit_negative");
+    if (a.limits.prelimit_positive) ls.push_back("prelimit_positive");
+    if (a.limits.final_negative) ls.push_back("final_negative");
+    if (a.limits.final_positive) ls.push_back("final_positive");
+    axes.push_back({{"name", n},
+                    {"demand_mm", units::m_to_mm(a.demand)},
+                    {"actual_mm", units::m_to_mm(a.actual)},
+                    {"error_mm", units::m_to_mm(a.error)},
+                    {"speed_mm_s", units::m_to_mm(a.speed)},
+                    {"current_a", a.current},
+                    {"torque_nm", a.torque},
+                    {"winding_temperature_c", units::kelvin_to_celsius(a.temperature)},
+                    {"limit_switches", ls},
+                    {"drive_status", to_string(a.drive)}});
+    if (a.user_offset != 0 || a.system_offset != 0)
+      offsets[n] = {{"user_mm", units::m_to_mm(a.user_offset)}, {"system_mm", units::m_to_mm(a.system_offset)}};
+  }
+  for (int k = 0; k < kFaultKinds; ++k)
+    if (s.faults & (1U << k)) faults.push_back(to_string(static_cast<FaultKind>(k)));
+  if (s.faults & kFaultFollowingError) faults.push_back("following_error");
+  if (s.faults & kFaultInterlock) faults.push_back("interlock");
+  if (s.warnings & kWarnElevationStale) warnings.push_back("elevation_stale");
+  if (s.warnings & kWarnQueueFull) warnings.push_back("record_queue_full");
+  // The mirror's pose from the actual readings (the forward model; null when it does not converge).
+  json pose = nullptr;
+  const subreflector::Subreflector& sr = p.subreflector();
+  subreflector::ActuatorVector r(sr.axis_count());
+  for (int k = 0; k < sr.axis_count(); ++k) r[k] = s.axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
+  try {
+    const subreflector::ForwardSolution f = sr.forward(r);
+    if (f.converged)
+      pose = {{"x_mm", units::m_to_mm(f.pose.x)},
+              {"y_mm", units::m_to_mm(f.pose.y)},
+              {"z_mm", units::m_to_mm(f.pose.z)},
+              {"theta_x_deg", units::rad_to_deg(f.pose.theta_x)},
+              {"theta_y_deg", units::rad_to_deg(f.pose.theta_y)}};
+  } catch (const Error&) {
+  }
+  return {{"time", s.time},
+          {"summary_state", to_string(s.summary)},
+          {"motion_state", to_string(s.motion)},
+          {"receiver", s.receiver[0] && s.receiver[0] != '-' ? json(s.receiver) : json(nullptr)},
+          {"elevation_deg", s.elevation_known ? json(units::rad_to_deg(s.elevation)) : json(nullptr)},
+          {"elevation_tracking", s.elevation_tracking},
+          {"moving", s.moving},
+          {"active_command", s.active_command ? json(s.active_command) : json(nullptr)},
+          {"axes", axes},
+          {"pose", pose},
+          {"offsets", offsets},
+          {"faults", faults},
+          {"warnings", warnings}};
+}
+
+json sample_json(const Sample& q, const operations::Positioner& p) {
+  json axes = json::array();
+  for (int i = 0; i < q.axes; ++i) {
+    const AxisStatus& a = q.axis[static_cast<std::size_t>(i)];
+    axes.push_back({{"name", p.axes()[static_cast<std::size_t>(i)].name},
+                    {"demand_mm", units::m_to_mm(a.demand)},
+                    {"actual_mm", units::m_to_mm(a.actual)},
+                    {"error_mm", units::m_to_mm(a.error)},
+                    {"speed_mm_s", units::m_to_mm(a.speed)},
+                    {"current_a", a.current},
+                    {"winding_temperature_c", units::kelvin_to_celsius(a.temperature)}});
+  }
+  return {{"type", "sample"},
+          {"time", q.time},
+          {"summary_state", to_string(q.summary)},
+          {"motion_state", to_string(q.motion)},
+          {"elevation_deg", units::rad_to_deg(q.elevation)},
+          {"axes", axes}};
+}
+
+// ---- the service --------------------------------------------------------------------------------------
+
+Service::Service(ServiceConfig c) : c_(std::move(c)) {
+  if (!(c_.time_scale >= 1.0 && c_.time_scale <= 1000.0))
+    throw InputError(fmt::format("time scale {} is outside [1, 1000]", c_.time_scale));
+  if (c_.time_scale != 1.0 && !c_.controller.simulated)
+    throw InputError("a time scale other than 1 needs simulated drives");
+  std::filesystem::create_directories(c_.state_dir);
+  t0_real_ = wall_now();
+  t0_sim_ = c_.start_time > 0 ? c_.start_time : t0_real_;
+  sim_now_ = t0_sim_;
+  controller_ = std::make_unique<Controller>(presets::positioner(c_.files), c_.controller, t0_sim_);
+  store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
+  for (const auto& a : controller_->positioner().axes()) axis_names_.push_back(a.name);
+  late_.reset(new float[kTimingRing]);
+  compute_.reset(new float[kTimingRing]);
+}
+
+Service::~Service() { stop(); }
+
+double Service::now() const { return sim_now_.load(); }
+
+void Service::start() {
+  if (running_.exchange(true)) return;
+  loop_thread_ = std::thread([this] { loop(); });
+  recorder_thread_ = std::thread([this] { recorder(); });
+}
+
+void Service::loop() {
+  using clock = std::chrono::steady_clock;
+  const double period = c_.controller.period;
+  const auto real_period = std::chrono::duration<double>(period / c_.time_scale);
+  auto next = clock::now();
+  std::uint64_t k = 0;
+  const double sim0 = sim_now_.load();
+  while (running_.load(std::memory_order_relaxed)) {
+    std::this_thread::sleep_until(next);
+    const auto woke = clock::now();
+    const double late = std::chrono::duration<double>(woke - next).count();
+    const double t = sim0 + static_cast<double>(k) * period;
+    sim_now_.store(t);
+    controller_->step(t);
+    const double compute = std::chrono::duration<double>(clock::now() - woke).count();
+    const std::uint64_t n = timing_count_.load(std::memory_order_relaxed);
+    late_[n % kTimingRing] = static_cast<float>(late);
+    compute_[n % kTimingRing] = static_cast<float>(compute);
+    timing_count_.store(n + 1, std::memory_order_release);
+    ++k;
+    next += std::chrono::duration_cast<clock::duration>(real_period);
+    if (clock::now() > next) {
+      // Overrun: this period's work ended after the next one was due. Skip no period on the simulated clock
+      // (time stays consistent); in real time the loop catches up from now.
+      overruns_.fetch_add(1, std::memory_order_relaxed);
+      if (c_.time_scale == 1.0) {
+        const auto now = clock::now();
+        while (next < now) {
+          next += std::chrono::duration_cast<clock::duration>(real_period);
+          ++k;
+        }
+      }
+    }
+  }
+}
+
+void Service::drain() {
+  Event e;
+  std::vector<std::string> out;
+  {
+    std::lock_guard<std::mutex> lock(store_mutex_);
+    while (controller_->next_event(e)) {
+      const std::string axis = e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "";
+      const std::uint64_t id = store_->add_event(e, axis);
+      if (e.kind == Event::Kind::kCompletion && e.command) store_->complete_command(e.command, e.completion, e.text);
+      json j = event_json(id, e, axis);
+      j["type"] = "event";
+      out.push_back(j.dump());
+    }
+    std::vector<Sample> batch;
+    Sample q;
+    while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
+    store_->add_samples(batch, axis_names_);
+    for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
+  }
+  std::lock_guard<std::mutex> lock(listeners_mutex_);
+  for (const std::string& m : out)
+    for (auto& [id, f] : listeners_) f(m);
+}
+
+void Service::recorder() {
+  double last_retention = 0.0;
+  while (running_.load()) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // one telemetry transaction per 100 ms
+    try {
+      drain();
+      if (now() - last_retention > 3600) {
+        last_retention = now();
+        std::lock_guard<std::mutex> lock(store_mutex_);
+        store_->retain(now() - c_.retention);
+      }
+    } catch (const Error& ex) {
+      fmt::print(stderr, "dishmotiond: record: {}\n", ex.what());
+    }
+  }
+}
+
+void Service::stop() {
+  if (!running_.load() || stopping_.exchange(true)) return;
+  // Every axis to rest: a stop command, then wait (on the service's clock) until nothing moves.
+  int status_code = 0;
+  json r = submit({{"command", "stop"}}, "service", "shutdown", status_code);
+  for (int i = 0; i < 2000 && controller_->status().moving; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  running_ = false;
+  if (loop_thread_.joinable()) loop_thread_.join();
+  if (recorder_thread_.joinable()) recorder_thread_.join();
+  drain();
+}
+
+json Service::submit(const json& request, const std::string& front, const std::string& who, int& http_status) {
+  std::lock_guard<std::mutex> command_lock(command_mutex_);
+  Command cmd;
+  try {
+    cmd = parse_command(request, controller_->positioner());
+  } catch (const Error& e) {
+    http_status = 400;
+    return {{"answer", "rejected"}, {"reason", e.what()}};
+  }
+  http_status = 200;
+  const double t = now();
+  const std::string name(to_string(cmd.kind));
+  const std::string args = request.contains("args") ? request["args"].dump() : "{}";
+  std::uint64_t id;
+  {
+    std::lock_guard<std::mutex> lock(store_mutex_);
+    id = store_->add_command(t, name, args, front, who);  // recorded before it is answered
+  }
+  const Answer a = controller_->submit(cmd, id, t);
+  {
+    std::lock_guard<std::mutex> lock(store_mutex_);
+    store_->answer_command(id, a.accepted, a.reason);
+    // set_elevation completes at once (it is not a loop command).
+    if (a.accepted && cmd.kind == CommandKind::kSetElevation) store_->complete_command(id, Completion::kDone, "");
+  }
+  json out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
+  if (!a.accepted) out["reason"] = a.reason;
+  return out;
+}
+
+json Service::status() { return status_json(controller_->status(), controller_->positioner()); }
+
+json Service::axes() const {
+  json out = json::array();
+  const auto& lim = controller_->limits();
+  for (std::size_t i = 0; i < controller_->positioner().axes().size(); ++i) {
+    const operations::Axis& a = controller_->positioner().axes()[i];
+    out.push_back({{"name", a.name},
+                   {"unit", "mm"},
+                   {"drive", a.drive},
+                   {"stroke_mm", {units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)}},
+                   {"speed_mm_s", units::m_to_mm(lim[i].velocity)},
+                   {"acceleration_mm_s2", units::m_to_mm(lim[i].acceleration)},
+                   {"jerk_mm_s3", units::m_to_mm(lim[i].jerk)}});
+  }
+  return out;
+}
+
+json Service::config() const {
+  const operations::PositionerDescription& d = controller_->positioner().description();
+  json receivers = json::array();
+  for (const auto& r : controller_->positioner().receivers())
+    receivers.push_back({{"code", r.code}, {"focus", r.focus}, {"description", r.description}});
+  return {{"positioner", d.name},
+          {"source", d.source},
+          {"simulated", c_.controller.simulated},
+          {"loop_rate_hz", 1.0 / c_.controller.period},
+          {"telemetry_rate_hz", 1.0 / c_.controller.telemetry_interval},
+          {"time_scale", c_.time_scale},
+          {"elevation_stale_s", c_.controller.elevation_stale},
+          {"following_error_limit_mm", units::m_to_mm(c_.controller.following_error)},
+          {"position_tolerance_mm", units::m_to_mm(d.position_tolerance)},
+          {"settle_s", d.settle_time},
+          {"retention_s", c_.retention},
+          {"state_dir", c_.state_dir},
+          {"receivers", receivers},
+          {"axes", axes()}};
+}
+
+json Service::command(std::uint64_t id) {
+  std::lock_guard<std::mutex> lock(store_mutex_);
+  return store_->command(id);
+}
+
+json Service::events(std::uint64_t since, int limit) {
+  std::lock_guard<std::mutex> lock(store_mutex_);
+  return store_->events_since(since, std::clamp(limit, 1, 10000));
+}
+
+json Service::telemetry(double from, double to, const std::vector<std::string>& axes, int limit) {
+  std::lock_guard<std::mutex> lock(store_mutex_);
+  return store_->telemetry(from, to, axes, std::clamp(limit, 1, 1000000));
+}
+
+LoopStats Service::loop_stats() const {
+  LoopStats s;
+  const std::uint64_t n = timing_count_.load(std::memory_order_acquire);
+  s.periods = n;
+  s.overruns = overruns_.load();
+  const std::size_t m = static_cast<std::size_t>(std::min<std::uint64_t>(n, kTimingRing));
+  if (m == 0) return s;
+  std::vector<float> l(late_.get(), late_.get() + m), c(compute_.get(), compute_.get() + m);
+  std::sort(l.begin(), l.end());
+  std::sort(c.begin(), c.end());
+  auto at = [&](const std::vector<float>& v, double q) { return static_cast<double>(v[static_cast<std::size_t>(q * static_cast<double>(m - 1))]); };
+  s.late_p50 = at(l, 0.5);
+  s.late_p99 = at(l, 0.99);
+  s.late_max = l.back();
+  s.compute_p50 = at(c, 0.5);
+  s.compute_p99 = at(c, 0.99);
+  s.compute_max = c.back();
+  return s;
+}
+
+int Service::subscribe(std::function<void(const std::string&)> f) {
+  std::lock_guard<std::mutex> lock(listeners_mutex_);
+  const int id = next_listener_++;
+  listeners_[id] = std::move(f);
+  return id;
+}
+
+void Service::unsubscribe(int id) {
+  std::lock_guard<std::mutex> lock(listeners_mutex_);
+  listeners_.erase(id);
+}
+
+}  // namespace dishmotion::service
