@@ -66,6 +66,13 @@ if(DISHMOTION_BUILD_BENCHMARKS)
 endif()
 if(DISHMOTION_BUILD_PYTHON AND NOT DISHMOTION_SANITIZE)
   add_subdirectory(python)
+  # The service end to end: a real dishmotiond over its HTTP API (tests/service), checked with the Python module.
+  if(DISHMOTION_BUILD_TESTS AND TARGET dishmotiond)
+    add_test(NAME service_tests
+             COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/service)
+    set_tests_properties(service_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
+      "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  endif()
 endif()
 
 # ---- install and export the CMake package --------------------------------------------------------

@@ -9,3 +9,4 @@ install(TARGETS dishmotiond RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/packaging/dishmotiond.service DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/systemd)
 # Asio's scheduler, inlined here, trips GCC 12's -Wnull-dereference (a false positive inside Boost 1.74).
 target_compile_options(dishmotiond PRIVATE -Wno-null-dereference)
+

@@ -14,6 +14,8 @@ packages=(
   libbenchmark-dev       # Google Benchmark
   libgsl-dev             # reference root finder for the forward-kinematics benchmark
   liberfa-dev            # astronomy: ICRS to observed az/el (IAU SOFA algorithms)
+  libboost-dev           # the service's HTTP and WebSocket API (Boost.Beast, Boost.Asio; header-only)
+  libsqlite3-dev         # the service's record (SQLite, WAL)
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format

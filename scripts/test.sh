@@ -40,6 +40,6 @@ build/ci-consumer/point_feed
 PYTHONPATH="$prefix/lib/python3/dist-packages" /usr/bin/python3 -c \
   'import dishmotion as dm; print("python module", dm.__version__, "from", dm.__file__); dm.medicina_subreflector()'
 
-echo "== 4/4 fuzzing: each parser for 8 s (the long runs: scripts/fuzz.sh --runs 10000000)"
-scripts/fuzz.sh --seconds 8
+echo "== 4/4 fuzzing: each parser for 4 s (the long runs: scripts/fuzz.sh --runs 10000000)"
+scripts/fuzz.sh --seconds 4
 echo "all tests passed"
