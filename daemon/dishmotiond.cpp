@@ -272,13 +272,32 @@ struct Server {
       http::request_parser<http::string_body> parser;
       parser.body_limit(kMaxBody);
       parser.header_limit(16 * 1024);
-      http::read(socket, buffer, parser, ec);
+      http::read_header(socket, buffer, parser, ec);
       if (ec == http::error::end_of_stream || ec == beast::errc::not_connected) break;
-      if (ec) {
-        // Malformed or too large: answer once and close (the parser cannot resynchronise).
+      const auto length = parser.content_length();
+      if ((!ec || ec == http::error::body_limit) && length && *length > kMaxBody) {
+        ec = {};
+        // Too large: discard what the client sends (up to a bound, so that it reads the answer rather than
+        // a reset), answer 413 and close.
+        std::size_t left = std::min<std::uint64_t>(*length, 16 * kMaxBody);
+        left -= std::min(left, buffer.size());
+        buffer.consume(buffer.size());
+        std::array<char, 65536> sink;
+        while (left > 0 && !ec) left -= socket.read_some(boost::asio::buffer(sink.data(), std::min(left, sink.size())), ec);
         http::request<http::string_body> dummy;
-        http::response<http::string_body> res = reply(dummy, ec == http::error::body_limit ? http::status::payload_too_large
-                                                                                          : http::status::bad_request,
+        http::response<http::string_body> res =
+            reply(dummy, http::status::payload_too_large,
+                  {{"error", fmt::format("the body ({} bytes) is larger than the limit {} bytes", *length, kMaxBody)}});
+        res.keep_alive(false);
+        beast::error_code ignore;
+        http::write(socket, res, ignore);
+        break;
+      }
+      if (!ec) http::read(socket, buffer, parser, ec);
+      if (ec) {
+        // Malformed: answer once and close (the parser cannot resynchronise).
+        http::request<http::string_body> dummy;
+        http::response<http::string_body> res = reply(dummy, http::status::bad_request,
                                                       {{"error", fmt::format("bad request: {}", ec.message())}});
         res.keep_alive(false);
         beast::error_code ignore;

@@ -138,6 +138,7 @@ Controller::~Controller() {
   while (retired_.pop(m)) delete m;
   Message msg;
   while (to_loop_->pop(msg)) delete msg.motion;
+  if (table_motion_ != motion_) delete table_motion_;
   delete motion_;
   delete to_loop_;
 }
@@ -609,17 +610,28 @@ void Controller::set_motion(MotionState st) {
   emit(Event::Kind::kState, t);
 }
 
+void Controller::retire(Motion* m) {
+  // The command side frees retired motions at each submit, so the queue (256) never fills in practice; if it
+  // did, the motion is kept (a bounded leak of one motion) rather than freed here, in the loop.
+  if (m && !retired_.push(m)) s_.warnings |= kWarnQueueFull;
+}
+
 void Controller::end_motion(Completion c, const char* why) {
   if (!motion_) return;
   emit(Event::Kind::kCompletion, why, motion_->id, c);
-  if (!retired_.push(motion_)) {
-    // The command side frees retired motions at each submit; 256 pending means nothing has been submitted for
-    // a long time and these are all old: keep the newest, leak nothing by holding it until there is room.
-  }
+  // A motion whose elevation table is still followed stays alive until the table is replaced or cleared.
+  if (motion_ != table_motion_) retire(motion_);
   motion_ = nullptr;
   s_.active_command = 0;
   waypoint_ = 0;
   waypoint_since_ = -1;
+}
+
+void Controller::set_table(Motion* owner) {
+  Motion* old = table_motion_;
+  table_motion_ = owner;
+  track_table_ = owner ? owner->table.data() : nullptr;
+  if (old && old != owner && old != motion_) retire(old);
 }
 
 void Controller::brake_all() {
@@ -689,6 +701,13 @@ void Controller::apply(const Message& m) {
     case Message::Type::kReset:
       for (auto& d : drives_) d->reset();
       for (auto& d : drives_) d->disable();
+      // What the drives say now, not at the top of the period (or the cleared fault is seen again).
+      for (int i = 0; i < n_; ++i) {
+        const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
+        s_.axis[static_cast<std::size_t>(i)].drive = r.status;
+        s_.axis[static_cast<std::size_t>(i)].temperature = r.temperature;
+        s_.axis[static_cast<std::size_t>(i)].limits = r.limits;
+      }
       s_.faults = 0;
       braking_ = false;
       profile_valid_ = false;
@@ -728,19 +747,20 @@ void Controller::apply(const Message& m) {
       if (s_.summary != SummaryState::kEnabled) {
         emit(Event::Kind::kCompletion, "not run: the service left ENABLED before it started", m.motion->id,
              Completion::kFailed);
-        if (!retired_.push(m.motion)) {
-        }
+        retire(m.motion);
         break;
       }
       end_motion(Completion::kSuperseded, "superseded by a new command");
       motion_ = m.motion;
+      if (!motion_->table.empty())
+        set_table(motion_);
+      else if (motion_->clear_table)
+        set_table(nullptr);
       s_.active_command = motion_->id;
       waypoint_ = 0;
       waypoint_since_ = -1;
       braking_ = motion_->stop;
       if (motion_->stop) brake_all();
-      if (!motion_->table.empty()) track_table_ = motion_->table.data();
-      if (motion_->clear_table) track_table_ = nullptr;
       profile_valid_ = false;
       set_motion(motion_->state);
       break;
@@ -929,14 +949,15 @@ void Controller::advance_motion() {
     }
   }
   if (!motion_ || motion_->stop || !arrived) return;
-  // Arrival at a waypoint: within the tolerance on every axis, then its hold (settling, dwell).
+  // At a waypoint: its hold (the settling, then a dwell) runs from the end of the move, as in the plans; it
+  // ends once the hold is over and every axis is within the tolerance of its set point.
+  if (waypoint_since_ < 0) waypoint_since_ = now_;
+  if (now_ - waypoint_since_ + 1e-6 < motion_->waypoints[waypoint_].hold) return;
   bool within = true;
   for (int i = 0; i < n_; ++i)
     within = within && std::abs(s_.axis[static_cast<std::size_t>(i)].actual - x[static_cast<std::size_t>(i)]) <=
                            p_.description().position_tolerance;
   if (!within) return;
-  if (waypoint_since_ < 0) waypoint_since_ = now_;
-  if (now_ - waypoint_since_ + 1e-9 < motion_->waypoints[waypoint_].hold) return;
   ++waypoint_;
   waypoint_since_ = -1;
   if (waypoint_ < motion_->waypoints.size()) return;
@@ -1007,7 +1028,8 @@ void Controller::step(double now) {
   s_.time = now;
   ++s_.periods;
   publish();
-  if (now - last_sample_ >= c_.telemetry_interval - 1e-9) {
+  // Half a period of slack: times near 1.8e9 s carry only ~2.4e-7 s of resolution.
+  if (now - last_sample_ >= c_.telemetry_interval - 0.5 * c_.period) {
     last_sample_ = now;
     Sample q;
     q.time = now;

@@ -446,12 +446,22 @@ void Service::stop() {
   if (!running_.load() || stopping_.exchange(true)) return;
   // Every axis to rest: a stop command, then wait (on the service's clock) until nothing moves.
   int status_code = 0;
-  json r = submit({{"command", "stop"}}, "service", "shutdown", status_code);
-  for (int i = 0; i < 2000 && controller_->status().moving; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  (void)submit({{"command", "stop"}}, "service", "shutdown", status_code);
+  // Until the demands are at rest and the axes have followed them (10 s of real time at most).
+  auto at_rest = [&] {
+    const Status s = controller_->status();
+    if (s.moving) return false;
+    for (int i = 0; i < s.axes; ++i)
+      if (std::abs(s.axis[static_cast<std::size_t>(i)].speed) > 1e-7) return false;
+    return true;
+  };
+  for (int i = 0; i < 2000 && !at_rest(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   running_ = false;
   if (loop_thread_.joinable()) loop_thread_.join();
   if (recorder_thread_.joinable()) recorder_thread_.join();
+  // One last period from this thread (the loop's is gone), with its sample: the record ends at rest.
+  controller_->sample_next();
+  controller_->step(now() + c_.controller.period);
   drain();
 }
 

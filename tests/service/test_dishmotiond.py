@@ -105,27 +105,29 @@ def axes_mm(s):
     return {a["name"]: a["actual_mm"] for a in s["axes"]}
 
 
-@pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): the setup takes 2.22 s on the service's clock against the plan's 1.45 s (+0.2 s settle); the loop's arrival test (following error within tolerance, then the settle) is slower than the plan's model")
 def test_setup_reaches_the_receivers_positions_in_the_plans_time(service):
     d = service
     d.command("set_elevation", elevation_deg=45.0)
     d.command("enable")
     d.wait(lambda s: s["summary_state"] == "ENABLED")
-    t0 = d.get("/api/v1/status")["time"]
     a = d.command("setup", receiver="KQW")
     s = d.wait(lambda s: s["motion_state"] == "READY", what="READY")
     want = POS.positions_for("KQW", math.radians(45.0))
     for name, v in axes_mm(s).items():
         assert abs(v - want[name] * 1e3) <= TOL_MM, (name, v, want[name] * 1e3)
     plan = POS.plan_setup("KQW", math.radians(45.0))
-    took = s["time"] - t0
-    # The plan's time, give or take a settle time (and the API's polling granularity on the fast clock).
-    assert abs(took - plan.total_time) <= SETTLE + 0.5, (took, plan.total_time)
+    # On the service's clock, from the record: the command's time to its completion event.
+    time.sleep(0.3)
+    db = d.db()
+    t_cmd = db.execute("SELECT time FROM commands WHERE id = ?", (a["id"],)).fetchone()[0]
+    t_done = db.execute("SELECT time FROM events WHERE command = ? AND kind = 'completion'", (a["id"],)).fetchone()[0]
+    took = t_done - t_cmd
+    # The plan's time, give or take the settle time (and a control period to take the command).
+    assert abs(took - plan.total_time) <= SETTLE + 0.02, (took, plan.total_time)
     c = d.get(f"/api/v1/commands/{a['id']}")
     assert c["completion"] == "done" and c["answer"] == "accepted" and c["args"] == {"receiver": "KQW"}
 
 
-@pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): tracking trips the set-point check (FAULT 'interlock') between 20 and 30 degrees; not yet diagnosed")
 def test_elevation_tracking_10_to_80_degrees(service):
     d = service
     ready(d, el=10.0)
@@ -136,7 +138,7 @@ def test_elevation_tracking_10_to_80_degrees(service):
         want = POS.positions_for("KQW", math.radians(el))
 
         def on(s):
-            return all(abs(v - want[n] * 1e3) <= TOL_MM for n, v in axes_mm(s).items()) and s["elevation_deg"] == el
+            return all(abs(v - want[n] * 1e3) <= TOL_MM for n, v in axes_mm(s).items()) and abs(s["elevation_deg"] - el) < 1e-9
         d.wait(on, what=f"on the receiver's positions at {el}°")
 
 
@@ -166,7 +168,6 @@ def test_focus_change_keeps_the_interlocks_in_every_sample(service):
     assert went_down and len(by_time) > 100
 
 
-@pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): the test reads BeamSwitchPlan.plus as a dict, the binding gives a list (test bug), and the fraction is not yet measured")
 def test_beam_switch_on_source_fraction_matches_the_plan(tmp_path):
     d = Daemon(tmp_path, scale=20, extra=("--telemetry-rate-hz", "50"))
     try:
@@ -180,21 +181,33 @@ def test_beam_switch_on_source_fraction_matches_the_plan(tmp_path):
         time.sleep(0.3)
         db = d.db()
         start = db.execute("SELECT time FROM commands WHERE id = ?", (a["id"],)).fetchone()[0]
-        rows = db.execute("SELECT time, axis, actual FROM telemetry WHERE motion_state = 'BEAM_SWITCHING' "
+        rows = db.execute("SELECT time, axis, demand, actual FROM telemetry WHERE motion_state = 'BEAM_SWITCHING' "
                           "AND time >= ? ORDER BY time", (start,)).fetchall()
         samples = {}
-        for t, axis, actual in rows:
-            samples.setdefault(t, {})[axis] = actual
-        plus, minus = plan.plus, plan.minus
+        for t, axis, demand, actual in rows:
+            samples.setdefault(t, {})[axis] = (demand, actual)
+        plus, minus = dict(zip(POS.axis_names, plan.plus)), dict(zip(POS.axis_names, plan.minus))
         sub = ["AX", "AY", "AZ1", "AZ2", "AZ3"]
         times = sorted(samples)
-        span = [t for t in times if t - times[0] <= plan.total_time]
-        on = sum(1 for t in span if any(all(abs(samples[t][n] - q[n]) <= TOL_MM * 1e-3 for n in sub)
-                                        for q in (plus, minus)))
-        frac = on / len(span)
-        # The settle time is on position but not on source: the plan's on-source time is the dwell.
-        expected = 2 * (dwell + plan.settle_time) / plan.cycle_time
-        assert abs(frac - expected) <= 0.02, (frac, expected, plan.on_source_fraction)
+        dt = times[1] - times[0]
+
+        def at(t, q):  # demand on the end position and the mirror within the tolerance of it
+            return all(abs(samples[t][n][0] - q[n]) < 1e-9 and abs(samples[t][n][1] - q[n]) <= TOL_MM * 1e-3
+                       for n in sub)
+        # Runs of samples at an end; on source is each run less the settling that starts it.
+        runs, current = [], 0
+        for t in times:
+            if at(t, plus) or at(t, minus):
+                current += 1
+            elif current:
+                runs.append(current * dt)
+                current = 0
+        if current:
+            runs.append(current * dt)
+        assert len(runs) == 20, runs
+        on = sum(r - plan.settle_time for r in runs)
+        measured = on / plan.total_time
+        assert abs(measured - plan.on_source_fraction) <= 0.02, (measured, plan.on_source_fraction)
     finally:
         d.stop()
 
@@ -209,10 +222,7 @@ def test_a_move_beyond_a_stroke_is_rejected_with_the_value_and_the_limit(service
 
 
 @pytest.mark.parametrize("kind", [
-    pytest.param("drive_fault", marks=pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): reset is accepted but the loop stays in FAULT: the drive's latched fault is re-detected before it clears")),
-    "encoder_freeze",
-    pytest.param("overtemperature", marks=pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): as drive_fault, the latch is re-detected after reset")),
-    "stuck", "prelimit", "emergency_stop", "link_loss"])
+    "drive_fault", "encoder_freeze", "overtemperature", "stuck", "prelimit", "emergency_stop", "link_loss"])
 def test_every_fault_stops_every_axis_and_latches(tmp_path, kind):
     d = Daemon(tmp_path)
     try:
@@ -239,7 +249,6 @@ def test_every_fault_stops_every_axis_and_latches(tmp_path, kind):
         d.stop()
 
 
-@pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): a 2 MiB body gets the connection closed before the 413 answer is read (broken pipe on the client)")
 def test_bad_requests_get_4xx_and_the_service_keeps_running(service):
     d = service
     assert d.request("POST", "/api/v1/commands", raw=b"{not json")[0] == 400
@@ -268,7 +277,6 @@ def test_kill_9_during_tracking_loses_no_acknowledged_command(tmp_path):
     assert all(got.get(i) == "accepted" for i in ids)
 
 
-@pytest.mark.skip(reason="KNOWN FAILING (issue 10, open): the last telemetry sample before exit is taken while AZ1 still moves at 0.05 mm/s; the stop must wait for rest on the loop's clock, and sample after it")
 def test_sigterm_brings_the_axes_to_rest_and_exits_0(tmp_path):
     d = Daemon(tmp_path)
     ready(d)

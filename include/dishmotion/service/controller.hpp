@@ -188,6 +188,8 @@ class Controller {
   /// The record's consumer: events and samples in order. False when there is none.
   bool next_event(Event& e) { return events_.pop(e); }
   bool next_sample(Sample& s) { return samples_.pop(s); }
+  /// The next period publishes a telemetry sample whatever the telemetry rate (the last one, at shutdown).
+  void sample_next() { last_sample_ = -1e300; }
   /// An event from the command side (through the same queue as the loop's, so the record keeps one order).
   void post(const Event& e);
 
@@ -202,6 +204,8 @@ class Controller {
   void set_summary(SummaryState s);
   void set_motion(MotionState s);
   void end_motion(Completion c, const char* why);
+  void retire(Motion* m);
+  void set_table(Motion* owner);
   void fault(std::uint32_t bit, int axis, double value, double limit, const char* what);
   void brake_all();
   void detect_faults();
@@ -244,7 +248,8 @@ class Controller {
   double profile_start_ = 0.0;
   std::array<double, kMaxAxes> profile_goal_{}, profile_goal_v_{};
   bool profile_valid_ = false, braking_ = false, tracking_ = false;
-  const double* track_table_ = nullptr;  ///< of the motion: positions every 0.1° of elevation
+  const double* track_table_ = nullptr;  ///< positions every 0.1° of elevation, owned by table_motion_
+  Motion* table_motion_ = nullptr;
   double now_ = 0.0, last_sample_ = -1e300, last_time_ = 0.0;
   std::uint64_t follow_up_ = 0;  ///< the command whose completion is pending
 };
