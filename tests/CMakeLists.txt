@@ -17,10 +17,13 @@ add_executable(dishmotion_tests
   test_drives.cpp
   test_motion.cpp
   test_retarget.cpp
+  test_service.cpp
   test_elevation_tracking.cpp
   test_drive_simulation.cpp
   test_operations.cpp)
-target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion GTest::gtest_main fmt::fmt)
+find_package(SQLite3 REQUIRED)
+target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion dishmotion::service GTest::gtest_main fmt::fmt
+                      SQLite::SQLite3 nlohmann_json::nlohmann_json)
 target_compile_definitions(dishmotion_tests PRIVATE
   DISHMOTION_RANDOM_CASES=${DISHMOTION_RANDOM_CASES}
   DISHMOTION_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

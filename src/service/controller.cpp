@@ -128,7 +128,7 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   for (int k = 0; k < p_.subreflector().axis_count(); ++k) subreflector_mask_ |= 1U << p_.subreflector_axis(k);
   s_.axes = n_;
   s_.summary = SummaryState::kStandby;
-  s_.time = now_ = last_time_ = now;
+  s_.time = now_ = last_time_ = demand_time_ = now;
   for (int i = 0; i < n_; ++i) s_.axis[static_cast<std::size_t>(i)].demand = base_[static_cast<std::size_t>(i)];
   published_ = s_;
 }
@@ -196,7 +196,8 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
       return no(fmt::format("{} needs the ENABLED state; the service is {}", name, to_string(s.summary)));
     if ((cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kPark) &&
         (s.motion == MotionState::kStarting || s.motion == MotionState::kParking ||
-         s.motion == MotionState::kScanning))
+         s.motion == MotionState::kScanning || s.motion == MotionState::kTransferToPrimary ||
+         s.motion == MotionState::kTransferToSecondary))
       return no(fmt::format("{} is refused while {} (DISCOS's rule: wait for it to end, or stop it)", name,
                             to_string(s.motion)));
     if (cmd.kind != CommandKind::kSetup && cmd.kind != CommandKind::kPark && cmd.kind != CommandKind::kStop &&
@@ -207,6 +208,16 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
   switch (cmd.kind) {
     case CommandKind::kEnable:
       if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset first, once the cause is gone");
+      for (int i = 0; i < n_; ++i) {
+        const auto I = static_cast<std::size_t>(i);
+        const Range& r = p_.axes()[I].stroke;
+        const double x = s.axis[I].actual, tol = p_.description().position_tolerance;
+        if (x < r.lower - tol || x > r.upper + tol)
+          return no(fmt::format("{} is at {:.3f} mm, beyond its stroke [{:.3f}, {:.3f}] mm by more than the "
+                                "tolerance {:.3f} mm: bring it back in local mode first",
+                                p_.axes()[I].name, units::m_to_mm(x), units::m_to_mm(r.lower),
+                                units::m_to_mm(r.upper), units::m_to_mm(tol)));
+      }
       break;
     case CommandKind::kDisable:
       if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset or standby");
@@ -509,7 +520,19 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       } else {
         for (const auto& [i, v] : cmd.strokes) dst[static_cast<std::size_t>(i)] = v;
       }
-      // The offsets on the present positions must stay within the strokes (checked now, and in the loop).
+      // The offsets on the present positions must stay within the strokes and the interlocks (checked now,
+      // and in the loop).
+      if (zp_ >= 0 && ay_ >= 0) {
+        const auto& fc = p_.description().focus_change;
+        auto with = [&](int i) {
+          const auto I = static_cast<std::size_t>(i);
+          return s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset + msg.user[I] + msg.system[I];
+        };
+        if (with(zp_) < fc.zp_retracted && with(ay_) < fc.ay_clear)
+          return Answer{false, fmt::format("interlock: the offsets would put ZP at {} (below the retracted height "
+                                           "{}) with AY at {} (below its clearance {})",
+                                           mm(with(zp_)), mm(fc.zp_retracted), mm(with(ay_)), mm(fc.ay_clear))};
+      }
       for (int i = 0; i < n_; ++i) {
         const auto I = static_cast<std::size_t>(i);
         const double base = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
@@ -644,7 +667,7 @@ void Controller::brake_all() {
   }
   std::array<double, kMaxAxes> v{};
   profile_ = motion::Retarget(n_, demand_.data(), profile_goal_.data(), v.data(), limits_.data());
-  profile_start_ = now_;
+  profile_start_ = demand_time_;  // from the last set point written: continuous at this period
   profile_valid_ = true;
   braking_ = true;
   for (int i = 0; i < n_; ++i) base_[static_cast<std::size_t>(i)] = profile_goal_[static_cast<std::size_t>(i)] -
@@ -673,12 +696,17 @@ void Controller::apply(const Message& m) {
       if (s_.summary == SummaryState::kFault) break;
       for (auto& d : drives_) d->enable();
       for (int i = 0; i < n_; ++i) {
-        // Take over from where the axes are (no jump on enable).
+        // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less than
+        // the position tolerance (a following error at the end of a move, then a fault) is taken over at the
+        // limit, a step within the tolerance; further out, enable was refused (submit).
         const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
-        demand_[static_cast<std::size_t>(i)] = motion::State{r.position, 0.0, 0.0};
-        base_[static_cast<std::size_t>(i)] = r.position - user_[static_cast<std::size_t>(i)] -
+        const Range& st = p_.axes()[static_cast<std::size_t>(i)].stroke;
+        const double x = r.position < st.lower ? st.lower : r.position > st.upper ? st.upper : r.position;
+        demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
+        base_[static_cast<std::size_t>(i)] = x - user_[static_cast<std::size_t>(i)] -
                                              system_[static_cast<std::size_t>(i)];
       }
+      demand_time_ = now_;
       profile_valid_ = false;
       if (s_.summary == SummaryState::kStandby) set_summary(SummaryState::kDisabled);
       set_summary(SummaryState::kEnabled);
@@ -910,8 +938,9 @@ void Controller::advance_motion() {
         // A state beyond the (re)configured limits is brought within them by the profile's first segment.
         demand_[I].acceleration = std::clamp(demand_[I].acceleration, -l[I].acceleration, l[I].acceleration);
       }
+      // From the last set point written (one period ago): this period's set point continues it.
       profile_ = motion::Retarget(n_, demand_.data(), gp.data(), gv.data(), l.data());
-      profile_start_ = now_;
+      profile_start_ = demand_time_;
       profile_goal_ = gp;
       profile_goal_v_ = gv;
       profile_valid_ = true;
@@ -930,7 +959,9 @@ void Controller::advance_motion() {
     }
     profile_valid_ = false;
     braking_ = false;
-    for (int i = 0; i < n_; ++i) drives_[static_cast<std::size_t>(i)]->set_point(demand_[static_cast<std::size_t>(i)].position, 0, 0);
+    // No set point can be trusted now: the brakes, at once (as for an emergency stop).
+    for (auto& d : drives_) d->disable();
+    demand_time_ = now_;
     return;
   }
   for (int i = 0; i < n_; ++i) {
@@ -938,6 +969,7 @@ void Controller::advance_motion() {
     demand_[I] = motion::State{x[I], v[I], a[I]};
     drives_[I]->set_point(x[I], v[I], a[I]);
   }
+  demand_time_ = now_;
   s_.moving = !arrived;
   if (braking_ && arrived) {
     braking_ = false;
@@ -1011,12 +1043,9 @@ void Controller::step(double now) {
   if (powered) {
     advance_motion();
   } else {
-    // No motion: the demand follows the axes, so that enabling takes over without a jump.
-    for (int i = 0; i < n_; ++i) {
-      const auto I = static_cast<std::size_t>(i);
-      demand_[I] = motion::State{s_.axis[I].actual, 0.0, 0.0};
-      drives_[I]->set_point(s_.axis[I].actual, 0.0, 0.0);
-    }
+    // No motion and no set points: the drives are off (their brakes hold). The demand stays the last set point
+    // written; enabling takes over from where the axes are.
+    demand_time_ = now;
     s_.moving = false;
   }
   for (int i = 0; i < n_; ++i) {

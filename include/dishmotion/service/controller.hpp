@@ -245,7 +245,7 @@ class Controller {
   std::array<double, kMaxAxes> base_{}, user_{}, system_{};
   std::array<motion::State, kMaxAxes> demand_{};
   motion::Retarget profile_;
-  double profile_start_ = 0.0;
+  double profile_start_ = 0.0, demand_time_ = 0.0;  ///< the profile's t = 0; when demand_ was written
   std::array<double, kMaxAxes> profile_goal_{}, profile_goal_v_{};
   bool profile_valid_ = false, braking_ = false, tracking_ = false;
   const double* track_table_ = nullptr;  ///< positions every 0.1° of elevation, owned by table_motion_

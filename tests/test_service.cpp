@@ -1,0 +1,485 @@
+// The control loop in-process on a simulated clock (service/controller.hpp): states and rules of spec §2,
+// the safety rules of §4, and 100 000 seeded random commands (valid and invalid, any state) with random faults
+// against the loop, checking every period's set points against the strokes and the focus-change interlocks,
+// and then the record (service/record.hpp) the same way.
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <deque>
+#include <random>
+
+#include "dishmotion/presets.hpp"
+#include "dishmotion/service/controller.hpp"
+#include "dishmotion/service/record.hpp"
+#include "dishmotion/service/service.hpp"
+
+using namespace dishmotion;
+using namespace dishmotion::service;
+
+namespace {
+
+struct Loop {
+  ControllerConfig config;
+  operations::Positioner positioner = presets::medicina_positioner();
+  Controller c{positioner, config, 1.8e9};
+  double t = 1.8e9;
+  std::uint64_t id = 1;
+  std::vector<Event> events;
+  std::vector<Sample> samples;
+
+  Answer send(const Command& cmd) { return c.submit(cmd, id++, t); }
+  Answer send(CommandKind k) {
+    Command cmd;
+    cmd.kind = k;
+    return send(cmd);
+  }
+  void run(double seconds) {
+    for (const double end = t + seconds; t < end; t += config.period) {
+      c.step(t);
+      drain();
+    }
+  }
+  void drain() {
+    Event e;
+    while (c.next_event(e)) events.push_back(e);
+    Sample s;
+    while (c.next_sample(s)) samples.push_back(s);
+  }
+  bool until(const std::function<bool(const Status&)>& f, double seconds) {
+    for (const double end = t + seconds; t < end; t += config.period) {
+      c.step(t);
+      drain();
+      if (f(c.status())) return true;
+    }
+    return false;
+  }
+  Status ready(const std::string& receiver = "KQW", double el_deg = 45.0) {
+    Command e;
+    e.kind = CommandKind::kSetElevation;
+    e.elevation = units::deg_to_rad(el_deg);
+    EXPECT_TRUE(send(e).accepted);
+    EXPECT_TRUE(send(CommandKind::kEnable).accepted);
+    run(0.05);
+    Command s;
+    s.kind = CommandKind::kSetup;
+    s.receiver = receiver;
+    const Answer a = send(s);
+    EXPECT_TRUE(a.accepted) << a.reason;
+    EXPECT_TRUE(until([](const Status& st) { return st.motion == MotionState::kReady; }, 600));
+    return c.status();
+  }
+};
+
+// The set points of a status against the rules of spec §4; "" when they hold.
+std::string violation(const operations::Positioner& p, const Status& s, const Status* before) {
+  const auto& fc = p.description().focus_change;
+  const int zp = p.find_axis("ZP"), ay = p.find_axis("AY"), yp = p.find_axis("YP");
+  for (int i = 0; i < s.axes; ++i) {
+    const double x = s.axis[static_cast<std::size_t>(i)].demand;
+    const Range& r = p.axes()[static_cast<std::size_t>(i)].stroke;
+    if (!(x >= r.lower && x <= r.upper)) return fmt::format("{} = {} outside its stroke", p.axes()[i].name, x);
+  }
+  const double z = s.axis[static_cast<std::size_t>(zp)].demand;
+  if (z < fc.zp_retracted && s.axis[static_cast<std::size_t>(ay)].demand < fc.ay_clear)
+    return fmt::format("ZP {} down with AY {} not clear", z, s.axis[static_cast<std::size_t>(ay)].demand);
+  if (before && (z < fc.zp_retracted || before->axis[static_cast<std::size_t>(zp)].demand < fc.zp_retracted)) {
+    for (int k = 0; k < p.subreflector().axis_count(); ++k) {
+      const auto i = static_cast<std::size_t>(p.subreflector_axis(k));
+      if (std::abs(s.axis[i].demand - before->axis[i].demand) > 1e-9)
+        return fmt::format("{} moved while the receivers were down", p.axes()[i].name);
+    }
+    if (std::abs(s.axis[static_cast<std::size_t>(yp)].demand - before->axis[static_cast<std::size_t>(yp)].demand) > 1e-9)
+      return "YP moved while the receivers were down";
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Controller, StartsInStandbyAndRefusesMotionUntilEnabled) {
+  Loop l;
+  l.run(0.1);
+  EXPECT_EQ(l.c.status().summary, SummaryState::kStandby);
+  Command s;
+  s.kind = CommandKind::kSetup;
+  s.receiver = "KQW";
+  const Answer a = l.send(s);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("ENABLED"), std::string::npos) << a.reason;
+  EXPECT_NE(a.reason.find("STANDBY"), std::string::npos) << a.reason;
+}
+
+TEST(Controller, SetupNeedsAFreshElevationNeverAssumes45Degrees) {
+  Loop l;
+  EXPECT_TRUE(l.send(CommandKind::kEnable).accepted);
+  l.run(0.1);
+  Command s;
+  s.kind = CommandKind::kSetup;
+  s.receiver = "KQW";
+  Answer a = l.send(s);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("set_elevation"), std::string::npos) << a.reason;
+  Command e;
+  e.kind = CommandKind::kSetElevation;
+  e.elevation = units::deg_to_rad(45);
+  EXPECT_TRUE(l.send(e).accepted);
+  l.run(l.config.elevation_stale + 1);
+  a = l.send(s);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("stale"), std::string::npos) << a.reason;
+  EXPECT_TRUE(l.c.status().warnings & kWarnElevationStale);
+}
+
+TEST(Controller, SetupAndParkAreRefusedWhileStarting) {
+  Loop l;
+  Command e;
+  e.kind = CommandKind::kSetElevation;
+  e.elevation = units::deg_to_rad(45);
+  (void)l.send(e);
+  (void)l.send(CommandKind::kEnable);
+  l.run(0.05);
+  Command s;
+  s.kind = CommandKind::kSetup;
+  s.receiver = "XXP";  // a focus change: long enough to be caught while it runs
+  ASSERT_TRUE(l.send(s).accepted);
+  l.run(0.2);
+  ASSERT_EQ(l.c.status().motion, MotionState::kTransferToPrimary);
+  s.receiver = "KQW";
+  Answer a = l.send(s);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("DISCOS"), std::string::npos) << a.reason;
+  // A stop is always taken, and supersedes without a jump: the demands stay continuous.
+  EXPECT_TRUE(l.send(CommandKind::kStop).accepted);
+  EXPECT_TRUE(l.until([](const Status& st) { return !st.moving && st.motion == MotionState::kReady; }, 60));
+  bool superseded = false;
+  for (const Event& ev : l.events) superseded |= ev.completion == Completion::kSuperseded;
+  EXPECT_TRUE(superseded);
+}
+
+TEST(Controller, SupersedingBlendsWithinTheLimits) {
+  // A move superseded half way by another: no step in the demands beyond what the limits allow in a period.
+  Loop l;
+  Status s = l.ready();
+  const int az1 = l.positioner.axis_index("AZ1");
+  const motion::Limits lim = l.positioner.axes()[static_cast<std::size_t>(az1)].limits;
+  Command m;
+  m.kind = CommandKind::kMove;
+  m.strokes = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.03}};
+  ASSERT_TRUE(l.send(m).accepted);
+  double v_prev = 0, x_prev = s.axis[static_cast<std::size_t>(az1)].demand;
+  for (int k = 0; k < 400; ++k) {
+    if (k == 150) {
+      m.strokes = {{az1, s.axis[static_cast<std::size_t>(az1)].demand - 0.02}};
+      ASSERT_TRUE(l.send(m).accepted);
+    }
+    l.c.step(l.t);
+    l.t += l.config.period;
+    const Status st = l.c.status();
+    const double x = st.axis[static_cast<std::size_t>(az1)].demand, v = (x - x_prev) / l.config.period;
+    ASSERT_LE(std::abs(v), lim.velocity * (1 + 1e-6)) << k;
+    ASSERT_LE(std::abs(v - v_prev) / l.config.period, lim.acceleration * 1.05 + 1e-9)
+        << k << " x " << x << " v " << v << " v_prev " << v_prev << " moving " << st.moving;
+    x_prev = x;
+    v_prev = v;
+  }
+}
+
+TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
+  Loop l;
+  Status s = l.ready();
+  const int ax = l.positioner.axis_index("AX");
+  Command o;
+  o.kind = CommandKind::kSetOffset;
+  o.strokes = {{ax, 0.001}};
+  ASSERT_TRUE(l.send(o).accepted);
+  l.run(5);
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand, s.axis[static_cast<std::size_t>(ax)].demand + 0.001, 1e-12);
+  Command t;
+  t.kind = CommandKind::kElevationTracking;
+  t.on = true;
+  ASSERT_TRUE(l.send(t).accepted);
+  Command e;
+  e.kind = CommandKind::kSetElevation;
+  e.elevation = units::deg_to_rad(60);
+  ASSERT_TRUE(l.send(e).accepted);
+  l.run(8);
+  const operations::AxisPositions want = l.positioner.positions_for(l.positioner.receiver("KQW"), e.elevation);
+  EXPECT_EQ(l.c.status().motion, MotionState::kTracking);
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand, want[static_cast<std::size_t>(ax)] + 0.001, 1e-9);
+  // An offset that would leave the stroke is refused with the value and the limit.
+  o.strokes = {{ax, 0.5}};
+  const Answer a = l.send(o);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("outside its stroke"), std::string::npos) << a.reason;
+}
+
+TEST(Controller, BeamSwitchOnSourceFractionMatchesThePlan) {
+  // Measured every control period: the time the mirror sits on an end position (demand there, actual within
+  // the tolerance), less the settling at each arrival, over the plan's total time; against the plan (2 %).
+  Loop l;
+  l.ready();
+  const double throw_angle = units::deg_to_rad(0.05), dwell = 2.0;
+  const int cycles = 10;
+  const operations::BeamSwitchPlan plan =
+      operations::plan_beam_switch(l.positioner, "KQW", units::deg_to_rad(45), throw_angle, dwell, cycles);
+  ASSERT_TRUE(plan.sustainable);
+  Command b;
+  b.kind = CommandKind::kBeamSwitch;
+  b.throw_angle = throw_angle;
+  b.dwell = dwell;
+  b.cycles = cycles;
+  ASSERT_TRUE(l.send(b).accepted);
+  const double tol = l.positioner.description().position_tolerance;
+  auto at = [&](const Status& s, const operations::AxisPositions& q) {
+    for (int k = 0; k < l.positioner.subreflector().axis_count(); ++k) {
+      const auto i = static_cast<std::size_t>(l.positioner.subreflector_axis(k));
+      if (std::abs(s.axis[i].demand - q[i]) > 1e-12 || std::abs(s.axis[i].actual - q[i]) > tol) return false;
+    }
+    return true;
+  };
+  std::vector<double> runs;
+  double run = 0;
+  bool started = false;
+  for (int k = 0; k < 100000; ++k) {
+    l.c.step(l.t);
+    l.t += l.config.period;
+    const Status s = l.c.status();
+    started = started || s.motion == MotionState::kBeamSwitching;
+    if (started && s.motion != MotionState::kBeamSwitching) break;
+    if (started && (at(s, plan.plus) || at(s, plan.minus))) {
+      run += l.config.period;
+    } else if (run > 0) {
+      runs.push_back(run);
+      run = 0;
+    }
+  }
+  if (run > 0) runs.push_back(run);
+  ASSERT_EQ(runs.size(), 2u * cycles);
+  double on = 0;
+  for (double r : runs) on += r - plan.settle_time;
+  EXPECT_NEAR(on / plan.total_time, plan.on_source_fraction, 0.02);
+}
+
+TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
+  Loop l;
+  const std::string record = (std::filesystem::temp_directory_path() / fmt::format("dm-random-{}.sqlite", ::getpid())).string();
+  std::filesystem::remove(record);
+  SqliteStore store(record);
+  std::vector<std::string> names;
+  for (const auto& a : l.positioner.axes()) names.push_back(a.name);
+  std::mt19937_64 rng(20261216);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const int n = static_cast<int>(l.positioner.axes().size());
+  const std::vector<std::string> receivers = {"KQW", "KKC0", "CCC", "XXP", "LLP", "NONE"};
+  int accepted = 0, faults = 0, refusals = 0;
+  Status before = l.c.status();
+  std::deque<std::string> trace;  // the last commands, for a failure's message
+  std::vector<Sample> batch;
+  auto dump = [&] {
+    std::string t;
+    for (const std::string& x : trace) t += x + "\n";
+    return t;
+  };
+  const int cases = DISHMOTION_RANDOM_CASES;
+  for (int k = 0; k < cases; ++k) {
+    Command c;
+    c.kind = static_cast<CommandKind>(std::uniform_int_distribution<int>(0, 16)(rng));
+    const int axis = std::uniform_int_distribution<int>(0, n - 1)(rng);
+    const double mm = (u(rng) - 0.5) * 600e-3;  // ±300 mm: often beyond a stroke
+    switch (c.kind) {
+      case CommandKind::kSetup:
+      case CommandKind::kFocusChange:
+        c.receiver = receivers[std::uniform_int_distribution<std::size_t>(0, receivers.size() - 1)(rng)];
+        c.focus = u(rng) < 0.5 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+        if (c.receiver == "NONE") c.receiver.clear();
+        break;
+      case CommandKind::kMove: c.strokes = {{axis, u(rng) < 0.5 ? mm : mm / 20}}; break;
+      case CommandKind::kSetOffset:
+      case CommandKind::kClearOffset:
+        c.strokes = {{axis, mm / 50}};
+        c.system = u(rng) < 0.5;
+        c.axis = u(rng) < 0.3 ? -1 : axis;
+        break;
+      case CommandKind::kElevationTracking: c.on = u(rng) < 0.7; break;
+      case CommandKind::kSetElevation: c.elevation = (u(rng) * 1.2 - 0.1) * units::kPi / 2; break;
+      case CommandKind::kBeamSwitch:
+        c.throw_angle = units::deg_to_rad(u(rng) * 0.3 + 1e-3);
+        c.dwell = u(rng) * 3;
+        c.cycles = 1 + static_cast<int>(u(rng) * 3);
+        c.about = u(rng) < 0.5 ? 'x' : 'y';
+        break;
+      case CommandKind::kScan:
+        c.axis = axis;
+        c.range = u(rng) * 0.05 + 1e-4;
+        c.duration = u(rng) * 20 + 0.5;
+        break;
+      case CommandKind::kConfigure: {
+        motion::Limits lim = l.positioner.axes()[static_cast<std::size_t>(axis)].limits;
+        lim.velocity *= u(rng) * 1.5;
+        lim.acceleration *= u(rng) * 1.5;
+        c.limits = {{axis, lim}};
+        break;
+      }
+      case CommandKind::kSimulateFault:
+        // Rare, so that the loop also spends time moving.
+        if (u(rng) < 0.8) c.kind = CommandKind::kReset;
+        c.axis = axis;
+        c.fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
+        c.on = u(rng) < 0.5;
+        break;
+      default: break;
+    }
+    const Answer a = l.send(c);
+    accepted += a.accepted;
+    trace.push_back(fmt::format("{} {} {} [{}] {}", k, to_string(c.kind), a.accepted ? "accepted" : "rejected",
+                                c.strokes.empty() ? std::string() : fmt::format("axis {} {:.4f}", c.strokes[0].first, c.strokes[0].second),
+                                a.reason));
+    if (trace.size() > 12) trace.pop_front();
+    if (!a.accepted) {
+      ASSERT_FALSE(a.reason.empty());
+    }
+    const int periods = std::uniform_int_distribution<int>(1, 30)(rng);
+    for (int p = 0; p < periods; ++p) {
+      l.c.step(l.t);
+      l.t += l.config.period;
+      const Status s = l.c.status();
+      const std::string v = violation(l.positioner, s, &before);
+      ASSERT_EQ(v, "") << "after command " << k << " (" << to_string(c.kind) << "), state "
+                       << to_string(s.summary) << "/" << to_string(s.motion) << "\n" << dump();
+      before = s;
+    }
+    Event e;
+    while (l.c.next_event(e)) {
+      faults += e.kind == Event::Kind::kFault;
+      refusals += e.kind == Event::Kind::kFault && std::string_view(e.text).find("refused") != std::string_view::npos;
+    }
+    // The record in batches, as the service writes it (one transaction per batch).
+    Sample q;
+    while (l.c.next_sample(q)) batch.push_back(q);
+    if (batch.size() >= 200) {
+      store.add_samples(batch, names);
+      batch.clear();
+    }
+    // Leave a fault now and then, so that the run is not one long FAULT.
+    if (l.c.status().summary == SummaryState::kFault && u(rng) < 0.2) {
+      for (int f = 0; f < kFaultKinds; ++f) {
+        Command off;
+        off.kind = CommandKind::kSimulateFault;
+        off.fault = static_cast<FaultKind>(f);
+        off.axis = -1;
+        off.on = false;
+        (void)l.send(off);
+      }
+      l.run(0.05);
+      (void)l.send(CommandKind::kReset);
+      (void)l.send(CommandKind::kEnable);
+    }
+  }
+  store.add_samples(batch, names);
+  // The record, read back with SQL from the file: every sample's demands within the strokes and the interlocks.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(record.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* q = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db, "SELECT time, axis, demand FROM telemetry ORDER BY time, axis", -1, &q, nullptr),
+            SQLITE_OK);
+  const auto& fc = l.positioner.description().focus_change;
+  std::map<std::string, double> row;
+  double row_time = -1;
+  std::size_t samples = 0;
+  auto check_row = [&] {
+    if (row.empty()) return;
+    ++samples;
+    for (const auto& a : l.positioner.axes()) {
+      const double x = row.at(a.name);
+      ASSERT_TRUE(x >= a.stroke.lower && x <= a.stroke.upper) << a.name << " " << x << " at " << row_time;
+    }
+    if (row.at("ZP") < fc.zp_retracted) {
+      ASSERT_GE(row.at("AY"), fc.ay_clear) << row_time;
+    }
+  };
+  while (sqlite3_step(q) == SQLITE_ROW) {
+    const double t = sqlite3_column_double(q, 0);
+    if (t != row_time) {
+      ASSERT_NO_FATAL_FAILURE(check_row());
+      row.clear();
+      row_time = t;
+    }
+    row[reinterpret_cast<const char*>(sqlite3_column_text(q, 1))] = sqlite3_column_double(q, 2);
+  }
+  ASSERT_NO_FATAL_FAILURE(check_row());
+  sqlite3_finalize(q);
+  sqlite3_close(db);
+  ASSERT_GT(samples, 1000u);
+  RecordProperty("accepted", accepted);
+  RecordProperty("faults", faults);
+  RecordProperty("refused_set_points", refusals);
+  std::printf("random commands: %d of %d accepted, %d fault events (%d set points refused by the loop), %zu samples\n",
+              accepted, cases, faults, refusals, samples);
+  EXPECT_GT(accepted, cases / 20);
+  std::filesystem::remove(record);
+}
+
+TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
+  for (int f = 0; f < kFaultKinds; ++f) {
+    Loop l;
+    Status s = l.ready();
+    const int az1 = l.positioner.axis_index("AZ1");
+    Command m;
+    m.kind = CommandKind::kMove;
+    m.strokes = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.02}};
+    ASSERT_TRUE(l.send(m).accepted);
+    l.run(0.5);
+    Command fault;
+    fault.kind = CommandKind::kSimulateFault;
+    fault.fault = static_cast<FaultKind>(f);
+    fault.axis = az1;
+    fault.on = true;
+    ASSERT_TRUE(l.send(fault).accepted);
+    ASSERT_TRUE(l.until([](const Status& st) { return st.summary == SummaryState::kFault; }, 30)) << to_string(fault.fault);
+    l.run(10);
+    const Status st = l.c.status();
+    for (int i = 0; i < st.axes; ++i) {
+      ASSERT_EQ(st.axis[static_cast<std::size_t>(i)].speed, 0.0) << to_string(fault.fault) << " axis " << i;
+    }
+    bool event = false;
+    for (const Event& e : l.events)
+      event |= e.kind == Event::Kind::kFault && (fault.fault == FaultKind::kEmergencyStop || e.axis == az1);
+    EXPECT_TRUE(event) << to_string(fault.fault);
+    EXPECT_FALSE(l.send(CommandKind::kReset).accepted) << to_string(fault.fault);
+    fault.on = false;
+    ASSERT_TRUE(l.send(fault).accepted);
+    l.run(0.1);
+    const Answer a = l.send(CommandKind::kReset);
+    ASSERT_TRUE(a.accepted) << to_string(fault.fault) << ": " << a.reason;
+    ASSERT_TRUE(l.until([](const Status& x) { return x.summary == SummaryState::kDisabled; }, 1)) << to_string(fault.fault);
+  }
+}
+
+TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {
+  const operations::Positioner p = presets::medicina_positioner();
+  auto why = [&](const char* text) {
+    try {
+      (void)parse_command(nlohmann::json::parse(text), p);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("accepted");
+  };
+  EXPECT_NE(why(R"({"command": "warp"})").find("unknown command 'warp'"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "set_elevation", "args": {"elevation_deg": 95}})").find("95"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "set_elevation", "args": {"elevation_deg": "high"}})").find("must be a number"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "move", "args": {"QQ_mm": 1}})").find("QQ_mm"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "setup", "args": {"receiver": "ZZZ"}})").find("ZZZ"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "beam_switch", "args": {"throw_deg": 0.1, "dwell_s": 1, "cycles": 1.5}})").find("whole"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "enable", "args": {"now": true}})").find("not an argument"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "simulate_fault", "args": {"axis": "AX", "kind": "fire"}})").find("fire"), std::string::npos);
+  EXPECT_EQ(why(R"({"command": "move", "args": {"AX_mm": 1.5, "AZ1_mm": -2}})"), "accepted");
+  const Command c = parse_command(nlohmann::json::parse(R"({"command": "move", "args": {"AX_mm": 1.5}})"), p);
+  ASSERT_EQ(c.strokes.size(), 1u);
+  EXPECT_DOUBLE_EQ(c.strokes[0].second, 1.5e-3);  // mm at the edge, m inside
+}
