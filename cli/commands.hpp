@@ -19,6 +19,8 @@ void add_drives_commands(CLI::App& app, Action& action);
 void add_operations_commands(CLI::App& app, Action& action);
 /// `dishmotion receivers list|import`.
 void add_receivers_commands(CLI::App& app, Action& action);
+/// `dishmotion ctl …` (the service's client) and `dishmotion telemetry export`.
+void add_service_commands(CLI::App& app, Action& action);
 /// The operations part of `summary`.
 int operations_summary();
 /// The drives part of `summary`.

@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   add_drives_commands(app, action);
   add_operations_commands(app, action);
   add_receivers_commands(app, action);
+  add_service_commands(app, action);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1064,7 +1064,7 @@ void Controller::step(double now) {
     q.time = now;
     q.summary = s_.summary;
     q.motion = s_.motion;
-    q.elevation = s_.elevation;
+    q.elevation = s_.elevation_known ? s_.elevation : std::nan("");  // NULL in the record when unknown
     q.axes = n_;
     q.axis = s_.axis;
     if (!samples_.push(q)) s_.warnings |= kWarnQueueFull;

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <sqlite3.h>
 
+#include <cmath>
 #include <memory>
 
 #include "dishmotion/core/error.hpp"
@@ -144,7 +145,10 @@ void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vec
       bind_text(s.get(), 13, std::string(to_string(a.drive)));
       bind_text(s.get(), 14, std::string(to_string(q.summary)));
       bind_text(s.get(), 15, std::string(to_string(q.motion)));
-      sqlite3_bind_double(s.get(), 16, q.elevation);
+      if (std::isnan(q.elevation))
+        sqlite3_bind_null(s.get(), 16);
+      else
+        sqlite3_bind_double(s.get(), 16, q.elevation);
       sqlite3_step(s.get());
     }
   s.reset();
@@ -220,7 +224,9 @@ nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<
                    {"drive_status", text(s.get(), 12)},
                    {"summary_state", text(s.get(), 13)},
                    {"motion_state", text(s.get(), 14)},
-                   {"elevation_deg", units::rad_to_deg(sqlite3_column_double(s.get(), 15))}});
+                   {"elevation_deg", sqlite3_column_type(s.get(), 15) == SQLITE_NULL
+                                         ? nlohmann::json(nullptr)
+                                         : nlohmann::json(units::rad_to_deg(sqlite3_column_double(s.get(), 15)))}});
   }
   return out;
 }

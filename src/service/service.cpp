@@ -333,7 +333,7 @@ json sample_json(const Sample& q, const operations::Positioner& p) {
           {"time", q.time},
           {"summary_state", to_string(q.summary)},
           {"motion_state", to_string(q.motion)},
-          {"elevation_deg", units::rad_to_deg(q.elevation)},
+          {"elevation_deg", std::isnan(q.elevation) ? json(nullptr) : json(units::rad_to_deg(q.elevation))},
           {"axes", axes}};
 }
 

@@ -286,3 +286,39 @@ def test_sigterm_brings_the_axes_to_rest_and_exits_0(tmp_path):
     assert d.proc.wait(timeout=30) == 0
     last = d.db().execute("SELECT speed FROM telemetry WHERE axis = 'AZ1' ORDER BY time DESC LIMIT 1").fetchone()
     assert abs(last[0]) < 1e-6
+
+
+def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
+    d = service
+    cli = os.environ["DISHMOTION_CLI"]
+    token = os.path.join(d.state, "token")
+
+    def ctl(*args):
+        return subprocess.run([cli, "ctl", "--url", d.url, "--token-file", token, *args],
+                              capture_output=True, text=True, timeout=30)
+    assert ctl("elevation", "45").returncode == 0
+    r = ctl("enable")
+    assert r.returncode == 0 and "accepted" in r.stdout, r
+    d.wait(lambda s: s["summary_state"] == "ENABLED")
+    assert ctl("setup", "KQW").returncode == 0
+    d.wait(lambda s: s["motion_state"] == "READY")
+    r = ctl("--json", "status")
+    assert r.returncode == 0 and json.loads(r.stdout)["receiver"] == "KQW"
+    r = ctl("move", "AZ1=900")
+    assert r.returncode == 3 and "900.000 mm" in r.stdout and "125.000 mm" in r.stdout, r
+    r = ctl("move", "AZ1=far")
+    assert r.returncode == 2 and "not a number" in r.stderr, r
+    r = subprocess.run([cli, "ctl", "--url", d.url, "--token-file", str(tmp_path / "none"), "stop"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "cannot read the token" in r.stderr
+    r = ctl("events")
+    assert r.returncode == 0 and "STARTING -> READY" in r.stdout
+    time.sleep(0.3)
+    out = tmp_path / "t.csv"
+    r = subprocess.run([cli, "telemetry", "export", "--state-dir", d.state, "--from", "2000-01-01T00:00:00",
+                        "--to", "2100-01-01T00:00:00", "--axes", "AZ1,ZP", "--csv", str(out)],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("time,axis,demand_mm") and len(lines) > 10
+    assert {l.split(",")[1] for l in lines[1:]} == {"AZ1", "ZP"}

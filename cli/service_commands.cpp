@@ -1,0 +1,358 @@
+// `dishmotion ctl …`: the client of dishmotiond's HTTP API (docs/service.md), and `dishmotion telemetry
+// export`: the record's telemetry as CSV or JSON, read from the state directory. A front: the arguments become
+// the API's JSON (units in the names, as the API takes them), the answers become text or --json.
+
+#include <boost/asio/connect.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <thread>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/service/record.hpp"
+#include "output.hpp"
+
+namespace dishmotion::cli {
+namespace {
+
+namespace beast = boost::beast;
+namespace http = beast::http;
+using tcp = boost::asio::ip::tcp;
+using nlohmann::json;
+
+struct Client {
+  std::string url = "http://127.0.0.1:8470";
+  std::string token_file;
+  bool json_out = false;
+
+  std::pair<std::string, std::string> host_port() const {
+    std::string u = url;
+    if (u.rfind("http://", 0) == 0) u = u.substr(7);
+    if (const auto s = u.find('/'); s != std::string::npos) u = u.substr(0, s);
+    const auto c = u.rfind(':');
+    if (c == std::string::npos) return {u, "80"};
+    return {u.substr(0, c), u.substr(c + 1)};
+  }
+
+  std::string token() const {
+    std::string path = token_file;
+    if (path.empty()) path = (std::filesystem::path("dishmotion-state") / "token").string();
+    std::ifstream in(path);
+    if (!in) throw InputError(fmt::format("{}: cannot read the token (--token-file names it)", path));
+    std::string t;
+    std::getline(in, t);
+    return t;
+  }
+
+  // One request; the status code and the body.
+  std::pair<int, std::string> request(http::verb verb, const std::string& target, const std::string& body = "") const {
+    const auto [host, port] = host_port();
+    boost::asio::io_context io;
+    tcp::resolver resolver(io);
+    beast::tcp_stream stream(io);
+    beast::error_code ec;
+    const auto results = resolver.resolve(host, port, ec);
+    if (!ec) stream.connect(results, ec);
+    if (ec) throw std::runtime_error(fmt::format("cannot reach dishmotiond at {}: {}", url, ec.message()));
+    http::request<http::string_body> req{verb, target, 11};
+    req.set(http::field::host, host);
+    req.set(http::field::content_type, "application/json");
+    if (verb == http::verb::post) req.set(http::field::authorization, "Bearer " + token());
+    req.body() = body;
+    req.prepare_payload();
+    stream.expires_after(std::chrono::seconds(30));
+    http::write(stream, req);
+    beast::flat_buffer buffer;
+    http::response<http::string_body> res;
+    http::read(stream, buffer, res);
+    stream.socket().shutdown(tcp::socket::shutdown_both, ec);
+    return {static_cast<int>(res.result_int()), res.body()};
+  }
+
+  json get(const std::string& target) const {
+    const auto [code, body] = request(http::verb::get, target);
+    if (code != 200) throw InputError(fmt::format("GET {}: HTTP {}: {}", target, code, body));
+    return json::parse(body);
+  }
+
+  int command(const std::string& name, const json& args) const {
+    const auto [code, body] = request(http::verb::post, "/api/v1/commands", json{{"command", name}, {"args", args}}.dump());
+    const json a = json::parse(body, nullptr, false);
+    if (json_out) {
+      std::cout << (a.is_discarded() ? json{{"http", code}, {"body", body}} : a).dump() << "\n";
+    } else if (a.is_object() && a.contains("answer")) {
+      std::cout << fmt::format("{} {}: {}{}\n", name, a.contains("id") ? fmt::format("#{}", a["id"].get<long>()) : "",
+                               a["answer"].get<std::string>(),
+                               a.contains("reason") ? " (" + a["reason"].get<std::string>() + ")" : "");
+    } else {
+      std::cout << fmt::format("{}: HTTP {}: {}\n", name, code, body);
+    }
+    if (code == 401) return kUsage;
+    if (code >= 400) return kUsage;
+    return a.value("answer", "") == "accepted" ? kOk : kLimit;  // a rejected command exits 3
+  }
+};
+
+void print_status(const json& s) {
+  std::cout << fmt::format("{} / {}   receiver {}   elevation {}{}\n", s["summary_state"].get<std::string>(),
+                           s["motion_state"].get<std::string>(),
+                           s["receiver"].is_null() ? "-" : s["receiver"].get<std::string>(),
+                           s["elevation_deg"].is_null() ? "unknown" : fmt::format("{:.3f}°", s["elevation_deg"].get<double>()),
+                           s["elevation_tracking"].get<bool>() ? " (tracking)" : "");
+  std::cout << fmt::format("  {:<4} {:>11} {:>11} {:>9} {:>9} {:>8} {:>8}  {}\n", "axis", "demand mm", "actual mm",
+                           "error mm", "mm/s", "A", "°C", "drive");
+  for (const json& a : s["axes"])
+    std::cout << fmt::format("  {:<4} {:>11.4f} {:>11.4f} {:>9.4f} {:>9.4f} {:>8.3f} {:>8.2f}  {}{}\n",
+                             a["name"].get<std::string>(), a["demand_mm"].get<double>(), a["actual_mm"].get<double>(),
+                             a["error_mm"].get<double>(), a["speed_mm_s"].get<double>(), a["current_a"].get<double>(),
+                             a["winding_temperature_c"].get<double>(), a["drive_status"].get<std::string>(),
+                             a["limit_switches"].empty() ? "" : " " + a["limit_switches"].dump());
+  if (!s["faults"].empty()) std::cout << "  faults: " << s["faults"].dump() << "\n";
+  if (!s["warnings"].empty()) std::cout << "  warnings: " << s["warnings"].dump() << "\n";
+}
+
+// "AX=1.5" pairs → {"AX_mm": 1.5}.
+json axis_values(const std::vector<std::string>& pairs, const char* what) {
+  json args = json::object();
+  for (const std::string& p : pairs) {
+    const auto eq = p.find('=');
+    if (eq == std::string::npos) throw InputError(fmt::format("{} '{}': write AXIS=MM (AX=1.5)", what, p));
+    const std::string v = p.substr(eq + 1);
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (v.empty() || *end != '\0' || !std::isfinite(x))
+      throw InputError(fmt::format("{} '{}': '{}' is not a number of mm", what, p, v));
+    args[p.substr(0, eq) + "_mm"] = x;
+  }
+  return args;
+}
+
+}  // namespace
+
+void add_service_commands(CLI::App& app, Action& action) {
+  auto client = std::make_shared<Client>();
+  CLI::App* ctl = app.add_subcommand("ctl", "control a running dishmotiond over its API (docs/service.md)");
+  ctl->add_option("--url", client->url, "the service's address")->capture_default_str();
+  ctl->add_option("--token-file", client->token_file, "the API token (default: dishmotion-state/token)");
+  ctl->add_flag("--json", client->json_out, "print the API's JSON");
+  ctl->require_subcommand(1);
+  auto simple = [&](const char* name, const char* command, const char* help) {
+    ctl->add_subcommand(name, help)->callback([&action, client, command] {
+      action = [client, command] { return client->command(command, json::object()); };
+    });
+  };
+  simple("enable", "enable", "connect and enable the drives");
+  simple("disable", "disable", "disable the drives (brakes)");
+  simple("standby", "standby", "disconnect the drives (leaves FAULT)");
+  simple("reset", "reset", "leave FAULT once the cause is gone");
+  simple("park", "park", "every axis to its park position, in the safe order");
+  simple("stop", "stop", "every axis to rest within its deceleration limit");
+
+  ctl->add_subcommand("status", "summary and motion state, every axis")->callback([&action, client] {
+    action = [client] {
+      const json s = client->get("/api/v1/status");
+      if (client->json_out)
+        std::cout << s.dump() << "\n";
+      else
+        print_status(s);
+      return int{kOk};
+    };
+  });
+  auto* events = ctl->add_subcommand("events", "the record's events since an id");
+  auto since = std::make_shared<long>(0);
+  events->add_option("--since", *since, "event id")->capture_default_str();
+  events->callback([&action, client, since] {
+    action = [client, since] {
+      const json ev = client->get(fmt::format("/api/v1/events?since={}", *since));
+      if (client->json_out) {
+        std::cout << ev.dump() << "\n";
+      } else {
+        for (const json& e : ev)
+          std::cout << fmt::format("{:>6} {:.3f} {:<10} {}{}\n", e["id"].get<long>(), e["time"].get<double>(),
+                                   e["kind"].get<std::string>(), e["text"].get<std::string>(),
+                                   e.contains("completion") ? " [" + e["completion"].get<std::string>() + "]" : "");
+      }
+      return int{kOk};
+    };
+  });
+  auto* watch = ctl->add_subcommand("watch", "print the status every second until interrupted");
+  auto count = std::make_shared<int>(0);
+  watch->add_option("--count", *count, "stop after this many (0: never)");
+  watch->callback([&action, client, count] {
+    action = [client, count] {
+      for (int i = 0; *count == 0 || i < *count; ++i) {
+        if (i) std::this_thread::sleep_for(std::chrono::seconds(1));
+        const json s = client->get("/api/v1/status");
+        if (client->json_out)
+          std::cout << s.dump() << std::endl;
+        else
+          print_status(s), std::cout << std::endl;
+      }
+      return int{kOk};
+    };
+  });
+  auto* setup = ctl->add_subcommand("setup", "move to a receiver's positions at the current elevation");
+  auto receiver = std::make_shared<std::string>();
+  setup->add_option("receiver", *receiver, "KQW, KKC0, KKC1, CCC, CHC, XXP, LLP")->required();
+  setup->callback([&action, client, receiver] {
+    action = [client, receiver] { return client->command("setup", {{"receiver", *receiver}}); };
+  });
+  auto* move = ctl->add_subcommand("move", "synchronised move of axes: move AX=1.5 AZ1=-2 (mm)");
+  auto pairs = std::make_shared<std::vector<std::string>>();
+  move->add_option("axes", *pairs, "AXIS=MM …")->required();
+  move->callback([&action, client, pairs] {
+    action = [client, pairs] { return client->command("move", axis_values(*pairs, "move")); };
+  });
+  auto* offset = ctl->add_subcommand("offset", "set offsets: offset AX=0.1 [--system]; clear: offset --clear AX|ALL");
+  auto system = std::make_shared<bool>(false);
+  auto clear = std::make_shared<std::string>();
+  auto opairs = std::make_shared<std::vector<std::string>>();
+  offset->add_option("axes", *opairs, "AXIS=MM …");
+  offset->add_flag("--system", *system, "system offsets (default: user)");
+  offset->add_option("--clear", *clear, "clear an axis's offset, or ALL");
+  offset->callback([&action, client, system, clear, opairs] {
+    action = [client, system, clear, opairs] {
+      const std::string kind = *system ? "system" : "user";
+      if (!clear->empty()) return client->command("clear_offset", {{"kind", kind}, {"axis", *clear}});
+      json args = axis_values(*opairs, "offset");
+      args["kind"] = kind;
+      return client->command("set_offset", args);
+    };
+  });
+  auto* elevation = ctl->add_subcommand("elevation", "the elevation source: elevation DEG");
+  auto el = std::make_shared<double>(0);
+  elevation->add_option("elevation_deg", *el, "degrees")->required();
+  elevation->callback([&action, client, el] {
+    action = [client, el] { return client->command("set_elevation", {{"elevation_deg", *el}}); };
+  });
+  auto* track = ctl->add_subcommand("track", "elevation tracking: track on|off");
+  auto onoff = std::make_shared<std::string>();
+  track->add_option("state", *onoff, "on or off")->required()->check(CLI::IsMember({"on", "off"}));
+  track->callback([&action, client, onoff] {
+    action = [client, onoff] { return client->command("elevation_tracking", {{"on", *onoff == "on"}}); };
+  });
+  auto* bs = ctl->add_subcommand("beam-switch", "beam switching by the mirror");
+  auto bsa = std::make_shared<json>(json::object());
+  auto throw_deg = std::make_shared<double>(0.05), dwell = std::make_shared<double>(5.0);
+  auto cycles = std::make_shared<int>(1);
+  auto about = std::make_shared<std::string>("x");
+  bs->add_option("--throw-deg", *throw_deg, "± throw about the primary focus")->capture_default_str();
+  bs->add_option("--dwell-s", *dwell, "on source at each end")->capture_default_str();
+  bs->add_option("--cycles", *cycles, "cycles")->capture_default_str();
+  bs->add_option("--about", *about, "x or y")->capture_default_str();
+  bs->callback([&action, client, throw_deg, dwell, cycles, about] {
+    action = [=] {
+      return client->command("beam_switch",
+                             {{"throw_deg", *throw_deg}, {"dwell_s", *dwell}, {"cycles", *cycles}, {"about", *about}});
+    };
+  });
+  auto* fc = ctl->add_subcommand("focus-change", "focus-change primary|secondary [--receiver R]");
+  auto to = std::make_shared<std::string>();
+  auto fr = std::make_shared<std::string>();
+  fc->add_option("to", *to, "primary or secondary")->required()->check(CLI::IsMember({"primary", "secondary"}));
+  fc->add_option("--receiver", *fr, "the receiver to end on");
+  fc->callback([&action, client, to, fr] {
+    action = [=] {
+      json args = {{"to", *to}};
+      if (!fr->empty()) args["receiver"] = *fr;
+      return client->command("focus_change", args);
+    };
+  });
+  auto* scan = ctl->add_subcommand("scan", "a focus scan: scan AXIS --range-mm R --duration-s T");
+  auto sax = std::make_shared<std::string>();
+  auto range = std::make_shared<double>(0), duration = std::make_shared<double>(0);
+  scan->add_option("axis", *sax, "axis")->required();
+  scan->add_option("--range-mm", *range, "range, centred on the present position")->required();
+  scan->add_option("--duration-s", *duration, "at constant speed")->required();
+  scan->callback([&action, client, sax, range, duration] {
+    action = [=] { return client->command("scan", {{"axis", *sax}, {"range_mm", *range}, {"duration_s", *duration}}); };
+  });
+  auto* fault = ctl->add_subcommand("fault", "simulated faults: fault AXIS KIND on|off");
+  auto fax = std::make_shared<std::string>(), fkind = std::make_shared<std::string>(), fon = std::make_shared<std::string>();
+  fault->add_option("axis", *fax, "axis (ALL for every axis)")->required();
+  fault->add_option("kind", *fkind, "drive_fault, encoder_freeze, overtemperature, stuck, prelimit, emergency_stop, link_loss")
+      ->required();
+  fault->add_option("state", *fon, "on or off")->required()->check(CLI::IsMember({"on", "off"}));
+  fault->callback([&action, client, fax, fkind, fon] {
+    action = [=] {
+      return client->command("simulate_fault", {{"axis", *fax}, {"kind", *fkind}, {"on", *fon == "on"}});
+    };
+  });
+
+  // `dishmotion telemetry export`: straight from the record (the service need not run).
+  CLI::App* tel = app.add_subcommand("telemetry", "the service's recorded telemetry");
+  tel->require_subcommand(1);
+  CLI::App* ex = tel->add_subcommand("export", "telemetry over a time range as CSV or JSON");
+  struct Export {
+    std::string state_dir = "dishmotion-state", from, to, axes, csv;
+    bool json_out = false;
+  };
+  auto e = std::make_shared<Export>();
+  ex->add_option("--state-dir", e->state_dir, "the service's state directory")->capture_default_str();
+  ex->add_option("--from", e->from, "start, ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970")->required();
+  ex->add_option("--to", e->to, "end, the same")->required();
+  ex->add_option("--axes", e->axes, "comma-separated axes (default: all)");
+  ex->add_option("--csv", e->csv, "write CSV to this file");
+  ex->add_flag("--json", e->json_out, "JSON on stdout");
+  ex->callback([&action, e] {
+    action = [e] {
+      auto parse_time = [](const std::string& s, const char* what) {
+        char* end = nullptr;
+        const double x = std::strtod(s.c_str(), &end);
+        if (!s.empty() && *end == '\0' && std::isfinite(x)) return x;
+        std::tm tm{};
+        int Y, M, D, h, m;
+        double sec;
+        if (std::sscanf(s.c_str(), "%d-%d-%dT%d:%d:%lf", &Y, &M, &D, &h, &m, &sec) != 6)
+          throw InputError(fmt::format("--{} '{}': ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970", what, s));
+        tm.tm_year = Y - 1900;
+        tm.tm_mon = M - 1;
+        tm.tm_mday = D;
+        tm.tm_hour = h;
+        tm.tm_min = m;
+        tm.tm_sec = 0;
+        return static_cast<double>(timegm(&tm)) + sec;
+      };
+      const double t_from = parse_time(e->from, "from"), t_to = parse_time(e->to, "to");
+      if (!(t_to >= t_from)) throw InputError(fmt::format("--to {} is before --from {}", e->to, e->from));
+      const std::string path = (std::filesystem::path(e->state_dir) / "record.sqlite").string();
+      if (!std::filesystem::exists(path)) throw InputError(fmt::format("{}: no record here (--state-dir)", path));
+      service::SqliteStore store(path);
+      std::vector<std::string> axes;
+      for (std::size_t p = 0; p <= e->axes.size() && !e->axes.empty();) {
+        const std::size_t c = std::min(e->axes.find(',', p), e->axes.size());
+        if (c > p) axes.push_back(e->axes.substr(p, c - p));
+        p = c + 1;
+      }
+      const json rows = store.telemetry(t_from, t_to, axes, 10000000);
+      if (e->json_out || e->csv.empty()) {
+        std::cout << rows.dump() << "\n";
+        return int{kOk};
+      }
+      std::ofstream out(e->csv);
+      if (!out) throw InputError(fmt::format("{}: cannot write", e->csv));
+      out << "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,torque_nm,winding_temperature_c,"
+             "summary_state,motion_state,elevation_deg\n";
+      for (const json& r : rows)
+        out << fmt::format("{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{},{},{}\n",
+                           r["time"].get<double>(), r["axis"].get<std::string>(), r["demand_mm"].get<double>(),
+                           r["actual_mm"].get<double>(), r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(),
+                           r["current_a"].get<double>(), r["torque_nm"].get<double>(),
+                           r["winding_temperature_c"].get<double>(), r["summary_state"].get<std::string>(),
+                           r["motion_state"].get<std::string>(),
+                           r["elevation_deg"].is_null() ? std::string() : fmt::format("{:.6f}", r["elevation_deg"].get<double>()));
+      std::cout << fmt::format("{} rows to {}\n", rows.size(), e->csv);
+      return int{kOk};
+    };
+  });
+}
+
+}  // namespace dishmotion::cli
