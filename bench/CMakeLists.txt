@@ -8,3 +8,8 @@ target_link_libraries(dishmotion_bench PRIVATE dishmotion::dishmotion benchmark:
 dishmotion_warnings(dishmotion_bench)
 # The replacement new/delete (allocation counter) pair malloc/free on purpose.
 target_compile_options(dishmotion_bench PRIVATE -Wno-mismatched-new-delete)
+
+# The service in real time (scripts/bench.sh runs it; not in the smoke run: it takes its --seconds per rate).
+add_executable(dishmotion_bench_service bench_service.cpp)
+target_link_libraries(dishmotion_bench_service PRIVATE dishmotion::service fmt::fmt)
+dishmotion_warnings(dishmotion_bench_service)

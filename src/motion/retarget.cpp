@@ -279,7 +279,7 @@ State StateProfile::at(double t) const {
 }
 
 Retarget::Retarget(int axes, const State* from, const double* target, const double* target_velocity,
-                   const Limits* limits) {
+                   const Limits* limits, bool synchronize) {
   if (axes < 1 || axes > kMaxAxes)
     throw InputError(fmt::format("retarget: {} axes: must be 1 to {}", axes, kMaxAxes));
   n_ = axes;
@@ -292,6 +292,8 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
     }
     duration_ = std::max(duration_, p_[I].duration());
   }
+  synchronized_ = synchronize;
+  if (!synchronize) return;
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     if (p_[I].duration() < duration_ - 1e-12) {

@@ -939,7 +939,7 @@ void Controller::advance_motion() {
         demand_[I].acceleration = std::clamp(demand_[I].acceleration, -l[I].acceleration, l[I].acceleration);
       }
       // From the last set point written (one period ago): this period's set point continues it.
-      profile_ = motion::Retarget(n_, demand_.data(), gp.data(), gv.data(), l.data());
+      profile_ = motion::Retarget(n_, demand_.data(), gp.data(), gv.data(), l.data(), !track);
       profile_start_ = demand_time_;
       profile_goal_ = gp;
       profile_goal_v_ = gv;

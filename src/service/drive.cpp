@@ -11,7 +11,7 @@ namespace {
 constexpr std::array<std::string_view, kFaultKinds> kFaultNames = {
     "drive_fault", "encoder_freeze", "overtemperature", "stuck", "prelimit", "emergency_stop", "link_loss"};
 constexpr double kBandwidth = 2 * units::kPi * 5.0;  // position loop [rad/s]
-constexpr double kMaxSubstep = 1e-3;                  // [s]
+constexpr double kMaxSubstep = 2.5e-3;  // [s]: ω·h = 0.08 for the 5 Hz loop, well inside semi-implicit Euler's stability
 }  // namespace
 
 std::string_view to_string(DriveStatus s) {
@@ -77,7 +77,7 @@ void SimulatedDrive::simulate(FaultKind kind, bool on) {
   if (on && (kind == FaultKind::kDriveFault || kind == FaultKind::kOvertemperature)) latched_ = true;
 }
 
-void SimulatedDrive::integrate(double dt) {
+void SimulatedDrive::integrate(double dt, double decay) {
   const drives::Motor& m = a_.motor;
   const bool powered = enabled_ && !latched_;
   const bool stuck = fault_active(FaultKind::kStuck);
@@ -117,7 +117,7 @@ void SimulatedDrive::integrate(double dt) {
   // Winding: first-order, exact over the step for a constant τ² (thermal.hpp).
   const double steady =
       m.rated_temperature_rise * torque_ * torque_ / (m.continuous_torque * m.continuous_torque);
-  rise_ = steady + (rise_ - steady) * std::exp(-dt / m.thermal_time_constant);
+  rise_ = steady + (rise_ - steady) * decay;  // decay = exp(−dt/τ), the same for every sub-step
   // The final limit switches cut the power and latch a fault.
   const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
   if (x_ <= axis_.stroke.lower - fin || x_ >= axis_.stroke.upper + fin) latched_ = true;
@@ -129,8 +129,8 @@ void SimulatedDrive::advance(double now) {
   if (!(dt > 0)) return;
   now_ = now;
   const int n = std::max(1, static_cast<int>(std::ceil(dt / kMaxSubstep)));
-  const double h = dt / n;
-  for (int i = 0; i < n && i < 100000; ++i) integrate(h);
+  const double h = dt / n, decay = std::exp(-h / a_.motor.thermal_time_constant);
+  for (int i = 0; i < n && i < 100000; ++i) integrate(h, decay);
 }
 
 DriveReading SimulatedDrive::read() const {

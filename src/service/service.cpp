@@ -1,6 +1,9 @@
 #include "dishmotion/service/service.hpp"
 
 #include <fmt/format.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -367,13 +370,25 @@ void Service::start() {
 
 void Service::loop() {
   using clock = std::chrono::steady_clock;
+  // Real-time measures where the system allows them: the least timer slack (the kernel's default 50 µs is
+  // late by itself), SCHED_FIFO when the process may (root or CAP_SYS_NICE; otherwise the loop runs at normal
+  // priority and says so once), and the end of each wait spent spinning rather than sleeping (300 µs, or a quarter of the period: this
+  // machine's sleeps overshoot by ~100 µs).
+  prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
+  sched_param sp{};
+  sp.sched_priority = 80;
+  if (c_.time_scale == 1.0 && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
+    fmt::print(stderr, "dishmotiond: the loop runs without real-time priority (SCHED_FIFO not permitted)\n");
   const double period = c_.controller.period;
+  const auto kSpin = std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(std::min(300e-6, period / 4)));
   const auto real_period = std::chrono::duration<double>(period / c_.time_scale);
   auto next = clock::now();
   std::uint64_t k = 0;
   const double sim0 = sim_now_.load();
   while (running_.load(std::memory_order_relaxed)) {
-    std::this_thread::sleep_until(next);
+    if (clock::now() < next - kSpin) std::this_thread::sleep_until(next - kSpin);
+    while (clock::now() < next) {
+    }
     const auto woke = clock::now();
     const double late = std::chrono::duration<double>(woke - next).count();
     const double t = sim0 + static_cast<double>(k) * period;
@@ -478,18 +493,17 @@ json Service::submit(const json& request, const std::string& front, const std::s
   const double t = now();
   const std::string name(to_string(cmd.kind));
   const std::string args = request.contains("args") ? request["args"].dump() : "{}";
-  std::uint64_t id;
-  {
-    std::lock_guard<std::mutex> lock(store_mutex_);
-    id = store_->add_command(t, name, args, front, who);  // recorded before it is answered
-  }
+  // The command and its answer in one transaction, committed (synchronous=FULL) before the answer goes out.
+  // The loop may take the command before the commit; if the process dies in between, the command is lost
+  // with the process that would have run it, and its client never saw an answer.
+  std::lock_guard<std::mutex> lock(store_mutex_);
+  store_->begin();
+  const std::uint64_t id = store_->add_command(t, name, args, front, who);
   const Answer a = controller_->submit(cmd, id, t);
-  {
-    std::lock_guard<std::mutex> lock(store_mutex_);
-    store_->answer_command(id, a.accepted, a.reason);
-    // set_elevation completes at once (it is not a loop command).
-    if (a.accepted && cmd.kind == CommandKind::kSetElevation) store_->complete_command(id, Completion::kDone, "");
-  }
+  store_->answer_command(id, a.accepted, a.reason);
+  // set_elevation completes at once (it is not a loop command).
+  if (a.accepted && cmd.kind == CommandKind::kSetElevation) store_->complete_command(id, Completion::kDone, "");
+  store_->commit();
   json out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
   if (!a.accepted) out["reason"] = a.reason;
   return out;

@@ -75,9 +75,10 @@ class Retarget {
  public:
   Retarget() = default;
   /// `target_velocity` may be null (targets at rest). Throws InputError as StateProfile does, naming the axis
-  /// index.
+  /// index. `synchronize` false: each axis on its own time-optimal profile (following a track, where every
+  /// period brings a new target, arriving together buys nothing).
   Retarget(int axes, const State* from, const double* target, const double* target_velocity,
-           const Limits* limits);
+           const Limits* limits, bool synchronize = true);
   int axes() const { return n_; }
   double duration() const { return duration_; }
   /// Whether every axis arrives at duration(), not only the slowest.

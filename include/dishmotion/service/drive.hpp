@@ -11,8 +11,8 @@
 /// position loop with velocity and acceleration feed-forward: demanded torque
 ///   τ = J·(a_d + k_v·(v_d − v) + k_p·(x_d − x))/k + friction + load,
 /// limited to ±τ_max = K_t·min(drive, motor peak current), so that the following error, the current and the
-/// winding temperature are those of the real drivetrain, not zero. Integrated in sub-steps of ≤ 1 ms
-/// (semi-implicit Euler; the loop's bandwidth, 5 Hz, is far below the sub-step rate).
+/// winding temperature are those of the real drivetrain, not zero. Integrated in sub-steps of ≤ 2.5 ms
+/// (semi-implicit Euler; the position loop's 5 Hz bandwidth is far below the 400 Hz sub-step rate).
 ///
 /// No call allocates: the control loop calls every function here at each period.
 #include <cstdint>
@@ -94,7 +94,7 @@ class SimulatedDrive final : public Drive {
   static constexpr double kPrelimitMargin = 2e-3;  ///< [m]
 
  private:
-  void integrate(double dt);
+  void integrate(double dt, double decay);
   operations::Axis axis_;
   drives::Actuator a_;
   double k_ = 0.0, inertia_ = 0.0, tau_max_ = 0.0, eta_f_ = 1.0, eta_r_ = 1.0;
