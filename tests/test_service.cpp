@@ -288,7 +288,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   const int cases = DISHMOTION_RANDOM_CASES;
   for (int k = 0; k < cases; ++k) {
     Command c;
-    c.kind = static_cast<CommandKind>(std::uniform_int_distribution<int>(0, 16)(rng));
+    c.kind = static_cast<CommandKind>(std::uniform_int_distribution<int>(0, 17)(rng));
     const int axis = std::uniform_int_distribution<int>(0, n - 1)(rng);
     const double mm = (u(rng) - 0.5) * 600e-3;  // ±300 mm: often beyond a stroke
     switch (c.kind) {
@@ -325,6 +325,22 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         c.limits = {{axis, lim}};
         break;
       }
+      case CommandKind::kProgramTrack: {
+        // A few points ahead (sometimes in the past, too fast, or beyond a stroke) on one or two axes.
+        const Status s = l.c.status();
+        const int other = std::uniform_int_distribution<int>(0, n - 1)(rng);
+        double t = l.t + (u(rng) - 0.1) * 2;
+        for (int j = 0; j < 1 + static_cast<int>(u(rng) * 20); ++j, t += 0.2) {
+          TrackPoint p;
+          p.time = t;
+          p.mask = (1U << axis) | (u(rng) < 0.5 ? 1U << other : 0U);
+          for (int i = 0; i < n; ++i)
+            p.position[static_cast<std::size_t>(i)] =
+                s.axis[static_cast<std::size_t>(i)].demand + (u(rng) - 0.5) * (u(rng) < 0.9 ? 2e-3 : 0.3);
+          c.points.push_back(p);
+        }
+        break;
+      }
       case CommandKind::kSimulateFault:
         // Rare, so that the loop also spends time moving.
         if (u(rng) < 0.8) c.kind = CommandKind::kReset;
@@ -339,7 +355,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     trace.push_back(fmt::format("{} {} {} [{}] {}", k, to_string(c.kind), a.accepted ? "accepted" : "rejected",
                                 c.strokes.empty() ? std::string() : fmt::format("axis {} {:.4f}", c.strokes[0].first, c.strokes[0].second),
                                 a.reason));
-    if (trace.size() > 12) trace.pop_front();
+    if (trace.size() > 40) trace.pop_front();
     if (!a.accepted) {
       ASSERT_FALSE(a.reason.empty());
     }
@@ -357,6 +373,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     while (l.c.next_event(e)) {
       faults += e.kind == Event::Kind::kFault;
       refusals += e.kind == Event::Kind::kFault && std::string_view(e.text).find("refused") != std::string_view::npos;
+      ASSERT_EQ(std::string_view(e.text).find("internal error"), std::string_view::npos) << e.text << "\n" << dump();
     }
     // The record in batches, as the service writes it (one transaction per batch).
     Sample q;
@@ -482,4 +499,63 @@ TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {
   const Command c = parse_command(nlohmann::json::parse(R"({"command": "move", "args": {"AX_mm": 1.5}})"), p);
   ASSERT_EQ(c.strokes.size(), 1u);
   EXPECT_DOUBLE_EQ(c.strokes[0].second, 1.5e-3);  // mm at the edge, m inside
+}
+
+TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
+  // Points every 0.2 s (DISCOS), sent ahead, a sine of 2 mm on AZ1 over 20 s; then no more points.
+  Loop l;
+  const Status s0 = l.ready();
+  const int az1 = l.positioner.axis_index("AZ1");
+  const double x0 = s0.axis[static_cast<std::size_t>(az1)].demand, t0 = l.t + 1.0;
+  auto path = [&](double t) { return x0 + 0.002 * std::sin(2 * units::kPi * (t - t0) / 10.0); };
+  Command c;
+  c.kind = CommandKind::kProgramTrack;
+  for (int k = 0; k <= 50; ++k) {
+    TrackPoint p;
+    p.time = t0 + 0.2 * k;
+    p.mask = 1U << az1;
+    p.position[static_cast<std::size_t>(az1)] = path(p.time);
+    c.points.push_back(p);
+  }
+  Answer a = l.send(c);
+  ASSERT_TRUE(a.accepted) << a.reason;
+  // Appended while it runs: the next 50 points.
+  l.run(3.0);
+  c.points.clear();
+  for (int k = 51; k <= 100; ++k) {
+    TrackPoint p;
+    p.time = t0 + 0.2 * k;
+    p.mask = 1U << az1;
+    p.position[static_cast<std::size_t>(az1)] = path(p.time);
+    c.points.push_back(p);
+  }
+  a = l.send(c);
+  ASSERT_TRUE(a.accepted) << a.reason;
+  double worst = 0;
+  while (l.t < t0 + 19.5) {
+    l.c.step(l.t);
+    const Status s = l.c.status();
+    if (l.t > t0 + 1.0) {
+      // The chord between points is within 0.2²/8·|x''| (2.6 nm) of the sine; at each point the speed changes,
+      // which the jerk-limited profile takes over a few periods: a lag of a few µm, a fifth of the tolerance.
+      worst = std::max(worst, std::abs(s.axis[static_cast<std::size_t>(az1)].demand - path(l.t)));
+      ASSERT_EQ(s.motion, MotionState::kTracking);
+    }
+    l.t += l.config.period;
+  }
+  EXPECT_LT(worst, l.positioner.description().position_tolerance / 5) << "the demand follows the track";
+  // Underrun: decelerate to the last point, warn, READY.
+  ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kReady; }, 10));
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(az1)].demand, path(t0 + 20.0), 1e-9);
+  bool warned = false;
+  for (const Event& e : l.events) warned |= std::string_view(e.text).find("underrun") != std::string_view::npos;
+  EXPECT_TRUE(warned);
+  // Too fast between two points: refused with the speed and the limit.
+  c.points.resize(2);
+  c.points[0].time = l.t + 1;
+  c.points[1].time = l.t + 1.2;
+  c.points[1].position[static_cast<std::size_t>(az1)] = c.points[0].position[static_cast<std::size_t>(az1)] + 0.01;
+  a = l.send(c);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("above its limit"), std::string::npos) << a.reason;
 }

@@ -31,7 +31,7 @@ std::string_view to_string(CommandKind k) {
                                     "stop",       "move",         "set_offset",
                                     "clear_offset", "elevation_tracking", "set_elevation",
                                     "beam_switch", "focus_change", "scan",
-                                    "configure",  "simulate_fault"};
+                                    "configure",  "simulate_fault", "program_track"};
   return n[static_cast<int>(k)];
 }
 std::string_view to_string(Completion c) {
@@ -74,6 +74,7 @@ struct Motion {
   bool stop = false;          ///< brake to rest (stop)
   std::vector<double> table;  ///< elevation tracking: (kTableSteps + 1) × axes, NaN where unreachable
   bool clear_table = false;   ///< the motion ends tracking (park, focus change to primary)
+  bool program = false;       ///< a program track: the goal follows the queued points
 };
 
 struct Controller::Message {
@@ -191,7 +192,7 @@ std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
 Answer Controller::check_state(const Command& cmd, const Status& s) const {
   auto no = [&](std::string why) { return Answer{false, std::move(why)}; };
   const std::string_view name = to_string(cmd.kind);
-  if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking) {
+  if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking || cmd.kind == CommandKind::kProgramTrack) {
     if (s.summary != SummaryState::kEnabled)
       return no(fmt::format("{} needs the ENABLED state; the service is {}", name, to_string(s.summary)));
     if ((cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kPark) &&
@@ -202,7 +203,7 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
                             to_string(s.motion)));
     if (cmd.kind != CommandKind::kSetup && cmd.kind != CommandKind::kPark && cmd.kind != CommandKind::kStop &&
         cmd.kind != CommandKind::kMove && cmd.kind != CommandKind::kFocusChange &&
-        s.motion == MotionState::kUnconfigured)
+        cmd.kind != CommandKind::kProgramTrack && s.motion == MotionState::kUnconfigured)
       return no(fmt::format("{} needs a setup first; the motion state is UNCONFIGURED", name));
   }
   switch (cmd.kind) {
@@ -227,7 +228,9 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
       if (s.summary != SummaryState::kFault) return no(fmt::format("nothing to reset: the service is {}", to_string(s.summary)));
       break;
     case CommandKind::kConfigure:
-      if (s.moving) return no("configure only when stationary: the axes are moving");
+      if (s.moving || s.active_command != 0 || s.motion == MotionState::kTracking)
+        return no(fmt::format("configure only when stationary: the positioner is {}{}", to_string(s.motion),
+                              s.moving ? " and moving" : ""));
       break;
     case CommandKind::kSimulateFault:
       if (!c_.simulated) return no("simulate_fault needs simulated drives");
@@ -578,6 +581,69 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       // that matters: the loop takes the new limits with the message).
       for (int i = 0; i < n_; ++i) limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
       break;
+    case CommandKind::kProgramTrack: {
+      // Appended while a program track runs; otherwise it starts one (superseding what runs).
+      const bool running = s.active_command != 0 && s.active_command == track_id_ &&
+                           s.motion == MotionState::kTracking && last_point_time_ > now;
+      double last = running ? last_point_time_ : -1e300;
+      const std::uint32_t mask = cmd.points.empty() ? 0 : cmd.points.front().mask;
+      if (running && mask != track_mask_)
+        return Answer{false, "program_track: the points must name the same axes as the running track's"};
+      if (cmd.points.size() > static_cast<std::size_t>(kMaxTrackPoints) - points_.size())
+        return Answer{false, fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
+                                         cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
+      const TrackPoint* prev = nullptr;
+      for (const TrackPoint& q : cmd.points) {
+        if (q.mask != mask) return Answer{false, "program_track: every point must name the same axes"};
+        if (!(q.time > last))
+          return Answer{false, fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})",
+                                           q.time, last)};
+        if (!running && !prev && q.time < now - c_.period)
+          return Answer{false, fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})", q.time,
+                                           now)};
+        for (int i = 0; i < n_; ++i) {
+          if (!((mask >> i) & 1U)) continue;
+          const auto I = static_cast<std::size_t>(i);
+          const double with = q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset;
+          const Range& r = p_.axes()[I].stroke;
+          if (!(with >= r.lower && with <= r.upper))
+            return Answer{false, fmt::format("program_track: {} = {} at {:.3f} (with its offsets) is outside its stroke "
+                                             "[{}, {}]",
+                                             p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
+          if (prev) {
+            const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
+            if (!(v < limits_[I].velocity))
+              return Answer{false, fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
+                                               "above its limit {:.4f} mm/s",
+                                               p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
+                                               units::m_to_mm(limits_[I].velocity))};
+          }
+        }
+        if (zp_ >= 0 && ((mask >> zp_) & 1U || (mask & subreflector_mask_) || (yp_ >= 0 && ((mask >> yp_) & 1U))) &&
+            s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
+            (mask & (subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U))))
+          return Answer{false, "program_track: interlock: the mirror and YP do not move while the receivers are down"};
+        prev = &q;
+        last = q.time;
+      }
+      if (!running) track_id_ = id;
+      for (TrackPoint q : cmd.points) {
+        q.track = track_id_;
+        (void)points_.push(q);
+      }
+      last_point_time_ = last;
+      track_mask_ = mask;
+      if (running) return Answer{true, {}};
+      auto m = std::make_unique<Motion>();
+      m->id = id;
+      m->program = true;
+      m->state = MotionState::kTracking;
+      m->end_state = MotionState::kReady;
+      m->clear_table = true;
+      msg.type = Message::Type::kMotion;
+      msg.motion = m.release();
+      break;
+    }
     case CommandKind::kSimulateFault:
       msg.type = Message::Type::kFault;
       msg.axis = cmd.axis;
@@ -661,6 +727,8 @@ void Controller::brake_all() {
   // Every axis to rest within its deceleration limit, from where it is going now.
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
+    // A state beyond the (re)configured limits is brought within them by the first segment.
+    demand_[I].acceleration = std::clamp(demand_[I].acceleration, -limits_[I].acceleration, limits_[I].acceleration);
     const motion::StateProfile stop = motion::StateProfile::stop(demand_[I], limits_[I]);
     profile_goal_[I] = stop.at(stop.duration()).position;
     profile_goal_v_[I] = 0.0;
@@ -779,6 +847,11 @@ void Controller::apply(const Message& m) {
         break;
       }
       end_motion(Completion::kSuperseded, "superseded by a new command");
+      if (m.motion->program) {
+        ring_head_ = ring_size_ = 0;  // a new program track: the points queued with it follow
+        underrun_ = false;
+        track_v_.fill(0.0);  // axes it does not name stay at rest
+      }
       motion_ = m.motion;
       if (!motion_->table.empty())
         set_table(motion_);
@@ -838,7 +911,7 @@ void Controller::detect_faults() {
 void Controller::goal(int i, double& position, double& velocity) const {
   const auto I = static_cast<std::size_t>(i);
   position = base_[I] + user_[I] + system_[I];
-  velocity = 0.0;
+  velocity = motion_ && motion_->program ? track_v_[I] : 0.0;
 }
 
 bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
@@ -897,6 +970,49 @@ void Controller::advance_motion() {
     for (int i = 0; i < n_; ++i)
       if ((w.mask >> i) & 1U) base_[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
   }
+  if (motion_ && motion_->program) {
+    // Program track: the points into the ring, those wholly past dropped; the goal interpolated linearly,
+    // moving at the segment's speed; before the first point, its position at rest; after the last (an
+    // underrun), the last point at rest, with a warning: the profile decelerates to it.
+    TrackPoint q;
+    while (ring_size_ < kMaxTrackPoints && points_.pop(q)) {
+      if (q.track != motion_->id) continue;  // left over from a track that was superseded
+      ring_[static_cast<std::size_t>((ring_head_ + ring_size_) % kMaxTrackPoints)] = q;
+      ++ring_size_;
+    }
+    auto at = [&](int k) -> const TrackPoint& { return ring_[static_cast<std::size_t>((ring_head_ + k) % kMaxTrackPoints)]; };
+    while (ring_size_ >= 2 && at(1).time <= now_) {
+      ring_head_ = (ring_head_ + 1) % kMaxTrackPoints;
+      --ring_size_;
+    }
+    if (ring_size_ > 0) {
+      const TrackPoint& a = at(0);
+      const bool between = ring_size_ >= 2 && a.time <= now_;
+      for (int i = 0; i < n_; ++i) {
+        if (!((a.mask >> i) & 1U)) continue;
+        const auto I = static_cast<std::size_t>(i);
+        if (between) {
+          const TrackPoint& b = at(1);
+          const double f = (now_ - a.time) / (b.time - a.time);
+          base_[I] = a.position[I] + f * (b.position[I] - a.position[I]);
+          track_v_[I] = (b.position[I] - a.position[I]) / (b.time - a.time);
+        } else {
+          base_[I] = a.position[I];
+          track_v_[I] = 0.0;
+        }
+      }
+      if (!between && a.time <= now_ && !underrun_) {
+        underrun_ = true;
+        s_.warnings |= kWarnTrackUnderrun;
+        emit(Event::Kind::kWarning, "program track underrun: no point after the last; decelerating to it", 0,
+             Completion::kNone, -1, now_, a.time);
+      }
+      if (between) {
+        underrun_ = false;
+        s_.warnings &= ~kWarnTrackUnderrun;
+      }
+    }
+  }
   bool hold_track = false;
   if (track) {
     // Elevation tracking: the receiver's positions at the elevation, linear in the 0.1° table (the
@@ -939,7 +1055,12 @@ void Controller::advance_motion() {
         demand_[I].acceleration = std::clamp(demand_[I].acceleration, -l[I].acceleration, l[I].acceleration);
       }
       // From the last set point written (one period ago): this period's set point continues it.
-      profile_ = motion::Retarget(n_, demand_.data(), gp.data(), gv.data(), l.data(), !track);
+      const bool following = track || (motion_ && motion_->program);
+      // The goal is where the target is now, moving at gv; the profile starts at the last set point's time.
+      std::array<double, kMaxAxes> g0{};
+      for (int i = 0; i < n_; ++i)
+        g0[static_cast<std::size_t>(i)] = gp[static_cast<std::size_t>(i)] - gv[static_cast<std::size_t>(i)] * (now_ - demand_time_);
+      profile_ = motion::Retarget(n_, demand_.data(), g0.data(), gv.data(), l.data(), !following);
       profile_start_ = demand_time_;
       profile_goal_ = gp;
       profile_goal_v_ = gv;
@@ -979,6 +1100,13 @@ void Controller::advance_motion() {
       set_motion(motion_->end_state);
       end_motion(Completion::kDone, "stopped: every axis at rest");
     }
+  }
+  if (motion_ && motion_->program) {
+    if (underrun_ && arrived) {
+      set_motion(MotionState::kReady);
+      end_motion(Completion::kDone, "program track ended (no more points): at rest on the last point");
+    }
+    return;
   }
   if (!motion_ || motion_->stop || !arrived) return;
   // At a waypoint: its hold (the settling, then a dwell) runs from the end of the move, as in the plans; it
@@ -1041,7 +1169,18 @@ void Controller::step(double now) {
   // Motion.
   const bool powered = s_.summary == SummaryState::kEnabled || (s_.summary == SummaryState::kFault && braking_);
   if (powered) {
-    advance_motion();
+    try {
+      advance_motion();
+    } catch (const std::exception& e) {
+      // Nothing in the motion should throw (every input is checked before it reaches the loop); if something
+      // does, the drives brake at once and the service latches FAULT rather than the thread dying.
+      for (auto& d : drives_) d->disable();
+      braking_ = false;
+      profile_valid_ = false;
+      char t[200];
+      fmt::format_to_n(t, sizeof t - 1, "internal error in the loop: drives braked: {}", e.what()).out[0] = 0;
+      fault(kFaultInterlock, -1, 0, 0, t);
+    }
   } else {
     // No motion and no set points: the drives are off (their brakes hold). The demand stays the last set point
     // written; enabling takes over from where the axes are.

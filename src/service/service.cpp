@@ -245,6 +245,28 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       }
       if (c.limits.empty()) a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
       break;
+    case CommandKind::kProgramTrack: {
+      a.only({"points"});
+      if (!aj.contains("points") || !aj["points"].is_array() || aj["points"].empty())
+        a.fail("points", "must be a non-empty array of {\"utc\": seconds since 1970, \"<axis>_mm\": …}");
+      if (aj["points"].size() > static_cast<std::size_t>(kMaxTrackPoints))
+        a.fail("points", fmt::format("has {} points, at most {} a request", aj["points"].size(), kMaxTrackPoints));
+      for (std::size_t k = 0; k < aj["points"].size(); ++k) {
+        const Args q(aj["points"][k], fmt::format("{} point {}", name, k));
+        TrackPoint t;
+        t.time = q.number("utc");
+        for (const auto& [key, v] : aj["points"][k].items()) {
+          if (key == "utc") continue;
+          const int i = axis_key(key, p);
+          if (i < 0) q.fail(key, "is not an axis with its unit (AX_mm, …)");
+          t.position[static_cast<std::size_t>(i)] = units::mm_to_m(q.number(key));
+          t.mask |= 1U << i;
+        }
+        if (!t.mask) q.fail("", "names no axis");
+        c.points.push_back(t);
+      }
+      break;
+    }
     case CommandKind::kSimulateFault: {
       a.only({"axis", "kind", "on"});
       const std::string kind = a.string("kind");
@@ -290,6 +312,7 @@ json status_json(const Status& s, const operations::Positioner& p) {
   if (s.faults & kFaultInterlock) faults.push_back("interlock");
   if (s.warnings & kWarnElevationStale) warnings.push_back("elevation_stale");
   if (s.warnings & kWarnQueueFull) warnings.push_back("record_queue_full");
+  if (s.warnings & kWarnTrackUnderrun) warnings.push_back("program_track_underrun");
   // The mirror's pose from the actual readings (the forward model; null when it does not converge).
   json pose = nullptr;
   const subreflector::Subreflector& sr = p.subreflector();

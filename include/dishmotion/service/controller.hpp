@@ -65,8 +65,19 @@ enum class CommandKind : std::uint8_t {
   kScan,
   kConfigure,
   kSimulateFault,
+  kProgramTrack,
 };
 std::string_view to_string(CommandKind k);
+
+/// A program-track point: where the named axes are at time `time` [s since 1970, m].
+struct TrackPoint {
+  std::uint64_t track = 0;  ///< the program_track command that started the track (set by the controller)
+  double time = 0.0;
+  std::uint32_t mask = 0;  ///< the axes it names
+  std::array<double, motion::kMaxAxes> position{};
+};
+/// The most points queued ahead (at DISCOS's 0.2 s, 13 minutes).
+inline constexpr int kMaxTrackPoints = 4096;
 
 /// A command with its arguments in SI units (the fronts convert: service/json.hpp).
 struct Command {
@@ -87,6 +98,7 @@ struct Command {
   double start_time = 0.0; ///< scan, move: when to start (0: at once) [s since 1970]
   FaultKind fault = FaultKind::kDriveFault;
   std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
+  std::vector<TrackPoint> points;  ///< program_track, in time order
 };
 
 /// The answer to a command, at once.
@@ -139,7 +151,7 @@ struct Status {
 };
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
                                kFaultLimitSwitch = 1U << 10;
-inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1;
+inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1, kWarnTrackUnderrun = 1U << 2;
 
 /// A telemetry sample (spec §5).
 struct Sample {
@@ -225,6 +237,10 @@ class Controller {
   // Queues: command side → loop, loop → command side (retired motions), loop → record.
   SpscQueue<Message>* to_loop_;
   SpscQueue<Motion*> retired_{256};
+  SpscQueue<TrackPoint> points_{kMaxTrackPoints};  ///< program-track points, command side → loop
+  double last_point_time_ = -1.0;                  ///< command side: the last point queued
+  std::uint32_t track_mask_ = 0;                   ///< command side: the axes of the program track
+  std::uint64_t track_id_ = 0;                     ///< command side: the command that started it
   SpscQueue<Event> events_{8192};
   SpscQueue<Sample> samples_{4096};
   std::atomic<bool> estop_{false};
@@ -252,6 +268,11 @@ class Controller {
   Motion* table_motion_ = nullptr;
   double now_ = 0.0, last_sample_ = -1e300, last_time_ = 0.0;
   std::uint64_t follow_up_ = 0;  ///< the command whose completion is pending
+  // Program track (loop side): a fixed ring of the points taken from points_.
+  std::unique_ptr<TrackPoint[]> ring_{new TrackPoint[kMaxTrackPoints]};
+  int ring_head_ = 0, ring_size_ = 0;
+  bool underrun_ = false;
+  std::array<double, kMaxAxes> track_v_{};  ///< the program track's speed per axis [m/s]
 };
 
 }  // namespace dishmotion::service
