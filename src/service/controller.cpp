@@ -561,7 +561,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
         return Answer{false, fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation))};
       elevation_.store(cmd.elevation);
       elevation_time_.store(now);
-      return Answer{true, {}};
+      return Answer{true, {}, true};
     case CommandKind::kConfigure:
       msg.type = Message::Type::kConfigure;
       for (int i = 0; i < n_; ++i) msg.limits[static_cast<std::size_t>(i)] = limits_[static_cast<std::size_t>(i)];
@@ -633,7 +633,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       }
       last_point_time_ = last;
       track_mask_ = mask;
-      if (running) return Answer{true, {}};
+      if (running) return Answer{true, {}, true};
       auto m = std::make_unique<Motion>();
       m->id = id;
       m->program = true;

@@ -87,7 +87,7 @@ int axis_key(const std::string& key, const operations::Positioner& p) {
 const std::map<std::string, CommandKind>& command_names() {
   static const std::map<std::string, CommandKind> m = [] {
     std::map<std::string, CommandKind> out;
-    for (int k = 0; k <= static_cast<int>(CommandKind::kSimulateFault); ++k)
+    for (int k = 0; k <= static_cast<int>(CommandKind::kProgramTrack); ++k)
       out[std::string(to_string(static_cast<CommandKind>(k)))] = static_cast<CommandKind>(k);
     out["stow"] = CommandKind::kPark;
     return out;
@@ -524,8 +524,8 @@ json Service::submit(const json& request, const std::string& front, const std::s
   const std::uint64_t id = store_->add_command(t, name, args, front, who);
   const Answer a = controller_->submit(cmd, id, t);
   store_->answer_command(id, a.accepted, a.reason);
-  // set_elevation completes at once (it is not a loop command).
-  if (a.accepted && cmd.kind == CommandKind::kSetElevation) store_->complete_command(id, Completion::kDone, "");
+  // Done at once: set_elevation, and points appended to a running program track.
+  if (a.accepted && a.complete) store_->complete_command(id, Completion::kDone, "");
   store_->commit();
   json out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
   if (!a.accepted) out["reason"] = a.reason;

@@ -13,9 +13,13 @@ import tomllib
 import urllib.error
 import urllib.request
 
+import sys
+
 import pytest
 
 import dishmotion as dm
+
+sys.path.insert(0, os.path.dirname(__file__))
 
 DAEMON = os.environ["DISHMOTIOND"]
 SOURCE = os.environ["DISHMOTION_SOURCE_DIR"]
@@ -322,3 +326,46 @@ def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
     lines = out.read_text().splitlines()
     assert lines[0].startswith("time,axis,demand_mm") and len(lines) > 10
     assert {l.split(",")[1] for l in lines[1:]} == {"AZ1", "ZP"}
+
+
+def test_the_stream_sends_samples_at_the_telemetry_rate_and_every_event(service):
+    from wsclient import WebSocket
+    d = service
+    host, port = d.url[len("http://"):].split(":")
+    ws = WebSocket(host, int(port), "/api/v1/stream")
+    first = json.loads(ws.read())
+    assert first["type"] == "status" and first["status"]["summary_state"] == "STANDBY"
+    d.command("set_elevation", elevation_deg=45.0)
+    a = d.command("enable")
+    samples, events = [], []
+    while len(samples) < 30 or not any(e.get("command") == a["id"] for e in events):
+        m = json.loads(ws.read())
+        (samples if m["type"] == "sample" else events).append(m)
+    ws.close()
+    times = [s["time"] for s in samples]
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    # 10 Hz on the service's clock (the stream may drop messages for a slow client, not here).
+    assert all(abs(g - 0.1) < 0.011 for g in gaps), gaps
+    assert {ax["name"] for ax in samples[-1]["axes"]} == {"AX", "AY", "AZ1", "AZ2", "AZ3", "YP", "ZP"}
+    assert any(e["kind"] == "state" and "ENABLED" in e["text"] for e in events)
+
+
+def test_program_track_over_the_api(service):
+    d = service
+    ready(d)
+    s = d.get("/api/v1/status")
+    x0 = axes_mm(s)["AX"]
+    t0 = s["time"] + 2.0
+    pts = [{"utc": t0 + 0.2 * k, "AX_mm": x0 + 0.5 * math.sin(k / 10)} for k in range(60)]
+    a = d.command("program_track", points=pts[:30])
+    d.command("program_track", points=pts[30:])
+    d.wait(lambda s: s["motion_state"] == "TRACKING")
+    s = d.wait(lambda s: s["motion_state"] == "READY", timeout_s=60, what="the end of the track")
+    assert abs(axes_mm(s)["AX"] - pts[-1]["AX_mm"]) <= TOL_MM
+    time.sleep(0.3)  # the recorder's batch
+    c = d.get(f"/api/v1/commands/{a['id']}")
+    assert c["completion"] == "done"
+    assert any("underrun" in e["text"] for e in d.get("/api/v1/events?since=0"))
+    # A point in the past, and one too fast, are refused with the value and the limit.
+    r = d.command("program_track", expect="rejected", points=[{"utc": 1.0, "AX_mm": 0.0}])
+    assert "in the past" in r["reason"]

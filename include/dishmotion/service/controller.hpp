@@ -105,6 +105,7 @@ struct Command {
 struct [[nodiscard]] Answer {
   bool accepted = false;
   std::string reason;  ///< when rejected: the value and the limit, or the state
+  bool complete = false;  ///< accepted and already done (set_elevation, points appended to a running track)
 };
 
 /// How a command ended (an event).
