@@ -165,6 +165,14 @@ struct Server {
       if (path == "/api/v1/status") return reply(req, http::status::ok, service.status());
       if (path == "/api/v1/axes") return reply(req, http::status::ok, service.axes());
       if (path == "/api/v1/config") return reply(req, http::status::ok, service.config());
+      if (path == "/api/v1/loop") {
+        const ds::LoopStats l = service.loop_stats();
+        return reply(req, http::status::ok,
+                     {{"periods", l.periods}, {"overruns", l.overruns}, {"late_p50_us", l.late_p50 * 1e6},
+                      {"late_p99_us", l.late_p99 * 1e6}, {"late_max_us", l.late_max * 1e6},
+                      {"compute_p50_us", l.compute_p50 * 1e6}, {"compute_p99_us", l.compute_p99 * 1e6},
+                      {"compute_max_us", l.compute_max * 1e6}, {"window", "the last 65536 periods"}});
+      }
       if (path == "/api/v1/events") {
         const std::uint64_t since = q.count("since") ? std::stoull(q.at("since")) : 0;
         return reply(req, http::status::ok, service.events(since, q.count("limit") ? std::stoi(q.at("limit")) : 1000));

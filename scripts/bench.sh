@@ -3,7 +3,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build/release -DCMAKE_BUILD_TYPE=Release > /dev/null
-cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion
+cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion dishmotion_bench_service dishmotiond
 build/release/bench/dishmotion_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true "$@"
 # The Python module against a Python loop and the C++ loop (bench/bench_python.py).
 PYTHONPATH=build/release/python /usr/bin/python3 bench/bench_python.py --cpp-bench build/release/bench/dishmotion_bench
+# The service: in-process (loop, record, listeners) and over loopback (HTTP commands, four WebSocket clients).
+build/release/bench/dishmotion_bench_service --seconds 30
+/usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30
+/usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30 --loop-rate-hz 1000

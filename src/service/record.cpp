@@ -62,6 +62,10 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
 
 SqliteStore::~SqliteStore() { sqlite3_close(db_); }
 
+void SqliteStore::rollback() {
+  if (sqlite3_get_autocommit(db_) == 0) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
 void SqliteStore::exec(const char* sql) {
   char* err = nullptr;
   if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
@@ -129,7 +133,8 @@ std::uint64_t SqliteStore::add_event(const Event& e, const std::string& axis) {
 
 void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& names) {
   if (samples.empty()) return;
-  exec("BEGIN");
+  const bool own = sqlite3_get_autocommit(db_) != 0;  // inside the caller's transaction, or one of its own
+  if (own) exec("BEGIN");
   Stmt s(prepare("INSERT INTO telemetry VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
   for (const Sample& q : samples)
     for (int i = 0; i < q.axes; ++i) {
@@ -152,7 +157,7 @@ void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vec
       sqlite3_step(s.get());
     }
   s.reset();
-  exec("COMMIT");
+  if (own) exec("COMMIT");
 }
 
 nlohmann::json SqliteStore::command(std::uint64_t id) {

@@ -443,7 +443,13 @@ void Service::drain() {
   Event e;
   std::vector<std::string> out;
   {
+    // One transaction (one fsync) for everything of this batch: the events and the telemetry.
     std::lock_guard<std::mutex> lock(store_mutex_);
+    struct Guard {  // a failed write leaves no transaction open
+      Store& s;
+      ~Guard() { s.rollback(); }
+    } guard{*store_};
+    store_->begin();
     while (controller_->next_event(e)) {
       const std::string axis = e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "";
       const std::uint64_t id = store_->add_event(e, axis);
@@ -456,6 +462,7 @@ void Service::drain() {
     Sample q;
     while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
     store_->add_samples(batch, axis_names_);
+    store_->commit();
     for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
   }
   std::lock_guard<std::mutex> lock(listeners_mutex_);
@@ -520,6 +527,10 @@ json Service::submit(const json& request, const std::string& front, const std::s
   // The loop may take the command before the commit; if the process dies in between, the command is lost
   // with the process that would have run it, and its client never saw an answer.
   std::lock_guard<std::mutex> lock(store_mutex_);
+  struct Guard {  // a failed write leaves no transaction open
+    Store& s;
+    ~Guard() { s.rollback(); }
+  } guard{*store_};
   store_->begin();
   const std::uint64_t id = store_->add_command(t, name, args, front, who);
   const Answer a = controller_->submit(cmd, id, t);

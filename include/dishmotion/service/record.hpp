@@ -27,6 +27,7 @@ class Store {
   /// A transaction around several writes (a command and its answer): committed by commit().
   virtual void begin() = 0;
   virtual void commit() = 0;
+  virtual void rollback() = 0;
   /// A command as it arrives, before it is answered; its id.
   virtual std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
                                     const std::string& front, const std::string& who) = 0;
@@ -54,6 +55,7 @@ class SqliteStore final : public Store {
 
   void begin() override { exec("BEGIN IMMEDIATE"); }
   void commit() override { exec("COMMIT"); }
+  void rollback() override;
   std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
                             const std::string& front, const std::string& who) override;
   void answer_command(std::uint64_t id, bool accepted, const std::string& reason) override;
