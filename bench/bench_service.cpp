@@ -12,15 +12,15 @@
 
 #include <fmt/format.h>
 
+#include <unistd.h>
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <thread>
-#include <unistd.h>
-#include <cmath>
 #include <vector>
 
 #include "dishmotion/service/service.hpp"
@@ -52,7 +52,8 @@ void run(double rate, double seconds, const std::string& dir) {
   c.controller.period = 1.0 / rate;
   Service s(c);
   std::atomic<long> delivered{0};
-  for (int k = 0; k < 4; ++k) (void)s.subscribe([&](const std::string& m) { delivered += static_cast<long>(m.size() > 0); });
+  for (int k = 0; k < 4; ++k)
+    (void)s.subscribe([&](const std::string& m) { delivered += static_cast<long>(m.size() > 0); });
   const long rss0 = rss_kib();
   s.start();
   int code = 0;
@@ -67,8 +68,9 @@ void run(double rate, double seconds, const std::string& dir) {
   int k = 0;
   while (std::chrono::steady_clock::now() < end) {
     // A command every 10 ms: the elevation source, and now and then an offset (both move the axes).
-    json cmd = k % 10 == 9 ? json{{"command", "set_offset"}, {"args", {{"kind", "user"}, {"AX_mm", 0.01 * (k % 7)}}}}
-                           : json{{"command", "set_elevation"}, {"args", {{"elevation_deg", el}}}};
+    json cmd = k % 10 == 9
+                   ? json{{"command", "set_offset"}, {"args", {{"kind", "user"}, {"AX_mm", 0.01 * (k % 7)}}}}
+                   : json{{"command", "set_elevation"}, {"args", {{"elevation_deg", el}}}};
     el = 45.0 + 10.0 * std::sin(k * 1e-3);
     const auto t0 = std::chrono::steady_clock::now();
     (void)s.submit(cmd, "bench", "bench", code);
@@ -79,14 +81,19 @@ void run(double rate, double seconds, const std::string& dir) {
   const LoopStats st = s.loop_stats();
   const long rss1 = rss_kib();
   s.stop();
-  fmt::print("loop {:>5.0f} Hz, {:.0f} s: {} periods, {} overruns ({:.3f} %); lateness p50 {:.1f} µs, p99 {:.1f} µs, max "
-             "{:.1f} µs; compute p50 {:.2f} µs, p99 {:.2f} µs, max {:.1f} µs\n",
-             rate, seconds, st.periods, st.overruns, 100.0 * static_cast<double>(st.overruns) / static_cast<double>(st.periods),
-             st.late_p50 * 1e6, st.late_p99 * 1e6, st.late_max * 1e6, st.compute_p50 * 1e6, st.compute_p99 * 1e6,
-             st.compute_max * 1e6);
-  fmt::print("  commands: {} accepted every 10 ms, accept latency p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms; {} stream "
-             "messages to 4 listeners\n",
-             accept.size(), pct(accept, 0.5) * 1e3, pct(accept, 0.99) * 1e3, pct(accept, 1.0) * 1e3, delivered.load());
+  fmt::print(
+      "loop {:>5.0f} Hz, {:.0f} s: {} periods, {} overruns ({:.3f} %); lateness p50 {:.1f} µs, p99 {:.1f} "
+      "µs, max "
+      "{:.1f} µs; compute p50 {:.2f} µs, p99 {:.2f} µs, max {:.1f} µs\n",
+      rate, seconds, st.periods, st.overruns,
+      100.0 * static_cast<double>(st.overruns) / static_cast<double>(st.periods), st.late_p50 * 1e6,
+      st.late_p99 * 1e6, st.late_max * 1e6, st.compute_p50 * 1e6, st.compute_p99 * 1e6, st.compute_max * 1e6);
+  fmt::print(
+      "  commands: {} accepted every 10 ms, accept latency p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms; {} "
+      "stream "
+      "messages to 4 listeners\n",
+      accept.size(), pct(accept, 0.5) * 1e3, pct(accept, 0.99) * 1e3, pct(accept, 1.0) * 1e3,
+      delivered.load());
   fmt::print("  resident memory: {} MiB at start, {} MiB at the end\n", rss0 / 1024, rss1 / 1024);
 }
 
@@ -117,7 +124,8 @@ int main(int argc, char** argv) {
   double seconds = 20;
   for (int i = 1; i + 1 < argc; ++i)
     if (std::strcmp(argv[i], "--seconds") == 0) seconds = std::atof(argv[i + 1]);
-  const std::string dir = (std::filesystem::temp_directory_path() / fmt::format("dm-bench-{}", ::getpid())).string();
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / fmt::format("dm-bench-{}", ::getpid())).string();
   store_throughput(dir + "-store");
   run(100, seconds, dir);
   run(1000, seconds, dir);

@@ -24,7 +24,9 @@ int main(int argc, char** argv) {
   add_drives_commands(app, action);
   add_operations_commands(app, action);
   add_receivers_commands(app, action);
+#ifdef DISHMOTION_WITH_SERVICE_CLIENT
   add_service_commands(app, action);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,19 +1,19 @@
 // `dishmotion ctl …`: the client of dishmotiond's HTTP API (docs/service.md), and `dishmotion telemetry
-// export`: the record's telemetry as CSV or JSON, read from the state directory. A front: the arguments become
-// the API's JSON (units in the names, as the API takes them), the answers become text or --json.
+// export`: the record's telemetry as CSV or JSON, read from the state directory. A front: the arguments
+// become the API's JSON (units in the names, as the API takes them), the answers become text or --json.
 
+#include <fmt/format.h>
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <boost/beast/websocket.hpp>
-#include <fmt/format.h>
 
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <thread>
 #include <nlohmann/json.hpp>
+#include <thread>
 
 #include "commands.hpp"
 #include "dishmotion/core/error.hpp"
@@ -53,7 +53,8 @@ struct Client {
   }
 
   // One request; the status code and the body.
-  std::pair<int, std::string> request(http::verb verb, const std::string& target, const std::string& body = "") const {
+  std::pair<int, std::string> request(http::verb verb, const std::string& target,
+                                      const std::string& body = "") const {
     const auto [host, port] = host_port();
     boost::asio::io_context io;
     tcp::resolver resolver(io);
@@ -84,12 +85,14 @@ struct Client {
   }
 
   int command(const std::string& name, const json& args) const {
-    const auto [code, body] = request(http::verb::post, "/api/v1/commands", json{{"command", name}, {"args", args}}.dump());
+    const auto [code, body] =
+        request(http::verb::post, "/api/v1/commands", json{{"command", name}, {"args", args}}.dump());
     const json a = json::parse(body, nullptr, false);
     if (json_out) {
       std::cout << (a.is_discarded() ? json{{"http", code}, {"body", body}} : a).dump() << "\n";
     } else if (a.is_object() && a.contains("answer")) {
-      std::cout << fmt::format("{} {}: {}{}\n", name, a.contains("id") ? fmt::format("#{}", a["id"].get<long>()) : "",
+      std::cout << fmt::format("{} {}: {}{}\n", name,
+                               a.contains("id") ? fmt::format("#{}", a["id"].get<long>()) : "",
                                a["answer"].get<std::string>(),
                                a.contains("reason") ? " (" + a["reason"].get<std::string>() + ")" : "");
     } else {
@@ -102,17 +105,18 @@ struct Client {
 };
 
 void print_status(const json& s) {
-  std::cout << fmt::format("{} / {}   receiver {}   elevation {}{}\n", s["summary_state"].get<std::string>(),
-                           s["motion_state"].get<std::string>(),
-                           s["receiver"].is_null() ? "-" : s["receiver"].get<std::string>(),
-                           s["elevation_deg"].is_null() ? "unknown" : fmt::format("{:.3f}°", s["elevation_deg"].get<double>()),
-                           s["elevation_tracking"].get<bool>() ? " (tracking)" : "");
-  std::cout << fmt::format("  {:<4} {:>11} {:>11} {:>9} {:>9} {:>8} {:>8}  {}\n", "axis", "demand mm", "actual mm",
-                           "error mm", "mm/s", "A", "°C", "drive");
+  std::cout << fmt::format(
+      "{} / {}   receiver {}   elevation {}{}\n", s["summary_state"].get<std::string>(),
+      s["motion_state"].get<std::string>(), s["receiver"].is_null() ? "-" : s["receiver"].get<std::string>(),
+      s["elevation_deg"].is_null() ? "unknown" : fmt::format("{:.3f}°", s["elevation_deg"].get<double>()),
+      s["elevation_tracking"].get<bool>() ? " (tracking)" : "");
+  std::cout << fmt::format("  {:<4} {:>11} {:>11} {:>9} {:>9} {:>8} {:>8}  {}\n", "axis", "demand mm",
+                           "actual mm", "error mm", "mm/s", "A", "°C", "drive");
   for (const json& a : s["axes"])
     std::cout << fmt::format("  {:<4} {:>11.4f} {:>11.4f} {:>9.4f} {:>9.4f} {:>8.3f} {:>8.2f}  {}{}\n",
-                             a["name"].get<std::string>(), a["demand_mm"].get<double>(), a["actual_mm"].get<double>(),
-                             a["error_mm"].get<double>(), a["speed_mm_s"].get<double>(), a["current_a"].get<double>(),
+                             a["name"].get<std::string>(), a["demand_mm"].get<double>(),
+                             a["actual_mm"].get<double>(), a["error_mm"].get<double>(),
+                             a["speed_mm_s"].get<double>(), a["current_a"].get<double>(),
                              a["winding_temperature_c"].get<double>(), a["drive_status"].get<std::string>(),
                              a["limit_switches"].empty() ? "" : " " + a["limit_switches"].dump());
   if (!s["faults"].empty()) std::cout << "  faults: " << s["faults"].dump() << "\n";
@@ -176,9 +180,10 @@ void add_service_commands(CLI::App& app, Action& action) {
         std::cout << ev.dump() << "\n";
       } else {
         for (const json& e : ev)
-          std::cout << fmt::format("{:>6} {:.3f} {:<10} {}{}\n", e["id"].get<long>(), e["time"].get<double>(),
-                                   e["kind"].get<std::string>(), e["text"].get<std::string>(),
-                                   e.contains("completion") ? " [" + e["completion"].get<std::string>() + "]" : "");
+          std::cout << fmt::format(
+              "{:>6} {:.3f} {:<10} {}{}\n", e["id"].get<long>(), e["time"].get<double>(),
+              e["kind"].get<std::string>(), e["text"].get<std::string>(),
+              e.contains("completion") ? " [" + e["completion"].get<std::string>() + "]" : "");
       }
       return int{kOk};
     };
@@ -211,7 +216,8 @@ void add_service_commands(CLI::App& app, Action& action) {
   move->callback([&action, client, pairs] {
     action = [client, pairs] { return client->command("move", axis_values(*pairs, "move")); };
   });
-  auto* offset = ctl->add_subcommand("offset", "set offsets: offset AX=0.1 [--system]; clear: offset --clear AX|ALL");
+  auto* offset =
+      ctl->add_subcommand("offset", "set offsets: offset AX=0.1 [--system]; clear: offset --clear AX|ALL");
   auto system = std::make_shared<bool>(false);
   auto clear = std::make_shared<std::string>();
   auto opairs = std::make_shared<std::vector<std::string>>();
@@ -250,14 +256,17 @@ void add_service_commands(CLI::App& app, Action& action) {
   bs->add_option("--about", *about, "x or y")->capture_default_str();
   bs->callback([&action, client, throw_deg, dwell, cycles, about] {
     action = [=] {
-      return client->command("beam_switch",
-                             {{"throw_deg", *throw_deg}, {"dwell_s", *dwell}, {"cycles", *cycles}, {"about", *about}});
+      return client->command(
+          "beam_switch",
+          {{"throw_deg", *throw_deg}, {"dwell_s", *dwell}, {"cycles", *cycles}, {"about", *about}});
     };
   });
   auto* fc = ctl->add_subcommand("focus-change", "focus-change primary|secondary [--receiver R]");
   auto to = std::make_shared<std::string>();
   auto fr = std::make_shared<std::string>();
-  fc->add_option("to", *to, "primary or secondary")->required()->check(CLI::IsMember({"primary", "secondary"}));
+  fc->add_option("to", *to, "primary or secondary")
+      ->required()
+      ->check(CLI::IsMember({"primary", "secondary"}));
   fc->add_option("--receiver", *fr, "the receiver to end on");
   fc->callback([&action, client, to, fr] {
     action = [=] {
@@ -273,12 +282,17 @@ void add_service_commands(CLI::App& app, Action& action) {
   scan->add_option("--range-mm", *range, "range, centred on the present position")->required();
   scan->add_option("--duration-s", *duration, "at constant speed")->required();
   scan->callback([&action, client, sax, range, duration] {
-    action = [=] { return client->command("scan", {{"axis", *sax}, {"range_mm", *range}, {"duration_s", *duration}}); };
+    action = [=] {
+      return client->command("scan", {{"axis", *sax}, {"range_mm", *range}, {"duration_s", *duration}});
+    };
   });
   auto* fault = ctl->add_subcommand("fault", "simulated faults: fault AXIS KIND on|off");
-  auto fax = std::make_shared<std::string>(), fkind = std::make_shared<std::string>(), fon = std::make_shared<std::string>();
+  auto fax = std::make_shared<std::string>(), fkind = std::make_shared<std::string>(),
+       fon = std::make_shared<std::string>();
   fault->add_option("axis", *fax, "axis (ALL for every axis)")->required();
-  fault->add_option("kind", *fkind, "drive_fault, encoder_freeze, overtemperature, stuck, prelimit, emergency_stop, link_loss")
+  fault
+      ->add_option("kind", *fkind,
+                   "drive_fault, encoder_freeze, overtemperature, stuck, prelimit, emergency_stop, link_loss")
       ->required();
   fault->add_option("state", *fon, "on or off")->required()->check(CLI::IsMember({"on", "off"}));
   fault->callback([&action, client, fax, fkind, fon] {
@@ -297,7 +311,8 @@ void add_service_commands(CLI::App& app, Action& action) {
   };
   auto e = std::make_shared<Export>();
   ex->add_option("--state-dir", e->state_dir, "the service's state directory")->capture_default_str();
-  ex->add_option("--from", e->from, "start, ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970")->required();
+  ex->add_option("--from", e->from, "start, ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970")
+      ->required();
   ex->add_option("--to", e->to, "end, the same")->required();
   ex->add_option("--axes", e->axes, "comma-separated axes (default: all)");
   ex->add_option("--csv", e->csv, "write CSV to this file");
@@ -312,7 +327,8 @@ void add_service_commands(CLI::App& app, Action& action) {
         int Y, M, D, h, m;
         double sec;
         if (std::sscanf(s.c_str(), "%d-%d-%dT%d:%d:%lf", &Y, &M, &D, &h, &m, &sec) != 6)
-          throw InputError(fmt::format("--{} '{}': ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970", what, s));
+          throw InputError(
+              fmt::format("--{} '{}': ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970", what, s));
         tm.tm_year = Y - 1900;
         tm.tm_mon = M - 1;
         tm.tm_mday = D;
@@ -324,7 +340,8 @@ void add_service_commands(CLI::App& app, Action& action) {
       const double t_from = parse_time(e->from, "from"), t_to = parse_time(e->to, "to");
       if (!(t_to >= t_from)) throw InputError(fmt::format("--to {} is before --from {}", e->to, e->from));
       const std::string path = (std::filesystem::path(e->state_dir) / "record.sqlite").string();
-      if (!std::filesystem::exists(path)) throw InputError(fmt::format("{}: no record here (--state-dir)", path));
+      if (!std::filesystem::exists(path))
+        throw InputError(fmt::format("{}: no record here (--state-dir)", path));
       service::SqliteStore store(path);
       std::vector<std::string> axes;
       for (std::size_t p = 0; p <= e->axes.size() && !e->axes.empty();) {
@@ -342,13 +359,14 @@ void add_service_commands(CLI::App& app, Action& action) {
       out << "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,torque_nm,winding_temperature_c,"
              "summary_state,motion_state,elevation_deg\n";
       for (const json& r : rows)
-        out << fmt::format("{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{},{},{}\n",
-                           r["time"].get<double>(), r["axis"].get<std::string>(), r["demand_mm"].get<double>(),
-                           r["actual_mm"].get<double>(), r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(),
-                           r["current_a"].get<double>(), r["torque_nm"].get<double>(),
-                           r["winding_temperature_c"].get<double>(), r["summary_state"].get<std::string>(),
-                           r["motion_state"].get<std::string>(),
-                           r["elevation_deg"].is_null() ? std::string() : fmt::format("{:.6f}", r["elevation_deg"].get<double>()));
+        out << fmt::format(
+            "{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{},{},{}\n", r["time"].get<double>(),
+            r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
+            r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
+            r["torque_nm"].get<double>(), r["winding_temperature_c"].get<double>(),
+            r["summary_state"].get<std::string>(), r["motion_state"].get<std::string>(),
+            r["elevation_deg"].is_null() ? std::string()
+                                         : fmt::format("{:.6f}", r["elevation_deg"].get<double>()));
       std::cout << fmt::format("{} rows to {}\n", rows.size(), e->csv);
       return int{kOk};
     };

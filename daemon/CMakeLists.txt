@@ -7,6 +7,7 @@ target_link_libraries(dishmotiond PRIVATE dishmotion::service Boost::headers CLI
 dishmotion_warnings(dishmotiond)
 install(TARGETS dishmotiond RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/packaging/dishmotiond.service DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/systemd)
-# Asio's scheduler, inlined here, trips GCC 12's -Wnull-dereference (a false positive inside Boost 1.74).
-target_compile_options(dishmotiond PRIVATE -Wno-null-dereference)
+# Asio and Beast, inlined here, trip GCC 12's -Wnull-dereference and (under the sanitizers)
+# -Wmaybe-uninitialized: false positives inside Boost 1.74.
+target_compile_options(dishmotiond PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)
 

@@ -1,16 +1,16 @@
 // dishmotiond: the positioner service (docs/service.md). A thin front: flags, the HTTP/WebSocket protocol
-// (Boost.Beast, Debian's libboost-dev: header-only, the HTTP and WebSocket parsers of a well-kept library, and
-// Asio's sockets without a second event library), the token, signals and the demonstration script. Everything
-// it answers comes from dishmotion::service::Service.
+// (Boost.Beast, Debian's libboost-dev: header-only, the HTTP and WebSocket parsers of a well-kept library,
+// and Asio's sockets without a second event library), the token, signals and the demonstration script.
+// Everything it answers comes from dishmotion::service::Service.
 
-#include <boost/asio/ip/tcp.hpp>
-#include <boost/beast/core.hpp>
-#include <boost/beast/http.hpp>
-#include <boost/beast/websocket.hpp>
 #include <fmt/format.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <toml++/toml.h>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
 
 #include <CLI/CLI.hpp>
 #include <atomic>
@@ -35,7 +35,7 @@ namespace ds = dishmotion::service;
 
 namespace {
 
-constexpr std::size_t kMaxBody = 1 << 20;    // 1 MiB: a program track of ~10 000 points
+constexpr std::size_t kMaxBody = 1 << 20;  // 1 MiB: a program track of ~10 000 points
 constexpr int kMaxConnections = 64;
 constexpr std::size_t kMaxStreamQueue = 256;  // messages queued for a slow WebSocket client, then dropped
 
@@ -47,7 +47,8 @@ std::string read_or_create_token(const std::string& path, bool create) {
     std::ifstream in(path);
     std::string t;
     std::getline(in, t);
-    if (t.size() < 16) throw dishmotion::InputError(fmt::format("{}:1: the token is shorter than 16 characters", path));
+    if (t.size() < 16)
+      throw dishmotion::InputError(fmt::format("{}:1: the token is shorter than 16 characters", path));
     return t;
   }
   if (!create) throw dishmotion::InputError(fmt::format("{}: no such token file", path));
@@ -117,7 +118,8 @@ double parse_time(const std::string& s, const char* what) {
     frac = sec - tm.tm_sec;
     return static_cast<double>(timegm(&tm)) + frac;
   }
-  throw dishmotion::InputError(fmt::format("{} = '{}': a time in seconds since 1970 or ISO 8601 UTC", what, s));
+  throw dishmotion::InputError(
+      fmt::format("{} = '{}': a time in seconds since 1970 or ISO 8601 UTC", what, s));
 }
 
 struct Server {
@@ -143,13 +145,15 @@ struct Server {
     return v.rfind("Bearer ", 0) == 0 && same(v.substr(7), token);
   }
 
-  http::response<http::string_body> handle(const http::request<http::string_body>& req, const std::string& who) {
+  http::response<http::string_body> handle(const http::request<http::string_body>& req,
+                                           const std::string& who) {
     const std::string target(req.target());
     const std::string path = target.substr(0, target.find('?'));
     auto error = [&](http::status st, const std::string& why) { return reply(req, st, {{"error", why}}); };
     try {
       const bool read_only = req.method() == http::verb::get;
-      if (!loopback_only && !authorised(req)) return error(http::status::unauthorized, "a valid bearer token is needed");
+      if (!loopback_only && !authorised(req))
+        return error(http::status::unauthorized, "a valid bearer token is needed");
       if (req.method() == http::verb::post && path == "/api/v1/commands") {
         if (!authorised(req))
           return error(http::status::unauthorized,
@@ -160,22 +164,40 @@ struct Server {
         json answer = service.submit(body, "http", who, status);
         return reply(req, static_cast<http::status>(status), answer);
       }
-      if (!read_only) return error(http::status::method_not_allowed, fmt::format("{} {} is not an API call", std::string(req.method_string()), path));
+      if (!read_only)
+        return error(http::status::method_not_allowed,
+                     fmt::format("{} {} is not an API call", std::string(req.method_string()), path));
       const auto q = query(target);
       if (path == "/api/v1/status") return reply(req, http::status::ok, service.status());
       if (path == "/api/v1/axes") return reply(req, http::status::ok, service.axes());
       if (path == "/api/v1/config") return reply(req, http::status::ok, service.config());
+      if (path == "/api/v1/position_at") {
+        if (!q.count("time"))
+          return error(http::status::bad_request,
+                       "position_at needs ?time= (ISO 8601 UTC or seconds since 1970)");
+        const json r = service.position_at(parse_time(q.at("time"), "time"));
+        if (r.is_null())
+          return error(http::status::not_found,
+                       fmt::format("the record holds no samples around {}", q.at("time")));
+        return reply(req, http::status::ok, r);
+      }
       if (path == "/api/v1/loop") {
         const ds::LoopStats l = service.loop_stats();
         return reply(req, http::status::ok,
-                     {{"periods", l.periods}, {"overruns", l.overruns}, {"late_p50_us", l.late_p50 * 1e6},
-                      {"late_p99_us", l.late_p99 * 1e6}, {"late_max_us", l.late_max * 1e6},
-                      {"compute_p50_us", l.compute_p50 * 1e6}, {"compute_p99_us", l.compute_p99 * 1e6},
-                      {"compute_max_us", l.compute_max * 1e6}, {"window", "the last 65536 periods"}});
+                     {{"periods", l.periods},
+                      {"overruns", l.overruns},
+                      {"late_p50_us", l.late_p50 * 1e6},
+                      {"late_p99_us", l.late_p99 * 1e6},
+                      {"late_max_us", l.late_max * 1e6},
+                      {"compute_p50_us", l.compute_p50 * 1e6},
+                      {"compute_p99_us", l.compute_p99 * 1e6},
+                      {"compute_max_us", l.compute_max * 1e6},
+                      {"window", "the last 65536 periods"}});
       }
       if (path == "/api/v1/events") {
         const std::uint64_t since = q.count("since") ? std::stoull(q.at("since")) : 0;
-        return reply(req, http::status::ok, service.events(since, q.count("limit") ? std::stoi(q.at("limit")) : 1000));
+        return reply(req, http::status::ok,
+                     service.events(since, q.count("limit") ? std::stoi(q.at("limit")) : 1000));
       }
       if (path.rfind("/api/v1/commands/", 0) == 0) {
         const json c = service.command(std::stoull(path.substr(17)));
@@ -198,12 +220,15 @@ struct Server {
         if (q.count("format") && q.at("format") == "csv") {
           http::response<http::string_body> res{http::status::ok, req.version()};
           res.set(http::field::content_type, "text/csv");
-          std::string csv = "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,winding_temperature_c,motion_state\n";
+          std::string csv =
+              "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,winding_temperature_c,motion_"
+              "state\n";
           for (const json& r : rows)
-            csv += fmt::format("{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.3f},{}\n", r["time"].get<double>(),
-                               r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
-                               r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
-                               r["winding_temperature_c"].get<double>(), r["motion_state"].get<std::string>());
+            csv += fmt::format(
+                "{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.3f},{}\n", r["time"].get<double>(),
+                r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
+                r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
+                r["winding_temperature_c"].get<double>(), r["motion_state"].get<std::string>());
           res.body() = std::move(csv);
           res.keep_alive(req.keep_alive());
           res.prepare_payload();
@@ -211,10 +236,11 @@ struct Server {
         }
         return reply(req, http::status::ok, rows);
       }
-      return error(http::status::not_found, fmt::format("no such resource {} (see /api/v1/status, /api/v1/axes, "
-                                                        "/api/v1/config, /api/v1/events, /api/v1/telemetry, "
-                                                        "/api/v1/commands, /api/v1/stream)",
-                                                        path));
+      return error(http::status::not_found,
+                   fmt::format("no such resource {} (see /api/v1/status, /api/v1/axes, "
+                               "/api/v1/config, /api/v1/events, /api/v1/telemetry, "
+                               "/api/v1/commands, /api/v1/stream)",
+                               path));
     } catch (const std::exception& e) {
       return error(http::status::bad_request, e.what());
     }
@@ -291,11 +317,13 @@ struct Server {
         left -= std::min(left, buffer.size());
         buffer.consume(buffer.size());
         std::array<char, 65536> sink;
-        while (left > 0 && !ec) left -= socket.read_some(boost::asio::buffer(sink.data(), std::min(left, sink.size())), ec);
+        while (left > 0 && !ec)
+          left -= socket.read_some(boost::asio::buffer(sink.data(), std::min(left, sink.size())), ec);
         http::request<http::string_body> dummy;
-        http::response<http::string_body> res =
-            reply(dummy, http::status::payload_too_large,
-                  {{"error", fmt::format("the body ({} bytes) is larger than the limit {} bytes", *length, kMaxBody)}});
+        http::response<http::string_body> res = reply(
+            dummy, http::status::payload_too_large,
+            {{"error",
+              fmt::format("the body ({} bytes) is larger than the limit {} bytes", *length, kMaxBody)}});
         res.keep_alive(false);
         beast::error_code ignore;
         http::write(socket, res, ignore);
@@ -305,8 +333,8 @@ struct Server {
       if (ec) {
         // Malformed: answer once and close (the parser cannot resynchronise).
         http::request<http::string_body> dummy;
-        http::response<http::string_body> res = reply(dummy, http::status::bad_request,
-                                                      {{"error", fmt::format("bad request: {}", ec.message())}});
+        http::response<http::string_body> res = reply(
+            dummy, http::status::bad_request, {{"error", fmt::format("bad request: {}", ec.message())}});
         res.keep_alive(false);
         beast::error_code ignore;
         http::write(socket, res, ignore);
@@ -326,7 +354,8 @@ struct Server {
 };
 
 struct Options {
-  std::string config, listen = "127.0.0.1:8470", state_dir = "dishmotion-state", token_file, preset = "medicina";
+  std::string config, listen = "127.0.0.1:8470", state_dir = "dishmotion-state", token_file,
+                      preset = "medicina";
   double time_scale = 0, loop_rate = 100, telemetry_rate = 10;
   bool demo = false, allow_remote = false;
 };
@@ -337,21 +366,36 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   try {
     t = toml::parse_file(path);
   } catch (const toml::parse_error& e) {
-    throw dishmotion::ConfigError(std::string(e.description()), path, static_cast<int>(e.source().begin.line));
+    throw dishmotion::ConfigError(std::string(e.description()), path,
+                                  static_cast<int>(e.source().begin.line));
   }
-  const std::set<std::string> known = {"preset", "positioner_file", "subreflector_file", "receivers_file",
-                                       "drives_file", "drive_backend", "loop_rate_hz", "telemetry_rate_hz",
-                                       "listen", "state_dir", "token_file", "retention_days", "elevation_stale_s",
-                                       "following_error_mm", "time_scale"};
+  const std::set<std::string> known = {"preset",
+                                       "positioner_file",
+                                       "subreflector_file",
+                                       "receivers_file",
+                                       "drives_file",
+                                       "drive_backend",
+                                       "loop_rate_hz",
+                                       "telemetry_rate_hz",
+                                       "listen",
+                                       "state_dir",
+                                       "token_file",
+                                       "retention_days",
+                                       "elevation_stale_s",
+                                       "following_error_mm",
+                                       "time_scale"};
   for (const auto& [k, v] : t) {
     const std::string key(k.str());
     if (!known.count(key))
-      throw dishmotion::ConfigError(fmt::format("unknown key '{}'", key), path, static_cast<int>(v.source().begin.line));
+      throw dishmotion::ConfigError(fmt::format("unknown key '{}'", key), path,
+                                    static_cast<int>(v.source().begin.line));
   }
   auto str = [&](const char* k, std::string& out) {
-    if (auto v = t[k].value<std::string>()) out = *v;
+    if (auto v = t[k].value<std::string>())
+      out = *v;
     else if (t.contains(k))
-      throw dishmotion::ConfigError(fmt::format("'{}' must be a string", k), path, static_cast<int>(t[k].node()->source().begin.line));
+      throw dishmotion::ConfigError(fmt::format("'{}' must be a string", k), path,
+                                    static_cast<int>(t[k].node()->source().begin.line));
   };
   auto num = [&](const char* k, double& out, double lo, double hi) {
     if (!t.contains(k)) return;
@@ -370,8 +414,9 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   std::string backend = "simulated";
   str("drive_backend", backend);
   if (backend != "simulated")
-    throw dishmotion::ConfigError(fmt::format("drive_backend = '{}': this build has the simulated drives only", backend),
-                                  path, static_cast<int>(t["drive_backend"].node()->source().begin.line));
+    throw dishmotion::ConfigError(
+        fmt::format("drive_backend = '{}': this build has the simulated drives only", backend), path,
+        static_cast<int>(t["drive_backend"].node()->source().begin.line));
   num("loop_rate_hz", o.loop_rate, 10, 1000);
   num("telemetry_rate_hz", o.telemetry_rate, 0.1, 100);
   str("listen", o.listen);
@@ -396,7 +441,8 @@ void demo(ds::Service& s) {
     if (s.now() - sent < 1.0) return;
     sent = s.now();
     int code = 0;
-    (void)s.submit({{"command", "set_elevation"}, {"args", {{"elevation_deg", elevation}}}}, "demo", "mount", code);
+    (void)s.submit({{"command", "set_elevation"}, {"args", {{"elevation_deg", elevation}}}}, "demo", "mount",
+                   code);
   };
   auto wait = [&](const std::function<bool(const json&)>& until, double seconds) {
     std::string last;
@@ -404,7 +450,8 @@ void demo(ds::Service& s) {
     while (!g_stop.load() && s.now() - t0 < seconds) {
       mount();
       const json st = s.status();
-      const std::string now = fmt::format("{}/{}", st["summary_state"].get<std::string>(), st["motion_state"].get<std::string>());
+      const std::string now =
+          fmt::format("{}/{}", st["summary_state"].get<std::string>(), st["motion_state"].get<std::string>());
       if (now != last) {
         fmt::print("    state {}\n", now);
         last = now;
@@ -424,7 +471,8 @@ void demo(ds::Service& s) {
   auto motion_is = [](const char* m) { return [m](const json& st) { return st["motion_state"] == m; }; };
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   mount();
-  send({{"command", "enable"}}, [](const json& st) { return st["summary_state"] == "ENABLED"; }, 10);
+  send(
+      {{"command", "enable"}}, [](const json& st) { return st["summary_state"] == "ENABLED"; }, 10);
   send({{"command", "setup"}, {"args", {{"receiver", "KQW"}}}}, motion_is("READY"), 600);
   send({{"command", "elevation_tracking"}, {"args", {{"on", true}}}}, motion_is("TRACKING"), 10);
   for (double el : {50.0, 55.0, 60.0}) {
@@ -432,11 +480,14 @@ void demo(ds::Service& s) {
     fmt::print("  (the mount moves to {}°: the axes follow the receiver's elevation polynomials)\n", el);
     wait([](const json&) { return false; }, 10);
   }
-  send({{"command", "beam_switch"}, {"args", {{"throw_deg", 0.05}, {"about", "x"}, {"dwell_s", 2.0}, {"cycles", 3}}}},
+  send({{"command", "beam_switch"},
+        {"args", {{"throw_deg", 0.05}, {"about", "x"}, {"dwell_s", 2.0}, {"cycles", 3}}}},
        motion_is("TRACKING"), 600);
-  send({{"command", "focus_change"}, {"args", {{"to", "primary"}, {"receiver", "XXP"}}}}, motion_is("READY"), 900);
-  send({{"command", "focus_change"}, {"args", {{"to", "secondary"}, {"receiver", "KQW"}}}},
-       [](const json& st) { return st["motion_state"] == "READY" || st["motion_state"] == "TRACKING"; }, 900);
+  send({{"command", "focus_change"}, {"args", {{"to", "primary"}, {"receiver", "XXP"}}}}, motion_is("READY"),
+       900);
+  send(
+      {{"command", "focus_change"}, {"args", {{"to", "secondary"}, {"receiver", "KQW"}}}},
+      [](const json& st) { return st["motion_state"] == "READY" || st["motion_state"] == "TRACKING"; }, 900);
   send({{"command", "park"}}, motion_is("PARKED"), 900);
   fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
   std::fflush(stdout);
@@ -455,8 +506,10 @@ int main(int argc, char** argv) {
   app.add_option("--time-scale", o.time_scale, "simulated clock K times faster than real time (1 to 1000)");
   app.add_option("--loop-rate-hz", o.loop_rate, "control loop rate (10 to 1000 Hz)");
   app.add_option("--telemetry-rate-hz", o.telemetry_rate, "telemetry rate (0.1 to 100 Hz)");
-  app.add_flag("--demo", o.demo, "run a short scripted observation (setup, tracking, beam switch, focus change, park)");
-  app.add_flag("--allow-remote", o.allow_remote, "allow listening on a non-loopback address (every request then needs the token)");
+  app.add_flag("--demo", o.demo,
+               "run a short scripted observation (setup, tracking, beam switch, focus change, park)");
+  app.add_flag("--allow-remote", o.allow_remote,
+               "allow listening on a non-loopback address (every request then needs the token)");
   app.set_version_flag("--version", dishmotion::kVersion);
   CLI11_PARSE(app, argc, argv);
   try {
@@ -474,24 +527,29 @@ int main(int argc, char** argv) {
       if (!app.count("--telemetry-rate-hz")) o.telemetry_rate = f.telemetry_rate;
     }
     if (o.preset != "medicina")
-      throw dishmotion::InputError(fmt::format("--preset {}: this build runs the medicina positioner only (the RPA "
-                                               "XY mount service is not built yet)",
-                                               o.preset));
+      throw dishmotion::InputError(
+          fmt::format("--preset {}: this build runs the medicina positioner only (the RPA "
+                      "XY mount service is not built yet)",
+                      o.preset));
     if (!(o.loop_rate >= 10 && o.loop_rate <= 1000))
       throw dishmotion::InputError(fmt::format("--loop-rate-hz {} is outside [10, 1000]", o.loop_rate));
     if (!(o.telemetry_rate >= 0.1 && o.telemetry_rate <= o.loop_rate))
-      throw dishmotion::InputError(fmt::format("--telemetry-rate-hz {} is outside [0.1, the loop rate {}]", o.telemetry_rate, o.loop_rate));
+      throw dishmotion::InputError(fmt::format("--telemetry-rate-hz {} is outside [0.1, the loop rate {}]",
+                                               o.telemetry_rate, o.loop_rate));
     c.controller.period = 1.0 / o.loop_rate;
     c.controller.telemetry_interval = 1.0 / o.telemetry_rate;
     c.state_dir = o.state_dir;
     c.time_scale = o.time_scale > 0 ? o.time_scale : (o.demo ? 5.0 : 1.0);
     const auto colon = o.listen.rfind(':');
-    if (colon == std::string::npos) throw dishmotion::InputError(fmt::format("--listen {}: must be ADDRESS:PORT", o.listen));
+    if (colon == std::string::npos)
+      throw dishmotion::InputError(fmt::format("--listen {}: must be ADDRESS:PORT", o.listen));
     const auto address = boost::asio::ip::make_address(o.listen.substr(0, colon));
     const int port = std::stoi(o.listen.substr(colon + 1));
-    if (port < 0 || port > 65535) throw dishmotion::InputError(fmt::format("--listen port {} is outside [0, 65535]", port));
+    if (port < 0 || port > 65535)
+      throw dishmotion::InputError(fmt::format("--listen port {} is outside [0, 65535]", port));
     if (!address.is_loopback() && !o.allow_remote)
-      throw dishmotion::InputError(fmt::format("--listen {}: not a loopback address; add --allow-remote to mean it", o.listen));
+      throw dishmotion::InputError(
+          fmt::format("--listen {}: not a loopback address; add --allow-remote to mean it", o.listen));
 
     // Signals go to one thread (sigwait), not to whichever thread runs.
     sigset_t set;
@@ -502,7 +560,8 @@ int main(int argc, char** argv) {
     signal(SIGPIPE, SIG_IGN);
 
     ds::Service service(c);
-    const std::string token_path = o.token_file.empty() ? (std::filesystem::path(o.state_dir) / "token").string() : o.token_file;
+    const std::string token_path =
+        o.token_file.empty() ? (std::filesystem::path(o.state_dir) / "token").string() : o.token_file;
     Server server{service, read_or_create_token(token_path, o.token_file.empty()), address.is_loopback()};
 
     boost::asio::io_context io;
@@ -512,7 +571,8 @@ int main(int argc, char** argv) {
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
                ep.address().to_string(), ep.port(), token_path);
     fmt::print("  positioner {} ({} axes, simulated drives, loop {} Hz, clock x{})\n",
-               service.positioner().description().name, service.positioner().axes().size(), o.loop_rate, c.time_scale);
+               service.positioner().description().name, service.positioner().axes().size(), o.loop_rate,
+               c.time_scale);
     std::fflush(stdout);
     service.start();
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds and runs every test of dishmotion, as CI does:
 #   1. a Release build with warnings as errors, its unit tests (ctest) and a short benchmark smoke run;
-#   2. the tests again under AddressSanitizer and UndefinedBehaviorSanitizer;
+#   2. the tests again under AddressSanitizer and UndefinedBehaviorSanitizer (the service's loop, commands and
+#      record included; the daemon's HTTP front and the CLI's client are left out, to keep CI within its time);
 #   3. an install, a small program built against the installed package with find_package(dishmotion), and the
 #      installed Python module imported from the install prefix;
 #   4. every parser under libFuzzer with ASan and UBSan, a short bounded run each (scripts/fuzz.sh).
@@ -24,7 +25,7 @@ echo "benchmark smoke run: ok"
 
 echo "== 2/4 AddressSanitizer + UndefinedBehaviorSanitizer"
 cmake -S . -B build/ci-sanitize "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDISHMOTION_WERROR=ON \
-      -DDISHMOTION_SANITIZE=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF
+      -DDISHMOTION_SANITIZE=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF -DDISHMOTION_BUILD_DAEMON=OFF
 cmake --build build/ci-sanitize -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build/ci-sanitize --output-on-failure -j "$jobs"

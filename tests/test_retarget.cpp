@@ -34,9 +34,11 @@ State random_state(std::mt19937_64& rng, const Limits& l, bool infinite_jerk) {
   for (;;) {
     State s{0.2 * u(rng), l.velocity * u(rng), infinite_jerk ? 0.0 : l.acceleration * u(rng)};
     if (std::uniform_int_distribution<int>(0, 9)(rng) == 0) s.acceleration = 0;  // on the limits and at rest
-    if (std::uniform_int_distribution<int>(0, 9)(rng) == 0) s.velocity = std::copysign(l.velocity, s.velocity);
+    if (std::uniform_int_distribution<int>(0, 9)(rng) == 0)
+      s.velocity = std::copysign(l.velocity, s.velocity);
     if (std::uniform_int_distribution<int>(0, 19)(rng) == 0) s.velocity = s.acceleration = 0;
-    const double vz = infinite_jerk ? s.velocity : s.velocity + s.acceleration * std::abs(s.acceleration) / (2 * l.jerk);
+    const double vz =
+        infinite_jerk ? s.velocity : s.velocity + s.acceleration * std::abs(s.acceleration) / (2 * l.jerk);
     if (std::abs(vz) <= l.velocity) return s;
   }
 }
@@ -113,8 +115,9 @@ TEST(Retarget, RandomStatesStayWithinTheLimitsAndMeetTheTarget) {
     const double vf = i % 3 == 0 ? 0.0 : 0.9 * l.velocity * u(rng);  // a moving program-track point
     const StateProfile p(from, target, vf, l);
     ASSERT_NO_FATAL_FAILURE(check(p, from, target, vf, l))
-        << "case " << i << " from " << from.position << " " << from.velocity << " " << from.acceleration << " to "
-        << target << " " << vf << " limits " << l.velocity << " " << l.acceleration << " " << l.jerk;
+        << "case " << i << " from " << from.position << " " << from.velocity << " " << from.acceleration
+        << " to " << target << " " << vf << " limits " << l.velocity << " " << l.acceleration << " "
+        << l.jerk;
   }
 }
 
@@ -155,7 +158,8 @@ TEST(Retarget, AxesArriveTogether) {
     const Retarget r(n, from.data(), target.data(), vf.data(), l.data());
     if (!r.synchronized()) ++unsynchronized;
     for (int k = 0; k < n; ++k) {
-      ASSERT_NO_FATAL_FAILURE(check(r.axis(k), from[k], target[k], vf[k], l[k])) << "case " << i << " axis " << k;
+      ASSERT_NO_FATAL_FAILURE(check(r.axis(k), from[k], target[k], vf[k], l[k]))
+          << "case " << i << " axis " << k;
       ASSERT_NEAR(r.axis(k).duration(), r.duration(), 1e-9) << "case " << i << " axis " << k;
     }
     std::array<double, kMaxAxes> p{}, v{};
@@ -169,8 +173,8 @@ TEST(Retarget, AxesArriveTogether) {
 
 TEST(Retarget, BadInputIsAnError) {
   const Limits l{0.01, 0.01, 0.05};
-  EXPECT_THROW(StateProfile({0.0, 0.0, 0.02}, 0.1, 0.0, l), InputError);   // acceleration beyond its limit
-  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.01, l), InputError);   // target velocity at the limit
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.02}, 0.1, 0.0, l), InputError);  // acceleration beyond its limit
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.01, l), InputError);  // target velocity at the limit
   EXPECT_THROW(StateProfile({NAN, 0.0, 0.0}, 0.1, 0.0, l), InputError);
   EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, INFINITY, 0.0, l), InputError);
   EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.0, Limits{0.0, 0.01, 0.05}), InputError);

@@ -1,7 +1,7 @@
 // The control loop in-process on a simulated clock (service/controller.hpp): states and rules of spec §2,
-// the safety rules of §4, and 100 000 seeded random commands (valid and invalid, any state) with random faults
-// against the loop, checking every period's set points against the strokes and the focus-change interlocks,
-// and then the record (service/record.hpp) the same way.
+// the safety rules of §4, and 100 000 seeded random commands (valid and invalid, any state) with random
+// faults against the loop, checking every period's set points against the strokes and the focus-change
+// interlocks, and then the record (service/record.hpp) the same way.
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -9,8 +9,8 @@
 #include <unistd.h>
 
 #include <cmath>
-#include <filesystem>
 #include <deque>
+#include <filesystem>
 #include <random>
 
 #include "dishmotion/presets.hpp"
@@ -82,18 +82,21 @@ std::string violation(const operations::Positioner& p, const Status& s, const St
   for (int i = 0; i < s.axes; ++i) {
     const double x = s.axis[static_cast<std::size_t>(i)].demand;
     const Range& r = p.axes()[static_cast<std::size_t>(i)].stroke;
-    if (!(x >= r.lower && x <= r.upper)) return fmt::format("{} = {} outside its stroke", p.axes()[i].name, x);
+    if (!(x >= r.lower && x <= r.upper))
+      return fmt::format("{} = {} outside its stroke", p.axes()[i].name, x);
   }
   const double z = s.axis[static_cast<std::size_t>(zp)].demand;
   if (z < fc.zp_retracted && s.axis[static_cast<std::size_t>(ay)].demand < fc.ay_clear)
     return fmt::format("ZP {} down with AY {} not clear", z, s.axis[static_cast<std::size_t>(ay)].demand);
-  if (before && (z < fc.zp_retracted || before->axis[static_cast<std::size_t>(zp)].demand < fc.zp_retracted)) {
+  if (before &&
+      (z < fc.zp_retracted || before->axis[static_cast<std::size_t>(zp)].demand < fc.zp_retracted)) {
     for (int k = 0; k < p.subreflector().axis_count(); ++k) {
       const auto i = static_cast<std::size_t>(p.subreflector_axis(k));
       if (std::abs(s.axis[i].demand - before->axis[i].demand) > 1e-9)
         return fmt::format("{} moved while the receivers were down", p.axes()[i].name);
     }
-    if (std::abs(s.axis[static_cast<std::size_t>(yp)].demand - before->axis[static_cast<std::size_t>(yp)].demand) > 1e-9)
+    if (std::abs(s.axis[static_cast<std::size_t>(yp)].demand -
+                 before->axis[static_cast<std::size_t>(yp)].demand) > 1e-9)
       return "YP moved while the receivers were down";
   }
   return "";
@@ -198,7 +201,8 @@ TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
   o.strokes = {{ax, 0.001}};
   ASSERT_TRUE(l.send(o).accepted);
   l.run(5);
-  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand, s.axis[static_cast<std::size_t>(ax)].demand + 0.001, 1e-12);
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand,
+              s.axis[static_cast<std::size_t>(ax)].demand + 0.001, 1e-12);
   Command t;
   t.kind = CommandKind::kElevationTracking;
   t.on = true;
@@ -208,9 +212,11 @@ TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
   e.elevation = units::deg_to_rad(60);
   ASSERT_TRUE(l.send(e).accepted);
   l.run(8);
-  const operations::AxisPositions want = l.positioner.positions_for(l.positioner.receiver("KQW"), e.elevation);
+  const operations::AxisPositions want =
+      l.positioner.positions_for(l.positioner.receiver("KQW"), e.elevation);
   EXPECT_EQ(l.c.status().motion, MotionState::kTracking);
-  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand, want[static_cast<std::size_t>(ax)] + 0.001, 1e-9);
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand,
+              want[static_cast<std::size_t>(ax)] + 0.001, 1e-9);
   // An offset that would leave the stroke is refused with the value and the limit.
   o.strokes = {{ax, 0.5}};
   const Answer a = l.send(o);
@@ -267,7 +273,8 @@ TEST(Controller, BeamSwitchOnSourceFractionMatchesThePlan) {
 
 TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   Loop l;
-  const std::string record = (std::filesystem::temp_directory_path() / fmt::format("dm-random-{}.sqlite", ::getpid())).string();
+  const std::string record =
+      (std::filesystem::temp_directory_path() / fmt::format("dm-random-{}.sqlite", ::getpid())).string();
   std::filesystem::remove(record);
   SqliteStore store(record);
   std::vector<std::string> names;
@@ -298,15 +305,21 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         c.focus = u(rng) < 0.5 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
         if (c.receiver == "NONE") c.receiver.clear();
         break;
-      case CommandKind::kMove: c.strokes = {{axis, u(rng) < 0.5 ? mm : mm / 20}}; break;
+      case CommandKind::kMove:
+        c.strokes = {{axis, u(rng) < 0.5 ? mm : mm / 20}};
+        break;
       case CommandKind::kSetOffset:
       case CommandKind::kClearOffset:
         c.strokes = {{axis, mm / 50}};
         c.system = u(rng) < 0.5;
         c.axis = u(rng) < 0.3 ? -1 : axis;
         break;
-      case CommandKind::kElevationTracking: c.on = u(rng) < 0.7; break;
-      case CommandKind::kSetElevation: c.elevation = (u(rng) * 1.2 - 0.1) * units::kPi / 2; break;
+      case CommandKind::kElevationTracking:
+        c.on = u(rng) < 0.7;
+        break;
+      case CommandKind::kSetElevation:
+        c.elevation = (u(rng) * 1.2 - 0.1) * units::kPi / 2;
+        break;
       case CommandKind::kBeamSwitch:
         c.throw_angle = units::deg_to_rad(u(rng) * 0.3 + 1e-3);
         c.dwell = u(rng) * 3;
@@ -348,13 +361,16 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         c.fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
         c.on = u(rng) < 0.5;
         break;
-      default: break;
+      default:
+        break;
     }
     const Answer a = l.send(c);
     accepted += a.accepted;
-    trace.push_back(fmt::format("{} {} {} [{}] {}", k, to_string(c.kind), a.accepted ? "accepted" : "rejected",
-                                c.strokes.empty() ? std::string() : fmt::format("axis {} {:.4f}", c.strokes[0].first, c.strokes[0].second),
-                                a.reason));
+    trace.push_back(fmt::format(
+        "{} {} {} [{}] {}", k, to_string(c.kind), a.accepted ? "accepted" : "rejected",
+        c.strokes.empty() ? std::string()
+                          : fmt::format("axis {} {:.4f}", c.strokes[0].first, c.strokes[0].second),
+        a.reason));
     if (trace.size() > 40) trace.pop_front();
     if (!a.accepted) {
       ASSERT_FALSE(a.reason.empty());
@@ -366,14 +382,17 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
       const Status s = l.c.status();
       const std::string v = violation(l.positioner, s, &before);
       ASSERT_EQ(v, "") << "after command " << k << " (" << to_string(c.kind) << "), state "
-                       << to_string(s.summary) << "/" << to_string(s.motion) << "\n" << dump();
+                       << to_string(s.summary) << "/" << to_string(s.motion) << "\n"
+                       << dump();
       before = s;
     }
     Event e;
     while (l.c.next_event(e)) {
       faults += e.kind == Event::Kind::kFault;
-      refusals += e.kind == Event::Kind::kFault && std::string_view(e.text).find("refused") != std::string_view::npos;
-      ASSERT_EQ(std::string_view(e.text).find("internal error"), std::string_view::npos) << e.text << "\n" << dump();
+      refusals +=
+          e.kind == Event::Kind::kFault && std::string_view(e.text).find("refused") != std::string_view::npos;
+      ASSERT_EQ(std::string_view(e.text).find("internal error"), std::string_view::npos) << e.text << "\n"
+                                                                                         << dump();
     }
     // The record in batches, as the service writes it (one transaction per batch).
     Sample q;
@@ -398,12 +417,14 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     }
   }
   store.add_samples(batch, names);
-  // The record, read back with SQL from the file: every sample's demands within the strokes and the interlocks.
+  // The record, read back with SQL from the file: every sample's demands within the strokes and the
+  // interlocks.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open_v2(record.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
   sqlite3_stmt* q = nullptr;
-  ASSERT_EQ(sqlite3_prepare_v2(db, "SELECT time, axis, demand FROM telemetry ORDER BY time, axis", -1, &q, nullptr),
-            SQLITE_OK);
+  ASSERT_EQ(
+      sqlite3_prepare_v2(db, "SELECT time, axis, demand FROM telemetry ORDER BY time, axis", -1, &q, nullptr),
+      SQLITE_OK);
   const auto& fc = l.positioner.description().focus_change;
   std::map<std::string, double> row;
   double row_time = -1;
@@ -435,8 +456,10 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   RecordProperty("accepted", accepted);
   RecordProperty("faults", faults);
   RecordProperty("refused_set_points", refusals);
-  std::printf("random commands: %d of %d accepted, %d fault events (%d set points refused by the loop), %zu samples\n",
-              accepted, cases, faults, refusals, samples);
+  std::printf(
+      "random commands: %d of %d accepted, %d fault events (%d set points refused by the loop), %zu "
+      "samples\n",
+      accepted, cases, faults, refusals, samples);
   EXPECT_GT(accepted, cases / 20);
   std::filesystem::remove(record);
 }
@@ -457,7 +480,8 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     fault.axis = az1;
     fault.on = true;
     ASSERT_TRUE(l.send(fault).accepted);
-    ASSERT_TRUE(l.until([](const Status& st) { return st.summary == SummaryState::kFault; }, 30)) << to_string(fault.fault);
+    ASSERT_TRUE(l.until([](const Status& st) { return st.summary == SummaryState::kFault; }, 30))
+        << to_string(fault.fault);
     l.run(10);
     const Status st = l.c.status();
     for (int i = 0; i < st.axes; ++i) {
@@ -473,7 +497,8 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     l.run(0.1);
     const Answer a = l.send(CommandKind::kReset);
     ASSERT_TRUE(a.accepted) << to_string(fault.fault) << ": " << a.reason;
-    ASSERT_TRUE(l.until([](const Status& x) { return x.summary == SummaryState::kDisabled; }, 1)) << to_string(fault.fault);
+    ASSERT_TRUE(l.until([](const Status& x) { return x.summary == SummaryState::kDisabled; }, 1))
+        << to_string(fault.fault);
   }
 }
 
@@ -488,13 +513,20 @@ TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {
     return std::string("accepted");
   };
   EXPECT_NE(why(R"({"command": "warp"})").find("unknown command 'warp'"), std::string::npos);
-  EXPECT_NE(why(R"({"command": "set_elevation", "args": {"elevation_deg": 95}})").find("95"), std::string::npos);
-  EXPECT_NE(why(R"({"command": "set_elevation", "args": {"elevation_deg": "high"}})").find("must be a number"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "set_elevation", "args": {"elevation_deg": 95}})").find("95"),
+            std::string::npos);
+  EXPECT_NE(
+      why(R"({"command": "set_elevation", "args": {"elevation_deg": "high"}})").find("must be a number"),
+      std::string::npos);
   EXPECT_NE(why(R"({"command": "move", "args": {"QQ_mm": 1}})").find("QQ_mm"), std::string::npos);
   EXPECT_NE(why(R"({"command": "setup", "args": {"receiver": "ZZZ"}})").find("ZZZ"), std::string::npos);
-  EXPECT_NE(why(R"({"command": "beam_switch", "args": {"throw_deg": 0.1, "dwell_s": 1, "cycles": 1.5}})").find("whole"), std::string::npos);
-  EXPECT_NE(why(R"({"command": "enable", "args": {"now": true}})").find("not an argument"), std::string::npos);
-  EXPECT_NE(why(R"({"command": "simulate_fault", "args": {"axis": "AX", "kind": "fire"}})").find("fire"), std::string::npos);
+  EXPECT_NE(why(R"({"command": "beam_switch", "args": {"throw_deg": 0.1, "dwell_s": 1, "cycles": 1.5}})")
+                .find("whole"),
+            std::string::npos);
+  EXPECT_NE(why(R"({"command": "enable", "args": {"now": true}})").find("not an argument"),
+            std::string::npos);
+  EXPECT_NE(why(R"({"command": "simulate_fault", "args": {"axis": "AX", "kind": "fire"}})").find("fire"),
+            std::string::npos);
   EXPECT_EQ(why(R"({"command": "move", "args": {"AX_mm": 1.5, "AZ1_mm": -2}})"), "accepted");
   const Command c = parse_command(nlohmann::json::parse(R"({"command": "move", "args": {"AX_mm": 1.5}})"), p);
   ASSERT_EQ(c.strokes.size(), 1u);
@@ -536,8 +568,9 @@ TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
     l.c.step(l.t);
     const Status s = l.c.status();
     if (l.t > t0 + 1.0) {
-      // The chord between points is within 0.2²/8·|x''| (2.6 nm) of the sine; at each point the speed changes,
-      // which the jerk-limited profile takes over a few periods: a lag of a few µm, a fifth of the tolerance.
+      // The chord between points is within 0.2²/8·|x''| (2.6 nm) of the sine; at each point the speed
+      // changes, which the jerk-limited profile takes over a few periods: a lag of a few µm, a fifth of the
+      // tolerance.
       worst = std::max(worst, std::abs(s.axis[static_cast<std::size_t>(az1)].demand - path(l.t)));
       ASSERT_EQ(s.motion, MotionState::kTracking);
     }
@@ -548,13 +581,15 @@ TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
   ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kReady; }, 10));
   EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(az1)].demand, path(t0 + 20.0), 1e-9);
   bool warned = false;
-  for (const Event& e : l.events) warned |= std::string_view(e.text).find("underrun") != std::string_view::npos;
+  for (const Event& e : l.events)
+    warned |= std::string_view(e.text).find("underrun") != std::string_view::npos;
   EXPECT_TRUE(warned);
   // Too fast between two points: refused with the speed and the limit.
   c.points.resize(2);
   c.points[0].time = l.t + 1;
   c.points[1].time = l.t + 1.2;
-  c.points[1].position[static_cast<std::size_t>(az1)] = c.points[0].position[static_cast<std::size_t>(az1)] + 0.01;
+  c.points[1].position[static_cast<std::size_t>(az1)] =
+      c.points[0].position[static_cast<std::size_t>(az1)] + 0.01;
   a = l.send(c);
   EXPECT_FALSE(a.accepted);
   EXPECT_NE(a.reason.find("above its limit"), std::string::npos) << a.reason;

@@ -20,18 +20,38 @@ std::string_view to_string(SummaryState s) {
   return n[static_cast<int>(s)];
 }
 std::string_view to_string(MotionState s) {
-  constexpr std::string_view n[] = {"UNCONFIGURED", "STARTING",  "READY",   "TRACKING",
-                                    "SCANNING",     "BEAM_SWITCHING", "TRANSFER_TO_PRIMARY",
-                                    "TRANSFER_TO_SECONDARY", "PARKING", "PARKED", "STOPPING"};
+  constexpr std::string_view n[] = {"UNCONFIGURED",
+                                    "STARTING",
+                                    "READY",
+                                    "TRACKING",
+                                    "SCANNING",
+                                    "BEAM_SWITCHING",
+                                    "TRANSFER_TO_PRIMARY",
+                                    "TRANSFER_TO_SECONDARY",
+                                    "PARKING",
+                                    "PARKED",
+                                    "STOPPING"};
   return n[static_cast<int>(s)];
 }
 std::string_view to_string(CommandKind k) {
-  constexpr std::string_view n[] = {"enable",     "disable",      "standby",
-                                    "reset",      "setup",        "park",
-                                    "stop",       "move",         "set_offset",
-                                    "clear_offset", "elevation_tracking", "set_elevation",
-                                    "beam_switch", "focus_change", "scan",
-                                    "configure",  "simulate_fault", "program_track"};
+  constexpr std::string_view n[] = {"enable",
+                                    "disable",
+                                    "standby",
+                                    "reset",
+                                    "setup",
+                                    "park",
+                                    "stop",
+                                    "move",
+                                    "set_offset",
+                                    "clear_offset",
+                                    "elevation_tracking",
+                                    "set_elevation",
+                                    "beam_switch",
+                                    "focus_change",
+                                    "scan",
+                                    "configure",
+                                    "simulate_fault",
+                                    "program_track"};
   return n[static_cast<int>(k)];
 }
 std::string_view to_string(Completion c) {
@@ -52,9 +72,9 @@ constexpr double kStill = 1e-9;  // [m]: "does not move" (the plans' threshold)
 
 struct Waypoint {
   std::array<double, kMaxAxes> target{};
-  std::uint32_t mask = 0;                  ///< axes that move to `target`; the others keep their goal
-  double hold = 0.0;                       ///< after arrival [s]
-  bool trapezoid = false;                  ///< infinite jerk (beam switching: what its S5 checks assume)
+  std::uint32_t mask = 0;                   ///< axes that move to `target`; the others keep their goal
+  double hold = 0.0;                        ///< after arrival [s]
+  bool trapezoid = false;                   ///< infinite jerk (beam switching: what its S5 checks assume)
   std::array<double, kMaxAxes> velocity{};  ///< per-axis velocity limit for this move (0: the axis's)
 };
 
@@ -110,15 +130,15 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
                                  c_.telemetry_interval, c_.period));
   n_ = static_cast<int>(p_.axes().size());
   if (n_ < 1 || n_ > kMaxAxes)
-    throw InputError(fmt::format("positioner '{}': {} axes, the service takes 1 to {}",
-                                 p_.description().name, n_, kMaxAxes));
+    throw InputError(fmt::format("positioner '{}': {} axes, the service takes 1 to {}", p_.description().name,
+                                 n_, kMaxAxes));
   const operations::AxisPositions rest = p_.rest_at_secondary();
   for (int i = 0; i < n_; ++i) {
     const operations::Axis& a = p_.axes()[static_cast<std::size_t>(i)];
     limits_.push_back(a.limits);
     max_temperature_.push_back(p_.drive_of(a).actuator.motor.max_winding_temperature);
-    drives_.push_back(std::make_unique<SimulatedDrive>(a, p_.drive_of(a).actuator, rest[static_cast<std::size_t>(i)],
-                                                       c_.ambient, now));
+    drives_.push_back(std::make_unique<SimulatedDrive>(a, p_.drive_of(a).actuator,
+                                                       rest[static_cast<std::size_t>(i)], c_.ambient, now));
     base_[static_cast<std::size_t>(i)] = rest[static_cast<std::size_t>(i)];
     demand_[static_cast<std::size_t>(i)] = motion::State{rest[static_cast<std::size_t>(i)], 0.0, 0.0};
   }
@@ -126,11 +146,13 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   yp_ = p_.find_axis("YP");
   zp_ = p_.find_axis("ZP");
   ay_ = p_.find_axis("AY");
-  for (int k = 0; k < p_.subreflector().axis_count(); ++k) subreflector_mask_ |= 1U << p_.subreflector_axis(k);
+  for (int k = 0; k < p_.subreflector().axis_count(); ++k)
+    subreflector_mask_ |= 1U << p_.subreflector_axis(k);
   s_.axes = n_;
   s_.summary = SummaryState::kStandby;
   s_.time = now_ = last_time_ = demand_time_ = now;
-  for (int i = 0; i < n_; ++i) s_.axis[static_cast<std::size_t>(i)].demand = base_[static_cast<std::size_t>(i)];
+  for (int i = 0; i < n_; ++i)
+    s_.axis[static_cast<std::size_t>(i)].demand = base_[static_cast<std::size_t>(i)];
   published_ = s_;
 }
 
@@ -182,8 +204,10 @@ bool is_motion(CommandKind k) {
     case CommandKind::kMove:
     case CommandKind::kBeamSwitch:
     case CommandKind::kFocusChange:
-    case CommandKind::kScan: return true;
-    default: return false;
+    case CommandKind::kScan:
+      return true;
+    default:
+      return false;
   }
 }
 std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
@@ -192,7 +216,8 @@ std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
 Answer Controller::check_state(const Command& cmd, const Status& s) const {
   auto no = [&](std::string why) { return Answer{false, std::move(why)}; };
   const std::string_view name = to_string(cmd.kind);
-  if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking || cmd.kind == CommandKind::kProgramTrack) {
+  if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking ||
+      cmd.kind == CommandKind::kProgramTrack) {
     if (s.summary != SummaryState::kEnabled)
       return no(fmt::format("{} needs the ENABLED state; the service is {}", name, to_string(s.summary)));
     if ((cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kPark) &&
@@ -208,24 +233,28 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
   }
   switch (cmd.kind) {
     case CommandKind::kEnable:
-      if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset first, once the cause is gone");
+      if (s.summary == SummaryState::kFault)
+        return no("the service is in FAULT: reset first, once the cause is gone");
       for (int i = 0; i < n_; ++i) {
         const auto I = static_cast<std::size_t>(i);
         const Range& r = p_.axes()[I].stroke;
         const double x = s.axis[I].actual, tol = p_.description().position_tolerance;
         if (x < r.lower - tol || x > r.upper + tol)
-          return no(fmt::format("{} is at {:.3f} mm, beyond its stroke [{:.3f}, {:.3f}] mm by more than the "
-                                "tolerance {:.3f} mm: bring it back in local mode first",
-                                p_.axes()[I].name, units::m_to_mm(x), units::m_to_mm(r.lower),
-                                units::m_to_mm(r.upper), units::m_to_mm(tol)));
+          return no(
+              fmt::format("{} is at {:.3f} mm, beyond its stroke [{:.3f}, {:.3f}] mm by more than the "
+                          "tolerance {:.3f} mm: bring it back in local mode first",
+                          p_.axes()[I].name, units::m_to_mm(x), units::m_to_mm(r.lower),
+                          units::m_to_mm(r.upper), units::m_to_mm(tol)));
       }
       break;
     case CommandKind::kDisable:
       if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset or standby");
-      if (s.summary == SummaryState::kStandby) return no("the drives are not connected (STANDBY): enable first");
+      if (s.summary == SummaryState::kStandby)
+        return no("the drives are not connected (STANDBY): enable first");
       break;
     case CommandKind::kReset:
-      if (s.summary != SummaryState::kFault) return no(fmt::format("nothing to reset: the service is {}", to_string(s.summary)));
+      if (s.summary != SummaryState::kFault)
+        return no(fmt::format("nothing to reset: the service is {}", to_string(s.summary)));
       break;
     case CommandKind::kConfigure:
       if (s.moving || s.active_command != 0 || s.motion == MotionState::kTracking)
@@ -240,7 +269,8 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
       if (s.motion == MotionState::kParked || s.motion == MotionState::kParking)
         return no(fmt::format("{} needs a receiver set up; the positioner is {}", name, to_string(s.motion)));
       break;
-    default: break;
+    default:
+      break;
   }
   return Answer{true, {}};
 }
@@ -254,9 +284,10 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
     return std::unique_ptr<Motion>{};
   };
   operations::AxisPositions from(static_cast<std::size_t>(n_));
-  for (int i = 0; i < n_; ++i) from[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand -
-                                                                     s.axis[static_cast<std::size_t>(i)].user_offset -
-                                                                     s.axis[static_cast<std::size_t>(i)].system_offset;
+  for (int i = 0; i < n_; ++i)
+    from[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand -
+                                        s.axis[static_cast<std::size_t>(i)].user_offset -
+                                        s.axis[static_cast<std::size_t>(i)].system_offset;
   const double el = elevation_.load();
   const bool el_ok = elevation_time_.load() >= 0 && now - elevation_time_.load() <= c_.elevation_stale;
   auto need_elevation = [&]() {
@@ -319,10 +350,11 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
       }
       case CommandKind::kFocusChange: {
         if (!need_elevation()) return nullptr;
-        const operations::MovePlan plan = operations::plan_focus_change(p_, from, cmd.focus, el, cmd.receiver);
+        const operations::MovePlan plan =
+            operations::plan_focus_change(p_, from, cmd.focus, el, cmd.receiver);
         from_plan(plan);
         m->state = cmd.focus == operations::Focus::kPrimary ? MotionState::kTransferToPrimary
-                                                           : MotionState::kTransferToSecondary;
+                                                            : MotionState::kTransferToSecondary;
         m->receiver = plan.receiver;
         table_for(p_.receiver(plan.receiver));
         m->clear_table = m->table.empty();
@@ -350,7 +382,8 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
       case CommandKind::kStop:
         m->stop = true;
         m->state = MotionState::kStopping;
-        m->end_state = s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+        m->end_state =
+            s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
         break;
       case CommandKind::kMove: {
         operations::AxisPositions to = from;
@@ -372,7 +405,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           const Range& r = p_.axes()[I].stroke;
           if (!(with >= r.lower && with <= r.upper))
             return reject(fmt::format("{} = {} (with its offsets) is outside its stroke [{}, {}]",
-                                         p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper)));
+                                      p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper)));
         }
         // The focus-change interlocks, for the target and for the move.
         if (zp_ >= 0 && ay_ >= 0) {
@@ -380,28 +413,33 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           const bool down_now = from[static_cast<std::size_t>(zp_)] < fc.zp_retracted;
           const bool down_after = to[static_cast<std::size_t>(zp_)] < fc.zp_retracted;
           if (down_after && to[static_cast<std::size_t>(ay_)] < fc.ay_clear) {
-            reason = fmt::format("interlock: ZP = {} is below the retracted height {} while AY = {} is below "
-                                 "its clearance {}",
-                                 mm(to[static_cast<std::size_t>(zp_)]), mm(fc.zp_retracted),
-                                 mm(to[static_cast<std::size_t>(ay_)]), mm(fc.ay_clear));
+            reason = fmt::format(
+                "interlock: ZP = {} is below the retracted height {} while AY = {} is below "
+                "its clearance {}",
+                mm(to[static_cast<std::size_t>(zp_)]), mm(fc.zp_retracted),
+                mm(to[static_cast<std::size_t>(ay_)]), mm(fc.ay_clear));
             return nullptr;
           }
           std::uint32_t others = subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U);
           bool moves_others = false;
           for (int i = 0; i < n_; ++i)
             if ((others >> i) & 1U)
-              moves_others |= std::abs(to[static_cast<std::size_t>(i)] - from[static_cast<std::size_t>(i)]) > kStill;
+              moves_others |=
+                  std::abs(to[static_cast<std::size_t>(i)] - from[static_cast<std::size_t>(i)]) > kStill;
           if ((down_now || down_after) && moves_others) {
-            reason = fmt::format("interlock: the subreflector and YP move only while the receivers are up (ZP ≥ "
-                                 "{}); use focus_change or setup, which raise them first",
-                                 mm(fc.zp_retracted));
+            reason = fmt::format(
+                "interlock: the subreflector and YP move only while the receivers are up (ZP ≥ "
+                "{}); use focus_change or setup, which raise them first",
+                mm(fc.zp_retracted));
             return nullptr;
           }
         }
         m->waypoints.push_back(full(to, mask, settle));
         m->state = s.motion == MotionState::kUnconfigured ? MotionState::kStarting : s.motion;
-        if (m->state == MotionState::kTracking || m->state == MotionState::kParked) m->state = MotionState::kStarting;
-        m->end_state = s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+        if (m->state == MotionState::kTracking || m->state == MotionState::kParked)
+          m->state = MotionState::kStarting;
+        m->end_state =
+            s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
         m->start_time = cmd.start_time;
         m->clear_table = true;
         break;
@@ -412,18 +450,19 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           reason = "beam_switch needs a Cassegrain receiver set up";
           return nullptr;
         }
-        const operations::BeamSwitchPlan b =
-            operations::plan_beam_switch(p_, s.receiver, el, cmd.throw_angle, cmd.dwell, cmd.cycles, cmd.about,
-                                         c_.ambient);
+        const operations::BeamSwitchPlan b = operations::plan_beam_switch(
+            p_, s.receiver, el, cmd.throw_angle, cmd.dwell, cmd.cycles, cmd.about, c_.ambient);
         if (!b.converged) {
-          reason = fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°", s.receiver, units::rad_to_deg(el));
+          reason = fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°", s.receiver,
+                               units::rad_to_deg(el));
           return nullptr;
         }
         if (!b.sustainable) {
           reason = b.min_dwell
-                       ? fmt::format("beam_switch: {} fails its S5 check at dwell {} s; the shortest dwell that "
-                                     "passes is {:.3f} s (cycle {:.3f} s)",
-                                     b.limiting, cmd.dwell, *b.min_dwell, *b.fastest_cycle)
+                       ? fmt::format(
+                             "beam_switch: {} fails its S5 check at dwell {} s; the shortest dwell that "
+                             "passes is {:.3f} s (cycle {:.3f} s)",
+                             b.limiting, cmd.dwell, *b.min_dwell, *b.fastest_cycle)
                        : fmt::format("beam_switch: {} fails its S5 check at any dwell", b.limiting);
           return nullptr;
         }
@@ -448,12 +487,13 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         const Range& r = p_.axes()[I].stroke;
         if (!(lo + off >= r.lower && hi + off <= r.upper))
           return reject(fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
-                                       p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
+                                    p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
         const double v = cmd.range / cmd.duration;
         if (!(v <= limits_[I].velocity))
-          return reject(fmt::format("scan speed of {} = {:.4f} mm/s is above its limit {:.4f} mm/s (range over "
-                                       "duration)",
-                                       p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(limits_[I].velocity)));
+          return reject(
+              fmt::format("scan speed of {} = {:.4f} mm/s is above its limit {:.4f} mm/s (range over "
+                          "duration)",
+                          p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(limits_[I].velocity)));
         operations::AxisPositions q = from;
         q[I] = lo;
         m->waypoints.push_back(full(q, 1U << i, settle));
@@ -468,7 +508,8 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         m->start_time = cmd.start_time;
         break;
       }
-      default: break;
+      default:
+        break;
     }
   } catch (const Error& e) {
     reason = e.what();
@@ -487,9 +528,15 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   Message msg;
   msg.id = id;
   switch (cmd.kind) {
-    case CommandKind::kEnable: msg.type = Message::Type::kEnable; break;
-    case CommandKind::kDisable: msg.type = Message::Type::kDisable; break;
-    case CommandKind::kStandby: msg.type = Message::Type::kStandby; break;
+    case CommandKind::kEnable:
+      msg.type = Message::Type::kEnable;
+      break;
+    case CommandKind::kDisable:
+      msg.type = Message::Type::kDisable;
+      break;
+    case CommandKind::kStandby:
+      msg.type = Message::Type::kStandby;
+      break;
     case CommandKind::kReset: {
       // Only once the cause is gone.
       for (int i = 0; i < n_; ++i) {
@@ -504,8 +551,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
           return Answer{false, fmt::format("reset refused: a limit switch of {} is still pressed",
                                            p_.axes()[static_cast<std::size_t>(i)].name)};
       }
-      if (estop_.load())
-        return Answer{false, "reset refused: the emergency stop is still pressed"};
+      if (estop_.load()) return Answer{false, "reset refused: the emergency stop is still pressed"};
       msg.type = Message::Type::kReset;
       break;
     }
@@ -529,12 +575,14 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
         const auto& fc = p_.description().focus_change;
         auto with = [&](int i) {
           const auto I = static_cast<std::size_t>(i);
-          return s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset + msg.user[I] + msg.system[I];
+          return s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset + msg.user[I] +
+                 msg.system[I];
         };
         if (with(zp_) < fc.zp_retracted && with(ay_) < fc.ay_clear)
-          return Answer{false, fmt::format("interlock: the offsets would put ZP at {} (below the retracted height "
-                                           "{}) with AY at {} (below its clearance {})",
-                                           mm(with(zp_)), mm(fc.zp_retracted), mm(with(ay_)), mm(fc.ay_clear))};
+          return Answer{false,
+                        fmt::format("interlock: the offsets would put ZP at {} (below the retracted height "
+                                    "{}) with AY at {} (below its clearance {})",
+                                    mm(with(zp_)), mm(fc.zp_retracted), mm(with(ay_)), mm(fc.ay_clear))};
       }
       for (int i = 0; i < n_; ++i) {
         const auto I = static_cast<std::size_t>(i);
@@ -544,7 +592,8 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
         if (!(with >= r.lower && with <= r.upper))
           return Answer{false, fmt::format("{} with its offsets would be at {}, outside its stroke [{}, {}]",
                                            p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper))};
-        if (zp_ >= 0 && s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
+        if (zp_ >= 0 &&
+            s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
             (((subreflector_mask_ >> i) & 1U) || i == yp_) && std::abs(with - s.axis[I].demand) > kStill)
           return Answer{false, fmt::format("interlock: an offset on {} would move it while the receivers are "
                                            "down",
@@ -558,28 +607,33 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       break;
     case CommandKind::kSetElevation:
       if (!(cmd.elevation >= 0 && cmd.elevation <= units::kPi / 2))
-        return Answer{false, fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation))};
+        return Answer{false,
+                      fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation))};
       elevation_.store(cmd.elevation);
       elevation_time_.store(now);
       return Answer{true, {}, true};
     case CommandKind::kConfigure:
       msg.type = Message::Type::kConfigure;
-      for (int i = 0; i < n_; ++i) msg.limits[static_cast<std::size_t>(i)] = limits_[static_cast<std::size_t>(i)];
+      for (int i = 0; i < n_; ++i)
+        msg.limits[static_cast<std::size_t>(i)] = limits_[static_cast<std::size_t>(i)];
       for (const auto& [i, l] : cmd.limits) {
         const motion::Limits& h = hard_limits_[static_cast<std::size_t>(i)];
         const std::string& name = p_.axes()[static_cast<std::size_t>(i)].name;
         if (!(l.velocity > 0 && l.velocity <= h.velocity))
-          return Answer{false, fmt::format("{} speed {:.4f} mm/s is outside (0, {:.4f}] mm/s (the preset's limit)",
-                                           name, units::m_to_mm(l.velocity), units::m_to_mm(h.velocity))};
+          return Answer{false,
+                        fmt::format("{} speed {:.4f} mm/s is outside (0, {:.4f}] mm/s (the preset's limit)",
+                                    name, units::m_to_mm(l.velocity), units::m_to_mm(h.velocity))};
         if (!(l.acceleration > 0 && l.acceleration <= h.acceleration))
-          return Answer{false, fmt::format("{} acceleration {:.4f} mm/s² is outside (0, {:.4f}] mm/s² (the "
-                                           "preset's limit)",
-                                           name, units::m_to_mm(l.acceleration), units::m_to_mm(h.acceleration))};
+          return Answer{false,
+                        fmt::format("{} acceleration {:.4f} mm/s² is outside (0, {:.4f}] mm/s² (the "
+                                    "preset's limit)",
+                                    name, units::m_to_mm(l.acceleration), units::m_to_mm(h.acceleration))};
         msg.limits[static_cast<std::size_t>(i)] = motion::Limits{l.velocity, l.acceleration, h.jerk};
       }
-      // The command side keeps its copy for checks (configure is refused while moving, so no race with the loop
-      // that matters: the loop takes the new limits with the message).
-      for (int i = 0; i < n_; ++i) limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
+      // The command side keeps its copy for checks (configure is refused while moving, so no race with the
+      // loop that matters: the loop takes the new limits with the message).
+      for (int i = 0; i < n_; ++i)
+        limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
       break;
     case CommandKind::kProgramTrack: {
       // Appended while a program track runs; otherwise it starts one (superseding what runs).
@@ -590,39 +644,47 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       if (running && mask != track_mask_)
         return Answer{false, "program_track: the points must name the same axes as the running track's"};
       if (cmd.points.size() > static_cast<std::size_t>(kMaxTrackPoints) - points_.size())
-        return Answer{false, fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
-                                         cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
+        return Answer{false,
+                      fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
+                                  cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
       const TrackPoint* prev = nullptr;
       for (const TrackPoint& q : cmd.points) {
         if (q.mask != mask) return Answer{false, "program_track: every point must name the same axes"};
         if (!(q.time > last))
-          return Answer{false, fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})",
-                                           q.time, last)};
+          return Answer{false,
+                        fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})",
+                                    q.time, last)};
         if (!running && !prev && q.time < now - c_.period)
-          return Answer{false, fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})", q.time,
-                                           now)};
+          return Answer{false,
+                        fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})",
+                                    q.time, now)};
         for (int i = 0; i < n_; ++i) {
           if (!((mask >> i) & 1U)) continue;
           const auto I = static_cast<std::size_t>(i);
           const double with = q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset;
           const Range& r = p_.axes()[I].stroke;
           if (!(with >= r.lower && with <= r.upper))
-            return Answer{false, fmt::format("program_track: {} = {} at {:.3f} (with its offsets) is outside its stroke "
-                                             "[{}, {}]",
-                                             p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
+            return Answer{
+                false,
+                fmt::format("program_track: {} = {} at {:.3f} (with its offsets) is outside its stroke "
+                            "[{}, {}]",
+                            p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
           if (prev) {
             const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
             if (!(v < limits_[I].velocity))
-              return Answer{false, fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
-                                               "above its limit {:.4f} mm/s",
-                                               p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
-                                               units::m_to_mm(limits_[I].velocity))};
+              return Answer{
+                  false, fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
+                                     "above its limit {:.4f} mm/s",
+                                     p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
+                                     units::m_to_mm(limits_[I].velocity))};
           }
         }
-        if (zp_ >= 0 && ((mask >> zp_) & 1U || (mask & subreflector_mask_) || (yp_ >= 0 && ((mask >> yp_) & 1U))) &&
+        if (zp_ >= 0 &&
+            ((mask >> zp_) & 1U || (mask & subreflector_mask_) || (yp_ >= 0 && ((mask >> yp_) & 1U))) &&
             s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
             (mask & (subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U))))
-          return Answer{false, "program_track: interlock: the mirror and YP do not move while the receivers are down"};
+          return Answer{
+              false, "program_track: interlock: the mirror and YP do not move while the receivers are down"};
         prev = &q;
         last = q.time;
       }
@@ -686,7 +748,8 @@ void Controller::emit(Event::Kind kind, const char* text, std::uint64_t command,
 void Controller::set_summary(SummaryState st) {
   if (s_.summary == st) return;
   char t[96];
-  fmt::format_to_n(t, sizeof t - 1, "summary state {} -> {}", to_string(s_.summary), to_string(st)).out[0] = 0;
+  fmt::format_to_n(t, sizeof t - 1, "summary state {} -> {}", to_string(s_.summary), to_string(st)).out[0] =
+      0;
   s_.summary = st;
   emit(Event::Kind::kState, t);
 }
@@ -728,7 +791,8 @@ void Controller::brake_all() {
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     // A state beyond the (re)configured limits is brought within them by the first segment.
-    demand_[I].acceleration = std::clamp(demand_[I].acceleration, -limits_[I].acceleration, limits_[I].acceleration);
+    demand_[I].acceleration =
+        std::clamp(demand_[I].acceleration, -limits_[I].acceleration, limits_[I].acceleration);
     const motion::StateProfile stop = motion::StateProfile::stop(demand_[I], limits_[I]);
     profile_goal_[I] = stop.at(stop.duration()).position;
     profile_goal_v_[I] = 0.0;
@@ -738,9 +802,10 @@ void Controller::brake_all() {
   profile_start_ = demand_time_;  // from the last set point written: continuous at this period
   profile_valid_ = true;
   braking_ = true;
-  for (int i = 0; i < n_; ++i) base_[static_cast<std::size_t>(i)] = profile_goal_[static_cast<std::size_t>(i)] -
-                                                                     user_[static_cast<std::size_t>(i)] -
-                                                                     system_[static_cast<std::size_t>(i)];
+  for (int i = 0; i < n_; ++i)
+    base_[static_cast<std::size_t>(i)] = profile_goal_[static_cast<std::size_t>(i)] -
+                                         user_[static_cast<std::size_t>(i)] -
+                                         system_[static_cast<std::size_t>(i)];
 }
 
 void Controller::fault(std::uint32_t bit, int axis, double value, double limit, const char* what) {
@@ -764,15 +829,15 @@ void Controller::apply(const Message& m) {
       if (s_.summary == SummaryState::kFault) break;
       for (auto& d : drives_) d->enable();
       for (int i = 0; i < n_; ++i) {
-        // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less than
-        // the position tolerance (a following error at the end of a move, then a fault) is taken over at the
-        // limit, a step within the tolerance; further out, enable was refused (submit).
+        // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less
+        // than the position tolerance (a following error at the end of a move, then a fault) is taken over at
+        // the limit, a step within the tolerance; further out, enable was refused (submit).
         const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
         const Range& st = p_.axes()[static_cast<std::size_t>(i)].stroke;
         const double x = r.position < st.lower ? st.lower : r.position > st.upper ? st.upper : r.position;
         demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
-        base_[static_cast<std::size_t>(i)] = x - user_[static_cast<std::size_t>(i)] -
-                                             system_[static_cast<std::size_t>(i)];
+        base_[static_cast<std::size_t>(i)] =
+            x - user_[static_cast<std::size_t>(i)] - system_[static_cast<std::size_t>(i)];
       }
       demand_time_ = now_;
       profile_valid_ = false;
@@ -808,7 +873,8 @@ void Controller::apply(const Message& m) {
       braking_ = false;
       profile_valid_ = false;
       set_summary(SummaryState::kDisabled);
-      emit(Event::Kind::kCompletion, "reset: the faults are cleared; enable to move", m.id, Completion::kDone);
+      emit(Event::Kind::kCompletion, "reset: the faults are cleared; enable to move", m.id,
+           Completion::kDone);
       break;
     case Message::Type::kOffsets:
       for (int i = 0; i < n_; ++i) {
@@ -819,7 +885,8 @@ void Controller::apply(const Message& m) {
       break;
     case Message::Type::kTracking:
       s_.elevation_tracking = m.on;
-      if (m.on && !motion_ && track_table_ && s_.motion == MotionState::kReady) set_motion(MotionState::kTracking);
+      if (m.on && !motion_ && track_table_ && s_.motion == MotionState::kReady)
+        set_motion(MotionState::kTracking);
       if (!m.on && s_.motion == MotionState::kTracking) set_motion(MotionState::kReady);
       emit(Event::Kind::kCompletion, m.on ? "elevation tracking on" : "elevation tracking off", m.id,
            Completion::kDone);
@@ -835,7 +902,8 @@ void Controller::apply(const Message& m) {
            Completion::kDone);
       break;
     case Message::Type::kConfigure:
-      for (int i = 0; i < n_; ++i) limits_[static_cast<std::size_t>(i)] = m.limits[static_cast<std::size_t>(i)];
+      for (int i = 0; i < n_; ++i)
+        limits_[static_cast<std::size_t>(i)] = m.limits[static_cast<std::size_t>(i)];
       profile_valid_ = false;
       emit(Event::Kind::kCompletion, "limits configured", m.id, Completion::kDone);
       break;
@@ -921,8 +989,9 @@ bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
     const Range& r = p_.axes()[I].stroke;
     // The exact value against the limit: no truncation, no clamping (spec §4).
     if (!(x[I] >= r.lower && x[I] <= r.upper)) {
-      fmt::format_to_n(t, sizeof t - 1, "{}: set point {:.4f} mm refused, outside its stroke [{:.3f}, {:.3f}] mm",
-                       p_.axes()[I].name, units::m_to_mm(x[I]), units::m_to_mm(r.lower), units::m_to_mm(r.upper))
+      fmt::format_to_n(
+          t, sizeof t - 1, "{}: set point {:.4f} mm refused, outside its stroke [{:.3f}, {:.3f}] mm",
+          p_.axes()[I].name, units::m_to_mm(x[I]), units::m_to_mm(r.lower), units::m_to_mm(r.upper))
           .out[0] = 0;
       fault(kFaultInterlock, i, x[I], x[I] < r.lower ? r.lower : r.upper, t);
       return false;
@@ -933,7 +1002,8 @@ bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
     const double zp = x[static_cast<std::size_t>(zp_)];
     const double zp_before = s_.axis[static_cast<std::size_t>(zp_)].demand;
     if (zp < fc.zp_retracted && x[static_cast<std::size_t>(ay_)] < fc.ay_clear) {
-      fmt::format_to_n(t, sizeof t - 1, "interlock: ZP {:.3f} mm below {:.3f} mm with AY {:.3f} mm below {:.3f} mm",
+      fmt::format_to_n(t, sizeof t - 1,
+                       "interlock: ZP {:.3f} mm below {:.3f} mm with AY {:.3f} mm below {:.3f} mm",
                        units::m_to_mm(zp), units::m_to_mm(fc.zp_retracted),
                        units::m_to_mm(x[static_cast<std::size_t>(ay_)]), units::m_to_mm(fc.ay_clear))
           .out[0] = 0;
@@ -945,7 +1015,8 @@ bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
         if (!(((subreflector_mask_ >> i) & 1U) || i == yp_)) continue;
         const double before = s_.axis[static_cast<std::size_t>(i)].demand;
         if (std::abs(x[static_cast<std::size_t>(i)] - before) > kStill) {
-          fmt::format_to_n(t, sizeof t - 1, "interlock: {} would move ({:.4f} mm) while the receivers are down "
+          fmt::format_to_n(t, sizeof t - 1,
+                           "interlock: {} would move ({:.4f} mm) while the receivers are down "
                            "(ZP {:.3f} mm below {:.3f} mm)",
                            p_.axes()[static_cast<std::size_t>(i)].name,
                            units::m_to_mm(x[static_cast<std::size_t>(i)] - before), units::m_to_mm(zp),
@@ -963,8 +1034,8 @@ bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
 void Controller::advance_motion() {
   // The goal of every axis, and whether the present profile still leads to it.
   std::array<double, kMaxAxes> gp{}, gv{};
-  const bool track = !motion_ && !braking_ && s_.elevation_tracking && track_table_ &&
-                     s_.motion == MotionState::kTracking;
+  const bool track =
+      !motion_ && !braking_ && s_.elevation_tracking && track_table_ && s_.motion == MotionState::kTracking;
   if (motion_ && !motion_->stop && now_ >= motion_->start_time && waypoint_ < motion_->waypoints.size()) {
     const Waypoint& w = motion_->waypoints[waypoint_];
     for (int i = 0; i < n_; ++i)
@@ -980,7 +1051,9 @@ void Controller::advance_motion() {
       ring_[static_cast<std::size_t>((ring_head_ + ring_size_) % kMaxTrackPoints)] = q;
       ++ring_size_;
     }
-    auto at = [&](int k) -> const TrackPoint& { return ring_[static_cast<std::size_t>((ring_head_ + k) % kMaxTrackPoints)]; };
+    auto at = [&](int k) -> const TrackPoint& {
+      return ring_[static_cast<std::size_t>((ring_head_ + k) % kMaxTrackPoints)];
+    };
     while (ring_size_ >= 2 && at(1).time <= now_) {
       ring_head_ = (ring_head_ + 1) % kMaxTrackPoints;
       --ring_size_;
@@ -1059,7 +1132,8 @@ void Controller::advance_motion() {
       // The goal is where the target is now, moving at gv; the profile starts at the last set point's time.
       std::array<double, kMaxAxes> g0{};
       for (int i = 0; i < n_; ++i)
-        g0[static_cast<std::size_t>(i)] = gp[static_cast<std::size_t>(i)] - gv[static_cast<std::size_t>(i)] * (now_ - demand_time_);
+        g0[static_cast<std::size_t>(i)] =
+            gp[static_cast<std::size_t>(i)] - gv[static_cast<std::size_t>(i)] * (now_ - demand_time_);
       profile_ = motion::Retarget(n_, demand_.data(), g0.data(), gv.data(), l.data(), !following);
       profile_start_ = demand_time_;
       profile_goal_ = gp;
@@ -1115,8 +1189,8 @@ void Controller::advance_motion() {
   if (now_ - waypoint_since_ + 1e-6 < motion_->waypoints[waypoint_].hold) return;
   bool within = true;
   for (int i = 0; i < n_; ++i)
-    within = within && std::abs(s_.axis[static_cast<std::size_t>(i)].actual - x[static_cast<std::size_t>(i)]) <=
-                           p_.description().position_tolerance;
+    within = within && std::abs(s_.axis[static_cast<std::size_t>(i)].actual -
+                                x[static_cast<std::size_t>(i)]) <= p_.description().position_tolerance;
   if (!within) return;
   ++waypoint_;
   waypoint_since_ = -1;
@@ -1167,7 +1241,8 @@ void Controller::step(double now) {
   for (int k = 0; k < 64 && to_loop_->pop(m); ++k) apply(m);
   detect_faults();
   // Motion.
-  const bool powered = s_.summary == SummaryState::kEnabled || (s_.summary == SummaryState::kFault && braking_);
+  const bool powered =
+      s_.summary == SummaryState::kEnabled || (s_.summary == SummaryState::kFault && braking_);
   if (powered) {
     try {
       advance_motion();
@@ -1182,8 +1257,8 @@ void Controller::step(double now) {
       fault(kFaultInterlock, -1, 0, 0, t);
     }
   } else {
-    // No motion and no set points: the drives are off (their brakes hold). The demand stays the last set point
-    // written; enabling takes over from where the axes are.
+    // No motion and no set points: the drives are off (their brakes hold). The demand stays the last set
+    // point written; enabling takes over from where the axes are.
     demand_time_ = now;
     s_.moving = false;
   }

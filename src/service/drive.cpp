@@ -11,15 +11,20 @@ namespace {
 constexpr std::array<std::string_view, kFaultKinds> kFaultNames = {
     "drive_fault", "encoder_freeze", "overtemperature", "stuck", "prelimit", "emergency_stop", "link_loss"};
 constexpr double kBandwidth = 2 * units::kPi * 5.0;  // position loop [rad/s]
-constexpr double kMaxSubstep = 2.5e-3;  // [s]: ω·h = 0.08 for the 5 Hz loop, well inside semi-implicit Euler's stability
+constexpr double kMaxSubstep =
+    2.5e-3;  // [s]: ω·h = 0.08 for the 5 Hz loop, well inside semi-implicit Euler's stability
 }  // namespace
 
 std::string_view to_string(DriveStatus s) {
   switch (s) {
-    case DriveStatus::kDisabled: return "disabled";
-    case DriveStatus::kEnabled: return "enabled";
-    case DriveStatus::kFault: return "fault";
-    case DriveStatus::kLinkLost: return "link_lost";
+    case DriveStatus::kDisabled:
+      return "disabled";
+    case DriveStatus::kEnabled:
+      return "enabled";
+    case DriveStatus::kFault:
+      return "fault";
+    case DriveStatus::kLinkLost:
+      return "link_lost";
   }
   return "?";
 }
@@ -35,8 +40,8 @@ bool parse_fault_kind(std::string_view name, FaultKind& out) {
   return false;
 }
 
-SimulatedDrive::SimulatedDrive(const operations::Axis& axis, const drives::Actuator& actuator, double position,
-                               double ambient, double now)
+SimulatedDrive::SimulatedDrive(const operations::Axis& axis, const drives::Actuator& actuator,
+                               double position, double ambient, double now)
     : axis_(axis), a_(actuator), ambient_(ambient), now_(now), x_(position), xd_(position) {
   drives::validate(a_);
   drives::check_ambient(ambient);
@@ -147,7 +152,7 @@ DriveReading SimulatedDrive::read() const {
   r.limits.prelimit_positive = x_ >= axis_.stroke.upper + pre || fault_active(FaultKind::kPrelimit);
   r.limits.final_negative = x_ <= axis_.stroke.lower - fin;
   r.limits.final_positive = x_ >= axis_.stroke.upper + fin;
-  r.status = !link ? DriveStatus::kLinkLost
+  r.status = !link      ? DriveStatus::kLinkLost
              : latched_ ? DriveStatus::kFault
              : enabled_ ? DriveStatus::kEnabled
                         : DriveStatus::kDisabled;

@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 #include <sqlite3.h>
 
+#include <array>
 #include <cmath>
+#include <map>
 #include <memory>
 
 #include "dishmotion/core/error.hpp"
@@ -46,16 +48,19 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
   sqlite3_busy_timeout(db_, 2000);
   exec("PRAGMA journal_mode=WAL");
   exec("PRAGMA synchronous=FULL");
-  exec("CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
-       "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
-       "reason TEXT, completion TEXT, completion_reason TEXT)");
-  exec("CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
-       "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
-       "text TEXT NOT NULL)");
-  exec("CREATE TABLE IF NOT EXISTS telemetry (time REAL NOT NULL, axis TEXT NOT NULL, demand REAL, actual "
-       "REAL, error REAL, speed REAL, current REAL, torque REAL, temperature REAL, user_offset REAL, "
-       "system_offset REAL, limit_switches INTEGER, drive_status TEXT, summary_state TEXT, motion_state TEXT, "
-       "elevation REAL)");
+  exec(
+      "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
+      "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
+      "reason TEXT, completion TEXT, completion_reason TEXT)");
+  exec(
+      "CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
+      "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
+      "text TEXT NOT NULL)");
+  exec(
+      "CREATE TABLE IF NOT EXISTS telemetry (time REAL NOT NULL, axis TEXT NOT NULL, demand REAL, actual "
+      "REAL, error REAL, speed REAL, current REAL, torque REAL, temperature REAL, user_offset REAL, "
+      "system_offset REAL, limit_switches INTEGER, drive_status TEXT, summary_state TEXT, motion_state TEXT, "
+      "elevation REAL)");
   exec("CREATE INDEX IF NOT EXISTS telemetry_time ON telemetry(time)");
   exec("CREATE INDEX IF NOT EXISTS events_time ON events(time)");
 }
@@ -113,8 +118,9 @@ void SqliteStore::complete_command(std::uint64_t id, Completion c, const std::st
 }
 
 std::uint64_t SqliteStore::add_event(const Event& e, const std::string& axis) {
-  Stmt s(prepare("INSERT INTO events (time, kind, command, completion, axis, value, limit_value, text) VALUES "
-                 "(?, ?, ?, ?, ?, ?, ?, ?)"));
+  Stmt s(
+      prepare("INSERT INTO events (time, kind, command, completion, axis, value, limit_value, text) VALUES "
+              "(?, ?, ?, ?, ?, ?, ?, ?)"));
   sqlite3_bind_double(s.get(), 1, e.time);
   bind_text(s.get(), 2, std::string(to_string(e.kind)));
   if (e.command)
@@ -142,11 +148,12 @@ void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vec
       sqlite3_reset(s.get());
       sqlite3_bind_double(s.get(), 1, q.time);
       bind_text(s.get(), 2, names[static_cast<std::size_t>(i)]);
-      const double v[] = {a.demand, a.actual, a.error, a.speed, a.current, a.torque, a.temperature,
-                          a.user_offset, a.system_offset};
+      const double v[] = {a.demand, a.actual,      a.error,       a.speed,        a.current,
+                          a.torque, a.temperature, a.user_offset, a.system_offset};
       for (int k = 0; k < 9; ++k) sqlite3_bind_double(s.get(), 3 + k, v[k]);
-      sqlite3_bind_int(s.get(), 12, (a.limits.prelimit_negative ? 1 : 0) | (a.limits.prelimit_positive ? 2 : 0) |
-                                        (a.limits.final_negative ? 4 : 0) | (a.limits.final_positive ? 8 : 0));
+      sqlite3_bind_int(s.get(), 12,
+                       (a.limits.prelimit_negative ? 1 : 0) | (a.limits.prelimit_positive ? 2 : 0) |
+                           (a.limits.final_negative ? 4 : 0) | (a.limits.final_positive ? 8 : 0));
       bind_text(s.get(), 13, std::string(to_string(a.drive)));
       bind_text(s.get(), 14, std::string(to_string(q.summary)));
       bind_text(s.get(), 15, std::string(to_string(q.motion)));
@@ -161,8 +168,9 @@ void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vec
 }
 
 nlohmann::json SqliteStore::command(std::uint64_t id) {
-  Stmt s(prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason "
-                 "FROM commands WHERE id = ?"));
+  Stmt s(
+      prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason "
+              "FROM commands WHERE id = ?"));
   sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
   if (sqlite3_step(s.get()) != SQLITE_ROW) return nullptr;
   nlohmann::json j = {{"id", sqlite3_column_int64(s.get(), 0)},
@@ -180,8 +188,9 @@ nlohmann::json SqliteStore::command(std::uint64_t id) {
 }
 
 nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
-  Stmt s(prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text FROM events "
-                 "WHERE id > ? ORDER BY id LIMIT ?"));
+  Stmt s(
+      prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text FROM events "
+              "WHERE id > ? ORDER BY id LIMIT ?"));
   sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
   sqlite3_bind_int(s.get(), 2, limit);
   nlohmann::json out = nlohmann::json::array();
@@ -202,10 +211,12 @@ nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
   return out;
 }
 
-nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<std::string>& axes, int limit) {
-  Stmt s(prepare("SELECT time, axis, demand, actual, error, speed, current, torque, temperature, user_offset, "
-                 "system_offset, limit_switches, drive_status, summary_state, motion_state, elevation FROM "
-                 "telemetry WHERE time >= ? AND time <= ? ORDER BY time, rowid LIMIT ?"));
+nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<std::string>& axes,
+                                      int limit) {
+  Stmt s(
+      prepare("SELECT time, axis, demand, actual, error, speed, current, torque, temperature, user_offset, "
+              "system_offset, limit_switches, drive_status, summary_state, motion_state, elevation FROM "
+              "telemetry WHERE time >= ? AND time <= ? ORDER BY time, rowid LIMIT ?"));
   sqlite3_bind_double(s.get(), 1, from);
   sqlite3_bind_double(s.get(), 2, to);
   sqlite3_bind_int(s.get(), 3, limit);
@@ -214,26 +225,66 @@ nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<
     const std::string axis = text(s.get(), 1);
     if (!axes.empty() && std::find(axes.begin(), axes.end(), axis) == axes.end()) continue;
     auto mm = [&](int c) { return units::m_to_mm(sqlite3_column_double(s.get(), c)); };
-    out.push_back({{"time", sqlite3_column_double(s.get(), 0)},
-                   {"axis", axis},
-                   {"demand_mm", mm(2)},
-                   {"actual_mm", mm(3)},
-                   {"error_mm", mm(4)},
-                   {"speed_mm_s", mm(5)},
-                   {"current_a", sqlite3_column_double(s.get(), 6)},
-                   {"torque_nm", sqlite3_column_double(s.get(), 7)},
-                   {"winding_temperature_c", units::kelvin_to_celsius(sqlite3_column_double(s.get(), 8))},
-                   {"user_offset_mm", mm(9)},
-                   {"system_offset_mm", mm(10)},
-                   {"limit_switches", sqlite3_column_int(s.get(), 11)},
-                   {"drive_status", text(s.get(), 12)},
-                   {"summary_state", text(s.get(), 13)},
-                   {"motion_state", text(s.get(), 14)},
-                   {"elevation_deg", sqlite3_column_type(s.get(), 15) == SQLITE_NULL
-                                         ? nlohmann::json(nullptr)
-                                         : nlohmann::json(units::rad_to_deg(sqlite3_column_double(s.get(), 15)))}});
+    out.push_back(
+        {{"time", sqlite3_column_double(s.get(), 0)},
+         {"axis", axis},
+         {"demand_mm", mm(2)},
+         {"actual_mm", mm(3)},
+         {"error_mm", mm(4)},
+         {"speed_mm_s", mm(5)},
+         {"current_a", sqlite3_column_double(s.get(), 6)},
+         {"torque_nm", sqlite3_column_double(s.get(), 7)},
+         {"winding_temperature_c", units::kelvin_to_celsius(sqlite3_column_double(s.get(), 8))},
+         {"user_offset_mm", mm(9)},
+         {"system_offset_mm", mm(10)},
+         {"limit_switches", sqlite3_column_int(s.get(), 11)},
+         {"drive_status", text(s.get(), 12)},
+         {"summary_state", text(s.get(), 13)},
+         {"motion_state", text(s.get(), 14)},
+         {"elevation_deg", sqlite3_column_type(s.get(), 15) == SQLITE_NULL
+                               ? nlohmann::json(nullptr)
+                               : nlohmann::json(units::rad_to_deg(sqlite3_column_double(s.get(), 15)))}});
   }
   return out;
+}
+
+nlohmann::json SqliteStore::position_at(double time) {
+  // The sample times just before (or at) and just after `time`.
+  Stmt a(prepare("SELECT MAX(time) FROM telemetry WHERE time <= ?"));
+  sqlite3_bind_double(a.get(), 1, time);
+  Stmt b(prepare("SELECT MIN(time) FROM telemetry WHERE time >= ?"));
+  sqlite3_bind_double(b.get(), 1, time);
+  if (sqlite3_step(a.get()) != SQLITE_ROW || sqlite3_column_type(a.get(), 0) == SQLITE_NULL ||
+      sqlite3_step(b.get()) != SQLITE_ROW || sqlite3_column_type(b.get(), 0) == SQLITE_NULL)
+    return nullptr;
+  const double t0 = sqlite3_column_double(a.get(), 0), t1 = sqlite3_column_double(b.get(), 0);
+  const double f = t1 > t0 ? (time - t0) / (t1 - t0) : 0.0;
+  Stmt q(
+      prepare("SELECT time, axis, demand, actual FROM telemetry WHERE time = ? OR time = ? ORDER BY rowid"));
+  sqlite3_bind_double(q.get(), 1, t0);
+  sqlite3_bind_double(q.get(), 2, t1);
+  std::map<std::string, std::array<double, 4>> v;  // demand0, actual0, demand1, actual1
+  std::vector<std::string> order;
+  while (sqlite3_step(q.get()) == SQLITE_ROW) {
+    const std::string axis = text(q.get(), 1);
+    if (!v.count(axis)) order.push_back(axis);
+    auto& x = v[axis];
+    const int k = sqlite3_column_double(q.get(), 0) == t0 ? 0 : 2;
+    x[static_cast<std::size_t>(k)] = sqlite3_column_double(q.get(), 2);
+    x[static_cast<std::size_t>(k + 1)] = sqlite3_column_double(q.get(), 3);
+    if (t0 == t1) {
+      x[2] = x[0];
+      x[3] = x[1];
+    }
+  }
+  nlohmann::json axes = nlohmann::json::array();
+  for (const std::string& n : order) {
+    const auto& x = v[n];
+    axes.push_back({{"name", n},
+                    {"demand_mm", units::m_to_mm(x[0] + f * (x[2] - x[0]))},
+                    {"actual_mm", units::m_to_mm(x[1] + f * (x[3] - x[1]))}});
+  }
+  return {{"time", time}, {"from_samples", {t0, t1}}, {"axes", axes}};
 }
 
 void SqliteStore::retain(double before) {

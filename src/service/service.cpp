@@ -68,7 +68,8 @@ class Args {
       if (std::find(allowed.begin(), allowed.end(), k) == allowed.end()) {
         std::string list;
         for (std::string_view a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
-        fail(k, fmt::format("is not an argument of {} (it takes: {})", command_, list.empty() ? "none" : list));
+        fail(k,
+             fmt::format("is not an argument of {} (it takes: {})", command_, list.empty() ? "none" : list));
       }
   }
   const json& raw() const { return j_; }
@@ -98,7 +99,8 @@ const std::map<std::string, CommandKind>& command_names() {
 }  // namespace
 
 Command parse_command(const json& request, const operations::Positioner& p) {
-  if (!request.is_object()) throw InputError("the request must be a JSON object {\"command\": …, \"args\": {…}}");
+  if (!request.is_object())
+    throw InputError("the request must be a JSON object {\"command\": …, \"args\": {…}}");
   for (const auto& [k, v] : request.items())
     if (k != "command" && k != "args")
       throw InputError(fmt::format("unknown key '{}' in the request (it takes \"command\" and \"args\")", k));
@@ -132,7 +134,9 @@ Command parse_command(const json& request, const operations::Positioner& p) {
     case CommandKind::kStandby:
     case CommandKind::kReset:
     case CommandKind::kPark:
-    case CommandKind::kStop: a.only({}); break;
+    case CommandKind::kStop:
+      a.only({});
+      break;
     case CommandKind::kSetup:
       a.only({"receiver"});
       c.receiver = a.string("receiver");
@@ -169,18 +173,21 @@ Command parse_command(const json& request, const operations::Positioner& p) {
           (k == "theta_x_deg" ? pose.theta_x : pose.theta_y) = units::deg_to_rad(a.number(k));
           any_pose = true;
         } else {
-          a.fail(k, "is neither an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, y_mm, z_mm, "
-                    "theta_x_deg, theta_y_deg)");
+          a.fail(k,
+                 "is neither an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, y_mm, z_mm, "
+                 "theta_x_deg, theta_y_deg)");
         }
       }
       if (any_pose) c.pose = pose;
-      if (c.strokes.empty() && !any_pose) a.fail("", "move needs axis positions (AX_mm, …) or a pose (x_mm, …)");
+      if (c.strokes.empty() && !any_pose)
+        a.fail("", "move needs axis positions (AX_mm, …) or a pose (x_mm, …)");
       break;
     }
     case CommandKind::kSetOffset:
     case CommandKind::kClearOffset: {
       const std::string kind = a.string("kind");
-      if (kind != "user" && kind != "system") a.fail("kind", fmt::format("= '{}' must be user or system", kind));
+      if (kind != "user" && kind != "system")
+        a.fail("kind", fmt::format("= '{}' must be user or system", kind));
       c.system = kind == "system";
       if (c.kind == CommandKind::kClearOffset) {
         a.only({"kind", "axis"});
@@ -211,7 +218,8 @@ Command parse_command(const json& request, const operations::Positioner& p) {
     case CommandKind::kFocusChange: {
       a.only({"to", "receiver"});
       const std::string to = a.string("to");
-      if (to != "primary" && to != "secondary") a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
+      if (to != "primary" && to != "secondary")
+        a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
       c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
       if (a.has("receiver")) {
         c.receiver = a.string("receiver");
@@ -243,14 +251,16 @@ Command parse_command(const json& request, const operations::Positioner& p) {
         if (b.has("acceleration_mm_s2")) l.acceleration = units::mm_to_m(b.number("acceleration_mm_s2"));
         c.limits.emplace_back(i, l);
       }
-      if (c.limits.empty()) a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
+      if (c.limits.empty())
+        a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
       break;
     case CommandKind::kProgramTrack: {
       a.only({"points"});
       if (!aj.contains("points") || !aj["points"].is_array() || aj["points"].empty())
         a.fail("points", "must be a non-empty array of {\"utc\": seconds since 1970, \"<axis>_mm\": …}");
       if (aj["points"].size() > static_cast<std::size_t>(kMaxTrackPoints))
-        a.fail("points", fmt::format("has {} points, at most {} a request", aj["points"].size(), kMaxTrackPoints));
+        a.fail("points",
+               fmt::format("has {} points, at most {} a request", aj["points"].size(), kMaxTrackPoints));
       for (std::size_t k = 0; k < aj["points"].size(); ++k) {
         const Args q(aj["points"][k], fmt::format("{} point {}", name, k));
         TrackPoint t;
@@ -271,9 +281,10 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       a.only({"axis", "kind", "on"});
       const std::string kind = a.string("kind");
       if (!parse_fault_kind(kind, c.fault))
-        a.fail("kind", fmt::format("= '{}' is not a fault (drive_fault, encoder_freeze, overtemperature, stuck, "
-                                   "prelimit, emergency_stop, link_loss)",
-                                   kind));
+        a.fail("kind",
+               fmt::format("= '{}' is not a fault (drive_fault, encoder_freeze, overtemperature, stuck, "
+                           "prelimit, emergency_stop, link_loss)",
+                           kind));
       c.on = a.has("on") ? a.boolean("on") : true;
       c.axis = a.has("axis") ? (a.string("axis") == "ALL" ? -1 : axis_named("axis")) : -1;
       if (c.fault != FaultKind::kEmergencyStop && c.axis < 0 && !a.has("axis")) a.fail("axis", "is missing");
@@ -304,7 +315,8 @@ json status_json(const Status& s, const operations::Positioner& p) {
                     {"limit_switches", ls},
                     {"drive_status", to_string(a.drive)}});
     if (a.user_offset != 0 || a.system_offset != 0)
-      offsets[n] = {{"user_mm", units::m_to_mm(a.user_offset)}, {"system_mm", units::m_to_mm(a.system_offset)}};
+      offsets[n] = {{"user_mm", units::m_to_mm(a.user_offset)},
+                    {"system_mm", units::m_to_mm(a.system_offset)}};
   }
   for (int k = 0; k < kFaultKinds; ++k)
     if (s.faults & (1U << k)) faults.push_back(to_string(static_cast<FaultKind>(k)));
@@ -317,7 +329,8 @@ json status_json(const Status& s, const operations::Positioner& p) {
   json pose = nullptr;
   const subreflector::Subreflector& sr = p.subreflector();
   subreflector::ActuatorVector r(sr.axis_count());
-  for (int k = 0; k < sr.axis_count(); ++k) r[k] = s.axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
+  for (int k = 0; k < sr.axis_count(); ++k)
+    r[k] = s.axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
   try {
     const subreflector::ForwardSolution f = sr.forward(r);
     if (f.converged)
@@ -395,15 +408,16 @@ void Service::loop() {
   using clock = std::chrono::steady_clock;
   // Real-time measures where the system allows them: the least timer slack (the kernel's default 50 µs is
   // late by itself), SCHED_FIFO when the process may (root or CAP_SYS_NICE; otherwise the loop runs at normal
-  // priority and says so once), and the end of each wait spent spinning rather than sleeping (300 µs, or a quarter of the period: this
-  // machine's sleeps overshoot by ~100 µs).
+  // priority and says so once), and the end of each wait spent spinning rather than sleeping (300 µs, or a
+  // quarter of the period: this machine's sleeps overshoot by ~100 µs).
   prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   sched_param sp{};
   sp.sched_priority = 80;
   if (c_.time_scale == 1.0 && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
     fmt::print(stderr, "dishmotiond: the loop runs without real-time priority (SCHED_FIFO not permitted)\n");
   const double period = c_.controller.period;
-  const auto kSpin = std::chrono::duration_cast<clock::duration>(std::chrono::duration<double>(std::min(300e-6, period / 4)));
+  const auto kSpin = std::chrono::duration_cast<clock::duration>(
+      std::chrono::duration<double>(std::min(300e-6, period / 4)));
   const auto real_period = std::chrono::duration<double>(period / c_.time_scale);
   auto next = clock::now();
   std::uint64_t k = 0;
@@ -453,7 +467,8 @@ void Service::drain() {
     while (controller_->next_event(e)) {
       const std::string axis = e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "";
       const std::uint64_t id = store_->add_event(e, axis);
-      if (e.kind == Event::Kind::kCompletion && e.command) store_->complete_command(e.command, e.completion, e.text);
+      if (e.kind == Event::Kind::kCompletion && e.command)
+        store_->complete_command(e.command, e.completion, e.text);
       json j = event_json(id, e, axis);
       j["type"] = "event";
       out.push_back(j.dump());
@@ -510,7 +525,8 @@ void Service::stop() {
   drain();
 }
 
-json Service::submit(const json& request, const std::string& front, const std::string& who, int& http_status) {
+json Service::submit(const json& request, const std::string& front, const std::string& who,
+                     int& http_status) {
   std::lock_guard<std::mutex> command_lock(command_mutex_);
   Command cmd;
   try {
@@ -597,6 +613,11 @@ json Service::telemetry(double from, double to, const std::vector<std::string>& 
   return store_->telemetry(from, to, axes, std::clamp(limit, 1, 1000000));
 }
 
+json Service::position_at(double time) {
+  std::lock_guard<std::mutex> lock(store_mutex_);
+  return store_->position_at(time);
+}
+
 LoopStats Service::loop_stats() const {
   LoopStats s;
   const std::uint64_t n = timing_count_.load(std::memory_order_acquire);
@@ -607,7 +628,9 @@ LoopStats Service::loop_stats() const {
   std::vector<float> l(late_.get(), late_.get() + m), c(compute_.get(), compute_.get() + m);
   std::sort(l.begin(), l.end());
   std::sort(c.begin(), c.end());
-  auto at = [&](const std::vector<float>& v, double q) { return static_cast<double>(v[static_cast<std::size_t>(q * static_cast<double>(m - 1))]); };
+  auto at = [&](const std::vector<float>& v, double q) {
+    return static_cast<double>(v[static_cast<std::size_t>(q * static_cast<double>(m - 1))]);
+  };
   s.late_p50 = at(l, 0.5);
   s.late_p99 = at(l, 0.99);
   s.late_max = l.back();

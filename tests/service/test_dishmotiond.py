@@ -369,3 +369,22 @@ def test_program_track_over_the_api(service):
     # A point in the past, and one too fast, are refused with the value and the limit.
     r = d.command("program_track", expect="rejected", points=[{"utc": 1.0, "AX_mm": 0.0}])
     assert "in the past" in r["reason"]
+
+
+def test_position_at_interpolates_the_record(service):
+    d = service
+    ready(d)
+    s = d.get("/api/v1/status")
+    time.sleep(0.3)
+    rows = d.db().execute("SELECT DISTINCT time FROM telemetry ORDER BY time").fetchall()
+    t0, t1 = rows[-3][0], rows[-2][0]
+    mid = (t0 + t1) / 2
+    r = d.get(f"/api/v1/position_at?time={mid}")
+    got = {a["name"]: a["actual_mm"] for a in r["axes"]}
+    db = d.db()
+    for name in ("AX", "AZ1", "ZP"):
+        a0 = db.execute("SELECT actual FROM telemetry WHERE time = ? AND axis = ?", (t0, name)).fetchone()[0]
+        a1 = db.execute("SELECT actual FROM telemetry WHERE time = ? AND axis = ?", (t1, name)).fetchone()[0]
+        assert abs(got[name] - 500 * (a0 + a1)) < 1e-9
+    assert d.request("GET", "/api/v1/position_at?time=1000", token=False)[0] == 404
+    assert d.request("GET", "/api/v1/position_at", token=False)[0] == 400

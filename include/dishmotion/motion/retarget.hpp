@@ -6,15 +6,15 @@
 /// together so that they arrive at the same time.
 ///
 /// Method. A moving target x(t) = p_f + v_f·t is a target at rest in the frame that moves with it; there the
-/// axis's velocity limits are the asymmetric [−V − v_f, V − v_f]. In that frame a profile is a velocity change
-/// from (v_0 − v_f, a_0) to a cruise velocity v_c with zero acceleration (at most three segments of constant
-/// jerk ±J, the middle one at ±A), an optional cruise, and a velocity change from (v_c, 0) to rest (three
-/// more). The distance covered without a cruise, D(v_c), is increasing in v_c outside the band between the
-/// velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there (the
-/// Illinois variant of regula falsi, to 1e-13 m), or cruises at the limit when Δ is beyond D(±V). This is the
-/// time-optimal bang-bang profile (jerk ±J, cruise only at the velocity limit) except for targets in that
-/// band (between the nearest stop and the stop after the acceleration first reaches zero): there the profile
-/// passes through zero acceleration once, which costs at most |a_0|/J more than the optimum.
+/// axis's velocity limits are the asymmetric [−V − v_f, V − v_f]. In that frame a profile is a velocity
+/// change from (v_0 − v_f, a_0) to a cruise velocity v_c with zero acceleration (at most three segments of
+/// constant jerk ±J, the middle one at ±A), an optional cruise, and a velocity change from (v_c, 0) to rest
+/// (three more). The distance covered without a cruise, D(v_c), is increasing in v_c outside the band between
+/// the velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there
+/// (the Illinois variant of regula falsi, to 1e-13 m), or cruises at the limit when Δ is beyond D(±V). This
+/// is the time-optimal bang-bang profile (jerk ±J, cruise only at the velocity limit) except for targets in
+/// that band (between the nearest stop and the stop after the acceleration first reaches zero): there the
+/// profile passes through zero acceleration once, which costs at most |a_0|/J more than the optimum.
 ///
 /// Synchronisation: every axis arrives at T, the longest of their minimum times. A faster axis cruises at the
 /// v_c where D(v_c) + v_c·(T − t(v_c)) = Δ (t(v_c) the time of its two velocity changes), found in the same
@@ -23,8 +23,8 @@
 /// `synchronized()` says whether every axis arrives together.
 ///
 /// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
-/// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (the profile brings it back as fast as
-/// the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes takes a few
+/// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (the profile brings it back as fast
+/// as the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes takes a few
 /// hundred nanoseconds (bench_motion.cpp). Units are the caller's (SI: m, m/s, m/s², m/s³, s).
 #include <array>
 

@@ -91,20 +91,20 @@ struct Command {
   char about = 'x';
   int cycles = 1;
   operations::Focus focus = operations::Focus::kSecondary;
-  int axis = -1;           ///< clear_offset (−1: all), scan, simulate_fault (−1: every axis)
-  bool system = false;     ///< offsets: system (true) or user
-  double range = 0.0;      ///< scan [m]
-  double duration = 0.0;   ///< scan [s]
-  double start_time = 0.0; ///< scan, move: when to start (0: at once) [s since 1970]
+  int axis = -1;            ///< clear_offset (−1: all), scan, simulate_fault (−1: every axis)
+  bool system = false;      ///< offsets: system (true) or user
+  double range = 0.0;       ///< scan [m]
+  double duration = 0.0;    ///< scan [s]
+  double start_time = 0.0;  ///< scan, move: when to start (0: at once) [s since 1970]
   FaultKind fault = FaultKind::kDriveFault;
   std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
-  std::vector<TrackPoint> points;  ///< program_track, in time order
+  std::vector<TrackPoint> points;                      ///< program_track, in time order
 };
 
 /// The answer to a command, at once.
 struct [[nodiscard]] Answer {
   bool accepted = false;
-  std::string reason;  ///< when rejected: the value and the limit, or the state
+  std::string reason;     ///< when rejected: the value and the limit, or the state
   bool complete = false;  ///< accepted and already done (set_elevation, points appended to a running track)
 };
 
@@ -152,7 +152,8 @@ struct Status {
 };
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
                                kFaultLimitSwitch = 1U << 10;
-inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1, kWarnTrackUnderrun = 1U << 2;
+inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1,
+                               kWarnTrackUnderrun = 1U << 2;
 
 /// A telemetry sample (spec §5).
 struct Sample {
@@ -165,10 +166,10 @@ struct Sample {
 };
 
 struct ControllerConfig {
-  double period = 0.01;              ///< control period [s] (100 Hz; ≥ 1 kHz sustained)
-  double telemetry_interval = 0.1;   ///< [s] (10 Hz)
-  double elevation_stale = 10.0;     ///< no set_elevation for this long: warn and hold [s]
-  double following_error = 5e-3;     ///< beyond it on any axis: FAULT [m]
+  double period = 0.01;                      ///< control period [s] (100 Hz; ≥ 1 kHz sustained)
+  double telemetry_interval = 0.1;           ///< [s] (10 Hz)
+  double elevation_stale = 10.0;             ///< no set_elevation for this long: warn and hold [s]
+  double following_error = 5e-3;             ///< beyond it on any axis: FAULT [m]
   double ambient = units::kStandardAmbient;  ///< of the simulated drives [K]
   bool simulated = true;
 };

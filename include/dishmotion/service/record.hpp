@@ -35,12 +35,17 @@ class Store {
   virtual void complete_command(std::uint64_t id, Completion c, const std::string& reason) = 0;
   /// The event's id.
   virtual std::uint64_t add_event(const Event& e, const std::string& axis_name) = 0;
-  virtual void add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& axis_names) = 0;
+  virtual void add_samples(const std::vector<Sample>& samples,
+                           const std::vector<std::string>& axis_names) = 0;
   /// Null when there is no such command.
   virtual nlohmann::json command(std::uint64_t id) = 0;
   virtual nlohmann::json events_since(std::uint64_t id, int limit) = 0;
   /// Rows (time, axis, …) over [from, to], for the axes named (all when empty), at most `limit`.
-  virtual nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit) = 0;
+  virtual nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes,
+                                   int limit) = 0;
+  /// Every axis's actual and demand positions at `time`, interpolated linearly between the two recorded
+  /// samples around it; null when the record does not hold samples on both sides.
+  virtual nlohmann::json position_at(double time) = 0;
   /// Deletes telemetry and events older than `before`.
   virtual void retain(double before) = 0;
 };
@@ -65,6 +70,7 @@ class SqliteStore final : public Store {
   nlohmann::json command(std::uint64_t id) override;
   nlohmann::json events_since(std::uint64_t id, int limit) override;
   nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit) override;
+  nlohmann::json position_at(double time) override;
   void retain(double before) override;
 
  private:

@@ -1,10 +1,10 @@
 #pragma once
 /// @file
 /// The positioner service without its sockets (spec service.md): a Controller run by a loop thread at a fixed
-/// period on a real or simulated clock, the record (SQLite) written by a recorder thread, and the JSON command
-/// layer that every front calls (HTTP, WebSocket, and the protocols of issue 11): requests in, answers,
-/// status, events and telemetry out, with the units in the keys (`elevation_deg`, `AX_mm`, …) converted here,
-/// in one place.
+/// period on a real or simulated clock, the record (SQLite) written by a recorder thread, and the JSON
+/// command layer that every front calls (HTTP, WebSocket, and the protocols of issue 11): requests in,
+/// answers, status, events and telemetry out, with the units in the keys (`elevation_deg`, `AX_mm`, …)
+/// converted here, in one place.
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -72,6 +72,8 @@ class Service {
   nlohmann::json command(std::uint64_t id);
   nlohmann::json events(std::uint64_t since, int limit = 1000);
   nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit = 200000);
+  /// The recorded positions at `time` (past): null when the record does not cover it.
+  nlohmann::json position_at(double time);
   LoopStats loop_stats() const;
 
   /// Stream listeners (WebSocket): called from the recorder thread with each sample and event as JSON text.

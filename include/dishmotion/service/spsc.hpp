@@ -34,7 +34,9 @@ class SpscQueue {
     tail_.store(t + 1, std::memory_order_release);
     return true;
   }
-  std::size_t size() const { return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire); }
+  std::size_t size() const {
+    return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire);
+  }
 
  private:
   const std::size_t mask_;
