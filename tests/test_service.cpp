@@ -389,8 +389,11 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     Event e;
     while (l.c.next_event(e)) {
       faults += e.kind == Event::Kind::kFault;
-      refusals +=
-          e.kind == Event::Kind::kFault && std::string_view(e.text).find("refused") != std::string_view::npos;
+      if (e.kind == Event::Kind::kFault &&
+          std::string_view(e.text).find("refused") != std::string_view::npos) {
+        ++refusals;
+        std::printf("refused by the loop: %s\nafter:\n%s", e.text, dump().c_str());
+      }
       ASSERT_EQ(std::string_view(e.text).find("internal error"), std::string_view::npos) << e.text << "\n"
                                                                                          << dump();
     }
@@ -461,6 +464,8 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
       "samples\n",
       accepted, cases, faults, refusals, samples);
   EXPECT_GT(accepted, cases / 20);
+  // Every target is checked on the command side: the loop's own check (the last guard) never has to refuse.
+  EXPECT_EQ(refusals, 0);
   std::filesystem::remove(record);
 }
 

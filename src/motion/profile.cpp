@@ -8,8 +8,6 @@
 #include "dishmotion/core/error.hpp"
 
 namespace dishmotion::motion {
-namespace {
-
 void check_limits(const Limits& l) {
   if (!(std::isfinite(l.velocity) && l.velocity > 0 && std::isfinite(l.acceleration) && l.acceleration > 0 &&
         l.jerk > 0 && !std::isnan(l.jerk)))
@@ -18,8 +16,6 @@ void check_limits(const Limits& l) {
                     "be infinite)",
                     l.velocity, l.acceleration, l.jerk));
 }
-
-}  // namespace
 
 ScalarProfile::ScalarProfile(double distance, const Limits& l) : distance_(distance) {
   if (!std::isfinite(distance) || distance < 0)

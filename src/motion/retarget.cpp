@@ -152,12 +152,7 @@ void time_optimal(const detail::Problem& p, double& vc, double& cruise) {
 }
 
 detail::Problem problem(const State& from, double target, double target_velocity, const Limits& l) {
-  if (!(std::isfinite(l.velocity) && l.velocity > 0 && std::isfinite(l.acceleration) && l.acceleration > 0 &&
-        l.jerk > 0 && !std::isnan(l.jerk)))
-    throw InputError(
-        fmt::format("motion limits: velocity {}, acceleration {} and jerk {} must be > 0 (jerk may "
-                    "be infinite)",
-                    l.velocity, l.acceleration, l.jerk));
+  check_limits(l);
   if (!std::isfinite(from.position) || !std::isfinite(from.velocity) || !std::isfinite(from.acceleration) ||
       !std::isfinite(target) || !std::isfinite(target_velocity))
     throw InputError(fmt::format("retarget: state ({}, {}, {}) and target ({}, {}) must be finite",

@@ -136,6 +136,7 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   for (int i = 0; i < n_; ++i) {
     const operations::Axis& a = p_.axes()[static_cast<std::size_t>(i)];
     limits_.push_back(a.limits);
+    cmd_limits_.push_back(a.limits);
     max_temperature_.push_back(p_.drive_of(a).actuator.motor.max_winding_temperature);
     drives_.push_back(std::make_unique<SimulatedDrive>(a, p_.drive_of(a).actuator,
                                                        rest[static_cast<std::size_t>(i)], c_.ambient, now));
@@ -188,10 +189,6 @@ void Controller::publish() {
   seq_.fetch_add(1, std::memory_order_release);
 }
 
-void Controller::post(const Event& e) {
-  // The command side is one thread at a time; the loop never posts through here.
-  if (!events_.push(e)) s_.warnings |= kWarnQueueFull;
-}
 
 // ---- command side ----------------------------------------------------------------------------------------
 
@@ -489,11 +486,11 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           return reject(fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
                                     p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
         const double v = cmd.range / cmd.duration;
-        if (!(v <= limits_[I].velocity))
+        if (!(v <= cmd_limits_[I].velocity))
           return reject(
               fmt::format("scan speed of {} = {:.4f} mm/s is above its limit {:.4f} mm/s (range over "
                           "duration)",
-                          p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(limits_[I].velocity)));
+                          p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(cmd_limits_[I].velocity)));
         operations::AxisPositions q = from;
         q[I] = lo;
         m->waypoints.push_back(full(q, 1U << i, settle));
@@ -539,10 +536,10 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       break;
     case CommandKind::kReset: {
       // Only once the cause is gone.
+      // From the published status (the drives belong to the loop thread).
       for (int i = 0; i < n_; ++i) {
-        const SimulatedDrive& d = *drives_[static_cast<std::size_t>(i)];
         for (int k = 0; k < kFaultKinds; ++k)
-          if (d.fault_active(static_cast<FaultKind>(k)))
+          if ((s.axis[static_cast<std::size_t>(i)].simulated >> k) & 1U)
             return Answer{false, fmt::format("reset refused: {} on {} is still active",
                                              to_string(static_cast<FaultKind>(k)),
                                              p_.axes()[static_cast<std::size_t>(i)].name)};
@@ -615,7 +612,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     case CommandKind::kConfigure:
       msg.type = Message::Type::kConfigure;
       for (int i = 0; i < n_; ++i)
-        msg.limits[static_cast<std::size_t>(i)] = limits_[static_cast<std::size_t>(i)];
+        msg.limits[static_cast<std::size_t>(i)] = cmd_limits_[static_cast<std::size_t>(i)];
       for (const auto& [i, l] : cmd.limits) {
         const motion::Limits& h = hard_limits_[static_cast<std::size_t>(i)];
         const std::string& name = p_.axes()[static_cast<std::size_t>(i)].name;
@@ -633,7 +630,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       // The command side keeps its copy for checks (configure is refused while moving, so no race with the
       // loop that matters: the loop takes the new limits with the message).
       for (int i = 0; i < n_; ++i)
-        limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
+        cmd_limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
       break;
     case CommandKind::kProgramTrack: {
       // Appended while a program track runs; otherwise it starts one (superseding what runs).
@@ -671,12 +668,12 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
                             p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
           if (prev) {
             const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
-            if (!(v < limits_[I].velocity))
+            if (!(v < cmd_limits_[I].velocity))
               return Answer{
                   false, fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
                                      "above its limit {:.4f} mm/s",
                                      p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
-                                     units::m_to_mm(limits_[I].velocity))};
+                                     units::m_to_mm(cmd_limits_[I].velocity))};
           }
         }
         if (zp_ >= 0 &&
@@ -717,6 +714,39 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       std::string reason;
       std::unique_ptr<Motion> m = plan(cmd, s, id, now, reason);
       if (!m) return Answer{false, reason};
+      // Every waypoint with the offsets that will be added to it: within the strokes and the interlocks (the
+      // plans check their targets without offsets).
+      std::array<double, kMaxAxes> at{};
+      for (int i = 0; i < n_; ++i) {
+        const auto I = static_cast<std::size_t>(i);
+        at[I] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
+      }
+      for (const Waypoint& w : m->waypoints) {
+        for (int i = 0; i < n_; ++i)
+          if ((w.mask >> i) & 1U) at[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
+        for (int i = 0; i < n_; ++i) {
+          const auto I = static_cast<std::size_t>(i);
+          const double with = at[I] + s.axis[I].user_offset + s.axis[I].system_offset;
+          const Range& r = p_.axes()[I].stroke;
+          if (!(with >= r.lower && with <= r.upper))
+            return Answer{
+                false,
+                fmt::format("{}: {} would reach {} with its offsets ({} user, {} system), outside its "
+                            "stroke [{}, {}]: clear the offsets first",
+                            to_string(cmd.kind), p_.axes()[I].name, mm(with), mm(s.axis[I].user_offset),
+                            mm(s.axis[I].system_offset), mm(r.lower), mm(r.upper))};
+        }
+        if (zp_ >= 0 && ay_ >= 0) {
+          const auto& fc = p_.description().focus_change;
+          const auto Z = static_cast<std::size_t>(zp_), A = static_cast<std::size_t>(ay_);
+          if (at[Z] + s.axis[Z].user_offset + s.axis[Z].system_offset < fc.zp_retracted &&
+              at[A] + s.axis[A].user_offset + s.axis[A].system_offset < fc.ay_clear)
+            return Answer{
+                false, fmt::format("{}: with the offsets, ZP would be below the retracted height {} while AY "
+                                   "is below its clearance {}: clear the offsets first",
+                                   to_string(cmd.kind), mm(fc.zp_retracted), mm(fc.ay_clear))};
+        }
+      }
       msg.type = Message::Type::kMotion;
       msg.motion = m.release();
       break;
@@ -1102,11 +1132,39 @@ void Controller::advance_motion() {
         break;
       }
     }
-    if (!hold_track && !s_.elevation_stale)
+    if (!hold_track && !s_.elevation_stale) {
+      std::array<double, kMaxAxes> next{};
       for (int i = 0; i < n_; ++i) {
         const double a = track_table_[k0 * n_ + i], b = track_table_[(k0 + 1) * n_ + i];
-        base_[static_cast<std::size_t>(i)] = a + f * (b - a);
+        next[static_cast<std::size_t>(i)] = a + f * (b - a);
       }
+      // The receiver's positions with the offsets added must stay within the strokes: otherwise hold where
+      // the axes are and warn (the target, not the hardware, is at fault; nothing outside is ever written).
+      int bad = -1;
+      for (int i = 0; i < n_ && bad < 0; ++i) {
+        const auto I = static_cast<std::size_t>(i);
+        const double x = next[I] + user_[I] + system_[I];
+        if (!(x >= p_.axes()[I].stroke.lower && x <= p_.axes()[I].stroke.upper)) bad = i;
+      }
+      if (bad < 0) {
+        base_ = next;
+        s_.warnings &= ~kWarnTrackOutOfStroke;
+      } else if (!(s_.warnings & kWarnTrackOutOfStroke)) {
+        s_.warnings |= kWarnTrackOutOfStroke;
+        const auto B = static_cast<std::size_t>(bad);
+        const double x = next[B] + user_[B] + system_[B];
+        const Range& r = p_.axes()[B].stroke;
+        char t[200];
+        fmt::format_to_n(
+            t, sizeof t - 1,
+            "tracking holds: {} would be at {:.3f} mm with its offsets at {:.2f}°, outside its stroke "
+            "[{:.3f}, {:.3f}] mm",
+            p_.axes()[B].name, units::m_to_mm(x), units::rad_to_deg(el), units::m_to_mm(r.lower),
+            units::m_to_mm(r.upper))
+            .out[0] = 0;
+        emit(Event::Kind::kWarning, t, 0, Completion::kNone, bad, x, x < r.lower ? r.lower : r.upper);
+      }
+    }
   }
   for (int i = 0; i < n_; ++i) goal(i, gp[static_cast<std::size_t>(i)], gv[static_cast<std::size_t>(i)]);
   if (!braking_) {
@@ -1221,6 +1279,9 @@ void Controller::step(double now) {
     a.limits = r.limits;
     a.drive = r.status;
     a.error = a.demand - a.actual;
+    a.simulated = 0;
+    for (int k = 0; k < kFaultKinds; ++k)
+      if (d.fault_active(static_cast<FaultKind>(k))) a.simulated |= static_cast<std::uint8_t>(1U << k);
   }
   // The elevation source.
   const double et = elevation_time_.load(std::memory_order_relaxed);

@@ -128,6 +128,14 @@ Command parse_command(const json& request, const operations::Positioner& p) {
     }
     return i;
   };
+  auto receiver_named = [&](const std::string& key) {
+    const std::string code = a.string(key);
+    try {
+      return p.receiver(code).code;
+    } catch (const InputError& e) {
+      a.fail(key, e.what());
+    }
+  };
   switch (c.kind) {
     case CommandKind::kEnable:
     case CommandKind::kDisable:
@@ -139,12 +147,7 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       break;
     case CommandKind::kSetup:
       a.only({"receiver"});
-      c.receiver = a.string("receiver");
-      try {
-        c.receiver = p.receiver(c.receiver).code;
-      } catch (const Error& e) {
-        a.fail("receiver", e.what());
-      }
+      c.receiver = receiver_named("receiver");
       break;
     case CommandKind::kSetElevation:
       a.only({"elevation_deg"});
@@ -221,14 +224,7 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       if (to != "primary" && to != "secondary")
         a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
       c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
-      if (a.has("receiver")) {
-        c.receiver = a.string("receiver");
-        try {
-          c.receiver = p.receiver(c.receiver).code;
-        } catch (const Error& e) {
-          a.fail("receiver", e.what());
-        }
-      }
+      if (a.has("receiver")) c.receiver = receiver_named("receiver");
       break;
     }
     case CommandKind::kScan: {
@@ -325,6 +321,7 @@ json status_json(const Status& s, const operations::Positioner& p) {
   if (s.warnings & kWarnElevationStale) warnings.push_back("elevation_stale");
   if (s.warnings & kWarnQueueFull) warnings.push_back("record_queue_full");
   if (s.warnings & kWarnTrackUnderrun) warnings.push_back("program_track_underrun");
+  if (s.warnings & kWarnTrackOutOfStroke) warnings.push_back("tracking_out_of_stroke");
   // The mirror's pose from the actual readings (the forward model; null when it does not converge).
   json pose = nullptr;
   const subreflector::Subreflector& sr = p.subreflector();
@@ -561,7 +558,8 @@ json Service::submit(const json& request, const std::string& front, const std::s
 
 json Service::status() { return status_json(controller_->status(), controller_->positioner()); }
 
-json Service::axes() const {
+json Service::axes() {
+  std::lock_guard<std::mutex> lock(command_mutex_);  // the limits are the command side's
   json out = json::array();
   const auto& lim = controller_->limits();
   for (std::size_t i = 0; i < controller_->positioner().axes().size(); ++i) {
@@ -577,7 +575,7 @@ json Service::axes() const {
   return out;
 }
 
-json Service::config() const {
+json Service::config() {
   const operations::PositionerDescription& d = controller_->positioner().description();
   json receivers = json::array();
   for (const auto& r : controller_->positioner().receivers())

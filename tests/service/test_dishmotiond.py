@@ -228,7 +228,7 @@ def test_a_move_beyond_a_stroke_is_rejected_with_the_value_and_the_limit(service
 @pytest.mark.parametrize("kind", [
     "drive_fault", "encoder_freeze", "overtemperature", "stuck", "prelimit", "emergency_stop", "link_loss"])
 def test_every_fault_stops_every_axis_and_latches(tmp_path, kind):
-    d = Daemon(tmp_path)
+    d = Daemon(tmp_path, scale=10)  # slow enough that the poll sees the move under way
     try:
         ready(d)
         # Moving when the fault comes (encoder freeze and a stuck axis show as a following error then).
@@ -246,7 +246,11 @@ def test_every_fault_stops_every_axis_and_latches(tmp_path, kind):
             assert any(e.get("axis") == "AZ1" for e in faults), faults
         a = d.command("reset", expect="rejected")
         assert "still" in a["reason"], a
-        d.command("simulate_fault", axis="AZ1", kind=kind, on=False)
+        off = d.command("simulate_fault", axis="AZ1", kind=kind, on=False)
+        # The loop takes it at its next period: reset once it is done (a reset before would still see the cause).
+        t = time.time()
+        while d.get(f"/api/v1/commands/{off['id']}")["completion"] != "done" and time.time() - t < 30:
+            time.sleep(0.02)
         d.command("reset")
         d.wait(lambda s: s["summary_state"] == "DISABLED", what="DISABLED after reset")
     finally:
@@ -282,7 +286,7 @@ def test_kill_9_during_tracking_loses_no_acknowledged_command(tmp_path):
 
 
 def test_sigterm_brings_the_axes_to_rest_and_exits_0(tmp_path):
-    d = Daemon(tmp_path)
+    d = Daemon(tmp_path, scale=10)  # slow enough that the poll sees the move under way
     ready(d)
     d.command("move", AZ1_mm=axes_mm(d.get("/api/v1/status"))["AZ1"] + 30.0)
     d.wait(lambda s: s["moving"])

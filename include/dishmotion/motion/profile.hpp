@@ -23,6 +23,9 @@ struct Limits {
   double jerk = std::numeric_limits<double>::infinity();  ///< > 0; infinite: trapezoidal
 };
 
+/// Throws InputError unless the limits are positive and finite (the jerk may be infinite).
+void check_limits(const Limits& l);
+
 /// Position, velocity and acceleration at an instant.
 struct State {
   double position = 0.0;

@@ -131,6 +131,7 @@ struct AxisStatus {
   double user_offset = 0.0, system_offset = 0.0;                ///< m
   LimitSwitches limits;
   DriveStatus drive = DriveStatus::kDisabled;
+  std::uint8_t simulated = 0;  ///< simulated faults active on the drive (bits: FaultKind)
 };
 
 /// What the loop publishes each period (fixed size: copied without allocation).
@@ -153,7 +154,8 @@ struct Status {
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
                                kFaultLimitSwitch = 1U << 10;
 inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1,
-                               kWarnTrackUnderrun = 1U << 2;
+                               kWarnTrackUnderrun = 1U << 2,
+                               kWarnTrackOutOfStroke = 1U << 3;
 
 /// A telemetry sample (spec §5).
 struct Sample {
@@ -186,8 +188,8 @@ class Controller {
 
   const operations::Positioner& positioner() const { return p_; }
   const ControllerConfig& config() const { return c_; }
-  /// The axes' limits as configured now (configure changes them within the preset's).
-  const std::vector<motion::Limits>& limits() const { return limits_; }
+  /// The axes' limits as configured now (configure changes them within the preset's). Command side.
+  const std::vector<motion::Limits>& limits() const { return cmd_limits_; }
 
   // ---- command side ----
   /// Checks and plans `cmd` (id `id`, at time `now`) and, when accepted, queues it for the loop.
@@ -204,8 +206,6 @@ class Controller {
   bool next_sample(Sample& s) { return samples_.pop(s); }
   /// The next period publishes a telemetry sample whatever the telemetry rate (the last one, at shutdown).
   void sample_next() { last_sample_ = -1e300; }
-  /// An event from the command side (through the same queue as the loop's, so the record keeps one order).
-  void post(const Event& e);
 
  private:
   struct Message;
@@ -231,7 +231,9 @@ class Controller {
   operations::Positioner p_;
   ControllerConfig c_;
   int n_ = 0;
-  std::vector<motion::Limits> limits_, hard_limits_;
+  std::vector<motion::Limits> limits_;      ///< the loop's
+  std::vector<motion::Limits> cmd_limits_;  ///< the command side's copy (configure sends the loop its own)
+  std::vector<motion::Limits> hard_limits_;
   std::vector<std::unique_ptr<SimulatedDrive>> drives_;
   int yp_ = -1, zp_ = -1, ay_ = -1;
   std::uint32_t subreflector_mask_ = 0;

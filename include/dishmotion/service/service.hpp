@@ -67,8 +67,8 @@ class Service {
   nlohmann::json submit(const nlohmann::json& request, const std::string& front, const std::string& who,
                         int& http_status);
   nlohmann::json status();
-  nlohmann::json axes() const;
-  nlohmann::json config() const;
+  nlohmann::json axes();
+  nlohmann::json config();
   nlohmann::json command(std::uint64_t id);
   nlohmann::json events(std::uint64_t since, int limit = 1000);
   nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit = 200000);
