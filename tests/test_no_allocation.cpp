@@ -10,6 +10,7 @@
 #include "dishmotion/motion/profile.hpp"
 #include "dishmotion/motion/track_follower.hpp"
 #include "dishmotion/presets.hpp"
+#include "dishmotion/service/controller.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -66,4 +67,70 @@ TEST(NoAllocation, MotionPlanningSamplingAndFollowing) {
   }
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_GT(p[0], 0.0);
+}
+
+// The service's control loop (spec service.md §1: nothing in the loop allocates): periods of a setup, of
+// elevation tracking with the elevation changing, of a beam switch and of a fault and its braking. The
+// commands are submitted (and planned, which allocates) outside the counted periods.
+TEST(NoAllocation, ServiceControlLoopPeriods) {
+  using namespace dishmotion::service;
+  ControllerConfig cfg;
+  Controller c(dishmotion::presets::medicina_positioner(), cfg, 1.8e9);
+  double t = 1.8e9;
+  std::uint64_t id = 1;
+  Event e;
+  Sample q;
+  long counted = 0;
+  auto periods = [&](int n) {
+    // The recorder's side drains the queues outside the count, as its own thread would.
+    for (int k = 0; k < n; ++k) {
+      const long before = g_allocations.load();
+      c.step(t);
+      counted += g_allocations.load() - before;
+      t += cfg.period;
+      while (c.next_event(e)) {
+      }
+      while (c.next_sample(q)) {
+      }
+    }
+  };
+  auto send = [&](Command cmd) { ASSERT_TRUE(c.submit(cmd, id++, t).accepted); };
+  Command el;
+  el.kind = CommandKind::kSetElevation;
+  el.elevation = 0.8;
+  send(el);
+  Command en;
+  en.kind = CommandKind::kEnable;
+  send(en);
+  periods(10);
+  Command setup;
+  setup.kind = CommandKind::kSetup;
+  setup.receiver = "KQW";
+  send(setup);
+  periods(500);
+  Command tr;
+  tr.kind = CommandKind::kElevationTracking;
+  tr.on = true;
+  send(tr);
+  for (int k = 0; k < 20; ++k) {
+    el.elevation = 0.8 + 0.001 * k;
+    send(el);
+    periods(10);
+  }
+  Command bs;
+  bs.kind = CommandKind::kBeamSwitch;
+  bs.throw_angle = 0.001;
+  bs.dwell = 0.5;
+  bs.cycles = 2;
+  send(bs);
+  periods(600);
+  Command f;
+  f.kind = CommandKind::kSimulateFault;
+  f.fault = FaultKind::kDriveFault;
+  f.axis = 2;
+  f.on = true;
+  send(f);
+  periods(300);
+  EXPECT_EQ(c.status().summary, SummaryState::kFault);
+  EXPECT_EQ(counted, 0) << "allocations in " << 10 + 500 + 200 + 600 + 300 << " control periods";
 }

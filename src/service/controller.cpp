@@ -189,7 +189,6 @@ void Controller::publish() {
   seq_.fetch_add(1, std::memory_order_release);
 }
 
-
 // ---- command side ----------------------------------------------------------------------------------------
 
 namespace {
