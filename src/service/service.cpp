@@ -456,11 +456,7 @@ void Service::drain() {
   {
     // One transaction (one fsync) for everything of this batch: the events and the telemetry.
     std::lock_guard<std::mutex> lock(store_mutex_);
-    struct Guard {  // a failed write leaves no transaction open
-      Store& s;
-      ~Guard() { s.rollback(); }
-    } guard{*store_};
-    store_->begin();
+    Transaction tx(*store_);
     while (controller_->next_event(e)) {
       const std::string axis = e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "";
       const std::uint64_t id = store_->add_event(e, axis);
@@ -474,7 +470,7 @@ void Service::drain() {
     Sample q;
     while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
     store_->add_samples(batch, axis_names_);
-    store_->commit();
+    tx.commit();
     for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
   }
   std::lock_guard<std::mutex> lock(listeners_mutex_);
@@ -540,17 +536,13 @@ json Service::submit(const json& request, const std::string& front, const std::s
   // The loop may take the command before the commit; if the process dies in between, the command is lost
   // with the process that would have run it, and its client never saw an answer.
   std::lock_guard<std::mutex> lock(store_mutex_);
-  struct Guard {  // a failed write leaves no transaction open
-    Store& s;
-    ~Guard() { s.rollback(); }
-  } guard{*store_};
-  store_->begin();
+  Transaction tx(*store_);
   const std::uint64_t id = store_->add_command(t, name, args, front, who);
   const Answer a = controller_->submit(cmd, id, t);
   store_->answer_command(id, a.accepted, a.reason);
   // Done at once: set_elevation, and points appended to a running program track.
   if (a.accepted && a.complete) store_->complete_command(id, Completion::kDone, "");
-  store_->commit();
+  tx.commit();
   json out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
   if (!a.accepted) out["reason"] = a.reason;
   return out;

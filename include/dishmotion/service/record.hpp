@@ -50,6 +50,26 @@ class Store {
   virtual void retain(double before) = 0;
 };
 
+/// A transaction on a store: begun by the constructor, rolled back by the destructor unless committed (a
+/// failed write leaves none open).
+class Transaction {
+ public:
+  explicit Transaction(Store& s) : s_(s) { s_.begin(); }
+  ~Transaction() {
+    if (!done_) s_.rollback();
+  }
+  Transaction(const Transaction&) = delete;
+  Transaction& operator=(const Transaction&) = delete;
+  void commit() {
+    s_.commit();
+    done_ = true;
+  }
+
+ private:
+  Store& s_;
+  bool done_ = false;
+};
+
 class SqliteStore final : public Store {
  public:
   /// Opens (creating) `path`. Throws InputError naming the file when SQLite cannot.
