@@ -14,6 +14,7 @@
 
 #include <CLI/CLI.hpp>
 #include <atomic>
+#include <cctype>
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
@@ -85,7 +86,9 @@ std::map<std::string, std::string> query(std::string_view target) {
     std::string k(kv.substr(0, eq)), v(eq == std::string_view::npos ? "" : kv.substr(eq + 1));
     std::string dec;
     for (std::size_t i = 0; i < v.size(); ++i) {
-      if (v[i] == '%' && i + 2 < v.size() + 0 && i + 2 <= v.size() - 1 + 1) {
+      const auto hex = [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; };
+      if (v[i] == '%' && i + 2 < v.size() && hex(v[i + 1]) &&
+          hex(v[i + 2])) {  // %XY (RFC 3986); else literal
         dec += static_cast<char>(std::stoi(v.substr(i + 1, 2), nullptr, 16));
         i += 2;
       } else {
