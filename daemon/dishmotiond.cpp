@@ -364,13 +364,17 @@ struct Options {
 };
 
 // The service configuration file (docs/service.md): strict like the others, every key known.
+// A ConfigError whose message starts with "<file>:<line>: ", as the library's.
+dishmotion::ConfigError config_error(const std::string& message, const std::string& path, int line) {
+  return dishmotion::ConfigError(fmt::format("{}:{}: {}", path, line, message), path, line);
+}
+
 void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   toml::table t;
   try {
     t = toml::parse_file(path);
   } catch (const toml::parse_error& e) {
-    throw dishmotion::ConfigError(std::string(e.description()), path,
-                                  static_cast<int>(e.source().begin.line));
+    throw config_error(std::string(e.description()), path, static_cast<int>(e.source().begin.line));
   }
   const std::set<std::string> known = {"preset",
                                        "positioner_file",
@@ -386,27 +390,27 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
                                        "retention_days",
                                        "elevation_stale_s",
                                        "following_error_mm",
-                                       "time_scale"};
+                                       "time_scale",
+                                       "site"};
   for (const auto& [k, v] : t) {
     const std::string key(k.str());
     if (!known.count(key))
-      throw dishmotion::ConfigError(fmt::format("unknown key '{}'", key), path,
-                                    static_cast<int>(v.source().begin.line));
+      throw config_error(fmt::format("unknown key '{}'", key), path, static_cast<int>(v.source().begin.line));
   }
   auto str = [&](const char* k, std::string& out) {
     if (auto v = t[k].value<std::string>())
       out = *v;
     else if (t.contains(k))
-      throw dishmotion::ConfigError(fmt::format("'{}' must be a string", k), path,
-                                    static_cast<int>(t[k].node()->source().begin.line));
+      throw config_error(fmt::format("'{}' must be a string", k), path,
+                         static_cast<int>(t[k].node()->source().begin.line));
   };
   auto num = [&](const char* k, double& out, double lo, double hi) {
     if (!t.contains(k)) return;
     const auto v = t[k].value<double>();
     const int line = static_cast<int>(t[k].node()->source().begin.line);
-    if (!v) throw dishmotion::ConfigError(fmt::format("'{}' must be a number", k), path, line);
+    if (!v) throw config_error(fmt::format("'{}' must be a number", k), path, line);
     if (!(*v >= lo && *v <= hi))
-      throw dishmotion::ConfigError(fmt::format("{} = {} is outside [{}, {}]", k, *v, lo, hi), path, line);
+      throw config_error(fmt::format("{} = {} is outside [{}, {}]", k, *v, lo, hi), path, line);
     out = *v;
   };
   str("preset", o.preset);
@@ -417,9 +421,8 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   std::string backend = "simulated";
   str("drive_backend", backend);
   if (backend != "simulated")
-    throw dishmotion::ConfigError(
-        fmt::format("drive_backend = '{}': this build has the simulated drives only", backend), path,
-        static_cast<int>(t["drive_backend"].node()->source().begin.line));
+    throw config_error(fmt::format("drive_backend = '{}': this build has the simulated drives only", backend),
+                       path, static_cast<int>(t["drive_backend"].node()->source().begin.line));
   num("loop_rate_hz", o.loop_rate, 10, 1000);
   num("telemetry_rate_hz", o.telemetry_rate, 0.1, 100);
   str("listen", o.listen);
@@ -433,6 +436,15 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   num("following_error_mm", fe, 0.01, 100);
   c.controller.following_error = dishmotion::units::mm_to_m(fe);
   num("time_scale", o.time_scale, 1, 1000);
+  std::string site;
+  str("site", site);
+  if (!site.empty()) {
+    try {
+      c.controller.site = dishmotion::presets::site(site);
+    } catch (const dishmotion::InputError& e) {
+      throw config_error(e.what(), path, static_cast<int>(t["site"].node()->source().begin.line));
+    }
+  }
 }
 
 // The demonstration (README's first command): a short scripted observation through the same command layer.
@@ -440,8 +452,9 @@ void demo(ds::Service& s) {
   // The demo plays the antenna's mount too: it sends the elevation every simulated second, as DISCOS does
   // (without it the elevation goes stale and the service holds, as it must).
   double elevation = 45.0, sent = -1e300;
+  const bool xy = s.positioner().xy_mount() != nullptr;
   auto mount = [&] {
-    if (s.now() - sent < 1.0) return;
+    if (xy || s.now() - sent < 1.0) return;
     sent = s.now();
     int code = 0;
     (void)s.submit({{"command", "set_elevation"}, {"args", {{"elevation_deg", elevation}}}}, "demo", "mount",
@@ -476,6 +489,26 @@ void demo(ds::Service& s) {
   mount();
   send(
       {{"command", "enable"}}, [](const json& st) { return st["summary_state"] == "ENABLED"; }, 10);
+  if (xy) {
+    // An XY mount: slew to a direction, track a source (Cas A when it is up, else Polaris, which always is
+    // at the RPA's site), stow.
+    send({{"command", "point"}, {"args", {{"az_deg", 180.0}, {"el_deg", 45.0}}}}, motion_is("READY"), 600);
+    int code = 0;
+    json cmd = {{"command", "track"},
+                {"args", {{"ra_deg", 350.866}, {"dec_deg", 58.812}, {"duration_s", 120}}}};
+    json a = s.submit(cmd, "demo", "demo", code);
+    fmt::print("> {}  ->  {}\n", cmd.dump(), a.dump());
+    if (a["answer"] != "accepted")
+      send({{"command", "track"}, {"args", {{"ra_deg", 37.954}, {"dec_deg", 89.264}, {"duration_s", 120}}}},
+           nullptr, 0);
+    wait(motion_is("TRACKING"), 600);
+    fmt::print("  (tracking: the actuators follow the source through the mount's kinematics)\n");
+    wait([](const json&) { return false; }, 60);
+    send({{"command", "park"}}, motion_is("PARKED"), 900);
+    fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
+    std::fflush(stdout);
+    return;
+  }
   send({{"command", "setup"}, {"args", {{"receiver", "KQW"}}}}, motion_is("READY"), 600);
   send({{"command", "elevation_tracking"}, {"args", {{"on", true}}}}, motion_is("TRACKING"), 10);
   for (double el : {50.0, 55.0, 60.0}) {
@@ -505,7 +538,8 @@ int main(int argc, char** argv) {
   app.add_option("--listen", o.listen, "address:port of the API (port 0: a free one)");
   app.add_option("--state-dir", o.state_dir, "where the record and the token are kept");
   app.add_option("--token-file", o.token_file, "the API token (default: <state dir>/token, created 0600)");
-  app.add_option("--preset", o.preset, "positioner preset: medicina");
+  app.add_option("--preset", o.preset,
+                 "positioner preset: medicina (subreflector and receivers) or rpa (the RPA XY mount)");
   app.add_option("--time-scale", o.time_scale, "simulated clock K times faster than real time (1 to 1000)");
   app.add_option("--loop-rate-hz", o.loop_rate, "control loop rate (10 to 1000 Hz)");
   app.add_option("--telemetry-rate-hz", o.telemetry_rate, "telemetry rate (0.1 to 100 Hz)");
@@ -529,11 +563,9 @@ int main(int argc, char** argv) {
       if (!app.count("--loop-rate-hz")) o.loop_rate = f.loop_rate;
       if (!app.count("--telemetry-rate-hz")) o.telemetry_rate = f.telemetry_rate;
     }
-    if (o.preset != "medicina")
-      throw dishmotion::InputError(
-          fmt::format("--preset {}: this build runs the medicina positioner only (the RPA "
-                      "XY mount service is not built yet)",
-                      o.preset));
+    if (o.preset != "medicina" && o.preset != "rpa")
+      throw dishmotion::InputError(fmt::format("--preset {}: the presets are medicina and rpa", o.preset));
+    c.preset = o.preset;
     if (!(o.loop_rate >= 10 && o.loop_rate <= 1000))
       throw dishmotion::InputError(fmt::format("--loop-rate-hz {} is outside [10, 1000]", o.loop_rate));
     if (!(o.telemetry_rate >= 0.1 && o.telemetry_rate <= o.loop_rate))
@@ -620,7 +652,7 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
     std::_Exit(0);
   } catch (const dishmotion::ConfigError& e) {
-    fmt::print(stderr, "dishmotiond: {}:{}: {}\n", e.source(), e.line(), e.what());
+    fmt::print(stderr, "dishmotiond: {}\n", e.what());  // the message names the file and the line
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "dishmotiond: {}\n", e.what());

@@ -26,6 +26,8 @@ dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-drives.toml medicina_dri
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/motor-catalog.toml motor_catalog)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-receivers.toml medicina_receivers)
 dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/medicina-positioner.toml medicina_positioner)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/rpa-positioner.toml rpa_positioner)
+dishmotion_embed(${PROJECT_SOURCE_DIR}/presets/rpa-drives.toml rpa_drives)
 
 add_library(dishmotion
   core/error.cpp

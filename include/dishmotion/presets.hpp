@@ -57,6 +57,12 @@ operations::Positioner positioner(const PositionerFiles& files);
 drives::DriveSet drives_or_preset(const std::string& path);
 std::vector<drives::Motor> motor_catalog_or_preset(const std::string& path);
 
+/// Text of presets/rpa-positioner.toml and presets/rpa-drives.toml (both illustrative beyond the memo).
+std::string_view rpa_positioner_toml();
+std::string_view rpa_drives_toml();
+/// The RPA XY mount as the service moves it: those files with presets/rpa-xy-mount.toml.
+operations::Positioner rpa_positioner();
+
 /// The RPA XY mount, parsed from the built-in preset.
 xy::XyMount rpa_xy_mount();
 /// A built-in site by name ("hcro", "medicina"); throws InputError naming the known ones.

@@ -67,13 +67,16 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
     d.axes.push_back(a);
   }
   if (d.axes.empty()) top.missing("axis", "at least one [[axis]]");
-  TableReader f(top.table("focus_change"), "focus_change", src);
-  d.origin.add("focus_change", f.line());
-  d.focus_change.subreflector_park = positions_mm(f, "subreflector_park_mm");
-  d.focus_change.receiver_park = positions_mm(f, "receiver_park_mm");
-  d.focus_change.zp_retracted = units::mm_to_m(f.number("zp_retracted_mm"));
-  d.focus_change.ay_clear = units::mm_to_m(f.number("ay_clear_mm"));
-  f.finish({"subreflector_park_mm", "receiver_park_mm", "zp_retracted_mm", "ay_clear_mm"});
+  if (top.node("focus_change") != nullptr) {  // a subreflector positioner's (an XY mount has none)
+    TableReader f(top.table("focus_change"), "focus_change", src);
+    d.has_focus_change = true;
+    d.origin.add("focus_change", f.line());
+    d.focus_change.subreflector_park = positions_mm(f, "subreflector_park_mm");
+    d.focus_change.receiver_park = positions_mm(f, "receiver_park_mm");
+    d.focus_change.zp_retracted = units::mm_to_m(f.number("zp_retracted_mm"));
+    d.focus_change.ay_clear = units::mm_to_m(f.number("ay_clear_mm"));
+    f.finish({"subreflector_park_mm", "receiver_park_mm", "zp_retracted_mm", "ay_clear_mm"});
+  }
   top.finish({"name", "source", "position_tolerance_mm", "settle_s", "control_period_s", "track_interval_s",
               "axis", "focus_change"});
   return d;

@@ -18,6 +18,8 @@ extern const std::string_view medicina_drives;
 extern const std::string_view motor_catalog;
 extern const std::string_view medicina_receivers;
 extern const std::string_view medicina_positioner;
+extern const std::string_view rpa_positioner;
+extern const std::string_view rpa_drives;
 }  // namespace dishmotion::presets::embedded
 
 namespace dishmotion::presets {
@@ -61,6 +63,15 @@ operations::Positioner positioner(const PositionerFiles& f) {
 
 std::vector<subreflector::ReceiverTrack> medicina_receivers() {
   return config::parse_receivers(medicina_receivers_toml(), "preset:medicina-receivers.toml");
+}
+
+std::string_view rpa_positioner_toml() { return embedded::rpa_positioner; }
+std::string_view rpa_drives_toml() { return embedded::rpa_drives; }
+
+operations::Positioner rpa_positioner() {
+  return operations::Positioner(config::parse_positioner(rpa_positioner_toml(), "preset:rpa-positioner.toml"),
+                                rpa_xy_mount(),
+                                config::parse_drives(rpa_drives_toml(), "preset:rpa-drives.toml"));
 }
 
 xy::XyMount rpa_xy_mount() {

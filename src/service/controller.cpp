@@ -10,6 +10,7 @@
 #include <cstring>
 
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/xy/track.hpp"
 
 namespace dishmotion::service {
 
@@ -51,8 +52,14 @@ std::string_view to_string(CommandKind k) {
                                     "scan",
                                     "configure",
                                     "simulate_fault",
-                                    "program_track"};
+                                    "program_track",
+                                    "point",
+                                    "track"};
   return n[static_cast<int>(k)];
+}
+std::string_view virtual_axis_name(int k) {
+  constexpr std::string_view n[] = {"x", "y", "z", "theta_x", "theta_y"};
+  return k >= 0 && k < kVirtualAxes ? n[k] : std::string_view("?");
 }
 std::string_view to_string(Completion c) {
   constexpr std::string_view n[] = {"", "done", "failed", "superseded"};
@@ -116,6 +123,7 @@ struct Controller::Message {
   FaultKind fault = FaultKind::kDriveFault;
   bool on = false;
   std::array<double, kMaxAxes> user{}, system{};
+  std::array<double, kVirtualAxes> virtual_user{}, virtual_system{};
   std::array<motion::Limits, kMaxAxes> limits{};
 };
 
@@ -147,8 +155,9 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   yp_ = p_.find_axis("YP");
   zp_ = p_.find_axis("ZP");
   ay_ = p_.find_axis("AY");
-  for (int k = 0; k < p_.subreflector().axis_count(); ++k)
-    subreflector_mask_ |= 1U << p_.subreflector_axis(k);
+  if (p_.has_subreflector())
+    for (int k = 0; k < p_.subreflector().axis_count(); ++k)
+      subreflector_mask_ |= 1U << p_.subreflector_axis(k);
   s_.axes = n_;
   s_.summary = SummaryState::kStandby;
   s_.time = now_ = last_time_ = demand_time_ = now;
@@ -201,19 +210,44 @@ bool is_motion(CommandKind k) {
     case CommandKind::kBeamSwitch:
     case CommandKind::kFocusChange:
     case CommandKind::kScan:
+    case CommandKind::kPoint:
       return true;
     default:
       return false;
   }
 }
+// Commands that need a subreflector positioner's mechanism, and those only an XY mount takes.
+bool subreflector_only(const Command& c) {
+  switch (c.kind) {
+    case CommandKind::kSetup:
+    case CommandKind::kElevationTracking:
+    case CommandKind::kSetElevation:
+    case CommandKind::kBeamSwitch:
+    case CommandKind::kFocusChange:
+      return true;
+    case CommandKind::kMove:
+      return c.pose.has_value();
+    default:
+      return false;
+  }
+}
+bool xy_only(CommandKind k) { return k == CommandKind::kPoint || k == CommandKind::kTrack; }
 std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
 }  // namespace
 
 Answer Controller::check_state(const Command& cmd, const Status& s) const {
   auto no = [&](std::string why) { return Answer{false, std::move(why)}; };
   const std::string_view name = to_string(cmd.kind);
+  if (p_.xy_mount() && subreflector_only(cmd))
+    return no(
+        fmt::format("{}{} is a subreflector positioner's command; '{}' is an XY mount (point, track, "
+                    "move by X_mm, Y_mm)",
+                    name, cmd.kind == CommandKind::kMove ? " by pose" : "", p_.description().name));
+  if (!p_.xy_mount() && xy_only(cmd.kind))
+    return no(fmt::format("{} is an XY mount's command; '{}' is a subreflector positioner", name,
+                          p_.description().name));
   if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking ||
-      cmd.kind == CommandKind::kProgramTrack) {
+      cmd.kind == CommandKind::kProgramTrack || cmd.kind == CommandKind::kTrack) {
     if (s.summary != SummaryState::kEnabled)
       return no(fmt::format("{} needs the ENABLED state; the service is {}", name, to_string(s.summary)));
     if ((cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kPark) &&
@@ -224,7 +258,8 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
                             to_string(s.motion)));
     if (cmd.kind != CommandKind::kSetup && cmd.kind != CommandKind::kPark && cmd.kind != CommandKind::kStop &&
         cmd.kind != CommandKind::kMove && cmd.kind != CommandKind::kFocusChange &&
-        cmd.kind != CommandKind::kProgramTrack && s.motion == MotionState::kUnconfigured)
+        cmd.kind != CommandKind::kProgramTrack && cmd.kind != CommandKind::kPoint &&
+        cmd.kind != CommandKind::kTrack && s.motion == MotionState::kUnconfigured)
       return no(fmt::format("{} needs a setup first; the motion state is UNCONFIGURED", name));
   }
   switch (cmd.kind) {
@@ -381,9 +416,28 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         m->end_state =
             s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
         break;
+      case CommandKind::kPoint:
       case CommandKind::kMove: {
         operations::AxisPositions to = from;
         std::uint32_t mask = 0;
+        if (cmd.kind == CommandKind::kPoint) {
+          // The direction through the mount's kinematics (spec xy-mount.md §2): refused below the elevation
+          // limit, at a keyhole, outside the axes' triangles; the strokes are checked below, with the
+          // offsets.
+          const xy::XyMount* xmp = p_.xy_mount();
+          if (xmp == nullptr) return reject("point needs an XY mount");
+          const xy::XyMount& xm = *xmp;
+          const double lim = xm.description().elevation_limit;
+          if (!(cmd.elevation >= lim && cmd.elevation <= units::kPi / 2))
+            return reject(
+                fmt::format("point: elevation {:.4f}° is outside [{:.4f}, 90]° (the mount's "
+                            "elevation limit)",
+                            units::rad_to_deg(cmd.elevation), units::rad_to_deg(lim)));
+          const xy::XyPoint q = xm.inverse(cmd.azimuth, cmd.elevation);
+          to[0] = q.x;
+          to[1] = q.y;
+          mask = 3U;
+        }
         if (cmd.pose) {
           const subreflector::ActuatorVector a = p_.subreflector().inverse(*cmd.pose);
           for (int k = 0; k < p_.subreflector().axis_count(); ++k) {
@@ -431,6 +485,13 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           }
         }
         m->waypoints.push_back(full(to, mask, settle));
+        if (cmd.kind == CommandKind::kPoint) {  // a slew: then on source, READY
+          m->state = MotionState::kStarting;
+          m->end_state = MotionState::kReady;
+          m->start_time = 0.0;
+          m->clear_table = true;
+          break;
+        }
         m->state = s.motion == MotionState::kUnconfigured ? MotionState::kStarting : s.motion;
         if (m->state == MotionState::kTracking || m->state == MotionState::kParked)
           m->state = MotionState::kStarting;
@@ -476,6 +537,60 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         break;
       }
       case CommandKind::kScan: {
+        if (cmd.virtual_axis >= 0) {
+          // A virtual axis: the mirror's pose coordinate from −range/2 to +range/2 about the present pose,
+          // the actuators at constant speeds on the straight line between the two ends' readings (each at its
+          // share of the range over the duration; the pose between the ends is off the line by the
+          // mechanism's curvature, second order in the range: below a micrometre over Medicina's focus
+          // scans).
+          const subreflector::Subreflector& sr = p_.subreflector();
+          subreflector::ActuatorVector b(sr.axis_count());
+          for (int k = 0; k < sr.axis_count(); ++k)
+            b[k] = from[static_cast<std::size_t>(p_.subreflector_axis(k))];
+          const subreflector::ForwardSolution f = sr.forward(b);
+          if (!f.converged) return reject("scan: the mirror's present pose does not converge");
+          const std::string_view vname = virtual_axis_name(cmd.virtual_axis);
+          const bool angle = cmd.virtual_axis >= kVirtualThetaX;
+          auto ends = [&](double d) {
+            subreflector::Pose q = f.pose;
+            double* coord[] = {&q.x, &q.y, &q.z, &q.theta_x, &q.theta_y};
+            *coord[cmd.virtual_axis] += d;
+            const subreflector::ActuatorVector a =
+                sr.inverse(q);  // throws past a virtual-axis or stroke limit
+            operations::AxisPositions out = from;
+            for (int k = 0; k < sr.axis_count(); ++k)
+              out[static_cast<std::size_t>(p_.subreflector_axis(k))] = a[k];
+            return out;
+          };
+          operations::AxisPositions lo, hi, mid;
+          try {
+            lo = ends(-cmd.range / 2), hi = ends(cmd.range / 2), mid = ends(0.0);
+          } catch (const Error& e) {
+            return reject(
+                fmt::format("scan of {} over ±{:.4f} {}: {}", vname,
+                            angle ? units::rad_to_deg(cmd.range / 2) : units::m_to_mm(cmd.range / 2),
+                            angle ? "°" : "mm", e.what()));
+          }
+          Waypoint w = full(hi, subreflector_mask_, 0.0);
+          for (int i = 0; i < n_; ++i) {
+            const auto I = static_cast<std::size_t>(i);
+            if (!((subreflector_mask_ >> i) & 1U)) continue;
+            const double v = std::abs(hi[I] - lo[I]) / cmd.duration;
+            if (!(v <= cmd_limits_[I].velocity))
+              return reject(fmt::format(
+                  "scan of {}: {} would move at {:.4f} mm/s, above its limit {:.4f} mm/s "
+                  "(range over duration)",
+                  vname, p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(cmd_limits_[I].velocity)));
+            w.velocity[I] = v > 0 ? v : 0.0;
+          }
+          m->waypoints.push_back(full(lo, subreflector_mask_, settle));
+          m->waypoints.push_back(w);
+          m->waypoints.push_back(full(mid, subreflector_mask_, settle));
+          m->state = MotionState::kScanning;
+          m->end_state = MotionState::kReady;
+          m->start_time = cmd.start_time;
+          break;
+        }
         const int i = cmd.axis;
         const auto I = static_cast<std::size_t>(i);
         const double c = from[I], lo = c - cmd.range / 2, hi = c + cmd.range / 2;
@@ -514,6 +629,66 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
   return m;
 }
 
+Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now) const {
+  const xy::XyMount* xmp = p_.xy_mount();
+  if (xmp == nullptr) return Answer{false, "track needs an XY mount"};
+  const xy::XyMount& xm = *xmp;
+  if (c_.site.name.empty()) return Answer{false, "track: no site is configured for this mount"};
+  if (!(cmd.ra >= 0 && cmd.ra < 2 * units::kPi) || !(std::abs(cmd.dec) <= units::kPi / 2))
+    return Answer{false, fmt::format("track: RA {:.6f}° must be in [0, 360)° and Dec {:.6f}° in [-90, 90]°",
+                                     units::rad_to_deg(cmd.ra), units::rad_to_deg(cmd.dec))};
+  // Points every track_interval (5 s for the RPA: the sidereal curvature between two points is below a
+  // nanometre of stroke), at most kMaxSkyTrackPoints of them; the track ends before the first point the
+  // mount cannot follow (below its elevation limit, outside a stroke or a speed, at a keyhole).
+  const double dt = p_.description().track_interval;
+  const int most = kMaxTrackPoints / 2;
+  if (!(cmd.duration >= 0 && std::isfinite(cmd.duration)))
+    return Answer{false,
+                  fmt::format("track: duration {} s must be >= 0 (0: as long as it can)", cmd.duration)};
+  const int n = cmd.duration > 0 ? static_cast<int>(std::ceil(cmd.duration / dt)) + 1 : most;
+  if (n > most)
+    return Answer{false,
+                  fmt::format("track: {} s is {} points of {} s, above the {} a track holds ({:.0f} s): "
+                              "send track again to go on",
+                              cmd.duration, n, dt, most, (most - 1) * dt)};
+  sky::Weather w;
+  w.pressure = sky::standard_pressure(c_.site.height);
+  sky::Observer observer(c_.site, w, sky::EarthOrientation{});
+  sky::Source source;
+  source.ra = cmd.ra;
+  source.dec = cmd.dec;
+  // The first point a little ahead, so that it is not in the past when the loop takes it.
+  const double t0 = now + 2 * c_.period;
+  constexpr double kUnixEpochJd = 2440587.5;
+  const sky::UtcInstant start{kUnixEpochJd + std::floor(t0 / 86400.0), std::fmod(t0, 86400.0) / 86400.0};
+  const xy::Track t = xy::track_source(xm, observer, source, start, (n - 1) * dt, dt);
+  track = Command{};
+  track.kind = CommandKind::kProgramTrack;
+  const double lim = xm.description().elevation_limit;
+  for (std::size_t k = 0; k < t.samples.size(); ++k) {
+    const xy::TrackSample& q = t.samples[k];
+    const unsigned bad = q.flags & ~static_cast<unsigned>(xy::kNearKeyhole);
+    if (bad != 0 || q.elevation < lim) {
+      if (k == 0)
+        return Answer{
+            false, fmt::format("track: the source is at azimuth {:.3f}°, elevation {:.3f}°, which the "
+                               "mount cannot follow now ({}; elevation limit {:.1f}°)",
+                               units::rad_to_deg(q.azimuth), units::rad_to_deg(q.elevation),
+                               bad ? xy::flag_names(bad) : "below_elevation_limit", units::rad_to_deg(lim))};
+      break;
+    }
+    TrackPoint p;
+    p.time = t0 + static_cast<double>(k) * dt;
+    p.mask = 3U;
+    p.position[0] = q.x;
+    p.position[1] = q.y;
+    track.points.push_back(p);
+  }
+  if (track.points.size() < 2)
+    return Answer{false, "track: the source leaves the reachable sky within one point's interval"};
+  return Answer{true, {}};
+}
+
 Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   // Free what the loop is done with.
   Motion* old = nullptr;
@@ -521,6 +696,19 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   const Status s = status();
   Answer a = check_state(cmd, s);
   if (!a.accepted) return a;
+  if (cmd.kind == CommandKind::kTrack) {
+    Command track;
+    try {
+      a = plan_sky_track(cmd, track, now);
+    } catch (const Error& e) {
+      return Answer{false, fmt::format("track: {}", e.what())};
+    }
+    if (!a.accepted) return a;
+    return submit_program_track(track, s, id, now, true);
+  }
+  if (cmd.kind == CommandKind::kProgramTrack) return submit_program_track(cmd, s, id, now, false);
+  std::array<std::array<double, kMaxAxes>, kVirtualAxes>
+      pending_contribution{};  // set_offset's, until queued
   Message msg;
   msg.id = id;
   switch (cmd.kind) {
@@ -558,12 +746,67 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
         msg.user[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].user_offset;
         msg.system[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].system_offset;
       }
+      msg.virtual_user = s.virtual_user;
+      msg.virtual_system = s.virtual_system;
       auto& dst = cmd.system ? msg.system : msg.user;
+      auto& vdst = cmd.system ? msg.virtual_system : msg.virtual_user;
+      auto& contribution = virtual_contribution_[cmd.system ? 1 : 0];
+      auto& new_contribution = pending_contribution;
+      new_contribution = contribution;
       if (cmd.kind == CommandKind::kClearOffset) {
-        for (int i = 0; i < n_; ++i)
-          if (cmd.axis < 0 || cmd.axis == i) dst[static_cast<std::size_t>(i)] = 0.0;
+        if (cmd.virtual_axis >= 0) {  // a virtual axis: take back the axis offsets it was converted to
+          const auto K = static_cast<std::size_t>(cmd.virtual_axis);
+          for (int i = 0; i < n_; ++i)
+            dst[static_cast<std::size_t>(i)] -= contribution[K][static_cast<std::size_t>(i)];
+          new_contribution[K] = {};
+          vdst[K] = 0.0;
+        } else {
+          for (int i = 0; i < n_; ++i)
+            if (cmd.axis < 0 || cmd.axis == i) {
+              dst[static_cast<std::size_t>(i)] = 0.0;
+              for (auto& c : new_contribution) c[static_cast<std::size_t>(i)] = 0.0;
+            }
+          if (cmd.axis < 0) vdst = {};
+        }
       } else {
-        for (const auto& [i, v] : cmd.strokes) dst[static_cast<std::size_t>(i)] = v;
+        for (const auto& [i, v] : cmd.strokes) {
+          dst[static_cast<std::size_t>(i)] = v;
+          for (auto& c : new_contribution) c[static_cast<std::size_t>(i)] = 0.0;
+        }
+        if (!cmd.virtual_offsets.empty()) {
+          // A virtual-axis offset becomes the axis offsets that move the mirror's pose by it, from the pose
+          // the axes demand now (without offsets): inverse(pose + v·e_k) − inverse(pose), each coordinate on
+          // its own (offsets on several coordinates add: exact to second order in the offsets, which for a
+          // few mm or hundredths of a degree on Medicina's mechanism is below a micrometre).
+          if (!p_.has_subreflector()) return Answer{false, "set_offset: an XY mount has no virtual axes"};
+          const subreflector::Subreflector& sr = p_.subreflector();
+          subreflector::ActuatorVector b(sr.axis_count());
+          for (int k = 0; k < sr.axis_count(); ++k) {
+            const auto I = static_cast<std::size_t>(p_.subreflector_axis(k));
+            b[k] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
+          }
+          try {
+            const subreflector::ForwardSolution f = sr.forward(b);
+            if (!f.converged) return Answer{false, "set_offset: the mirror's present pose does not converge"};
+            const subreflector::ActuatorVector at = sr.inverse(f.pose);
+            for (const auto& [k, v] : cmd.virtual_offsets) {
+              subreflector::Pose q = f.pose;
+              double* coord[] = {&q.x, &q.y, &q.z, &q.theta_x, &q.theta_y};
+              *coord[k] += v;
+              const subreflector::ActuatorVector with = sr.inverse(q);
+              const auto K = static_cast<std::size_t>(k);
+              for (int j = 0; j < sr.axis_count(); ++j) {
+                const auto I = static_cast<std::size_t>(p_.subreflector_axis(j));
+                const double c = with[j] - at[j];
+                dst[I] += c - new_contribution[K][I];
+                new_contribution[K][I] = c;
+              }
+              vdst[K] = v;
+            }
+          } catch (const Error& e) {
+            return Answer{false, fmt::format("set_offset: {}", e.what())};
+          }
+        }
       }
       // The offsets on the present positions must stay within the strokes and the interlocks (checked now,
       // and in the loop).
@@ -631,77 +874,6 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       for (int i = 0; i < n_; ++i)
         cmd_limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
       break;
-    case CommandKind::kProgramTrack: {
-      // Appended while a program track runs; otherwise it starts one (superseding what runs).
-      const bool running = s.active_command != 0 && s.active_command == track_id_ &&
-                           s.motion == MotionState::kTracking && last_point_time_ > now;
-      double last = running ? last_point_time_ : -1e300;
-      const std::uint32_t mask = cmd.points.empty() ? 0 : cmd.points.front().mask;
-      if (running && mask != track_mask_)
-        return Answer{false, "program_track: the points must name the same axes as the running track's"};
-      if (cmd.points.size() > static_cast<std::size_t>(kMaxTrackPoints) - points_.size())
-        return Answer{false,
-                      fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
-                                  cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
-      const TrackPoint* prev = nullptr;
-      for (const TrackPoint& q : cmd.points) {
-        if (q.mask != mask) return Answer{false, "program_track: every point must name the same axes"};
-        if (!(q.time > last))
-          return Answer{false,
-                        fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})",
-                                    q.time, last)};
-        if (!running && !prev && q.time < now - c_.period)
-          return Answer{false,
-                        fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})",
-                                    q.time, now)};
-        for (int i = 0; i < n_; ++i) {
-          if (!((mask >> i) & 1U)) continue;
-          const auto I = static_cast<std::size_t>(i);
-          const double with = q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset;
-          const Range& r = p_.axes()[I].stroke;
-          if (!(with >= r.lower && with <= r.upper))
-            return Answer{
-                false,
-                fmt::format("program_track: {} = {} at {:.3f} (with its offsets) is outside its stroke "
-                            "[{}, {}]",
-                            p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
-          if (prev) {
-            const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
-            if (!(v < cmd_limits_[I].velocity))
-              return Answer{
-                  false, fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
-                                     "above its limit {:.4f} mm/s",
-                                     p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
-                                     units::m_to_mm(cmd_limits_[I].velocity))};
-          }
-        }
-        if (zp_ >= 0 &&
-            ((mask >> zp_) & 1U || (mask & subreflector_mask_) || (yp_ >= 0 && ((mask >> yp_) & 1U))) &&
-            s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
-            (mask & (subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U))))
-          return Answer{
-              false, "program_track: interlock: the mirror and YP do not move while the receivers are down"};
-        prev = &q;
-        last = q.time;
-      }
-      if (!running) track_id_ = id;
-      for (TrackPoint q : cmd.points) {
-        q.track = track_id_;
-        (void)points_.push(q);
-      }
-      last_point_time_ = last;
-      track_mask_ = mask;
-      if (running) return Answer{true, {}, true};
-      auto m = std::make_unique<Motion>();
-      m->id = id;
-      m->program = true;
-      m->state = MotionState::kTracking;
-      m->end_state = MotionState::kReady;
-      m->clear_table = true;
-      msg.type = Message::Type::kMotion;
-      msg.motion = m.release();
-      break;
-    }
     case CommandKind::kSimulateFault:
       msg.type = Message::Type::kFault;
       msg.axis = cmd.axis;
@@ -751,6 +923,85 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       break;
     }
   }
+  if (!to_loop_->push(msg)) {
+    delete msg.motion;
+    return Answer{false, "the loop's command queue is full (1024 commands): try again"};
+  }
+  if (msg.type == Message::Type::kOffsets) virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
+  return Answer{true, {}};
+}
+
+Answer Controller::submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
+                                        bool restart) {
+  // `restart`: a new track even while one runs (an XY mount's track command supersedes the running one).
+  Message msg;
+  msg.id = id;
+  // Appended while a program track runs; otherwise it starts one (superseding what runs).
+  const bool running = !restart && s.active_command != 0 && s.active_command == track_id_ &&
+                       s.motion == MotionState::kTracking && last_point_time_ > now;
+  double last = running ? last_point_time_ : -1e300;
+  const std::uint32_t mask = cmd.points.empty() ? 0 : cmd.points.front().mask;
+  if (running && mask != track_mask_)
+    return Answer{false, "program_track: the points must name the same axes as the running track's"};
+  if (cmd.points.size() > static_cast<std::size_t>(kMaxTrackPoints) - points_.size())
+    return Answer{false,
+                  fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
+                              cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
+  const TrackPoint* prev = nullptr;
+  for (const TrackPoint& q : cmd.points) {
+    if (q.mask != mask) return Answer{false, "program_track: every point must name the same axes"};
+    if (!(q.time > last))
+      return Answer{
+          false,
+          fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})", q.time, last)};
+    if (!running && !prev && q.time < now - c_.period)
+      return Answer{false, fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})",
+                                       q.time, now)};
+    for (int i = 0; i < n_; ++i) {
+      if (!((mask >> i) & 1U)) continue;
+      const auto I = static_cast<std::size_t>(i);
+      const double with = q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset;
+      const Range& r = p_.axes()[I].stroke;
+      if (!(with >= r.lower && with <= r.upper))
+        return Answer{false,
+                      fmt::format("program_track: {} = {} at {:.3f} (with its offsets) is outside its stroke "
+                                  "[{}, {}]",
+                                  p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
+      if (prev) {
+        const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
+        if (!(v < cmd_limits_[I].velocity))
+          return Answer{false,
+                        fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
+                                    "above its limit {:.4f} mm/s",
+                                    p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
+                                    units::m_to_mm(cmd_limits_[I].velocity))};
+      }
+    }
+    if (zp_ >= 0 &&
+        ((mask >> zp_) & 1U || (mask & subreflector_mask_) || (yp_ >= 0 && ((mask >> yp_) & 1U))) &&
+        s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
+        (mask & (subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U))))
+      return Answer{false,
+                    "program_track: interlock: the mirror and YP do not move while the receivers are down"};
+    prev = &q;
+    last = q.time;
+  }
+  if (!running) track_id_ = id;
+  for (TrackPoint q : cmd.points) {
+    q.track = track_id_;
+    (void)points_.push(q);
+  }
+  last_point_time_ = last;
+  track_mask_ = mask;
+  if (running) return Answer{true, {}, true};
+  auto m = std::make_unique<Motion>();
+  m->id = id;
+  m->program = true;
+  m->state = MotionState::kTracking;
+  m->end_state = MotionState::kReady;
+  m->clear_table = true;
+  msg.type = Message::Type::kMotion;
+  msg.motion = m.release();
   if (!to_loop_->push(msg)) {
     delete msg.motion;
     return Answer{false, "the loop's command queue is full (1024 commands): try again"};
@@ -910,6 +1161,8 @@ void Controller::apply(const Message& m) {
         user_[static_cast<std::size_t>(i)] = m.user[static_cast<std::size_t>(i)];
         system_[static_cast<std::size_t>(i)] = m.system[static_cast<std::size_t>(i)];
       }
+      s_.virtual_user = m.virtual_user;
+      s_.virtual_system = m.virtual_system;
       emit(Event::Kind::kCompletion, "offsets applied", m.id, Completion::kDone);
       break;
     case Message::Type::kTracking:

@@ -85,10 +85,32 @@ int axis_key(const std::string& key, const operations::Positioner& p) {
   return p.find_axis(key.substr(0, key.size() - 3));
 }
 
+// A virtual axis's key with its unit ("x_mm", …, "theta_y_deg") → its index and the factor to SI; −1 for
+// none.
+int virtual_key(const std::string& key, double& to_si) {
+  static const std::pair<std::string_view, double> keys[] = {{"x_mm", 1e-3},
+                                                             {"y_mm", 1e-3},
+                                                             {"z_mm", 1e-3},
+                                                             {"theta_x_deg", units::kPi / 180},
+                                                             {"theta_y_deg", units::kPi / 180}};
+  for (int k = 0; k < kVirtualAxes; ++k)
+    if (key == keys[k].first) {
+      to_si = keys[k].second;
+      return k;
+    }
+  return -1;
+}
+// A virtual axis by name ("x", …, "theta_y"); −1 for none.
+int virtual_named(const std::string& name) {
+  for (int k = 0; k < kVirtualAxes; ++k)
+    if (name == virtual_axis_name(k)) return k;
+  return -1;
+}
+
 const std::map<std::string, CommandKind>& command_names() {
   static const std::map<std::string, CommandKind> m = [] {
     std::map<std::string, CommandKind> out;
-    for (int k = 0; k <= static_cast<int>(CommandKind::kProgramTrack); ++k)
+    for (int k = 0; k <= static_cast<int>(CommandKind::kTrack); ++k)
       out[std::string(to_string(static_cast<CommandKind>(k)))] = static_cast<CommandKind>(k);
     out["stow"] = CommandKind::kPark;
     return out;
@@ -118,6 +140,20 @@ Command parse_command(const json& request, const operations::Positioner& p) {
   const Args a(aj, name);
   Command c;
   c.kind = it->second;
+  // A command the positioner does not have is refused here, as an unknown one (the controller refuses it
+  // too).
+  const bool xy = p.xy_mount() != nullptr;
+  const bool sub_only = c.kind == CommandKind::kSetup || c.kind == CommandKind::kElevationTracking ||
+                        c.kind == CommandKind::kSetElevation || c.kind == CommandKind::kBeamSwitch ||
+                        c.kind == CommandKind::kFocusChange;
+  if (xy && sub_only)
+    throw InputError(
+        fmt::format("{} is a subreflector positioner's command; '{}' is an XY mount (its motion "
+                    "commands: point, track, move X_mm/Y_mm, scan, program_track, park, stop)",
+                    name, p.description().name));
+  if (!xy && (c.kind == CommandKind::kPoint || c.kind == CommandKind::kTrack))
+    throw InputError(fmt::format("{} is an XY mount's command; '{}' is a subreflector positioner", name,
+                                 p.description().name));
   auto axis_named = [&](const std::string& key) {
     const std::string n = a.string(key);
     const int i = p.find_axis(n);
@@ -195,16 +231,29 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       if (c.kind == CommandKind::kClearOffset) {
         a.only({"kind", "axis"});
         const std::string ax = a.has("axis") ? a.string("axis") : "ALL";
+        if (p.has_subreflector() && (c.virtual_axis = virtual_named(ax)) >= 0) break;
         c.axis = ax == "ALL" ? -1 : axis_named("axis");
         break;
       }
       for (const auto& [k, v] : aj.items()) {
         if (k == "kind") continue;
+        double to_si = 1.0;
         const int i = axis_key(k, p);
-        if (i < 0) a.fail(k, "is not an axis with its unit (AX_mm, …)");
-        c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
+        const int vk = p.has_subreflector() ? virtual_key(k, to_si) : -1;
+        if (i >= 0) {
+          c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
+        } else if (vk >= 0) {
+          const double lim = vk <= kVirtualZ ? 100.0 : 5.0;  // [mm], [deg]
+          c.virtual_offsets.emplace_back(vk, to_si * a.number_in(k, -lim, lim));
+        } else {
+          a.fail(k, p.has_subreflector()
+                        ? "is neither an axis with its unit (AX_mm, …) nor a virtual axis (x_mm, y_mm, z_mm, "
+                          "theta_x_deg, theta_y_deg)"
+                        : "is not an axis with its unit (X_mm, Y_mm)");
+        }
       }
-      if (c.strokes.empty()) a.fail("", "set_offset needs at least one <axis>_mm");
+      if (c.strokes.empty() && c.virtual_offsets.empty())
+        a.fail("", "set_offset needs at least one <axis>_mm or virtual axis (x_mm, …, theta_y_deg)");
       break;
     }
     case CommandKind::kBeamSwitch: {
@@ -228,9 +277,23 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       break;
     }
     case CommandKind::kScan: {
-      a.only({"axis", "range_mm", "duration_s", "start_utc"});
-      c.axis = axis_named("axis");
-      c.range = units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
+      a.only({"axis", "range_mm", "range_deg", "duration_s", "start_utc"});
+      const int vk = p.has_subreflector() && a.has("axis") ? virtual_named(a.string("axis")) : -1;
+      if (vk >= 0) {  // a virtual axis: a pose coordinate, in mm (x, y, z) or degrees (theta_x, theta_y)
+        c.virtual_axis = vk;
+        const bool angle = vk >= kVirtualThetaX;
+        if (a.has(angle ? "range_mm" : "range_deg"))
+          a.fail(angle ? "range_mm" : "range_deg",
+                 fmt::format("does not go with the virtual axis {}: give {}", virtual_axis_name(vk),
+                             angle ? "range_deg" : "range_mm"));
+        c.range = angle ? units::deg_to_rad(a.number_in("range_deg", 1e-6, 5.0))
+                        : units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
+      } else {
+        c.axis = axis_named("axis");
+        if (a.has("range_deg"))
+          a.fail("range_deg", "is for a virtual rotation (theta_x, theta_y): give range_mm");
+        c.range = units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
+      }
       c.duration = a.number_in("duration_s", 0.1, 3600.0);
       if (a.has("start_utc")) c.start_time = a.number("start_utc");
       break;
@@ -249,6 +312,19 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       }
       if (c.limits.empty())
         a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
+      break;
+    case CommandKind::kPoint:
+      a.only({"az_deg", "el_deg"});
+      c.azimuth = units::deg_to_rad(a.number_in("az_deg", -360.0, 360.0));
+      if (c.azimuth < 0) c.azimuth += 2 * units::kPi;
+      c.elevation = units::deg_to_rad(a.number_in("el_deg", -90.0, 90.0));
+      break;
+    case CommandKind::kTrack:
+      a.only({"ra_deg", "dec_deg", "duration_s"});
+      c.ra = units::deg_to_rad(a.number_in("ra_deg", 0.0, 360.0));
+      if (c.ra >= 2 * units::kPi) c.ra -= 2 * units::kPi;
+      c.dec = units::deg_to_rad(a.number_in("dec_deg", -90.0, 90.0));
+      if (a.has("duration_s")) c.duration = a.number_in("duration_s", 1.0, 86400.0);
       break;
     case CommandKind::kProgramTrack: {
       a.only({"points"});
@@ -314,6 +390,18 @@ json status_json(const Status& s, const operations::Positioner& p) {
       offsets[n] = {{"user_mm", units::m_to_mm(a.user_offset)},
                     {"system_mm", units::m_to_mm(a.system_offset)}};
   }
+  // The virtual-axis offsets as set (their axis offsets are in the axes' entries above).
+  for (int kind = 0; kind < 2; ++kind) {
+    const auto& v = kind ? s.virtual_system : s.virtual_user;
+    for (int k = 0; k < kVirtualAxes; ++k) {
+      if (v[static_cast<std::size_t>(k)] == 0) continue;
+      const bool angle = k >= kVirtualThetaX;
+      const std::string key = fmt::format("{}_{}", virtual_axis_name(k), angle ? "deg" : "mm");
+      const double value = angle ? units::rad_to_deg(v[static_cast<std::size_t>(k)])
+                                 : units::m_to_mm(v[static_cast<std::size_t>(k)]);
+      offsets["virtual"][kind ? "system" : "user"][key] = value;
+    }
+  }
   for (int k = 0; k < kFaultKinds; ++k)
     if (s.faults & (1U << k)) faults.push_back(to_string(static_cast<FaultKind>(k)));
   if (s.faults & kFaultFollowingError) faults.push_back("following_error");
@@ -322,21 +410,40 @@ json status_json(const Status& s, const operations::Positioner& p) {
   if (s.warnings & kWarnQueueFull) warnings.push_back("record_queue_full");
   if (s.warnings & kWarnTrackUnderrun) warnings.push_back("program_track_underrun");
   if (s.warnings & kWarnTrackOutOfStroke) warnings.push_back("tracking_out_of_stroke");
-  // The mirror's pose from the actual readings (the forward model; null when it does not converge).
   json pose = nullptr;
-  const subreflector::Subreflector& sr = p.subreflector();
-  subreflector::ActuatorVector r(sr.axis_count());
-  for (int k = 0; k < sr.axis_count(); ++k)
-    r[k] = s.axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
-  try {
-    const subreflector::ForwardSolution f = sr.forward(r);
-    if (f.converged)
-      pose = {{"x_mm", units::m_to_mm(f.pose.x)},
-              {"y_mm", units::m_to_mm(f.pose.y)},
-              {"z_mm", units::m_to_mm(f.pose.z)},
-              {"theta_x_deg", units::rad_to_deg(f.pose.theta_x)},
-              {"theta_y_deg", units::rad_to_deg(f.pose.theta_y)}};
-  } catch (const Error&) {
+  if (const xy::XyMount* m = p.xy_mount()) {
+    // An XY mount: the direction the actual lengths give (the forward kinematics), and the demanded one.
+    auto sky = [&](double x, double y) -> json {
+      try {
+        const xy::XyMount::Sky d = m->forward(x, y);
+        return {{"azimuth_deg", units::rad_to_deg(d.azimuth)},
+                {"elevation_deg", units::rad_to_deg(d.elevation)}};
+      } catch (const Error&) {
+        return nullptr;  // a length outside its triangle (a simulated fault can put it there)
+      }
+    };
+    pose = sky(s.axis[0].actual, s.axis[1].actual);
+    json demand = sky(s.axis[0].demand, s.axis[1].demand);
+    if (pose.is_object() && demand.is_object()) {
+      pose["demand_azimuth_deg"] = demand["azimuth_deg"];
+      pose["demand_elevation_deg"] = demand["elevation_deg"];
+    }
+  } else {
+    // The mirror's pose from the actual readings (the forward model; null when it does not converge).
+    const subreflector::Subreflector& sr = p.subreflector();
+    subreflector::ActuatorVector r(sr.axis_count());
+    for (int k = 0; k < sr.axis_count(); ++k)
+      r[k] = s.axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
+    try {
+      const subreflector::ForwardSolution f = sr.forward(r);
+      if (f.converged)
+        pose = {{"x_mm", units::m_to_mm(f.pose.x)},
+                {"y_mm", units::m_to_mm(f.pose.y)},
+                {"z_mm", units::m_to_mm(f.pose.z)},
+                {"theta_x_deg", units::rad_to_deg(f.pose.theta_x)},
+                {"theta_y_deg", units::rad_to_deg(f.pose.theta_y)}};
+    } catch (const Error&) {
+    }
   }
   return {{"time", s.time},
           {"summary_state", to_string(s.summary)},
@@ -384,7 +491,18 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
   t0_real_ = wall_now();
   t0_sim_ = c_.start_time > 0 ? c_.start_time : t0_real_;
   sim_now_ = t0_sim_;
-  controller_ = std::make_unique<Controller>(presets::positioner(c_.files), c_.controller, t0_sim_);
+  if (c_.preset != "medicina" && c_.preset != "rpa")
+    throw InputError(fmt::format("unknown preset '{}' (presets: medicina, rpa)", c_.preset));
+  if (c_.preset == "rpa") {
+    if (!c_.files.positioner.empty() || !c_.files.subreflector.empty() || !c_.files.receivers.empty() ||
+        !c_.files.drives.empty())
+      throw InputError("the rpa preset takes no positioner, subreflector, receivers or drives files");
+    if (c_.controller.site.name.empty()) c_.controller.site = presets::site("hcro");
+  } else if (c_.controller.site.name.empty()) {
+    c_.controller.site = presets::site("medicina");
+  }
+  controller_ = std::make_unique<Controller>(
+      c_.preset == "rpa" ? presets::rpa_positioner() : presets::positioner(c_.files), c_.controller, t0_sim_);
   store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
   for (const auto& a : controller_->positioner().axes()) axis_names_.push_back(a.name);
   late_.reset(new float[kTimingRing]);
@@ -572,7 +690,19 @@ json Service::config() {
   json receivers = json::array();
   for (const auto& r : controller_->positioner().receivers())
     receivers.push_back({{"code", r.code}, {"focus", r.focus}, {"description", r.description}});
+  json mount = nullptr;
+  if (const xy::XyMount* m = controller_->positioner().xy_mount())
+    mount = {{"kind", "xy"},
+             {"name", m->description().name},
+             {"orientation", m->description().orientation == xy::Orientation::kEastWest ? "XYEW" : "XYNS"},
+             {"elevation_limit_deg", units::rad_to_deg(m->description().elevation_limit)},
+             {"keyhole_warning_deg", units::rad_to_deg(m->description().keyhole_warning)},
+             {"site", c_.controller.site.name},
+             {"latitude_deg", units::rad_to_deg(c_.controller.site.latitude)},
+             {"longitude_deg", units::rad_to_deg(c_.controller.site.longitude)}};
   return {{"positioner", d.name},
+          {"kind", mount.is_null() ? "subreflector" : "xy"},
+          {"xy_mount", mount},
           {"source", d.source},
           {"simulated", c_.controller.simulated},
           {"loop_rate_hz", 1.0 / c_.controller.period},

@@ -392,3 +392,80 @@ def test_position_at_interpolates_the_record(service):
         assert abs(got[name] - 500 * (a0 + a1)) < 1e-9
     assert d.request("GET", "/api/v1/position_at?time=1000", token=False)[0] == 404
     assert d.request("GET", "/api/v1/position_at", token=False)[0] == 400
+
+
+SUB = dm.medicina_subreflector()
+
+
+def pose_of(readings_mm):
+    """The mirror's pose from the five readings [mm] by the library's forward model (the Python module)."""
+    import numpy as np
+    f = SUB.forward(np.array([readings_mm[n] * 1e-3 for n in SUB.actuator_names]))
+    assert f.converged
+    return f.pose
+
+
+def settled(d):
+    return d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"] and s["active_command"] is None,
+                  what="at rest")
+
+
+def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
+    d = service
+    ready(d)
+    p0 = pose_of(axes_mm(settled(d)))
+    d.command("set_offset", kind="user", z_mm=2.0)
+    d.command("set_offset", kind="system", theta_x_deg=0.01)
+    time.sleep(0.1)
+    s = settled(d)
+    assert s["offsets"]["virtual"] == {"user": {"z_mm": 2.0}, "system": {"theta_x_deg": 0.01}}, s["offsets"]
+    # The axis offsets they became are in the axes' entries, and the mirror's pose moved by the offsets only
+    # (within the position tolerance's worth of pose).
+    assert {"AZ1", "AZ2", "AZ3"} <= set(s["offsets"])
+    p1 = pose_of(axes_mm(s))
+    assert abs((p1.z - p0.z) * 1e3 - 2.0) < 0.05, (p0, p1)
+    assert abs(math.degrees(p1.theta_x - p0.theta_x) - 0.01) < 2e-4, (p0, p1)
+    assert abs(p1.x - p0.x) * 1e3 < 0.05 and abs(p1.y - p0.y) * 1e3 < 0.05
+    assert abs(math.degrees(p1.theta_y - p0.theta_y)) < 2e-4
+    # Clearing a virtual axis takes back exactly what it added; ALL clears the rest.
+    d.command("clear_offset", kind="user", axis="z")
+    p2 = pose_of(axes_mm(settled(d)))
+    assert abs(p2.z - p0.z) * 1e3 < 0.05 and abs(math.degrees(p2.theta_x - p0.theta_x) - 0.01) < 2e-4
+    d.command("clear_offset", kind="system", axis="ALL")
+    s = settled(d)
+    assert "virtual" not in s["offsets"] and s["offsets"] == {}, s["offsets"]
+    # Beyond a virtual-axis limit or with the wrong unit: refused with the value.
+    code, r = d.request("POST", "/api/v1/commands", {"command": "set_offset", "args": {"kind": "user", "z_deg": 1}})
+    assert code == 400 and "z_deg" in r["reason"]
+
+
+def test_a_focus_scan_on_the_virtual_z_axis(service):
+    d = service
+    ready(d)
+    p0 = pose_of(axes_mm(settled(d)))
+    a = d.command("scan", axis="z", range_mm=4.0, duration_s=8.0)
+    d.wait(lambda s: s["motion_state"] == "SCANNING", what="SCANNING")
+    s = settled(d)
+    time.sleep(0.3)  # the recorder's batch
+    c = d.get(f"/api/v1/commands/{a['id']}")
+    assert c["completion"] == "done", c
+    # From the record: the pose's z went from −2 to +2 mm about the start, x and y stayed (the actuators'
+    # straight line between the ends), and it came back.
+    db = d.db()
+    rows = db.execute("SELECT time, axis, actual FROM telemetry WHERE time >= (SELECT time FROM commands WHERE "
+                      "id = ?) ORDER BY time", (a["id"],)).fetchall()
+    by_time = {}
+    for t, axis, v in rows:
+        by_time.setdefault(t, {})[axis] = v * 1e3  # the record is in metres
+    zs, xs = [], []
+    for t, r in sorted(by_time.items()):
+        if all(n in r for n in SUB.actuator_names):
+            p = pose_of(r)
+            zs.append((p.z - p0.z) * 1e3)
+            xs.append(max(abs(p.x - p0.x), abs(p.y - p0.y)) * 1e3)
+    assert min(zs) < -1.95 and max(zs) > 1.95 and min(zs) > -2.1 and max(zs) < 2.1, (min(zs), max(zs))
+    assert max(xs) < 0.05
+    p1 = pose_of(axes_mm(s))
+    assert abs(p1.z - p0.z) * 1e3 < 0.05
+    r = d.command("scan", expect="rejected", axis="theta_x", range_deg=0.5, duration_s=0.1)
+    assert "above its limit" in r["reason"], r

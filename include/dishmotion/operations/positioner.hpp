@@ -1,12 +1,16 @@
 #pragma once
 /// @file
 /// The positioner as the operations see it (spec operations.md; subreflector.md §7): every axis with its
-/// stroke, speeds, acceleration and jerk, and the drive that moves it; the subreflector's kinematics; the
-/// receivers and where each needs the axes; the drives; and the rules of the focus change. Built from
-/// presets/medicina-positioner.toml (config/positioner_config.hpp) and the other presets. SI units.
+/// stroke, speeds, acceleration and jerk, and the drive that moves it; and the mechanism the axes move.
+/// Two kinds: a subreflector positioner (the subreflector's kinematics, the receivers and where each needs
+/// the axes, the rules of the focus change: presets/medicina-positioner.toml) or an XY mount (the mount's
+/// two actuators X and Y: presets/rpa-positioner.toml, spec xy-mount.md). Built by presets.hpp from the
+/// configuration files (config/positioner_config.hpp). SI units.
 
 #include <string>
 #include <vector>
+
+#include <optional>
 
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/range.hpp"
@@ -14,6 +18,7 @@
 #include "dishmotion/motion/profile.hpp"
 #include "dishmotion/subreflector/elevation_tracking.hpp"
 #include "dishmotion/subreflector/subreflector.hpp"
+#include "dishmotion/xy/xy_mount.hpp"
 
 namespace dishmotion::operations {
 
@@ -44,7 +49,8 @@ struct PositionerDescription {
   double control_period = 0.0;      ///< of the axis controllers [s]
   double track_interval = 0.0;      ///< between program-track points [s]
   FocusChangeRules focus_change;
-  Origin origin;  ///< file and lines of the parts ("axis:AX", "focus_change"), for errors
+  bool has_focus_change = false;  ///< the file has a [focus_change] (a subreflector positioner needs one)
+  Origin origin;                  ///< file and lines of the parts ("axis:AX", "focus_change"), for errors
 };
 
 /// Where every axis is, by the positioner's axis order.
@@ -52,14 +58,23 @@ using AxisPositions = std::vector<double>;
 
 class Positioner {
  public:
-  /// Throws ConfigError (at the positioner file's line of the part) when the parts disagree: a subreflector
+  /// A subreflector positioner. Throws ConfigError (at the positioner file's line of the part) when the parts
+  /// disagree: a subreflector
   /// actuator without an axis, an axis whose drive the drives configuration lacks, a park position outside
   /// its stroke, a receiver with an unknown axis.
   Positioner(PositionerDescription d, subreflector::Subreflector s,
              std::vector<subreflector::ReceiverTrack> r, drives::DriveSet drives);
+  /// An XY mount: the axes must be X (the lower actuator, α) and Y (the upper one, β), each stroke within the
+  /// mount's and each speed at most the mount's (ConfigError at the axis's line otherwise).
+  Positioner(PositionerDescription d, xy::XyMount mount, drives::DriveSet drives);
 
   const PositionerDescription& description() const { return d_; }
-  const subreflector::Subreflector& subreflector() const { return s_; }
+  /// True for a subreflector positioner, false for an XY mount.
+  bool has_subreflector() const { return s_.has_value(); }
+  /// The subreflector; InputError for an XY mount.
+  const subreflector::Subreflector& subreflector() const;
+  /// The XY mount, or nullptr for a subreflector positioner.
+  const xy::XyMount* xy_mount() const { return xy_ ? &*xy_ : nullptr; }
   const std::vector<subreflector::ReceiverTrack>& receivers() const { return r_; }
   const drives::DriveSet& drives() const { return drives_; }
   const std::vector<Axis>& axes() const { return d_.axes; }
@@ -80,17 +95,20 @@ class Positioner {
   /// within its axis's stroke (InputError for a NaN or the wrong count).
   void check(const AxisPositions& p) const;
 
-  /// The rest state at the secondary focus: the mirror at its alignment readings, the receivers parked.
+  /// The rest state at the secondary focus: the mirror at its alignment readings, the receivers parked. For
+  /// an XY mount: the stow position, pointing at the zenith.
   AxisPositions rest_at_secondary() const;
   /// Every axis where `receiver` needs it at elevation `el` [rad]: a Cassegrain feed's readings with the
   /// receivers parked, or a primary-focus receiver's YP, ZP with the mirror parked. Checked.
   AxisPositions positions_for(const subreflector::ReceiverTrack& receiver, double el) const;
-  /// True when the receivers are lowered below the retracted height (the primary focus is in use).
+  /// True when the receivers are lowered below the retracted height (the primary focus is in use); false for
+  /// a positioner without receivers.
   bool at_primary(const AxisPositions& p) const;
 
  private:
   PositionerDescription d_;
-  subreflector::Subreflector s_;
+  std::optional<subreflector::Subreflector> s_;
+  std::optional<xy::XyMount> xy_;
   std::vector<subreflector::ReceiverTrack> r_;
   drives::DriveSet drives_;
   std::vector<int> sub_axes_;

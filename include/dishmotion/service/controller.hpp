@@ -25,6 +25,7 @@
 #include "dishmotion/operations/plans.hpp"
 #include "dishmotion/service/drive.hpp"
 #include "dishmotion/service/spsc.hpp"
+#include "dishmotion/sky/observer.hpp"
 
 namespace dishmotion::service {
 
@@ -66,6 +67,8 @@ enum class CommandKind : std::uint8_t {
   kConfigure,
   kSimulateFault,
   kProgramTrack,
+  kPoint,  ///< an XY mount: slew to a direction (azimuth, elevation)
+  kTrack,  ///< an XY mount: follow an ICRS source (a program track of the mount's lengths)
 };
 std::string_view to_string(CommandKind k);
 
@@ -99,7 +102,17 @@ struct Command {
   FaultKind fault = FaultKind::kDriveFault;
   std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
   std::vector<TrackPoint> points;                      ///< program_track, in time order
+  /// set_offset on the subreflector's virtual axes (kVirtualX…kVirtualThetaY, value [m or rad])
+  std::vector<std::pair<int, double>> virtual_offsets;
+  int virtual_axis = -1;       ///< clear_offset, scan: a virtual axis instead of `axis` (range in m or rad)
+  double azimuth = 0.0;        ///< point [rad] (with `elevation`)
+  double ra = 0.0, dec = 0.0;  ///< track: ICRS [rad] (with `duration`, 0: longest)
 };
+
+/// The subreflector's virtual axes (its pose coordinates): x, y, z [m], θx, θy [rad].
+enum VirtualAxis : int { kVirtualX, kVirtualY, kVirtualZ, kVirtualThetaX, kVirtualThetaY, kVirtualAxes };
+/// "x", "y", "z", "theta_x", "theta_y".
+std::string_view virtual_axis_name(int k);
 
 /// The answer to a command, at once.
 struct [[nodiscard]] Answer {
@@ -145,6 +158,9 @@ struct Status {
   bool moving = false;
   int axes = 0;
   std::array<AxisStatus, kMaxAxes> axis{};
+  /// The offsets set on the virtual axes (set_offset x_mm, …; [m, rad]): shown as such, applied as the axis
+  /// offsets they were converted to (included in each axis's user_offset, system_offset).
+  std::array<double, kVirtualAxes> virtual_user{}, virtual_system{};
   std::uint32_t faults = 0;    ///< bits: FaultKind, plus kFollowingError, kInterlock
   std::uint32_t warnings = 0;  ///< bits: kWarnElevationStale, kWarnQueueFull
   std::uint64_t active_command = 0;
@@ -154,8 +170,7 @@ struct Status {
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
                                kFaultLimitSwitch = 1U << 10;
 inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1,
-                               kWarnTrackUnderrun = 1U << 2,
-                               kWarnTrackOutOfStroke = 1U << 3;
+                               kWarnTrackUnderrun = 1U << 2, kWarnTrackOutOfStroke = 1U << 3;
 
 /// A telemetry sample (spec §5).
 struct Sample {
@@ -174,6 +189,7 @@ struct ControllerConfig {
   double following_error = 5e-3;             ///< beyond it on any axis: FAULT [m]
   double ambient = units::kStandardAmbient;  ///< of the simulated drives [K]
   bool simulated = true;
+  sky::Site site;  ///< where the antenna is (an XY mount's track); an empty name: none, track refused
 };
 
 struct Motion;  // a planned operation (controller.cpp)
@@ -210,6 +226,9 @@ class Controller {
  private:
   struct Message;
   Answer check_state(const Command& cmd, const Status& s) const;
+  Answer submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
+                              bool restart);
+  Answer plan_sky_track(const Command& cmd, Command& track, double now) const;
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
                                std::string& reason) const;
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
@@ -249,6 +268,8 @@ class Controller {
   SpscQueue<Sample> samples_{4096};
   std::atomic<bool> estop_{false};
   std::vector<double> max_temperature_;  ///< of each axis's motor winding [K]
+  /// Command side: the axis offsets each virtual-axis offset was converted to, [user, system][virtual][axis].
+  std::array<std::array<std::array<double, kMaxAxes>, kVirtualAxes>, 2> virtual_contribution_{};
 
   // Published status (seqlock).
   mutable std::atomic<std::uint64_t> seq_{0};

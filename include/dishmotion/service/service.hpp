@@ -24,7 +24,8 @@
 namespace dishmotion::service {
 
 struct ServiceConfig {
-  presets::PositionerFiles files;  ///< empty paths: the Medicina presets
+  std::string preset = "medicina";  ///< "medicina" (the files below, empty: the presets) or "rpa" (XY mount)
+  presets::PositionerFiles files;   ///< empty paths: the Medicina presets
   ControllerConfig controller;
   std::string state_dir = "dishmotion-state";
   double time_scale = 1.0;          ///< simulated clock K times real time (simulated drives only), 1 … 1000
