@@ -119,11 +119,22 @@ void print_status(const json& s) {
                              a["speed_mm_s"].get<double>(), a["current_a"].get<double>(),
                              a["winding_temperature_c"].get<double>(), a["drive_status"].get<std::string>(),
                              a["limit_switches"].empty() ? "" : " " + a["limit_switches"].dump());
+  const json& pose = s["pose"];
+  if (pose.is_object() && pose.contains("azimuth_deg"))
+    std::cout << fmt::format(
+        "  pointing  azimuth {:.4f}°  elevation {:.4f}°  (from the actuators' lengths)\n",
+        pose["azimuth_deg"].get<double>(), pose["elevation_deg"].get<double>());
+  else if (pose.is_object())
+    std::cout << fmt::format("  pose  x {:.4f}  y {:.4f}  z {:.4f} mm  θx {:.5f}°  θy {:.5f}°\n",
+                             pose["x_mm"].get<double>(), pose["y_mm"].get<double>(),
+                             pose["z_mm"].get<double>(), pose["theta_x_deg"].get<double>(),
+                             pose["theta_y_deg"].get<double>());
   if (!s["faults"].empty()) std::cout << "  faults: " << s["faults"].dump() << "\n";
   if (!s["warnings"].empty()) std::cout << "  warnings: " << s["warnings"].dump() << "\n";
 }
 
-// "AX=1.5" pairs → {"AX_mm": 1.5}.
+// "AX=1.5" pairs → {"AX_mm": 1.5}; the virtual rotations in degrees ("theta_x=0.01" → "theta_x_deg"); a key
+// that names its unit already ("z_mm=2") is passed as it is.
 json axis_values(const std::vector<std::string>& pairs, const char* what) {
   json args = json::object();
   for (const std::string& p : pairs) {
@@ -134,7 +145,9 @@ json axis_values(const std::vector<std::string>& pairs, const char* what) {
     const double x = std::strtod(v.c_str(), &end);
     if (v.empty() || *end != '\0' || !std::isfinite(x))
       throw InputError(fmt::format("{} '{}': '{}' is not a number of mm", what, p, v));
-    args[p.substr(0, eq) + "_mm"] = x;
+    const std::string key = p.substr(0, eq);
+    const bool has_unit = key.ends_with("_mm") || key.ends_with("_deg");
+    args[has_unit ? key : key + (key == "theta_x" || key == "theta_y" ? "_deg" : "_mm")] = x;
   }
   return args;
 }
@@ -216,8 +229,10 @@ void add_service_commands(CLI::App& app, Action& action) {
   move->callback([&action, client, pairs] {
     action = [client, pairs] { return client->command("move", axis_values(*pairs, "move")); };
   });
-  auto* offset =
-      ctl->add_subcommand("offset", "set offsets: offset AX=0.1 [--system]; clear: offset --clear AX|ALL");
+  auto* offset = ctl->add_subcommand(
+      "offset",
+      "set offsets: offset AX=0.1 z=2 theta_x=0.01 [--system] (mm, virtual rotations in °); "
+      "clear: offset --clear AX|z|ALL");
   auto system = std::make_shared<bool>(false);
   auto clear = std::make_shared<std::string>();
   auto opairs = std::make_shared<std::vector<std::string>>();
@@ -275,15 +290,46 @@ void add_service_commands(CLI::App& app, Action& action) {
       return client->command("focus_change", args);
     };
   });
-  auto* scan = ctl->add_subcommand("scan", "a focus scan: scan AXIS --range-mm R --duration-s T");
+  auto* scan = ctl->add_subcommand(
+      "scan",
+      "a focus scan: scan AXIS --range-mm R --duration-s T (AXIS: an axis or x, y, z, theta_x, theta_y)");
   auto sax = std::make_shared<std::string>();
-  auto range = std::make_shared<double>(0), duration = std::make_shared<double>(0);
+  auto range = std::make_shared<double>(0), range_deg = std::make_shared<double>(0),
+       duration = std::make_shared<double>(0);
   scan->add_option("axis", *sax, "axis")->required();
-  scan->add_option("--range-mm", *range, "range, centred on the present position")->required();
+  auto* rmm = scan->add_option("--range-mm", *range, "range, centred on the present position");
+  auto* rdeg = scan->add_option("--range-deg", *range_deg, "range of a virtual rotation (theta_x, theta_y)");
+  rmm->excludes(rdeg);
   scan->add_option("--duration-s", *duration, "at constant speed")->required();
-  scan->callback([&action, client, sax, range, duration] {
+  scan->callback([&action, client, sax, range, range_deg, duration, rdeg] {
+    const bool deg = rdeg->count() > 0;
     action = [=] {
-      return client->command("scan", {{"axis", *sax}, {"range_mm", *range}, {"duration_s", *duration}});
+      json args = {{"axis", *sax}, {"duration_s", *duration}};
+      if (deg)
+        args["range_deg"] = *range_deg;
+      else
+        args["range_mm"] = *range;
+      return client->command("scan", args);
+    };
+  });
+  auto* point = ctl->add_subcommand("point", "an XY mount: slew to a direction, point AZ_DEG EL_DEG");
+  auto az = std::make_shared<double>(0), pel = std::make_shared<double>(0);
+  point->add_option("az_deg", *az, "azimuth, from North through East [deg]")->required();
+  point->add_option("el_deg", *pel, "elevation [deg]")->required();
+  point->callback([&action, client, az, pel] {
+    action = [=] { return client->command("point", {{"az_deg", *az}, {"el_deg", *pel}}); };
+  });
+  auto* follow = ctl->add_subcommand("follow", "an XY mount: track an ICRS source, follow RA_DEG DEC_DEG");
+  auto ra = std::make_shared<double>(0), dec = std::make_shared<double>(0),
+       fdur = std::make_shared<double>(0);
+  follow->add_option("ra_deg", *ra, "right ascension [deg]")->required();
+  follow->add_option("dec_deg", *dec, "declination [deg]")->required();
+  follow->add_option("--duration-s", *fdur, "how long (default: as long as one track holds)");
+  follow->callback([&action, client, ra, dec, fdur] {
+    action = [=] {
+      json args = {{"ra_deg", *ra}, {"dec_deg", *dec}};
+      if (*fdur > 0) args["duration_s"] = *fdur;
+      return client->command("track", args);
     };
   });
   auto* fault = ctl->add_subcommand("fault", "simulated faults: fault AXIS KIND on|off");

@@ -319,6 +319,15 @@ def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
     r = subprocess.run([cli, "ctl", "--url", d.url, "--token-file", str(tmp_path / "none"), "stop"],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "cannot read the token" in r.stderr
+    r = ctl("offset", "z=1.5", "theta_x=0.005")
+    assert r.returncode == 0, r
+    s = d.wait(lambda s: "virtual" in s["offsets"])
+    assert s["offsets"]["virtual"]["user"] == {"z_mm": 1.5, "theta_x_deg": 0.005}
+    assert ctl("offset", "--clear", "ALL").returncode == 0
+    r = ctl("status")
+    assert r.returncode == 0 and "pose  x" in r.stdout, r
+    r = ctl("point", "180", "45")
+    assert r.returncode == 2 and "XY mount" in r.stdout + r.stderr, r
     r = ctl("events")
     assert r.returncode == 0 and "STARTING -> READY" in r.stdout
     time.sleep(0.3)

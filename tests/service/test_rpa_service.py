@@ -5,6 +5,7 @@ against the library's own track planner (the Python module) at the service's clo
 import datetime
 import math
 import os
+import subprocess
 import sys
 import time
 import tomllib
@@ -161,3 +162,28 @@ def test_the_rpa_demo_runs_to_the_end(tmp_path):
         assert "rejected" not in text.split('"command":"track"')[-1], text
     finally:
         d.stop()
+
+
+def test_the_ctl_client_points_and_follows(rpa):
+    d = rpa
+    cli = os.environ["DISHMOTION_CLI"]
+    token = os.path.join(d.state, "token")
+
+    def ctl(*args):
+        return subprocess.run([cli, "ctl", "--url", d.url, "--token-file", token, *args],
+                              capture_output=True, text=True, timeout=30)
+    assert ctl("enable").returncode == 0
+    d.wait(lambda s: s["summary_state"] == "ENABLED")
+    r = ctl("point", "150", "40")
+    assert r.returncode == 0, r
+    d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"])
+    r = ctl("status")
+    assert r.returncode == 0 and "pointing  azimuth 150.0" in r.stdout and "elevation 40.0" in r.stdout, r.stdout
+    r = ctl("point", "150", "2")
+    assert r.returncode == 3 and "elevation limit" in r.stdout, r
+    # Polaris is always up at Hat Creek.
+    r = ctl("follow", "37.954", "89.264", "--duration-s", "60")
+    assert r.returncode == 0, r
+    d.wait(lambda s: s["motion_state"] == "TRACKING")
+    r = ctl("setup", "KQW")
+    assert r.returncode == 2 and "XY mount" in r.stdout + r.stderr, r
