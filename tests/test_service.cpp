@@ -313,6 +313,12 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         c.strokes = {{axis, mm / 50}};
         c.system = u(rng) < 0.5;
         c.axis = u(rng) < 0.3 ? -1 : axis;
+        if (u(rng) < 0.3) {  // a virtual axis: ±6 mm, or ±0.06° (some beyond what the strokes allow)
+          const int v = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
+          c.strokes.clear();
+          c.virtual_offsets = {{v, (u(rng) - 0.5) * (v >= kVirtualThetaX ? 2e-3 : 12e-3)}};
+          c.virtual_axis = u(rng) < 0.5 ? v : -1;
+        }
         break;
       case CommandKind::kElevationTracking:
         c.on = u(rng) < 0.7;
@@ -330,6 +336,10 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         c.axis = axis;
         c.range = u(rng) * 0.05 + 1e-4;
         c.duration = u(rng) * 20 + 0.5;
+        if (u(rng) < 0.3) {
+          c.virtual_axis = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
+          if (c.virtual_axis >= kVirtualThetaX) c.range /= 10;  // [rad]
+        }
         break;
       case CommandKind::kConfigure: {
         motion::Limits lim = l.positioner.axes()[static_cast<std::size_t>(axis)].limits;
@@ -598,4 +608,127 @@ TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
   a = l.send(c);
   EXPECT_FALSE(a.accepted);
   EXPECT_NE(a.reason.find("above its limit"), std::string::npos) << a.reason;
+}
+
+TEST(Controller, RandomXyMountCommandsNeverLeaveTheStrokes) {
+  // The RPA XY mount: random directions (below the elevation limit, at the keyholes, beyond the strokes),
+  // sources (below the horizon, circumpolar), moves, offsets, program tracks, stops, parks and faults; every
+  // period's set points within the strokes, and none refused by the loop.
+  ControllerConfig config;
+  config.site = presets::site("hcro");
+  const operations::Positioner p = presets::rpa_positioner();
+  Controller c(p, config, 1.8e9);
+  double t = 1.8e9;
+  std::uint64_t id = 1;
+  std::mt19937_64 rng(20261217);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const CommandKind kinds[] = {CommandKind::kPoint,     CommandKind::kPoint,         CommandKind::kTrack,
+                               CommandKind::kMove,      CommandKind::kStop,          CommandKind::kPark,
+                               CommandKind::kSetOffset, CommandKind::kClearOffset,   CommandKind::kEnable,
+                               CommandKind::kReset,     CommandKind::kSimulateFault, CommandKind::kScan,
+                               CommandKind::kSetup,     CommandKind::kBeamSwitch};
+  int accepted = 0, refusals = 0, tracks = 0, points = 0;
+  const int cases = DISHMOTION_RANDOM_CASES / 5;
+  for (int k = 0; k < cases; ++k) {
+    Command cmd;
+    cmd.kind = kinds[std::uniform_int_distribution<std::size_t>(0, std::size(kinds) - 1)(rng)];
+    const int axis = u(rng) < 0.5 ? 0 : 1;
+    cmd.azimuth = u(rng) * 2 * units::kPi;
+    cmd.elevation = (u(rng) * 1.3 - 0.2) * units::kPi / 2;
+    if (u(rng) < 0.05) cmd.azimuth = units::kPi / 2, cmd.elevation = 0;  // a keyhole
+    cmd.ra = u(rng) * 2 * units::kPi;
+    cmd.dec = (u(rng) - 0.5) * units::kPi;
+    cmd.duration = 10 + u(rng) * 300;
+    cmd.strokes = {{axis, 0.05 + u(rng) * 1.5}};  // often beyond a stroke
+    cmd.axis = axis;
+    cmd.system = u(rng) < 0.5;
+    if (cmd.kind == CommandKind::kSetOffset) cmd.strokes = {{axis, (u(rng) - 0.5) * 0.02}};
+    cmd.range = u(rng) * 0.05;
+    cmd.duration = cmd.kind == CommandKind::kScan ? 1 + u(rng) * 20 : cmd.duration;
+    cmd.fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
+    cmd.on = u(rng) < 0.5;
+    const Answer a = c.submit(cmd, id++, t);
+    accepted += a.accepted;
+    tracks += a.accepted && cmd.kind == CommandKind::kTrack;
+    points += a.accepted && cmd.kind == CommandKind::kPoint;
+    if (!a.accepted) {
+      ASSERT_FALSE(a.reason.empty());
+    }
+    if (cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kBeamSwitch) {
+      ASSERT_FALSE(a.accepted);
+    }
+    const int periods = std::uniform_int_distribution<int>(1, 200)(rng);
+    for (int q = 0; q < periods; ++q) {
+      c.step(t);
+      t += config.period;
+      const Status s = c.status();
+      for (int i = 0; i < 2; ++i) {
+        const Range& r = p.axes()[static_cast<std::size_t>(i)].stroke;
+        const double x = s.axis[static_cast<std::size_t>(i)].demand;
+        ASSERT_TRUE(x >= r.lower && x <= r.upper) << p.axes()[static_cast<std::size_t>(i)].name << " = " << x
+                                                  << " after command " << k << " " << to_string(cmd.kind);
+      }
+    }
+    Event e;
+    while (c.next_event(e))
+      if (e.kind == Event::Kind::kFault && std::string_view(e.text).find("refused") != std::string_view::npos)
+        ++refusals;
+    Sample q;
+    while (c.next_sample(q)) {
+    }
+    if (c.status().summary == SummaryState::kFault && u(rng) < 0.3) {
+      for (int f = 0; f < kFaultKinds; ++f) {
+        Command off;
+        off.kind = CommandKind::kSimulateFault;
+        off.fault = static_cast<FaultKind>(f);
+        off.axis = -1;
+        (void)c.submit(off, id++, t);
+      }
+      for (int q2 = 0; q2 < 5; ++q2, t += config.period) c.step(t);
+      Command r;
+      r.kind = CommandKind::kReset;
+      (void)c.submit(r, id++, t);
+    }
+  }
+  std::printf("XY mount random commands: %d of %d accepted (%d points, %d tracks), %d refused by the loop\n",
+              accepted, cases, points, tracks, refusals);
+  EXPECT_GT(points, cases / 100);
+  EXPECT_GT(tracks, cases / 200);
+  EXPECT_EQ(refusals, 0);
+}
+
+TEST(Controller, XyMountPointReachesBocksLengths) {
+  // D. Bock 2000 eqs. 1-4 written out here (XYEW), against the controller at rest on the direction.
+  ControllerConfig config;
+  config.site = presets::site("hcro");
+  Controller c(presets::rpa_positioner(), config, 1.8e9);
+  double t = 1.8e9;
+  Command en;
+  en.kind = CommandKind::kEnable;
+  ASSERT_TRUE(c.submit(en, 1, t).accepted);
+  const double A = units::deg_to_rad(250.0), E = units::deg_to_rad(35.0);
+  Command pt;
+  pt.kind = CommandKind::kPoint;
+  pt.azimuth = A;
+  pt.elevation = E;
+  for (int q = 0; q < 5; ++q, t += config.period) c.step(t);
+  const Answer a = c.submit(pt, 2, t);
+  ASSERT_TRUE(a.accepted) << a.reason;
+  for (int q = 0; q < 20000 && (c.status().motion != MotionState::kReady || c.status().moving);
+       ++q, t += config.period)
+    c.step(t);
+  ASSERT_EQ(c.status().motion, MotionState::kReady);
+  const double in = 0.0254;
+  const double alpha = std::atan2(std::cos(A) * std::cos(E), std::sin(E)),
+               beta = std::asin(std::sin(A) * std::cos(E));
+  auto len = [&](double a_in, double b_in, double C, double m_in, double angle) {
+    const double ga = a_in * in, gb = b_in * in, m = m_in * in;
+    return std::sqrt(ga * ga + gb * gb - 2 * ga * gb * std::cos(angle + C) - m * m);
+  };
+  const double x = len(42.190, 14.5, 1.26638, 3.0, alpha), y = len(19.017, 14.9, 1.38104, 3.0, beta);
+  const Status s = c.status();
+  EXPECT_NEAR(s.axis[0].actual, x, 5e-5);  // the position tolerance, 0.05 mm
+  EXPECT_NEAR(s.axis[1].actual, y, 5e-5);
+  EXPECT_NEAR(s.axis[0].demand, x, 1e-9);
+  EXPECT_NEAR(s.axis[1].demand, y, 1e-9);
 }

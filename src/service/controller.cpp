@@ -161,8 +161,16 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   s_.axes = n_;
   s_.summary = SummaryState::kStandby;
   s_.time = now_ = last_time_ = demand_time_ = now;
-  for (int i = 0; i < n_; ++i)
-    s_.axis[static_cast<std::size_t>(i)].demand = base_[static_cast<std::size_t>(i)];
+  for (int i = 0; i < n_; ++i) {
+    // The status before the first period: the drives' readings (an axis's position is never shown as 0
+    // before the loop runs: 0 is outside an XY mount's strokes).
+    const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
+    AxisStatus& a = s_.axis[static_cast<std::size_t>(i)];
+    a.demand = base_[static_cast<std::size_t>(i)];
+    a.actual = r.position;
+    a.temperature = r.temperature;
+    a.drive = r.status;
+  }
   published_ = s_;
 }
 
