@@ -7,12 +7,12 @@ the end. Usage: bench_api.py DISHMOTIOND [--seconds S] [--loop-rate-hz R]."""
 import argparse
 import http.client
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "service"))
@@ -25,6 +25,30 @@ def rss_mib(pid):
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024
     return -1
+
+
+def reader(host, port, stop, count):
+    ws = WebSocket(host, port, "/api/v1/stream")
+    while not stop.is_set():
+        ws.read()
+        with count.get_lock():
+            count.value += 1
+    ws.close()
+
+
+def fsync_baseline(path, stop, out):
+    """What one durable write costs on this disk at the commands' pace, beside the service: 256 bytes written
+    and fsynced every 10 ms (sparse fsyncs cost several times back-to-back ones on this machine)."""
+    lat = []
+    with open(path, "wb") as f:
+        while not stop.is_set():
+            t = time.perf_counter()
+            f.write(b"x" * 256)
+            f.flush()
+            os.fsync(f.fileno())
+            lat.append(time.perf_counter() - t)
+            time.sleep(0.01)
+    out.put(sorted(lat))
 
 
 def main():
@@ -56,18 +80,18 @@ def main():
         time.sleep(0.2)
         post({"command": "setup", "args": {"receiver": "KQW"}})
         post({"command": "elevation_tracking", "args": {"on": True}})
-        counts = [0] * 4
-        stop = threading.Event()
-
-        def reader(k):
-            ws = WebSocket(host, port, "/api/v1/stream")
-            while not stop.is_set():
-                ws.read()
-                counts[k] += 1
-            ws.close()
-        threads = [threading.Thread(target=reader, args=(k,), daemon=True) for k in range(4)]
-        for t in threads:
-            t.start()
+        # The four stream readers in processes of their own, so that the commands' client does not share a
+        # Python interpreter lock with them (the latency measured is the service's, not the GIL's).
+        counts = [multiprocessing.Value("l", 0) for _ in range(4)]
+        stop = multiprocessing.Event()
+        readers = [multiprocessing.Process(target=reader, args=(host, port, stop, counts[k]), daemon=True)
+                   for k in range(4)]
+        for r in readers:
+            r.start()
+        base_q = multiprocessing.Queue()
+        base = multiprocessing.Process(target=fsync_baseline,
+                                       args=(os.path.join(state, "fsync-baseline"), stop, base_q), daemon=True)
+        base.start()
         rss0 = rss_mib(proc.pid)
         lat = []
         end = time.time() + a.seconds
@@ -85,6 +109,11 @@ def main():
         loop = json.loads(conn.getresponse().read())
         rss1 = rss_mib(proc.pid)
         stop.set()
+        fs = base_q.get(timeout=10)
+        base.join(timeout=5)
+        for r in readers:
+            r.join(timeout=5)
+        counts = [c.value for c in counts]
         lat.sort()
         q = lambda p: lat[int(p * (len(lat) - 1))] * 1e3  # noqa: E731
         print(f"API over loopback, loop {a.loop_rate_hz:.0f} Hz, {a.seconds:.0f} s, 4 WebSocket clients "
@@ -93,20 +122,14 @@ def main():
         print(f"  loop: {loop['periods']} periods, {loop['overruns']} overruns; lateness p50 {loop['late_p50_us']:.1f} µs, "
               f"p99 {loop['late_p99_us']:.1f} µs, max {loop['late_max_us']:.1f} µs; compute p50 "
               f"{loop['compute_p50_us']:.2f} µs, p99 {loop['compute_p99_us']:.2f} µs, max {loop['compute_max_us']:.1f} µs")
+        print(f"  in the service (the call to the durable answer, lock waits included): p50 "
+              f"{loop['command_p50_ms']:.3f} ms, p99 {loop['command_p99_ms']:.3f} ms, max {loop['command_max_ms']:.3f} ms")
         print(f"  resident memory of dishmotiond: {rss0:.1f} MiB at the start, {rss1:.1f} MiB at the end")
-        # Baseline in the same run: what one durable write costs on this disk (the record commits each
-        # command with synchronous=FULL before answering, so the accept latency cannot be below it).
-        fs = []
-        with open(os.path.join(state, "fsync-baseline"), "wb") as f:
-            for i in range(300):
-                t = time.perf_counter()
-                f.write(b"x" * 256)
-                f.flush()
-                os.fsync(f.fileno())
-                fs.append(time.perf_counter() - t)
-        fs.sort()
-        print(f"  baseline: write + fsync of 256 bytes in the state directory p50 {fs[150] * 1e3:.3f} ms, "
-              f"p99 {fs[296] * 1e3:.3f} ms")
+        # The baseline, measured during the run (the record commits each command with synchronous=FULL before
+        # answering: the accept latency cannot be below one durable write).
+        print(f"  baseline during the run: write + fsync of 256 bytes every 10 ms in the state directory p50 "
+              f"{fs[len(fs) // 2] * 1e3:.3f} ms, p99 {fs[int(0.99 * (len(fs) - 1))] * 1e3:.3f} ms "
+              f"(accept p99 / baseline p99 = {q(0.99) / (fs[int(0.99 * (len(fs) - 1))] * 1e3):.1f})")
     finally:
         os.kill(proc.pid, signal.SIGTERM)
         proc.wait(timeout=30)

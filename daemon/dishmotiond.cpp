@@ -195,6 +195,10 @@ struct Server {
                       {"compute_p50_us", l.compute_p50 * 1e6},
                       {"compute_p99_us", l.compute_p99 * 1e6},
                       {"compute_max_us", l.compute_max * 1e6},
+                      {"commands", l.commands},
+                      {"command_p50_ms", l.command_p50 * 1e3},
+                      {"command_p99_ms", l.command_p99 * 1e3},
+                      {"command_max_ms", l.command_max * 1e3},
                       {"window", "the last 65536 periods"}});
       }
       if (path == "/api/v1/events") {
@@ -304,6 +308,8 @@ struct Server {
     // A client that sends nothing for 60 s is dropped (bounded: no thread waits for ever).
     timeval tv{60, 0};
     setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    // Each answer is one small write: no Nagle delay behind the client's delayed ACK.
+    socket.set_option(tcp::no_delay(true), ec);
     beast::flat_buffer buffer(64 * 1024);
     for (;;) {
       http::request_parser<http::string_body> parser;

@@ -1,7 +1,9 @@
 #include "dishmotion/service/record.hpp"
 
+#include <fcntl.h>
 #include <fmt/format.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <array>
 #include <cmath>
@@ -12,10 +14,15 @@
 
 namespace dishmotion::service {
 namespace {
-struct Finalize {
-  void operator()(sqlite3_stmt* s) const { sqlite3_finalize(s); }
+// A prepared statement kept by the store (prepared once, SQLITE_PREPARE_PERSISTENT), reset and unbound when
+// the caller is done with it.
+struct Reset {
+  void operator()(sqlite3_stmt* s) const {
+    sqlite3_reset(s);
+    sqlite3_clear_bindings(s);
+  }
 };
-using Stmt = std::unique_ptr<sqlite3_stmt, Finalize>;
+using Stmt = std::unique_ptr<sqlite3_stmt, Reset>;
 
 void bind_text(sqlite3_stmt* s, int i, const std::string& v) {
   sqlite3_bind_text(s, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
@@ -48,12 +55,15 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
   sqlite3_busy_timeout(db_, 2000);
   exec("PRAGMA journal_mode=WAL");
   exec("PRAGMA synchronous=FULL");
+  // No checkpoint inside a commit (it would copy the WAL into the file and fsync it within a command's
+  // answer): checkpoint() runs them on a connection of its own, beside the writer.
+  exec("PRAGMA wal_autocheckpoint=0");
   exec(
-      "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
+      "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
       "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
       "reason TEXT, completion TEXT, completion_reason TEXT)");
   exec(
-      "CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY AUTOINCREMENT, time REAL NOT NULL, "
+      "CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
       "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
       "text TEXT NOT NULL)");
   exec(
@@ -65,10 +75,69 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
   exec("CREATE INDEX IF NOT EXISTS events_time ON events(time)");
 }
 
-SqliteStore::~SqliteStore() { sqlite3_close(db_); }
+SqliteStore::~SqliteStore() {
+  for (auto& [sql, st] : cache_) sqlite3_finalize(st);
+  if (wal_fd_ >= 0) ::close(wal_fd_);
+  sqlite3_close(checkpointer_);
+  sqlite3_close(db_);
+}
+
+void SqliteStore::begin(bool durable) {
+  // synchronous is the connection's: NORMAL for this transaction only (WAL mode: the commit writes the log
+  // without an fsync; consistent after a crash, durable at the next sync() or FULL commit).
+  if (!durable) exec("PRAGMA synchronous=NORMAL");
+  durable_ = durable;
+  try {
+    exec("BEGIN IMMEDIATE");
+  } catch (...) {
+    if (!durable) exec("PRAGMA synchronous=FULL");
+    durable_ = true;
+    throw;
+  }
+}
+
+void SqliteStore::commit() {
+  exec("COMMIT");
+  if (!durable_) {
+    exec("PRAGMA synchronous=FULL");
+    durable_ = true;
+    batch_mark_.store(durable_commits_.load());
+  } else {
+    durable_commits_.fetch_add(1);  // its fsync covered the whole log, earlier batches included
+  }
+}
+
+void SqliteStore::sync() {
+  // A durable commit since the last batch's: that batch is on the disk already (the log is one file, and
+  // the commit's fsync covered all of it).
+  if (durable_commits_.load() > batch_mark_.load()) return;
+  if (wal_fd_ < 0) wal_fd_ = ::open((path_ + "-wal").c_str(), O_RDONLY | O_CLOEXEC);
+  if (wal_fd_ < 0) return;  // no log yet: nothing was written through it
+  if (::fdatasync(wal_fd_) != 0)
+    throw InputError(
+        fmt::format("{}-wal: fdatasync failed: the last telemetry batch may not be durable", path_));
+}
+
+void SqliteStore::checkpoint() {
+  // PASSIVE: copies what no reader needs, without blocking the writer (WAL mode lets a checkpoint run beside
+  // a transaction); the WAL restarts from its start once it has been copied whole.
+  if (!checkpointer_ && sqlite3_open(path_.c_str(), &checkpointer_) != SQLITE_OK) {
+    sqlite3_close(checkpointer_);
+    checkpointer_ = nullptr;
+    throw InputError(fmt::format("{}: cannot open the record for its checkpoints", path_));
+  }
+  int log = 0, copied = 0;
+  const int rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);
+  if (rc != SQLITE_OK && rc != SQLITE_BUSY)
+    throw InputError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
+}
 
 void SqliteStore::rollback() {
   if (sqlite3_get_autocommit(db_) == 0) sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+  if (!durable_) {
+    sqlite3_exec(db_, "PRAGMA synchronous=FULL", nullptr, nullptr, nullptr);
+    durable_ = true;
+  }
 }
 
 void SqliteStore::exec(const char* sql) {
@@ -81,9 +150,12 @@ void SqliteStore::exec(const char* sql) {
 }
 
 sqlite3_stmt* SqliteStore::prepare(const char* sql) {
+  const auto it = cache_.find(sql);
+  if (it != cache_.end()) return it->second;
   sqlite3_stmt* s = nullptr;
-  if (sqlite3_prepare_v2(db_, sql, -1, &s, nullptr) != SQLITE_OK)
+  if (sqlite3_prepare_v3(db_, sql, -1, SQLITE_PREPARE_PERSISTENT, &s, nullptr) != SQLITE_OK)
     throw InputError(fmt::format("{}: {}: {}", path_, sql, sqlite3_errmsg(db_)));
+  cache_.emplace(sql, s);
   return s;
 }
 

@@ -571,10 +571,13 @@ void Service::loop() {
 void Service::drain() {
   Event e;
   std::vector<std::string> out;
+  std::vector<Sample> batch;
   {
-    // One transaction (one fsync) for everything of this batch: the events and the telemetry.
+    // One transaction for everything of this batch, the events and the telemetry, committed under the
+    // store's lock without waiting for the disk; then made durable (one fdatasync of the log) outside the
+    // lock, so that a command's commit never waits for a batch's fsync, and only then published.
     std::lock_guard<std::mutex> lock(store_mutex_);
-    Transaction tx(*store_);
+    Transaction tx(*store_, false);
     while (controller_->next_event(e)) {
       const std::string axis = e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "";
       const std::uint64_t id = store_->add_event(e, axis);
@@ -584,13 +587,13 @@ void Service::drain() {
       j["type"] = "event";
       out.push_back(j.dump());
     }
-    std::vector<Sample> batch;
     Sample q;
     while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
     store_->add_samples(batch, axis_names_);
     tx.commit();
-    for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
   }
+  store_->sync();
+  for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
   std::lock_guard<std::mutex> lock(listeners_mutex_);
   for (const std::string& m : out)
     for (auto& [id, f] : listeners_) f(m);
@@ -598,10 +601,13 @@ void Service::drain() {
 
 void Service::recorder() {
   double last_retention = 0.0;
+  std::uint64_t batches = 0;
   while (running_.load()) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));  // one telemetry transaction per 100 ms
     try {
       drain();
+      // The WAL into the file every 10 s (the commits themselves never checkpoint: record.hpp).
+      if (++batches % 100 == 0) store_->checkpoint();
       if (now() - last_retention > 3600) {
         last_retention = now();
         std::lock_guard<std::mutex> lock(store_mutex_);
@@ -638,7 +644,17 @@ void Service::stop() {
 
 json Service::submit(const json& request, const std::string& front, const std::string& who,
                      int& http_status) {
+  const auto t0 = std::chrono::steady_clock::now();
   std::lock_guard<std::mutex> command_lock(command_mutex_);
+  // The time from the call to the durable answer (the lock wait included), for loop_stats().
+  struct Timed {
+    Service& s;
+    std::chrono::steady_clock::time_point t0;
+    ~Timed() {
+      s.command_time_[s.commands_timed_++ % kCommandRing] =
+          std::chrono::duration<float>(std::chrono::steady_clock::now() - t0).count();
+    }
+  } timed{*this, t0};
   Command cmd;
   try {
     cmd = parse_command(request, controller_->positioner());
@@ -757,6 +773,16 @@ LoopStats Service::loop_stats() const {
   s.compute_p50 = at(c, 0.5);
   s.compute_p99 = at(c, 0.99);
   s.compute_max = c.back();
+  std::lock_guard<std::mutex> lock(command_mutex_);
+  const std::size_t k = std::min<std::size_t>(commands_timed_, kCommandRing);
+  if (k > 0) {
+    std::vector<float> a(command_time_.begin(), command_time_.begin() + static_cast<std::ptrdiff_t>(k));
+    std::sort(a.begin(), a.end());
+    s.commands = commands_timed_;
+    s.command_p50 = static_cast<double>(a[(k - 1) / 2]);
+    s.command_p99 = static_cast<double>(a[static_cast<std::size_t>(0.99 * static_cast<double>(k - 1))]);
+    s.command_max = static_cast<double>(a.back());
+  }
   return s;
 }
 

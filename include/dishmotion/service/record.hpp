@@ -8,7 +8,9 @@
 ///
 /// Times are seconds since 1970-01-01 UTC (REAL); positions are stored in SI (m, m/s, A, N·m, K); the API
 /// and the export convert at the edge.
+#include <atomic>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -24,8 +26,10 @@ namespace dishmotion::service {
 class Store {
  public:
   virtual ~Store() = default;
-  /// A transaction around several writes (a command and its answer): committed by commit().
-  virtual void begin() = 0;
+  /// A transaction around several writes (a command and its answer): committed by commit(), durable when
+  /// commit() returns. `durable` false (the recorder's batches): committed without waiting for the disk, made
+  /// durable by the next sync() (or by any durable commit after it).
+  virtual void begin(bool durable = true) = 0;
   virtual void commit() = 0;
   virtual void rollback() = 0;
   /// A command as it arrives, before it is answered; its id.
@@ -48,13 +52,19 @@ class Store {
   virtual nlohmann::json position_at(double time) = 0;
   /// Deletes telemetry and events older than `before`.
   virtual void retain(double before) = 0;
+  /// Moves what is durable in the log into the main file (SQLite's WAL checkpoint), outside any command's
+  /// commit. Called by the recorder, without the store's lock.
+  virtual void checkpoint() {}
+  /// Makes every commit so far durable (the log to the disk), without the store's lock: thread-safe against
+  /// the other calls.
+  virtual void sync() {}
 };
 
 /// A transaction on a store: begun by the constructor, rolled back by the destructor unless committed (a
 /// failed write leaves none open).
 class Transaction {
  public:
-  explicit Transaction(Store& s) : s_(s) { s_.begin(); }
+  explicit Transaction(Store& s, bool durable = true) : s_(s) { s_.begin(durable); }
   ~Transaction() {
     if (!done_) s_.rollback();
   }
@@ -78,8 +88,8 @@ class SqliteStore final : public Store {
   SqliteStore(const SqliteStore&) = delete;
   SqliteStore& operator=(const SqliteStore&) = delete;
 
-  void begin() override { exec("BEGIN IMMEDIATE"); }
-  void commit() override { exec("COMMIT"); }
+  void begin(bool durable = true) override;
+  void commit() override;
   void rollback() override;
   std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
                             const std::string& front, const std::string& who) override;
@@ -92,12 +102,22 @@ class SqliteStore final : public Store {
   nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit) override;
   nlohmann::json position_at(double time) override;
   void retain(double before) override;
+  /// On a connection of its own: thread-safe against the other calls (SQLite serialises them).
+  void checkpoint() override;
+  /// fdatasync of the WAL file (what synchronous=FULL does inside a commit).
+  void sync() override;
 
  private:
   void exec(const char* sql);
   sqlite3_stmt* prepare(const char* sql);
   sqlite3* db_ = nullptr;
+  sqlite3* checkpointer_ = nullptr;  ///< the checkpoints' connection (the recorder's thread)
+  bool durable_ = true;              ///< of the open transaction
+  int wal_fd_ = -1;                  ///< the WAL file, for sync()
+  std::atomic<std::uint64_t> durable_commits_{0},
+      batch_mark_{0};  ///< sync() skips what a commit made durable
   std::string path_;
+  std::map<std::string, sqlite3_stmt*, std::less<>> cache_;  ///< prepared statements by their SQL
 };
 
 /// Event → JSON (units at the edge: mm where the value is a length).

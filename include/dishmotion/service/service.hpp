@@ -5,6 +5,7 @@
 /// command layer that every front calls (HTTP, WebSocket, and the protocols of issue 11): requests in,
 /// answers, status, events and telemetry out, with the units in the keys (`elevation_deg`, `AX_mm`, …)
 /// converted here, in one place.
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -47,6 +48,9 @@ struct LoopStats {
   std::uint64_t periods = 0, overruns = 0;
   double late_p50 = 0, late_p99 = 0, late_max = 0;
   double compute_p50 = 0, compute_p99 = 0, compute_max = 0;
+  /// Service::submit, from the call to the durable answer (the last 4096 commands) [s].
+  std::uint64_t commands = 0;
+  double command_p50 = 0, command_p99 = 0, command_max = 0;
 };
 
 class Service {
@@ -92,8 +96,8 @@ class Service {
   ServiceConfig c_;
   std::unique_ptr<Controller> controller_;
   std::unique_ptr<SqliteStore> store_;
-  std::mutex store_mutex_;    // the record: API threads and the recorder, never the loop
-  std::mutex command_mutex_;  // one command at a time through the command side
+  std::mutex store_mutex_;            // the record: API threads and the recorder, never the loop
+  mutable std::mutex command_mutex_;  // one command at a time through the command side
   std::mutex listeners_mutex_;
   std::map<int, std::function<void(const std::string&)>> listeners_;
   int next_listener_ = 1;
@@ -106,6 +110,9 @@ class Service {
   static constexpr std::size_t kTimingRing = 1 << 16;
   std::unique_ptr<float[]> late_, compute_;
   std::atomic<std::uint64_t> timing_count_{0}, overruns_{0};
+  static constexpr std::size_t kCommandRing = 4096;
+  std::array<float, kCommandRing> command_time_{};  // under command_mutex_
+  std::uint64_t commands_timed_ = 0;
 };
 
 }  // namespace dishmotion::service
