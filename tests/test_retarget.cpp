@@ -183,3 +183,34 @@ TEST(Retarget, BadInputIsAnError) {
   EXPECT_THROW(Retarget(0, &s, &t, nullptr, &l), InputError);
   EXPECT_THROW(Retarget(kMaxAxes + 1, &s, &t, nullptr, &l), InputError);
 }
+
+TEST(Retarget, TheNewtonStepsDerivativesMatchFiniteDifferences) {
+  // dT/dvc and dD/dvc of the two velocity changes, against central differences, over random states and
+  // cruise velocities in every regime (reaching the acceleration limit or not, either direction, infinite
+  // jerk), away from the kinks where a regime changes.
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int checked = 0;
+  for (int k = 0; k < 20000; ++k) {
+    const Limits l{0.014, 0.05, k % 10 == 0 ? std::numeric_limits<double>::infinity() : 0.5};
+    const State from{0.0, 0.012 * u(rng), std::isinf(l.jerk) ? 0.0 : 0.045 * u(rng)};
+    const double tv = 0.004 * u(rng), vc = 0.02 * u(rng);
+    double t, d, dt, dd;
+    dishmotion::motion::detail::change_pair(from, tv, l, vc, t, d, dt, dd);
+    const double h = 1e-7;
+    double tp, dp, tm, dm, x1, x2;
+    dishmotion::motion::detail::change_pair(from, tv, l, vc + h, tp, dp, x1, x2);
+    dishmotion::motion::detail::change_pair(from, tv, l, vc - h, tm, dm, x1, x2);
+    const double fdt = (tp - tm) / (2 * h), fdd = (dp - dm) / (2 * h);
+    // Skip the kinks (a regime boundary within ±h): there the one-sided slopes differ.
+    double tpp, dpp, tmm, dmm;
+    dishmotion::motion::detail::change_pair(from, tv, l, vc + 2 * h, tpp, dpp, x1, x2);
+    dishmotion::motion::detail::change_pair(from, tv, l, vc - 2 * h, tmm, dmm, x1, x2);
+    if (std::abs((tpp - tp) - (tm - tmm)) > 1e-3 * std::abs(tp - tm) + 1e-12) continue;
+    ++checked;
+    EXPECT_NEAR(dt, fdt, 1e-4 * (1 + std::abs(fdt)))
+        << "vc " << vc << " v " << from.velocity << " a " << from.acceleration;
+    EXPECT_NEAR(dd, fdd, 1e-4 * (1 + std::abs(fdd))) << "vc " << vc;
+  }
+  EXPECT_GT(checked, 15000);
+}

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "dishmotion/core/error.hpp"
 
@@ -19,17 +20,17 @@ struct Change {
   double time = 0.0, distance = 0.0;
 };
 
-inline Change change(double v, double a, double w, double A, double J) {
+// iA = 1/A, iJ = 1/J (0 for an infinite jerk): the planner's inner loop multiplies, never divides.
+inline Change change(double v, double a, double w, double A, double J, double iA, double iJ) {
   Change c;
   if (std::isinf(J)) {
     c.d = w >= v ? 1 : -1;
     c.ap = A;
-    c.th = std::abs(w - v) / A;
+    c.th = std::abs(w - v) * iA;
     c.time = c.th;
     c.distance = 0.5 * (v + w) * c.th;
     return c;
   }
-  const double iJ = 1.0 / J;  // one division; the rest are products (this is the planner's inner loop)
   const double vz = v + 0.5 * a * std::abs(a) * iJ;
   c.d = w >= vz ? 1 : -1;
   const double d = c.d, ad = d * a, dv = d * (w - v), vd = d * v;
@@ -37,7 +38,7 @@ inline Change change(double v, double a, double w, double A, double J) {
   double ap, th = 0.0;
   if (ap2 > A * A) {
     ap = A;
-    th = std::max(0.0, (dv - (A * A - 0.5 * ad * ad) * iJ) / A);
+    th = std::max(0.0, (dv - (A * A - 0.5 * ad * ad) * iJ) * iA);
   } else {
     ap = std::sqrt(std::max(0.0, ap2));
   }
@@ -54,29 +55,31 @@ inline Change change(double v, double a, double w, double A, double J) {
   return c;
 }
 
-// Illinois regula falsi for f(x) = 0 on [lo, hi] with f(lo), f(hi) of opposite signs (or one zero).
+// f(x) = 0 on the bracket [lo, hi] (f(lo), f(hi) of opposite signs, or one zero), by Newton's method with
+// the analytic derivative, kept inside the bracket (a step that would leave it, or a flat derivative,
+// bisects instead). `fdf(x, f, df)` gives f and f'. Quadratic near the root: 3 to 6 evaluations where the
+// Illinois variant of regula falsi needed 10 to 20.
 template <class F>
-double solve(F&& f, double lo, double flo, double hi, double fhi, double tol) {
+double solve(F&& fdf, double lo, double flo, double hi, double fhi, double tol) {
   if (flo == 0) return lo;
   if (fhi == 0) return hi;
-  int side = 0;
-  double x = lo;
-  for (int it = 0; it < 80; ++it) {
-    x = (lo * fhi - hi * flo) / (fhi - flo);
-    if (!(x > std::min(lo, hi) && x < std::max(lo, hi))) x = 0.5 * (lo + hi);
-    const double fx = f(x);
-    if (std::abs(fx) <= tol || std::abs(hi - lo) <= 1e-15 * (std::abs(lo) + std::abs(hi))) return x;
-    if ((fx > 0) == (fhi > 0)) {
-      hi = x;
-      fhi = fx;
-      if (side == -1) flo *= 0.5;
-      side = -1;
-    } else {
+  if (flo > 0) {  // orient: f(lo) < 0 < f(hi)
+    std::swap(lo, hi);
+    std::swap(flo, fhi);
+  }
+  double x = (lo * fhi - hi * flo) / (fhi - flo);  // the secant point to start
+  if (!(x > std::min(lo, hi) && x < std::max(lo, hi))) x = 0.5 * (lo + hi);
+  for (int it = 0; it < 100; ++it) {
+    double f, df;
+    fdf(x, f, df);
+    if (std::abs(f) <= tol) return x;
+    if (f < 0)
       lo = x;
-      flo = fx;
-      if (side == 1) fhi *= 0.5;
-      side = 1;
-    }
+    else
+      hi = x;
+    if (std::abs(hi - lo) <= 1e-15 * (std::abs(lo) + std::abs(hi))) return x;
+    const double xn = x - f / df;
+    x = (xn > std::min(lo, hi) && xn < std::max(lo, hi)) ? xn : 0.5 * (lo + hi);
   }
   return x;
 }
@@ -86,22 +89,49 @@ double solve(F&& f, double lo, double flo, double hi, double fhi, double tol) {
 // The axis in the frame of its target: relative velocity v, acceleration a, distance to go delta.
 struct detail::Problem {
   double v = 0.0, a = 0.0, delta = 0.0;
-  double A = 0.0, J = 0.0;
-  double vlo = 0.0, vhi = 0.0;  // cruise velocities allowed (relative)
-  // Time and distance of the two velocity changes through cruise velocity vc (no cruise).
-  void eval(double vc, double& time, double& distance) const {
-    const Change c1 = change(v, a, vc, A, J);
-    // To rest from (vc, 0): symmetric, so the distance is vc·t/2.
-    const double w = std::abs(vc);
-    double t3;
+  double A = 0.0, J = 0.0, iA = 0.0, iJ = 0.0;  // iJ = 0 for an infinite jerk
+  double vlo = 0.0, vhi = 0.0;                  // cruise velocities allowed (relative)
+  // The last evaluation's first change, kept for build() (the solution is the last point evaluated).
+  mutable Change last{};
+  mutable double last_vc = std::numeric_limits<double>::quiet_NaN(), last_time = 0.0;
+  // Time and distance of the two velocity changes through cruise velocity vc (no cruise), and their
+  // derivatives in vc. The first change, (v, a) → (vc, 0) with peak acceleration ap and direction d, has
+  // dT/dvc = d/ap and dD/dvc = (d·vc + ap²/2J)/ap (its hold lengthens by d/A per unit of vc when it reaches
+  // A; otherwise its peak grows by d·J/2ap); the stop from (vc, 0), of time t3 and distance vc·t3/2, has
+  // dt3/dvc = sign(vc)/ap3 and dD3/dvc = 0.75·t3 (not reaching A) or |vc|/A + A/2J (reaching it). Checked
+  // against finite differences in test_retarget.cpp.
+  void eval(double vc, double& time, double& distance, double& dtime, double& ddistance) const {
+    const Change c1 = change(v, a, vc, A, J, iA, iJ);
+    const double w = std::abs(vc), sg = vc >= 0 ? 1.0 : -1.0;
+    double t3, dt3, dd3;
     if (std::isinf(J)) {
-      t3 = w / A;
+      t3 = w * iA;
+      dt3 = sg * iA;
+      dd3 = w * iA;
     } else {
       const double ap = std::sqrt(J * w);
-      t3 = ap <= A ? 2 * ap / J : w / A + A / J;
+      if (ap <= A) {
+        t3 = 2 * ap * iJ;
+        dt3 = ap > 0 ? sg / ap : 1e300;
+        dd3 = 0.75 * t3;
+      } else {
+        t3 = w * iA + A * iJ;
+        dt3 = sg * iA;
+        dd3 = w * iA + 0.5 * A * iJ;
+      }
     }
     time = c1.time + t3;
     distance = c1.distance + 0.5 * vc * t3;
+    last = c1;
+    last_vc = vc;
+    last_time = time;
+    const double ap1 = c1.ap > 0 ? c1.ap : 1e-300;
+    dtime = c1.d / ap1 + dt3;
+    ddistance = (c1.d * vc + 0.5 * c1.ap * c1.ap * iJ) / ap1 + dd3;
+  }
+  void eval(double vc, double& time, double& distance) const {
+    double dt, dd;
+    eval(vc, time, distance, dt, dd);
   }
   double distance(double vc) const {
     double t, d;
@@ -125,6 +155,11 @@ void time_optimal(const detail::Problem& p, double& vc, double& cruise) {
   const double hi = std::max(vz, 0.0), lo = std::min(vz, 0.0);
   const double vhi = std::max(p.vhi, hi), vlo = std::min(p.vlo, lo);
   auto f = [&](double x) { return p.distance(x) - p.delta; };
+  auto fdf = [&](double x, double& fx, double& dfx) {
+    double t, dt;
+    p.eval(x, t, fx, dt, dfx);
+    fx -= p.delta;
+  };
   cruise = 0.0;
   const double fhi = f(hi);
   if (fhi <= 0) {
@@ -134,7 +169,7 @@ void time_optimal(const detail::Problem& p, double& vc, double& cruise) {
       cruise = -fl / vhi;
       return;
     }
-    vc = solve(f, hi, fhi, vhi, fl, kTolerance);
+    vc = solve(fdf, hi, fhi, vhi, fl, kTolerance);
     return;
   }
   const double flo = f(lo);
@@ -145,10 +180,11 @@ void time_optimal(const detail::Problem& p, double& vc, double& cruise) {
       cruise = fl / -vlo;
       return;
     }
-    vc = solve(f, vlo, fl, lo, flo, kTolerance);
+    vc = solve(fdf, vlo, fl, lo, flo, kTolerance);
     return;
   }
-  vc = solve(f, lo, flo, hi, fhi, kTolerance);  // the band between the nearest stop and rest (see the header)
+  vc = solve(fdf, lo, flo, hi, fhi,
+             kTolerance);  // the band between the nearest stop and rest (see the header)
 }
 
 detail::Problem problem(const State& from, double target, double target_velocity, const Limits& l) {
@@ -169,6 +205,8 @@ detail::Problem problem(const State& from, double target, double target_velocity
   p.delta = target - from.position;
   p.A = l.acceleration;
   p.J = l.jerk;
+  p.iA = 1.0 / l.acceleration;
+  p.iJ = std::isinf(l.jerk) ? 0.0 : 1.0 / l.jerk;
   p.vhi = l.velocity - target_velocity;
   p.vlo = -l.velocity - target_velocity;
   return p;
@@ -176,9 +214,15 @@ detail::Problem problem(const State& from, double target, double target_velocity
 
 }  // namespace
 
+void detail::change_pair(const State& from, double target_velocity, const Limits& limits, double vc,
+                         double& time, double& distance, double& dtime, double& ddistance) {
+  problem(from, from.position, target_velocity, limits).eval(vc, time, distance, dtime, ddistance);
+}
+
 void StateProfile::build(const detail::Problem& p, double vc, double cruise_time, double wait) {
   cruise_ = vc;
-  const Change c1 = change(p.v, p.a, vc, p.A, p.J), c3 = change(vc, 0.0, 0.0, p.A, p.J);
+  const Change c1 = vc == p.last_vc ? p.last : change(p.v, p.a, vc, p.A, p.J, p.iA, p.iJ);
+  const Change c3 = change(vc, 0.0, 0.0, p.A, p.J, p.iA, p.iJ);
   // Relative frame r = x − v_f·t: integrate the segments exactly from r(0) = x(0).
   n_ = 0;
   State s{from_.position, p.v, p.a};
@@ -223,23 +267,28 @@ StateProfile::StateProfile(const State& from, double target, double target_veloc
 
 StateProfile StateProfile::stop(const State& from, const Limits& l) {
   const detail::Problem p = problem(from, from.position, 0.0, l);
-  return StateProfile(from, from.position + change(p.v, p.a, 0.0, p.A, p.J).distance, 0.0, l);
+  return StateProfile(from, from.position + change(p.v, p.a, 0.0, p.A, p.J, p.iA, p.iJ).distance, 0.0, l);
 }
 
 void StateProfile::retime(double duration) {
   const double tmin = this->duration();
   if (!(duration > tmin + 1e-12) || !std::isfinite(duration)) return;
-  const detail::Problem p = problem(from_, target_, target_velocity_, limits_);
-  const double vc = cruise_;
+  retime(problem(from_, target_, target_velocity_, limits_), cruise_, tmin, duration, true);
+}
+
+void StateProfile::retime(const detail::Problem& p, double vc, double tmin, double duration, bool built) {
   // Cruise at the v in [0, vc] where D(v) + v·(T − t(v)) = Δ.
-  auto F = [&](double x) {
-    double t, d;
-    p.eval(x, t, d);
-    return x * (duration - t) - (p.delta - d);
+  auto FdF = [&](double x, double& fx, double& dfx) {
+    double t, d, dt, dd;
+    p.eval(x, t, d, dt, dd);
+    fx = x * (duration - t) - (p.delta - d);
+    dfx = (duration - t) - x * dt + dd;
   };
-  const double f0 = F(0.0), fc = vc * (duration - tmin);
+  double f0, df0;
+  FdF(0.0, f0, df0);
+  const double fc = vc * (duration - tmin);
   if (f0 == 0 || (f0 > 0) != (fc > 0)) {
-    const double x = solve(F, 0.0, f0, vc, fc, kTolerance);
+    const double x = solve(FdF, 0.0, f0, vc, fc, kTolerance);
     double tx, dx;
     p.eval(x, tx, dx);
     const double rest = duration - tx;
@@ -247,6 +296,11 @@ void StateProfile::retime(double duration) {
       build(p, x, std::max(0.0, rest), 0.0);
       return;
     }
+  }
+  if (!built) {
+    double t, d;
+    p.eval(vc, t, d);
+    build(p, vc, std::max(0.0, tmin - t), 0.0);
   }
   arrives_ = false;
   t_[static_cast<std::size_t>(n_)] = duration;  // waits on the target, moving with it
@@ -279,22 +333,36 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
   if (axes < 1 || axes > kMaxAxes)
     throw InputError(fmt::format("retarget: {} axes: must be 1 to {}", axes, kMaxAxes));
   n_ = axes;
+  // Each axis's time-optimal cruise and time first (no profile built), then one profile per axis: its
+  // time-optimal one, or the one stretched to the slowest axis's time.
+  std::array<detail::Problem, kMaxAxes> pr;
+  std::array<double, kMaxAxes> vc{}, cruise{}, tmin{};
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
+    const double tv = target_velocity ? target_velocity[i] : 0.0;
     try {
-      p_[I] = StateProfile(from[i], target[i], target_velocity ? target_velocity[i] : 0.0, limits[i]);
+      pr[I] = problem(from[i], target[i], tv, limits[i]);
     } catch (const InputError& e) {
       throw InputError(fmt::format("axis {}: {}", i, e.what()));
     }
-    duration_ = std::max(duration_, p_[I].duration());
+    time_optimal(pr[I], vc[I], cruise[I]);
+    double t = pr[I].last_time;
+    if (vc[I] != pr[I].last_vc) {
+      double d;
+      pr[I].eval(vc[I], t, d);
+    }
+    tmin[I] = t + cruise[I];
+    duration_ = std::max(duration_, tmin[I]);
+    p_[I].init(from[i], target[i], tv, limits[i]);
   }
   synchronized_ = synchronize;
-  if (!synchronize) return;
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
-    if (p_[I].duration() < duration_ - 1e-12) {
-      p_[I].retime(duration_);
+    if (synchronize && tmin[I] < duration_ - 1e-12) {
+      p_[I].retime(pr[I], vc[I], tmin[I], duration_, false);
       synchronized_ = synchronized_ && p_[I].arrives();
+    } else {
+      p_[I].build(pr[I], vc[I], cruise[I], 0.0);
     }
   }
 }

@@ -11,7 +11,8 @@
 /// constant jerk ±J, the middle one at ±A), an optional cruise, and a velocity change from (v_c, 0) to rest
 /// (three more). The distance covered without a cruise, D(v_c), is increasing in v_c outside the band between
 /// the velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there
-/// (the Illinois variant of regula falsi, to 1e-13 m), or cruises at the limit when Δ is beyond D(±V). This
+/// (Newton's method with D's analytic derivative, kept inside a bracket, to 1e-13 m), or cruises at the
+/// limit when Δ is beyond D(±V). This
 /// is the time-optimal bang-bang profile (jerk ±J, cruise only at the velocity limit) except for targets in
 /// that band (between the nearest stop and the stop after the acceleration first reaches zero): there the
 /// profile passes through zero acceleration once, which costs at most |a_0|/J more than the optimum.
@@ -24,8 +25,9 @@
 ///
 /// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
 /// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (the profile brings it back as fast
-/// as the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes takes a few
-/// hundred nanoseconds (bench_motion.cpp). Units are the caller's (SI: m, m/s, m/s², m/s³, s).
+/// as the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes from
+/// arbitrary states takes about 1.7 µs on the 2-core test machine (bench_motion.cpp: about 60 evaluations of
+/// D, 8 per axis that must be stretched). Units are the caller's (SI: m, m/s, m/s², m/s³, s).
 #include <array>
 
 #include "dishmotion/motion/profile.hpp"
@@ -33,9 +35,16 @@
 namespace dishmotion::motion {
 namespace detail {
 struct Problem;
-}
+/// For the tests: the time and distance of the two velocity changes from `from` (relative to a target moving
+/// at `target_velocity`) through the relative cruise velocity vc and back to rest, and their derivatives in
+/// vc, which the planner's Newton steps use.
+void change_pair(const State& from, double target_velocity, const Limits& limits, double vc, double& time,
+                 double& distance, double& dtime, double& ddistance);
+}  // namespace detail
 
 /// One axis's profile: up to seven segments of constant jerk, then the target's constant velocity.
+class Retarget;
+
 class StateProfile {
  public:
   StateProfile() = default;
@@ -59,7 +68,13 @@ class StateProfile {
   void retime(double duration);
 
  private:
+  friend class Retarget;
+  void init(const State& from, double target, double target_velocity, const Limits& limits) {
+    from_ = from, target_ = target, target_velocity_ = target_velocity, limits_ = limits;
+  }
   void build(const detail::Problem& p, double vc, double cruise_time, double wait);
+  /// Stretched to `duration` from the time-optimal cruise vc of time tmin (`built`: that profile is built).
+  void retime(const detail::Problem& p, double vc, double tmin, double duration, bool built);
   State from_{};
   Limits limits_{};
   int n_ = 0;
