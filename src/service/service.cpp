@@ -30,7 +30,7 @@ double wall_now() {
 
 class Args {
  public:
-  Args(const json& j, std::string_view command) : j_(j), command_(command) {
+  Args(const json& j, std::string command) : j_(j), command_(std::move(command)) {
     if (!j.is_object()) fail("", "args must be a JSON object");
   }
   [[noreturn]] void fail(const std::string& key, const std::string& why) const {
@@ -76,7 +76,7 @@ class Args {
 
  private:
   const json& j_;
-  std::string_view command_;
+  std::string command_;  // owned: callers pass temporaries ("program_track point 3")
 };
 
 // "AX_mm" → the axis index, −1 when the key is not an axis with its unit.
@@ -337,12 +337,45 @@ Command parse_command(const json& request, const operations::Positioner& p) {
         const Args q(aj["points"][k], fmt::format("{} point {}", name, k));
         TrackPoint t;
         t.time = q.number("utc");
+        // A point gives axis positions (AX_mm, …) or the mirror's pose (x_mm, y_mm, z_mm, theta_x_deg,
+        // theta_y_deg: all five), which the subreflector's exact inverse turns into its actuators' positions.
+        std::array<double, kVirtualAxes> pose{};
+        int pose_keys = 0;
         for (const auto& [key, v] : aj["points"][k].items()) {
           if (key == "utc") continue;
+          double to_si = 1.0;
+          const int vk = p.has_subreflector() ? virtual_key(key, to_si) : -1;
+          if (vk >= 0) {
+            pose[static_cast<std::size_t>(vk)] = to_si * q.number(key);
+            ++pose_keys;
+            continue;
+          }
           const int i = axis_key(key, p);
-          if (i < 0) q.fail(key, "is not an axis with its unit (AX_mm, …)");
+          if (i < 0) q.fail(key, "is not an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, …)");
           t.position[static_cast<std::size_t>(i)] = units::mm_to_m(q.number(key));
           t.mask |= 1U << i;
+        }
+        if (pose_keys > 0) {
+          if (pose_keys != kVirtualAxes)
+            q.fail("", "a pose point needs all of x_mm, y_mm, z_mm, theta_x_deg and theta_y_deg");
+          const subreflector::Subreflector& sr = p.subreflector();
+          subreflector::Pose po;
+          po.x = pose[kVirtualX], po.y = pose[kVirtualY], po.z = pose[kVirtualZ];
+          po.theta_x = pose[kVirtualThetaX], po.theta_y = pose[kVirtualThetaY];
+          subreflector::ActuatorVector r;
+          try {
+            r = sr.inverse(po);
+          } catch (const Error& e) {
+            q.fail("", fmt::format("its pose is out of reach: {}", e.what()));
+          }
+          for (int j = 0; j < sr.axis_count(); ++j) {
+            const int i = p.subreflector_axis(j);
+            if ((t.mask >> i) & 1U)
+              q.fail(p.axes()[static_cast<std::size_t>(i)].name + "_mm",
+                     "is set by the point's pose as well");
+            t.position[static_cast<std::size_t>(i)] = r[j];
+            t.mask |= 1U << i;
+          }
         }
         if (!t.mask) q.fail("", "names no axis");
         c.points.push_back(t);

@@ -478,3 +478,53 @@ def test_a_focus_scan_on_the_virtual_z_axis(service):
     assert abs(p1.z - p0.z) * 1e3 < 0.05
     r = d.command("scan", expect="rejected", axis="theta_x", range_deg=0.5, duration_s=0.1)
     assert "above its limit" in r["reason"], r
+
+
+def weak_z_drives(path, torque_nm):
+    """The Medicina drives with weaker Z motors (continuous torque and current scaled down): a beam switch
+    that the preset's motors sustain fails their S5 check."""
+    import re
+    text = open(os.path.join(SOURCE, "presets", "medicina-drives.toml")).read()
+    parts = text.split("[[actuator]]")
+    for k, p in enumerate(parts):
+        if re.search(r'^name = "Z[123]"', p, re.M):
+            parts[k] = (p.replace("continuous_torque_nm = 1.2", f"continuous_torque_nm = {torque_nm}")
+                        .replace("continuous_current_a = 3.429", f"continuous_current_a = {torque_nm / 0.35:.4f}"))
+    path.write_text("[[actuator]]".join(parts))
+
+
+def test_a_beam_switch_the_z_motors_cannot_sustain_is_refused_with_the_shortest_dwell(tmp_path):
+    # A third of the preset's continuous torque: the RMS torque of a fast switch is beyond it, a slower one
+    # passes (below 0.35 N·m the viscous friction alone is).
+    weak_z_drives(tmp_path / "weak.toml", 0.4)
+    (tmp_path / "service.toml").write_text(f'drives_file = "{tmp_path / "weak.toml"}"\n')
+    d = Daemon(tmp_path, extra=("--config", str(tmp_path / "service.toml")))
+    try:
+        ready(d)
+        d.command("set_elevation", elevation_deg=45.0)
+        r = d.command("beam_switch", expect="rejected", throw_deg=0.05, about="x", dwell_s=0.1, cycles=3)
+        assert "Z1 rms_torque fails its S5 check at dwell 0.1 s" in r["reason"] and "shortest dwell" in r["reason"], r
+        shortest = float(r["reason"].split("shortest dwell that passes is ")[1].split(" s")[0])
+        assert shortest > 0.1
+        # The dwell it names passes (a little above it, for the rounding of the message).
+        d.command("beam_switch", throw_deg=0.05, about="x", dwell_s=shortest * 1.01 + 1e-3, cycles=1)
+    finally:
+        d.stop()
+
+
+def test_program_track_of_poses(service):
+    d = service
+    ready(d)
+    p0 = pose_of(axes_mm(settled(d)))
+    t0 = d.get("/api/v1/status")["time"] + 1.0
+    pts = [{"utc": t0 + 0.2 * k, "x_mm": p0.x * 1e3, "y_mm": p0.y * 1e3, "z_mm": p0.z * 1e3 + 0.5 * math.sin(k / 8),
+            "theta_x_deg": math.degrees(p0.theta_x), "theta_y_deg": math.degrees(p0.theta_y)} for k in range(40)]
+    d.command("program_track", points=pts)
+    d.wait(lambda s: s["motion_state"] == "TRACKING", what="TRACKING")
+    s = d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"], timeout_s=60, what="the track's end")
+    p1 = pose_of(axes_mm(s))
+    assert abs(p1.z * 1e3 - pts[-1]["z_mm"]) < 0.05 and abs(p1.x - p0.x) * 1e3 < 0.05, (p0, p1)
+    bad = dict(pts[0], utc=t0 + 100)
+    del bad["theta_y_deg"]
+    code, r = d.request("POST", "/api/v1/commands", {"command": "program_track", "args": {"points": [bad]}})
+    assert code == 400 and "all of x_mm" in r["reason"], r
