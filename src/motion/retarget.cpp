@@ -93,7 +93,8 @@ struct detail::Problem {
   double vlo = 0.0, vhi = 0.0;                  // cruise velocities allowed (relative)
   // The last evaluation's first change, kept for build() (the solution is the last point evaluated).
   mutable Change last{};
-  mutable double last_vc = std::numeric_limits<double>::quiet_NaN(), last_time = 0.0;
+  mutable double last_vc = std::numeric_limits<double>::quiet_NaN(), last_time = 0.0, last_distance = 0.0,
+                 last_dtime = 0.0, last_ddistance = 0.0;
   // Time and distance of the two velocity changes through cruise velocity vc (no cruise), and their
   // derivatives in vc. The first change, (v, a) → (vc, 0) with peak acceleration ap and direction d, has
   // dT/dvc = d/ap and dD/dvc = (d·vc + ap²/2J)/ap (its hold lengthens by d/A per unit of vc when it reaches
@@ -101,6 +102,10 @@ struct detail::Problem {
   // dt3/dvc = sign(vc)/ap3 and dD3/dvc = 0.75·t3 (not reaching A) or |vc|/A + A/2J (reaching it). Checked
   // against finite differences in test_retarget.cpp.
   void eval(double vc, double& time, double& distance, double& dtime, double& ddistance) const {
+    if (vc == last_vc) {  // the root a solve returns is its last evaluation
+      time = last_time, distance = last_distance, dtime = last_dtime, ddistance = last_ddistance;
+      return;
+    }
     const Change c1 = change(v, a, vc, A, J, iA, iJ);
     const double w = std::abs(vc), sg = vc >= 0 ? 1.0 : -1.0;
     double t3, dt3, dd3;
@@ -126,8 +131,10 @@ struct detail::Problem {
     last_vc = vc;
     last_time = time;
     const double ap1 = c1.ap > 0 ? c1.ap : 1e-300;
-    dtime = c1.d / ap1 + dt3;
-    ddistance = (c1.d * vc + 0.5 * c1.ap * c1.ap * iJ) / ap1 + dd3;
+    const double i1 = 1.0 / ap1;
+    dtime = c1.d * i1 + dt3;
+    ddistance = (c1.d * vc + 0.5 * c1.ap * c1.ap * iJ) * i1 + dd3;
+    last_distance = distance, last_dtime = dtime, last_ddistance = ddistance;
   }
   void eval(double vc, double& time, double& distance) const {
     double dt, dd;
@@ -161,9 +168,27 @@ void time_optimal(const detail::Problem& p, double& vc, double& cruise) {
     fx -= p.delta;
   };
   cruise = 0.0;
+  // A cruise at a velocity limit first (the common case of a long move: one evaluation). D increases on
+  // [hi, vhi] and on [vlo, lo], so D(vhi) ≤ Δ implies D(hi) ≤ Δ, and D(vlo) ≥ Δ implies D(lo) ≥ Δ.
+  double fvhi = std::numeric_limits<double>::quiet_NaN(), fvlo = fvhi;
+  if (p.delta >= 0) {
+    fvhi = f(vhi);
+    if (fvhi <= 0) {
+      vc = vhi;
+      cruise = -fvhi / vhi;
+      return;
+    }
+  } else {
+    fvlo = f(vlo);
+    if (fvlo >= 0) {
+      vc = vlo;
+      cruise = fvlo / -vlo;
+      return;
+    }
+  }
   const double fhi = f(hi);
   if (fhi <= 0) {
-    const double fl = f(vhi);
+    const double fl = std::isnan(fvhi) ? f(vhi) : fvhi;
     if (fl <= 0) {
       vc = vhi;
       cruise = -fl / vhi;
@@ -174,7 +199,7 @@ void time_optimal(const detail::Problem& p, double& vc, double& cruise) {
   }
   const double flo = f(lo);
   if (flo >= 0) {
-    const double fl = f(vlo);
+    const double fl = std::isnan(fvlo) ? f(vlo) : fvlo;
     if (fl >= 0) {
       vc = vlo;
       cruise = fl / -vlo;
