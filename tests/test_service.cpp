@@ -732,3 +732,30 @@ TEST(Controller, XyMountPointReachesBocksLengths) {
   EXPECT_NEAR(s.axis[0].demand, x, 1e-9);
   EXPECT_NEAR(s.axis[1].demand, y, 1e-9);
 }
+
+TEST(Record, CheckpointsKeepTheLogBounded) {
+  // Commits never checkpoint (record.hpp): checkpoint() must, or the log grows with every command.
+  const std::string path =
+      (std::filesystem::temp_directory_path() / fmt::format("dm-wal-{}.sqlite", ::getpid())).string();
+  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
+  {
+    SqliteStore store(path);
+    std::uintmax_t most = 0;
+    for (int k = 0; k < 3000; ++k) {
+      Transaction tx(store);
+      const std::uint64_t id =
+          store.add_command(k, "set_offset", "{\"kind\": \"user\", \"AX_mm\": 0.1}", "test", "me");
+      store.answer_command(id, true, "");
+      tx.commit();
+      if (k % 100 == 99) {
+        store.checkpoint();
+        most = std::max(most, std::filesystem::file_size(path + "-wal"));
+      }
+    }
+    // 3 000 commands of two pages each are ~25 MB of log; checkpointed every 100 it stays near 1 MB.
+    EXPECT_LT(most, 4u << 20) << "the log grew to " << most << " bytes";
+    EXPECT_GT(std::filesystem::file_size(path), 64u << 10);  // the commands reached the main file
+    EXPECT_EQ(store.command(3000)["command"], "set_offset");
+  }
+  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
+}

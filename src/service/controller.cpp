@@ -1521,6 +1521,20 @@ void Controller::advance_motion() {
   end_motion(Completion::kDone, "done");
 }
 
+void Controller::warm() const {
+  double sink = 0.0;
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    sink += drives_[I]->read().position + s_.axis[I].demand + base_[I] + user_[I] + system_[I];
+    if (profile_valid_) sink += profile_.axis(i).at(now_ - profile_start_).position;
+    sink += limits_[I].velocity;
+  }
+  if (track_table_) sink += track_table_[0];
+  if (motion_ && waypoint_ < motion_->waypoints.size()) sink += motion_->waypoints[waypoint_].target[0];
+  const volatile double keep = sink;  // the reads are the point: keep them
+  (void)keep;
+}
+
 void Controller::step(double now) {
   now_ = now;
   // Read the drives.

@@ -58,6 +58,7 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
   // No checkpoint inside a commit (it would copy the WAL into the file and fsync it within a command's
   // answer): checkpoint() runs them on a connection of its own, beside the writer.
   exec("PRAGMA wal_autocheckpoint=0");
+  exec("PRAGMA journal_size_limit=33554432");  // the log truncated back to 32 MiB when it restarts
   exec(
       "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
       "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
@@ -121,10 +122,18 @@ void SqliteStore::sync() {
 void SqliteStore::checkpoint() {
   // PASSIVE: copies what no reader needs, without blocking the writer (WAL mode lets a checkpoint run beside
   // a transaction); the WAL restarts from its start once it has been copied whole.
-  if (!checkpointer_ && sqlite3_open(path_.c_str(), &checkpointer_) != SQLITE_OK) {
-    sqlite3_close(checkpointer_);
-    checkpointer_ = nullptr;
-    throw InputError(fmt::format("{}: cannot open the record for its checkpoints", path_));
+  if (!checkpointer_) {
+    // A new connection learns that the file is in WAL mode only when it first reads it: until then a
+    // checkpoint does nothing (and the log would grow without bound).
+    if (sqlite3_open(path_.c_str(), &checkpointer_) != SQLITE_OK ||
+        sqlite3_exec(checkpointer_, "SELECT count(*) FROM sqlite_master", nullptr, nullptr, nullptr) !=
+            SQLITE_OK) {
+      const std::string why = checkpointer_ ? sqlite3_errmsg(checkpointer_) : "out of memory";
+      sqlite3_close(checkpointer_);
+      checkpointer_ = nullptr;
+      throw InputError(fmt::format("{}: cannot open the record for its checkpoints: {}", path_, why));
+    }
+    sqlite3_busy_timeout(checkpointer_, 100);
   }
   int log = 0, copied = 0;
   const int rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);

@@ -557,7 +557,8 @@ void Service::loop() {
   // Real-time measures where the system allows them: the least timer slack (the kernel's default 50 µs is
   // late by itself), SCHED_FIFO when the process may (root or CAP_SYS_NICE; otherwise the loop runs at normal
   // priority and says so once), and the end of each wait spent spinning rather than sleeping (300 µs, or a
-  // quarter of the period: this machine's sleeps overshoot by ~100 µs).
+  // quarter of the period: this machine's sleeps overshoot by ~100 µs), the loop's data read into the cache
+  // at the start of the spin.
   prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   sched_param sp{};
   sp.sched_priority = 80;
@@ -572,6 +573,7 @@ void Service::loop() {
   const double sim0 = sim_now_.load();
   while (running_.load(std::memory_order_relaxed)) {
     if (clock::now() < next - kSpin) std::this_thread::sleep_until(next - kSpin);
+    controller_->warm();  // the period's data into the cache while spinning (compute is timed from `next`)
     while (clock::now() < next) {
     }
     const auto woke = clock::now();

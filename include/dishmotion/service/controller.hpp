@@ -215,6 +215,10 @@ class Controller {
   /// One control period at time `now`.
   void step(double now);
 
+  /// Loop side, while it waits for the next period: reads (without changing anything) what step() will use,
+  /// so that the period starts with its data in the cache (after 10 ms of other threads it is not).
+  void warm() const;
+
   // ---- any thread ----
   Status status() const;
   /// The record's consumer: events and samples in order. False when there is none.
