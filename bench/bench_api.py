@@ -96,7 +96,10 @@ def main():
         lat = []
         end = time.time() + a.seconds
         k = 0
+        rss_1min = None
         while time.time() < end:
+            if rss_1min is None and time.time() > end - a.seconds + 60:
+                rss_1min = rss_mib(proc.pid)
             t0 = time.perf_counter()
             el = 45 + 10 * ((k % 2000) / 2000)
             dt, body = post({"command": "set_elevation", "args": {"elevation_deg": el}} if k % 10
@@ -124,7 +127,8 @@ def main():
               f"{loop['compute_p50_us']:.2f} µs, p99 {loop['compute_p99_us']:.2f} µs, max {loop['compute_max_us']:.1f} µs")
         print(f"  in the service (the call to the durable answer, lock waits included): p50 "
               f"{loop['command_p50_ms']:.3f} ms, p99 {loop['command_p99_ms']:.3f} ms, max {loop['command_max_ms']:.3f} ms")
-        print(f"  resident memory of dishmotiond: {rss0:.1f} MiB at the start, {rss1:.1f} MiB at the end")
+        print(f"  resident memory of dishmotiond: {rss0:.1f} MiB at the start, "
+              f"{rss_1min if rss_1min is not None else float('nan'):.1f} MiB after a minute, {rss1:.1f} MiB at the end")
         # The baseline, measured during the run (the record commits each command with synchronous=FULL before
         # answering: the accept latency cannot be below one durable write).
         print(f"  baseline during the run: write + fsync of 256 bytes every 10 ms in the state directory p50 "

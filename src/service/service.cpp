@@ -572,7 +572,10 @@ void Service::loop() {
   std::uint64_t k = 0;
   const double sim0 = sim_now_.load();
   while (running_.load(std::memory_order_relaxed)) {
-    if (clock::now() < next - kSpin) std::this_thread::sleep_until(next - kSpin);
+    // Sleep in steps of at most 1 ms: a vCPU left idle for the whole 10 ms of a 100 Hz period is woken late
+    // by this VM's hypervisor (p99 lateness 2 ms, against 34 µs at 1 kHz, whose sleeps are short).
+    for (auto now = clock::now(); now < next - kSpin; now = clock::now())
+      std::this_thread::sleep_until(std::min(next - kSpin, now + std::chrono::milliseconds(1)));
     controller_->warm();  // the period's data into the cache while spinning (compute is timed from `next`)
     while (clock::now() < next) {
     }
