@@ -59,6 +59,9 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
   // answer): checkpoint() runs them on a connection of its own, beside the writer.
   exec("PRAGMA wal_autocheckpoint=0");
   exec("PRAGMA journal_size_limit=33554432");  // the log truncated back to 32 MiB when it restarts
+  // A bounded page cache (1 MiB; SQLite's default is 2 MiB a connection): the resident memory reaches its
+  // plateau within minutes. The writes append; the reads (events, telemetry) are by an index.
+  exec("PRAGMA cache_size=-1024");
   exec(
       "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
       "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
@@ -134,6 +137,7 @@ void SqliteStore::checkpoint() {
       throw InputError(fmt::format("{}: cannot open the record for its checkpoints: {}", path_, why));
     }
     sqlite3_busy_timeout(checkpointer_, 100);
+    sqlite3_exec(checkpointer_, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr);  // it reads no tables
   }
   int log = 0, copied = 0;
   const int rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);

@@ -57,6 +57,11 @@ class Daemon:
         except urllib.error.HTTPError as e:
             return e.code, json.loads(e.read().decode())
 
+    def ctl(self, *args):
+        """The service's command-line client, `dishmotion ctl`, on this service with its token."""
+        return subprocess.run([os.environ["DISHMOTION_CLI"], "ctl", "--url", self.url, "--token-file",
+                               os.path.join(self.state, "token"), *args], capture_output=True, text=True, timeout=30)
+
     def get(self, path):
         code, body = self.request("GET", path, token=False)
         assert code == 200, body
@@ -299,11 +304,7 @@ def test_sigterm_brings_the_axes_to_rest_and_exits_0(tmp_path):
 def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
     d = service
     cli = os.environ["DISHMOTION_CLI"]
-    token = os.path.join(d.state, "token")
-
-    def ctl(*args):
-        return subprocess.run([cli, "ctl", "--url", d.url, "--token-file", token, *args],
-                              capture_output=True, text=True, timeout=30)
+    ctl = d.ctl
     assert ctl("elevation", "45").returncode == 0
     r = ctl("enable")
     assert r.returncode == 0 and "accepted" in r.stdout, r

@@ -5,7 +5,6 @@ against the library's own track planner (the Python module) at the service's clo
 import datetime
 import math
 import os
-import subprocess
 import sys
 import time
 import tomllib
@@ -166,12 +165,7 @@ def test_the_rpa_demo_runs_to_the_end(tmp_path):
 
 def test_the_ctl_client_points_and_follows(rpa):
     d = rpa
-    cli = os.environ["DISHMOTION_CLI"]
-    token = os.path.join(d.state, "token")
-
-    def ctl(*args):
-        return subprocess.run([cli, "ctl", "--url", d.url, "--token-file", token, *args],
-                              capture_output=True, text=True, timeout=30)
+    ctl = d.ctl
     assert ctl("enable").returncode == 0
     d.wait(lambda s: s["summary_state"] == "ENABLED")
     r = ctl("point", "150", "40")
