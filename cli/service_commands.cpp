@@ -18,6 +18,7 @@
 #include "commands.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/service/record.hpp"
+#include "dishmotion/sky/time.hpp"
 #include "output.hpp"
 
 namespace dishmotion::cli {
@@ -366,22 +367,7 @@ void add_service_commands(CLI::App& app, Action& action) {
   ex->callback([&action, e] {
     action = [e] {
       auto parse_time = [](const std::string& s, const char* what) {
-        char* end = nullptr;
-        const double x = std::strtod(s.c_str(), &end);
-        if (!s.empty() && *end == '\0' && std::isfinite(x)) return x;
-        std::tm tm{};
-        int Y, M, D, h, m;
-        double sec;
-        if (std::sscanf(s.c_str(), "%d-%d-%dT%d:%d:%lf", &Y, &M, &D, &h, &m, &sec) != 6)
-          throw InputError(
-              fmt::format("--{} '{}': ISO 8601 UTC (2026-12-16T10:00:00) or seconds since 1970", what, s));
-        tm.tm_year = Y - 1900;
-        tm.tm_mon = M - 1;
-        tm.tm_mday = D;
-        tm.tm_hour = h;
-        tm.tm_min = m;
-        tm.tm_sec = 0;
-        return static_cast<double>(timegm(&tm)) + sec;
+        return sky::parse_unix_time(s, fmt::format("--{}", what));
       };
       const double t_from = parse_time(e->from, "from"), t_to = parse_time(e->to, "to");
       if (!(t_to >= t_from)) throw InputError(fmt::format("--to {} is before --from {}", e->to, e->from));

@@ -25,6 +25,7 @@
 
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/service/service.hpp"
+#include "dishmotion/sky/time.hpp"
 #include "dishmotion/version.hpp"
 
 namespace beast = boost::beast;
@@ -103,26 +104,7 @@ std::map<std::string, std::string> query(std::string_view target) {
 }
 
 double parse_time(const std::string& s, const char* what) {
-  // Seconds since 1970, or ISO 8601 UTC "YYYY-MM-DDTHH:MM:SS[.fff][Z]".
-  char* end = nullptr;
-  const double x = std::strtod(s.c_str(), &end);
-  if (!s.empty() && end && *end == '\0' && std::isfinite(x)) return x;
-  std::tm tm{};
-  double frac = 0;
-  int Y, M, D, h, m;
-  double sec;
-  if (std::sscanf(s.c_str(), "%d-%d-%dT%d:%d:%lf", &Y, &M, &D, &h, &m, &sec) == 6) {
-    tm.tm_year = Y - 1900;
-    tm.tm_mon = M - 1;
-    tm.tm_mday = D;
-    tm.tm_hour = h;
-    tm.tm_min = m;
-    tm.tm_sec = static_cast<int>(sec);
-    frac = sec - tm.tm_sec;
-    return static_cast<double>(timegm(&tm)) + frac;
-  }
-  throw dishmotion::InputError(
-      fmt::format("{} = '{}': a time in seconds since 1970 or ISO 8601 UTC", what, s));
+  return dishmotion::sky::parse_unix_time(s, what);
 }
 
 struct Server {

@@ -316,7 +316,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         if (u(rng) < 0.3) {  // a virtual axis: ±6 mm, or ±0.06° (some beyond what the strokes allow)
           const int v = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
           c.strokes.clear();
-          c.virtual_offsets = {{v, (u(rng) - 0.5) * (v >= kVirtualThetaX ? 2e-3 : 12e-3)}};
+          c.virtual_offsets = {{v, (u(rng) - 0.5) * (subreflector::is_angle(virtual_dof(v)) ? 2e-3 : 12e-3)}};
           c.virtual_axis = u(rng) < 0.5 ? v : -1;
         }
         break;
@@ -338,7 +338,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         c.duration = u(rng) * 20 + 0.5;
         if (u(rng) < 0.3) {
           c.virtual_axis = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
-          if (c.virtual_axis >= kVirtualThetaX) c.range /= 10;  // [rad]
+          if (subreflector::is_angle(virtual_dof(c.virtual_axis))) c.range /= 10;  // [rad]
         }
         break;
       case CommandKind::kConfigure: {

@@ -4,6 +4,10 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <random>
+
+#include "dishmotion/sky/time.hpp"
+
 #include <cmath>
 
 #include "dishmotion/core/units.hpp"
@@ -70,4 +74,22 @@ TEST(Observer, BadInput) {
   Source s;
   s.dec = deg_to_rad(95);
   EXPECT_THROW(check_source(s), LimitError);
+}
+
+TEST(Time, UnixSecondsAgainstPosixAndRoundTrips) {
+  // POSIX times from Python's calendar.timegm; fractional seconds kept; seconds or ISO text both accepted.
+  EXPECT_NEAR(dishmotion::sky::parse_unix_time("2026-12-16T10:00:00", "t"), 1797415200.0, 1e-5);
+  EXPECT_NEAR(dishmotion::sky::parse_unix_time("2016-12-31T23:59:59.25Z", "t"), 1483228799.25, 1e-5);
+  EXPECT_EQ(dishmotion::sky::parse_unix_time("1797415200.5", "t"), 1797415200.5);
+  EXPECT_THROW((void)dishmotion::sky::parse_unix_time("yesterday", "t"), dishmotion::InputError);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 4e9);
+  for (int k = 0; k < 10000; ++k) {
+    const double t = u(rng);
+    EXPECT_NEAR(dishmotion::sky::to_unix_seconds(dishmotion::sky::from_unix_seconds(t)), t, 1e-5) << t;
+  }
+  // The same instant as ERFA's parse of its ISO text.
+  const auto a = dishmotion::sky::from_unix_seconds(1797415200.0),
+             b = dishmotion::sky::parse_utc("2026-12-16T10:00:00");
+  EXPECT_NEAR((a.jd1 - b.jd1) + (a.jd2 - b.jd2), 0.0, 1e-10);
 }

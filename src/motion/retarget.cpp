@@ -145,11 +145,6 @@ struct detail::Problem {
     eval(vc, t, d);
     return d;
   }
-  double time(double vc) const {
-    double t, d;
-    eval(vc, t, d);
-    return t;
-  }
 };
 
 namespace {

@@ -57,10 +57,20 @@ std::string_view to_string(CommandKind k) {
                                     "track"};
   return n[static_cast<int>(k)];
 }
-std::string_view virtual_axis_name(int k) {
-  constexpr std::string_view n[] = {"x", "y", "z", "theta_x", "theta_y"};
-  return k >= 0 && k < kVirtualAxes ? n[k] : std::string_view("?");
+bool subreflector_only(CommandKind k) {
+  switch (k) {
+    case CommandKind::kSetup:
+    case CommandKind::kElevationTracking:
+    case CommandKind::kSetElevation:
+    case CommandKind::kBeamSwitch:
+    case CommandKind::kFocusChange:
+      return true;
+    default:
+      return false;
+  }
 }
+bool xy_only(CommandKind k) { return k == CommandKind::kPoint || k == CommandKind::kTrack; }
+
 std::string_view to_string(Completion c) {
   constexpr std::string_view n[] = {"", "done", "failed", "superseded"};
   return n[static_cast<int>(c)];
@@ -224,29 +234,24 @@ bool is_motion(CommandKind k) {
       return false;
   }
 }
-// Commands that need a subreflector positioner's mechanism, and those only an XY mount takes.
-bool subreflector_only(const Command& c) {
-  switch (c.kind) {
-    case CommandKind::kSetup:
-    case CommandKind::kElevationTracking:
-    case CommandKind::kSetElevation:
-    case CommandKind::kBeamSwitch:
-    case CommandKind::kFocusChange:
-      return true;
-    case CommandKind::kMove:
-      return c.pose.has_value();
-    default:
-      return false;
-  }
-}
-bool xy_only(CommandKind k) { return k == CommandKind::kPoint || k == CommandKind::kTrack; }
 std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
+// The mirror's pose where the axes are demanded without their offsets (the forward model; virtual-axis
+// offsets and scans start from it).
+subreflector::ForwardSolution demanded_pose(const operations::Positioner& p, const Status& s) {
+  const subreflector::Subreflector& sr = p.subreflector();
+  subreflector::ActuatorVector b(sr.axis_count());
+  for (int k = 0; k < sr.axis_count(); ++k) {
+    const auto I = static_cast<std::size_t>(p.subreflector_axis(k));
+    b[k] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
+  }
+  return sr.forward(b);
+}
 }  // namespace
 
 Answer Controller::check_state(const Command& cmd, const Status& s) const {
   auto no = [&](std::string why) { return Answer{false, std::move(why)}; };
   const std::string_view name = to_string(cmd.kind);
-  if (p_.xy_mount() && subreflector_only(cmd))
+  if (p_.xy_mount() && (subreflector_only(cmd.kind) || (cmd.kind == CommandKind::kMove && cmd.pose)))
     return no(
         fmt::format("{}{} is a subreflector positioner's command; '{}' is an XY mount (point, track, "
                     "move by X_mm, Y_mm)",
@@ -552,17 +557,13 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           // mechanism's curvature, second order in the range: below a micrometre over Medicina's focus
           // scans).
           const subreflector::Subreflector& sr = p_.subreflector();
-          subreflector::ActuatorVector b(sr.axis_count());
-          for (int k = 0; k < sr.axis_count(); ++k)
-            b[k] = from[static_cast<std::size_t>(p_.subreflector_axis(k))];
-          const subreflector::ForwardSolution f = sr.forward(b);
+          const subreflector::ForwardSolution f = demanded_pose(p_, s);
           if (!f.converged) return reject("scan: the mirror's present pose does not converge");
-          const std::string_view vname = virtual_axis_name(cmd.virtual_axis);
-          const bool angle = cmd.virtual_axis >= kVirtualThetaX;
+          const std::string_view vname = subreflector::dof_name(virtual_dof(cmd.virtual_axis));
+          const bool angle = subreflector::is_angle(virtual_dof(cmd.virtual_axis));
           auto ends = [&](double d) {
             subreflector::Pose q = f.pose;
-            double* coord[] = {&q.x, &q.y, &q.z, &q.theta_x, &q.theta_y};
-            *coord[cmd.virtual_axis] += d;
+            q[virtual_dof(cmd.virtual_axis)] += d;
             const subreflector::ActuatorVector a =
                 sr.inverse(q);  // throws past a virtual-axis or stroke limit
             operations::AxisPositions out = from;
@@ -667,8 +668,7 @@ Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now
   source.dec = cmd.dec;
   // The first point a little ahead, so that it is not in the past when the loop takes it.
   const double t0 = now + 2 * c_.period;
-  constexpr double kUnixEpochJd = 2440587.5;
-  const sky::UtcInstant start{kUnixEpochJd + std::floor(t0 / 86400.0), std::fmod(t0, 86400.0) / 86400.0};
+  const sky::UtcInstant start = sky::from_unix_seconds(t0);
   const xy::Track t = xy::track_source(xm, observer, source, start, (n - 1) * dt, dt);
   track = Command{};
   track.kind = CommandKind::kProgramTrack;
@@ -788,19 +788,13 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
           // few mm or hundredths of a degree on Medicina's mechanism is below a micrometre).
           if (!p_.has_subreflector()) return Answer{false, "set_offset: an XY mount has no virtual axes"};
           const subreflector::Subreflector& sr = p_.subreflector();
-          subreflector::ActuatorVector b(sr.axis_count());
-          for (int k = 0; k < sr.axis_count(); ++k) {
-            const auto I = static_cast<std::size_t>(p_.subreflector_axis(k));
-            b[k] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
-          }
           try {
-            const subreflector::ForwardSolution f = sr.forward(b);
+            const subreflector::ForwardSolution f = demanded_pose(p_, s);
             if (!f.converged) return Answer{false, "set_offset: the mirror's present pose does not converge"};
             const subreflector::ActuatorVector at = sr.inverse(f.pose);
             for (const auto& [k, v] : cmd.virtual_offsets) {
               subreflector::Pose q = f.pose;
-              double* coord[] = {&q.x, &q.y, &q.z, &q.theta_x, &q.theta_y};
-              *coord[k] += v;
+              q[virtual_dof(k)] += v;
               const subreflector::ActuatorVector with = sr.inverse(q);
               const auto K = static_cast<std::size_t>(k);
               for (int j = 0; j < sr.axis_count(); ++j) {

@@ -103,7 +103,7 @@ int virtual_key(const std::string& key, double& to_si) {
 // A virtual axis by name ("x", …, "theta_y"); −1 for none.
 int virtual_named(const std::string& name) {
   for (int k = 0; k < kVirtualAxes; ++k)
-    if (name == virtual_axis_name(k)) return k;
+    if (name == subreflector::dof_name(virtual_dof(k))) return k;
   return -1;
 }
 
@@ -143,15 +143,12 @@ Command parse_command(const json& request, const operations::Positioner& p) {
   // A command the positioner does not have is refused here, as an unknown one (the controller refuses it
   // too).
   const bool xy = p.xy_mount() != nullptr;
-  const bool sub_only = c.kind == CommandKind::kSetup || c.kind == CommandKind::kElevationTracking ||
-                        c.kind == CommandKind::kSetElevation || c.kind == CommandKind::kBeamSwitch ||
-                        c.kind == CommandKind::kFocusChange;
-  if (xy && sub_only)
+  if (xy && subreflector_only(c.kind))
     throw InputError(
         fmt::format("{} is a subreflector positioner's command; '{}' is an XY mount (its motion "
                     "commands: point, track, move X_mm/Y_mm, scan, program_track, park, stop)",
                     name, p.description().name));
-  if (!xy && (c.kind == CommandKind::kPoint || c.kind == CommandKind::kTrack))
+  if (!xy && xy_only(c.kind))
     throw InputError(fmt::format("{} is an XY mount's command; '{}' is a subreflector positioner", name,
                                  p.description().name));
   auto axis_named = [&](const std::string& key) {
@@ -243,7 +240,7 @@ Command parse_command(const json& request, const operations::Positioner& p) {
         if (i >= 0) {
           c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
         } else if (vk >= 0) {
-          const double lim = vk <= kVirtualZ ? 100.0 : 5.0;  // [mm], [deg]
+          const double lim = subreflector::is_angle(virtual_dof(vk)) ? 5.0 : 100.0;  // [deg], [mm]
           c.virtual_offsets.emplace_back(vk, to_si * a.number_in(k, -lim, lim));
         } else {
           a.fail(k, p.has_subreflector()
@@ -281,11 +278,11 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       const int vk = p.has_subreflector() && a.has("axis") ? virtual_named(a.string("axis")) : -1;
       if (vk >= 0) {  // a virtual axis: a pose coordinate, in mm (x, y, z) or degrees (theta_x, theta_y)
         c.virtual_axis = vk;
-        const bool angle = vk >= kVirtualThetaX;
+        const bool angle = subreflector::is_angle(virtual_dof(vk));
         if (a.has(angle ? "range_mm" : "range_deg"))
           a.fail(angle ? "range_mm" : "range_deg",
-                 fmt::format("does not go with the virtual axis {}: give {}", virtual_axis_name(vk),
-                             angle ? "range_deg" : "range_mm"));
+                 fmt::format("does not go with the virtual axis {}: give {}",
+                             subreflector::dof_name(virtual_dof(vk)), angle ? "range_deg" : "range_mm"));
         c.range = angle ? units::deg_to_rad(a.number_in("range_deg", 1e-6, 5.0))
                         : units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
       } else {
@@ -339,14 +336,14 @@ Command parse_command(const json& request, const operations::Positioner& p) {
         t.time = q.number("utc");
         // A point gives axis positions (AX_mm, …) or the mirror's pose (x_mm, y_mm, z_mm, theta_x_deg,
         // theta_y_deg: all five), which the subreflector's exact inverse turns into its actuators' positions.
-        std::array<double, kVirtualAxes> pose{};
+        subreflector::Pose po;
         int pose_keys = 0;
         for (const auto& [key, v] : aj["points"][k].items()) {
           if (key == "utc") continue;
           double to_si = 1.0;
           const int vk = p.has_subreflector() ? virtual_key(key, to_si) : -1;
           if (vk >= 0) {
-            pose[static_cast<std::size_t>(vk)] = to_si * q.number(key);
+            po[virtual_dof(vk)] = to_si * q.number(key);
             ++pose_keys;
             continue;
           }
@@ -359,9 +356,6 @@ Command parse_command(const json& request, const operations::Positioner& p) {
           if (pose_keys != kVirtualAxes)
             q.fail("", "a pose point needs all of x_mm, y_mm, z_mm, theta_x_deg and theta_y_deg");
           const subreflector::Subreflector& sr = p.subreflector();
-          subreflector::Pose po;
-          po.x = pose[kVirtualX], po.y = pose[kVirtualY], po.z = pose[kVirtualZ];
-          po.theta_x = pose[kVirtualThetaX], po.theta_y = pose[kVirtualThetaY];
           subreflector::ActuatorVector r;
           try {
             r = sr.inverse(po);
@@ -428,8 +422,9 @@ json status_json(const Status& s, const operations::Positioner& p) {
     const auto& v = kind ? s.virtual_system : s.virtual_user;
     for (int k = 0; k < kVirtualAxes; ++k) {
       if (v[static_cast<std::size_t>(k)] == 0) continue;
-      const bool angle = k >= kVirtualThetaX;
-      const std::string key = fmt::format("{}_{}", virtual_axis_name(k), angle ? "deg" : "mm");
+      const bool angle = subreflector::is_angle(virtual_dof(k));
+      const std::string key =
+          fmt::format("{}_{}", subreflector::dof_name(virtual_dof(k)), angle ? "deg" : "mm");
       const double value = angle ? units::rad_to_deg(v[static_cast<std::size_t>(k)])
                                  : units::m_to_mm(v[static_cast<std::size_t>(k)]);
       offsets["virtual"][kind ? "system" : "user"][key] = value;

@@ -71,6 +71,9 @@ enum class CommandKind : std::uint8_t {
   kTrack,  ///< an XY mount: follow an ICRS source (a program track of the mount's lengths)
 };
 std::string_view to_string(CommandKind k);
+/// Commands only a subreflector positioner has (a move by pose too), and those only an XY mount has.
+bool subreflector_only(CommandKind k);
+bool xy_only(CommandKind k);
 
 /// A program-track point: where the named axes are at time `time` [s since 1970, m].
 struct TrackPoint {
@@ -102,17 +105,18 @@ struct Command {
   FaultKind fault = FaultKind::kDriveFault;
   std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
   std::vector<TrackPoint> points;                      ///< program_track, in time order
-  /// set_offset on the subreflector's virtual axes (kVirtualX…kVirtualThetaY, value [m or rad])
+  /// set_offset on the subreflector's virtual axes (subreflector::Dof kX…kThetaY as int, value [m or rad])
   std::vector<std::pair<int, double>> virtual_offsets;
   int virtual_axis = -1;       ///< clear_offset, scan: a virtual axis instead of `axis` (range in m or rad)
   double azimuth = 0.0;        ///< point [rad] (with `elevation`)
   double ra = 0.0, dec = 0.0;  ///< track: ICRS [rad] (with `duration`, 0: longest)
 };
 
-/// The subreflector's virtual axes (its pose coordinates): x, y, z [m], θx, θy [rad].
-enum VirtualAxis : int { kVirtualX, kVirtualY, kVirtualZ, kVirtualThetaX, kVirtualThetaY, kVirtualAxes };
-/// "x", "y", "z", "theta_x", "theta_y".
-std::string_view virtual_axis_name(int k);
+/// The subreflector's virtual axes: its pose coordinates subreflector::Dof kX … kThetaY (x, y, z [m], θx, θy
+/// [rad]), named by subreflector::dof_name; a five-axis mechanism has no θz.
+inline constexpr int kVirtualAxes = 5;
+/// The pose coordinate a virtual axis index names.
+inline subreflector::Dof virtual_dof(int k) { return static_cast<subreflector::Dof>(k); }
 
 /// The answer to a command, at once.
 struct [[nodiscard]] Answer {

@@ -21,6 +21,12 @@ UtcInstant parse_utc(std::string_view iso);
 std::string format_utc(const UtcInstant& t);
 /// t plus `seconds` of UTC (not across a leap second: see the caller's check).
 UtcInstant add_seconds(const UtcInstant& t, double seconds);
+/// Seconds since 1970-01-01 00:00 UTC (POSIX time: days of 86 400 s, leap seconds not counted) and back.
+double to_unix_seconds(const UtcInstant& t);
+UtcInstant from_unix_seconds(double seconds);
+/// A time given as seconds since 1970 ("1765000000.5") or as ISO 8601 UTC → seconds since 1970. Throws
+/// InputError "<what> = '<text>': …" for anything else.
+double parse_unix_time(std::string_view text, std::string_view what);
 /// TAI − UTC [s] at t (ERFA's table; status +1 "dubious year" is not an error).
 double tai_minus_utc(const UtcInstant& t);
 
