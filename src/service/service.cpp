@@ -657,13 +657,23 @@ void Service::stop() {
   // Every axis to rest: a stop command, then wait (on the service's clock) until nothing moves.
   int status_code = 0;
   (void)submit({{"command", "stop"}}, "service", "shutdown", status_code);
-  // Until the demands are at rest and the axes have followed them (10 s of real time at most).
+  // Until the demands are at rest and the axes have followed them, for 0.2 s of the service's clock (one
+  // reading is not enough: a drive settling onto its set point passes through zero speed, where friction
+  // holds it for a period), 10 s of real time at most.
+  constexpr double kRestSpeed = 1e-7;  // [m/s]: 0.1 µm/s, below any encoder's resolution per period
+  constexpr double kRestFor = 0.2;     // [s] of the service's clock
+  double rest_since = -1.0;
   auto at_rest = [&] {
     const Status s = controller_->status();
-    if (s.moving) return false;
-    for (int i = 0; i < s.axes; ++i)
-      if (std::abs(s.axis[static_cast<std::size_t>(i)].speed) > 1e-7) return false;
-    return true;
+    bool still = !s.moving;
+    for (int i = 0; i < s.axes && still; ++i)
+      still = std::abs(s.axis[static_cast<std::size_t>(i)].speed) <= kRestSpeed;
+    if (!still) {
+      rest_since = -1.0;
+      return false;
+    }
+    if (rest_since < 0) rest_since = s.time;
+    return s.time - rest_since >= kRestFor;
   };
   for (int i = 0; i < 2000 && !at_rest(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   running_ = false;
