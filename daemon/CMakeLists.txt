@@ -1,9 +1,12 @@
 # dishmotiond, the positioner service (docs/service.md). Boost.Beast/Asio from Debian's libboost-dev.
 find_package(Boost 1.74 REQUIRED)
 find_package(CLI11 REQUIRED)
-add_executable(dishmotiond dishmotiond.cpp)
+# The Medicina MSCU's Modbus TCP server: Debian's libmodbus-dev.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+add_executable(dishmotiond dishmotiond.cpp fronts.cpp)
 target_link_libraries(dishmotiond PRIVATE dishmotion::service Boost::headers CLI11::CLI11 fmt::fmt
-                      tomlplusplus::tomlplusplus)
+                      tomlplusplus::tomlplusplus PkgConfig::MODBUS)
 dishmotion_warnings(dishmotiond)
 install(TARGETS dishmotiond RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${PROJECT_SOURCE_DIR}/packaging/dishmotiond.service DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/systemd)

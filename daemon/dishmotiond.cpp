@@ -27,6 +27,7 @@
 #include "dishmotion/service/service.hpp"
 #include "dishmotion/sky/time.hpp"
 #include "dishmotion/version.hpp"
+#include "fronts.hpp"
 
 namespace beast = boost::beast;
 namespace http = beast::http;
@@ -347,6 +348,8 @@ struct Server {
 struct Options {
   std::string config, listen = "127.0.0.1:8470", state_dir = "dishmotion-state", token_file,
                       preset = "medicina";
+  std::string rotctld, modbus;               // the protocol fronts' ADDRESS:PORT (empty: off)
+  std::vector<std::string> allowed_clients;  // their clients (empty: loopback ones)
   double time_scale = 0, loop_rate = 100, telemetry_rate = 10;
   bool demo = false, allow_remote = false;
 };
@@ -379,7 +382,10 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
                                        "elevation_stale_s",
                                        "following_error_mm",
                                        "time_scale",
-                                       "site"};
+                                       "site",
+                                       "rotctld",
+                                       "modbus",
+                                       "allowed_clients"};
   for (const auto& [k, v] : t) {
     const std::string key(k.str());
     if (!known.count(key))
@@ -424,6 +430,24 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   num("following_error_mm", fe, 0.01, 100);
   c.controller.following_error = dishmotion::units::mm_to_m(fe);
   num("time_scale", o.time_scale, 1, 1000);
+  str("rotctld", o.rotctld);
+  str("modbus", o.modbus);
+  if (t.contains("allowed_clients")) {
+    const int line = static_cast<int>(t["allowed_clients"].node()->source().begin.line);
+    const toml::array* a = t["allowed_clients"].as_array();
+    if (!a) throw config_error("'allowed_clients' must be an array of IP addresses", path, line);
+    o.allowed_clients.clear();
+    for (const auto& v : *a) {
+      const auto x = v.value<std::string>();
+      if (!x) throw config_error("'allowed_clients' must be an array of IP addresses (strings)", path, line);
+      o.allowed_clients.push_back(*x);
+    }
+    try {
+      dishmotiond::AllowList check(o.allowed_clients);
+    } catch (const dishmotion::InputError& e) {
+      throw config_error(e.what(), path, line);
+    }
+  }
   std::string site;
   str("site", site);
   if (!site.empty()) {
@@ -535,6 +559,12 @@ int main(int argc, char** argv) {
                "run a short scripted observation (setup, tracking, beam switch, focus change, park)");
   app.add_flag("--allow-remote", o.allow_remote,
                "allow listening on a non-loopback address (every request then needs the token)");
+  app.add_option("--rotctld", o.rotctld,
+                 "serve Hamlib's rotctld protocol on ADDRESS:PORT (an XY mount; 4533 is rotctld's port)");
+  app.add_option("--modbus", o.modbus,
+                 "play the Medicina MSCU over Modbus TCP on ADDRESS:PORT (the Medicina positioner; DISCOS)");
+  app.add_option("--allow-client", o.allowed_clients,
+                 "a client address the protocol fronts accept (repeatable; default: loopback clients)");
   app.set_version_flag("--version", dishmotion::kVersion);
   CLI11_PARSE(app, argc, argv);
   try {
@@ -550,6 +580,9 @@ int main(int argc, char** argv) {
       if (!app.count("--time-scale")) o.time_scale = f.time_scale;
       if (!app.count("--loop-rate-hz")) o.loop_rate = f.loop_rate;
       if (!app.count("--telemetry-rate-hz")) o.telemetry_rate = f.telemetry_rate;
+      if (!app.count("--rotctld")) o.rotctld = f.rotctld;
+      if (!app.count("--modbus")) o.modbus = f.modbus;
+      if (!app.count("--allow-client")) o.allowed_clients = f.allowed_clients;
     }
     if (o.preset != "medicina" && o.preset != "rpa")
       throw dishmotion::InputError(fmt::format("--preset {}: the presets are medicina and rpa", o.preset));
@@ -596,6 +629,22 @@ int main(int argc, char** argv) {
     fmt::print("  positioner {} ({} axes, simulated drives, loop {} Hz, clock x{})\n",
                service.positioner().description().name, service.positioner().axes().size(), o.loop_rate,
                c.time_scale);
+    // The protocol fronts (off unless asked for), checked before the loop starts.
+    const dishmotiond::AllowList allow(o.allowed_clients);
+    std::vector<std::string> fronts;
+    if (!o.rotctld.empty()) {
+      const auto e = dishmotiond::start_rotctld(
+          service, dishmotiond::parse_endpoint(o.rotctld, "--rotctld", o.allow_remote), allow);
+      fronts.push_back(fmt::format("  rotctld on {}:{} (clients: {})", e.address().to_string(), e.port(),
+                                   allow.describe()));
+    }
+    if (!o.modbus.empty()) {
+      const auto e = dishmotiond::start_modbus(
+          service, dishmotiond::parse_endpoint(o.modbus, "--modbus", o.allow_remote), allow);
+      fronts.push_back(fmt::format("  modbus (Medicina MSCU) on {}:{} (clients: {})", e.address().to_string(),
+                                   e.port(), allow.describe()));
+    }
+    for (const std::string& f : fronts) fmt::print("{}\n", f);
     std::fflush(stdout);
     service.start();
 

@@ -94,7 +94,9 @@ if(NOT DISHMOTION_FUZZ)
     service/drive.cpp
     service/controller.cpp
     service/record.cpp
-    service/service.cpp)
+    service/service.cpp
+    service/rotctld.cpp
+    service/mscu.cpp)
   add_library(dishmotion::service ALIAS dishmotion_service)
   target_link_libraries(dishmotion_service PUBLIC dishmotion Threads::Threads nlohmann_json::nlohmann_json
                         PRIVATE fmt::fmt SQLite::SQLite3 tomlplusplus::tomlplusplus)

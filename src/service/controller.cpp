@@ -76,7 +76,7 @@ std::string_view to_string(Completion c) {
   return n[static_cast<int>(c)];
 }
 std::string_view to_string(Event::Kind k) {
-  constexpr std::string_view n[] = {"state", "completion", "fault", "warning", "info"};
+  constexpr std::string_view n[] = {"state", "completion", "fault", "warning", "info", "rejection"};
   return n[static_cast<int>(k)];
 }
 
@@ -703,7 +703,10 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   while (retired_.pop(old)) delete old;
   const Status s = status();
   Answer a = check_state(cmd, s);
-  if (!a.accepted) return a;
+  if (!a.accepted) {
+    a.by_state = true;
+    return a;
+  }
   if (cmd.kind == CommandKind::kTrack) {
     Command track;
     try {
@@ -927,7 +930,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   }
   if (!to_loop_->push(msg)) {
     delete msg.motion;
-    return Answer{false, "the loop's command queue is full (1024 commands): try again"};
+    return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
   }
   if (msg.type == Message::Type::kOffsets) virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
   return Answer{true, {}};
@@ -1006,7 +1009,7 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
   msg.motion = m.release();
   if (!to_loop_->push(msg)) {
     delete msg.motion;
-    return Answer{false, "the loop's command queue is full (1024 commands): try again"};
+    return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
   }
   return Answer{true, {}};
 }

@@ -712,16 +712,36 @@ json Service::submit(const json& request, const std::string& front, const std::s
   // The command and its answer in one transaction, committed (synchronous=FULL) before the answer goes out.
   // The loop may take the command before the commit; if the process dies in between, the command is lost
   // with the process that would have run it, and its client never saw an answer.
-  std::lock_guard<std::mutex> lock(store_mutex_);
-  Transaction tx(*store_);
-  const std::uint64_t id = store_->add_command(t, name, args, front, who);
-  const Answer a = controller_->submit(cmd, id, t);
-  store_->answer_command(id, a.accepted, a.reason);
-  // Done at once: set_elevation, and points appended to a running program track.
-  if (a.accepted && a.complete) store_->complete_command(id, Completion::kDone, "");
-  tx.commit();
-  json out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
-  if (!a.accepted) out["reason"] = a.reason;
+  std::string rejection;  // the event of a rejected command, published once committed
+  json out;
+  {
+    std::lock_guard<std::mutex> lock(store_mutex_);
+    Transaction tx(*store_);
+    const std::uint64_t id = store_->add_command(t, name, args, front, who);
+    const Answer a = controller_->submit(cmd, id, t);
+    store_->answer_command(id, a.accepted, a.reason);
+    // Done at once: set_elevation, and points appended to a running program track.
+    if (a.accepted && a.complete) store_->complete_command(id, Completion::kDone, "");
+    out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
+    if (!a.accepted) {
+      out["reason"] = a.reason;
+      out["refused_by"] = a.by_state ? "state" : "values";
+      // An event as well, so that the operator sees what a client (a protocol front above all) was refused.
+      Event e;
+      e.kind = Event::Kind::kRejection;
+      e.time = t;
+      e.command = id;
+      fmt::format_to_n(e.text, sizeof e.text - 1, "{} from {} ({}) rejected: {}", name, front, who, a.reason);
+      json j = event_json(store_->add_event(e, ""), e, "");
+      j["type"] = "event";
+      rejection = j.dump();
+    }
+    tx.commit();
+  }
+  if (!rejection.empty()) {
+    std::lock_guard<std::mutex> lock(listeners_mutex_);
+    for (auto& [lid, f] : listeners_) f(rejection);
+  }
   return out;
 }
 

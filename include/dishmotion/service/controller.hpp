@@ -123,6 +123,10 @@ struct [[nodiscard]] Answer {
   bool accepted = false;
   std::string reason;     ///< when rejected: the value and the limit, or the state
   bool complete = false;  ///< accepted and already done (set_elevation, points appended to a running track)
+  /// When rejected: by the present state (not enabled, busy, a fault, a full queue: the same command may be
+  /// accepted later), not by its values (a target outside the strokes, below the elevation limit, at a
+  /// keyhole, …). The protocols' fronts map the two to their own codes (rotctld: −9 and −1).
+  bool by_state = false;
 };
 
 /// How a command ended (an event).
@@ -131,7 +135,7 @@ std::string_view to_string(Completion c);
 
 /// An event: a state change, a completion, a fault or warning (with the axis, the value and the limit).
 struct Event {
-  enum class Kind : std::uint8_t { kState, kCompletion, kFault, kWarning, kInfo };
+  enum class Kind : std::uint8_t { kState, kCompletion, kFault, kWarning, kInfo, kRejection };
   Kind kind = Kind::kInfo;
   double time = 0.0;
   std::uint64_t command = 0;  ///< the command it completes (kCompletion)
