@@ -16,6 +16,12 @@ packages=(
   liberfa-dev            # astronomy: ICRS to observed az/el (IAU SOFA algorithms)
   libboost-dev           # the service's HTTP and WebSocket API (Boost.Beast, Boost.Asio; header-only)
   libsqlite3-dev         # the service's record (SQLite, WAL)
+  libmodbus-dev          # the Medicina MSCU's Modbus TCP server (docs/protocols.md)
+  libhamlib-utils        # tests: rotctl and rotctld, Hamlib's clients and reference server
+  python3-pymodbus python3-serial-asyncio  # tests: the DISCOS-like Modbus client (pymodbus imports serial_asyncio)
+  mbpoll                 # tests: a Modbus command-line client
+  libindi-dev libnova-dev  # the INDI driver indi_dishmotion (libindidriver, INDI's libnova conversions)
+  indi-bin               # tests: indiserver, indi_setprop, indi_getprop, indi_eval
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format
