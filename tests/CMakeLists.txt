@@ -18,6 +18,7 @@ add_executable(dishmotion_tests
   test_motion.cpp
   test_retarget.cpp
   test_service.cpp
+  test_protocols.cpp
   test_elevation_tracking.cpp
   test_drive_simulation.cpp
   test_operations.cpp)

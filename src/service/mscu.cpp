@@ -47,9 +47,15 @@ double get_f64(const std::array<std::uint8_t, N>& b, std::size_t at) {
 
 }  // namespace
 
-double mscu_ticks_to_unix(std::uint64_t ticks) { return static_cast<double>(ticks) * 1e-7 - kEpochOffset; }
+// In integers where a double would lose the ticks (1.3e17 of them today: 16 ticks a double's step).
+constexpr std::int64_t kEpochTicks = static_cast<std::int64_t>(kEpochOffset) * 10000000;
+double mscu_ticks_to_unix(std::uint64_t ticks) {
+  return static_cast<double>(static_cast<std::int64_t>(ticks) - kEpochTicks) * 1e-7;
+}
 std::uint64_t unix_to_mscu_ticks(double unix_seconds) {
-  return static_cast<std::uint64_t>(std::llround((unix_seconds + kEpochOffset) * 1e7));
+  const double whole = std::floor(unix_seconds);
+  return static_cast<std::uint64_t>(kEpochTicks + static_cast<std::int64_t>(whole) * 10000000 +
+                                    std::llround((unix_seconds - whole) * 1e7));
 }
 
 Mscu::Mscu(Service& service, std::string who) : s_(service), who_(std::move(who)) {
