@@ -240,7 +240,9 @@ TEST(Rotctld, RepliesAsRotctldDoes) {
   EXPECT_EQ(r.handle("P 135 15", close), "RPRT -1\n");   // a length outside its stroke
   EXPECT_EQ(r.handle("+P 100 5", close), "set_pos: 100 5\nRPRT -1\n");  // below the elevation limit
   EXPECT_EQ(r.handle("P 200,5 40", close), "RPRT 0\n");  // Hamlib takes ',' for the decimal point
-  ASSERT_TRUE(t.wait([](const nlohmann::json& s) { return !s["moving"].get<bool>(); }));
+  ASSERT_TRUE(t.wait([](const nlohmann::json& s) {
+    return !s["moving"].get<bool>() && std::abs(s["pose"]["azimuth_deg"].get<double>() - 200.5) < 0.004;
+  }));
   const std::string p = r.handle("p", close);
   EXPECT_EQ(p, "200.50\n40.00\n");
   EXPECT_EQ(r.handle("", close), "");
