@@ -10,9 +10,9 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cstring>
 #include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <memory>
 #include <thread>
 
@@ -27,8 +27,8 @@ namespace ds = dishmotion::service;
 
 namespace {
 
-constexpr int kMaxClients = 16;  // per front
-constexpr int kSendTimeoutS = 5;  // a client that stops reading is dropped after this
+constexpr int kMaxClients = 16;          // per front
+constexpr int kSendTimeoutS = 5;         // a client that stops reading is dropped after this
 constexpr int kMaxLinesPerSecond = 500;  // a rotctld client's commands
 
 void set_send_timeout(int fd) {
@@ -53,7 +53,8 @@ AllowList::AllowList(const std::vector<std::string>& addresses) {
     boost::system::error_code ec;
     const auto addr = boost::asio::ip::make_address(a, ec);
     if (ec)
-      throw dishmotion::InputError(fmt::format("allowed client '{}' is not an IP address ({})", a, ec.message()));
+      throw dishmotion::InputError(
+          fmt::format("allowed client '{}' is not an IP address ({})", a, ec.message()));
     list_.push_back(addr);
   }
 }
@@ -78,7 +79,9 @@ tcp::endpoint parse_endpoint(const std::string& text, const std::string& what, b
     throw dishmotion::InputError(fmt::format("{} {}: must be ADDRESS:PORT", what, text));
   boost::system::error_code ec;
   const auto address = boost::asio::ip::make_address(text.substr(0, colon), ec);
-  if (ec) throw dishmotion::InputError(fmt::format("{} {}: '{}' is not an IP address", what, text, text.substr(0, colon)));
+  if (ec)
+    throw dishmotion::InputError(
+        fmt::format("{} {}: '{}' is not an IP address", what, text, text.substr(0, colon)));
   int port = -1;
   try {
     std::size_t used = 0;
@@ -182,10 +185,12 @@ tcp::endpoint start_rotctld(ds::Service& service, const tcp::endpoint& at, const
   return bound;
 }
 
-// ---- Modbus TCP (libmodbus): one thread, select() over the clients, the MSCU's registers -------------------
+// ---- Modbus TCP (libmodbus): one thread, select() over the clients, the MSCU's registers
+// -------------------
 
 tcp::endpoint start_modbus(ds::Service& service, const tcp::endpoint& at, const AllowList& allow) {
-  auto mscu = std::make_shared<ds::Mscu>(service, "modbus");  // throws for a positioner that is not Medicina's
+  auto mscu =
+      std::make_shared<ds::Mscu>(service, "modbus");  // throws for a positioner that is not Medicina's
   // libmodbus's own listener takes a port and an address string; a bound port 0 is read back from the socket.
   const std::string host = at.address().to_string();
   modbus_t* ctx = modbus_new_tcp(host.c_str(), at.port());
@@ -204,8 +209,8 @@ tcp::endpoint start_modbus(ds::Service& service, const tcp::endpoint& at, const 
   if (ss.ss_family == AF_INET) port = ntohs(reinterpret_cast<sockaddr_in*>(&ss)->sin_port);
   if (ss.ss_family == AF_INET6) port = ntohs(reinterpret_cast<sockaddr_in6*>(&ss)->sin6_port);
   // The registers libmodbus answers from: [512, 768), refreshed by the MSCU before each read.
-  modbus_mapping_t* map = modbus_mapping_new_start_address(0, 0, 0, 0, ds::Mscu::kFirst,
-                                                           ds::Mscu::kEnd - ds::Mscu::kFirst, 0, 0);
+  modbus_mapping_t* map =
+      modbus_mapping_new_start_address(0, 0, 0, 0, ds::Mscu::kFirst, ds::Mscu::kEnd - ds::Mscu::kFirst, 0, 0);
   std::thread([ctx, server, map, mscu, allow] {
     fd_set all;
     FD_ZERO(&all);
@@ -264,8 +269,10 @@ tcp::endpoint start_modbus(ds::Service& service, const tcp::endpoint& at, const 
         }
         if (rc == 0) continue;  // not for this unit
         const int function = query[static_cast<std::size_t>(header)];
-        const int address = (query[static_cast<std::size_t>(header + 1)] << 8) | query[static_cast<std::size_t>(header + 2)];
-        const int count = (query[static_cast<std::size_t>(header + 3)] << 8) | query[static_cast<std::size_t>(header + 4)];
+        const int address =
+            (query[static_cast<std::size_t>(header + 1)] << 8) | query[static_cast<std::size_t>(header + 2)];
+        const int count =
+            (query[static_cast<std::size_t>(header + 3)] << 8) | query[static_cast<std::size_t>(header + 4)];
         int exception = 0;
         if (function == MODBUS_FC_READ_HOLDING_REGISTERS) {
           if (count < 1 || count > MODBUS_MAX_READ_REGISTERS)
@@ -278,22 +285,24 @@ tcp::endpoint start_modbus(ds::Service& service, const tcp::endpoint& at, const 
           }
         } else if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
           const int bytes = query[static_cast<std::size_t>(header + 5)];
-          if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count || rc < header + 6 + bytes)
+          if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count ||
+              rc < header + 6 + bytes)
             exception = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
           else {
             std::array<std::uint16_t, MODBUS_MAX_WRITE_REGISTERS> v{};
             for (int k = 0; k < count; ++k)
-              v[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>(
-                  (query[static_cast<std::size_t>(header + 6 + 2 * k)] << 8) |
-                  query[static_cast<std::size_t>(header + 7 + 2 * k)]);
+              v[static_cast<std::size_t>(k)] =
+                  static_cast<std::uint16_t>((query[static_cast<std::size_t>(header + 6 + 2 * k)] << 8) |
+                                             query[static_cast<std::size_t>(header + 7 + 2 * k)]);
             exception = mscu->write(address, v.data(), count);
           }
         } else {
           exception = MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
         }
         // libmodbus answers from the mapping (a read: the registers just refreshed; a write: echoed).
-        const int sent = exception != 0 ? modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(exception))
-                                        : modbus_reply(ctx, query.data(), rc, map);
+        const int sent = exception != 0
+                             ? modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(exception))
+                             : modbus_reply(ctx, query.data(), rc, map);
         if (sent < 0) {
           close(fd);
           FD_CLR(fd, &all);

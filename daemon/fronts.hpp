@@ -32,7 +32,8 @@ boost::asio::ip::tcp::endpoint parse_endpoint(const std::string& text, const std
 /// Starts the rotctld listener on its own thread (a thread per client, at most 16). Returns the bound
 /// endpoint (port 0: the one chosen). Throws InputError when the positioner is not an XY mount.
 boost::asio::ip::tcp::endpoint start_rotctld(dishmotion::service::Service& service,
-                                             const boost::asio::ip::tcp::endpoint& at, const AllowList& allow);
+                                             const boost::asio::ip::tcp::endpoint& at,
+                                             const AllowList& allow);
 
 /// Starts the Modbus TCP server (libmodbus) playing the Medicina MSCU on its own thread. Returns the bound
 /// endpoint. Throws InputError when the positioner is not a subreflector with primary-focus receivers.

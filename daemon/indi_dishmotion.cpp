@@ -1,13 +1,13 @@
 // indi_dishmotion: an INDI telescope driver (libindi, Debian's libindi-dev 1.9) for an XY mount served by
-// dishmotiond (docs/protocols.md). A client of the service's HTTP API, nothing more: every motion is a service
-// command, every reading comes from /api/v1/status (one truth); what it keeps is its connection settings and
-// the last target a client asked for (to re-engage tracking).
+// dishmotiond (docs/protocols.md). A client of the service's HTTP API, nothing more: every motion is a
+// service command, every reading comes from /api/v1/status (one truth); what it keeps is its connection
+// settings and the last target a client asked for (to re-engage tracking).
 //
 // INDI's conventions (inditelescope.h, libastro.h): EQUATORIAL_EOD_COORD in hours and degrees of date,
 // HORIZONTAL_COORD (AZ, ALT) in degrees, azimuth from North through East (the service's convention). The
-// conversions between the two are INDI's own (libnova, through INDI::HorizontalToEquatorial), at the service's
-// clock and site, for display; a GOTO with tracking hands the catalogue position (INDI::ObservedToJ2000: J2000,
-// within 0.02" of ICRS) to the service's `track`, which follows it with ERFA.
+// conversions between the two are INDI's own (libnova, through INDI::HorizontalToEquatorial), at the
+// service's clock and site, for display; a GOTO with tracking hands the catalogue position
+// (INDI::ObservedToJ2000: J2000, within 0.02" of ICRS) to the service's `track`, which follows it with ERFA.
 
 #include <libindi/indicom.h>
 #include <libindi/inditelescope.h>
@@ -72,12 +72,12 @@ class DishmotionXY : public INDI::Telescope {
     const char* token = std::getenv("DISHMOTION_TOKEN_FILE");
     IUFillText(&ServiceT[0], "URL", "Service URL", url ? url : "http://127.0.0.1:8470");
     IUFillText(&ServiceT[1], "TOKEN_FILE", "Token file", token ? token : "dishmotion-state/token");
-    IUFillTextVector(&ServiceTP, ServiceT, 2, getDeviceName(), "DISHMOTION_SERVICE", "dishmotiond", MAIN_CONTROL_TAB,
-                     IP_RW, 60, IPS_IDLE);
+    IUFillTextVector(&ServiceTP, ServiceT, 2, getDeviceName(), "DISHMOTION_SERVICE", "dishmotiond",
+                     MAIN_CONTROL_TAB, IP_RW, 60, IPS_IDLE);
     IUFillNumber(&HorizontalN[0], "AZ", "Azimuth (deg)", "%10.6m", 0, 360, 0, 0);
     IUFillNumber(&HorizontalN[1], "ALT", "Altitude (deg)", "%10.6m", -90, 90, 0, 0);
-    IUFillNumberVector(&HorizontalNP, HorizontalN, 2, getDeviceName(), "HORIZONTAL_COORD", "Horizontal", MAIN_CONTROL_TAB,
-                       IP_RW, 60, IPS_IDLE);
+    IUFillNumberVector(&HorizontalNP, HorizontalN, 2, getDeviceName(), "HORIZONTAL_COORD", "Horizontal",
+                       MAIN_CONTROL_TAB, IP_RW, 60, IPS_IDLE);
     setDefaultPollingPeriod(250);
     addDebugControl();
     return true;
@@ -157,7 +157,8 @@ class DishmotionXY : public INDI::Telescope {
     LocationN[LOCATION_LONGITUDE].value = site_.longitude;
     LocationNP.s = IPS_OK;
     IDSetNumber(&LocationNP, nullptr);
-    LOGF_INFO("Connected to dishmotiond at %s: %s", ServiceT[0].text, config.value("positioner", "?").c_str());
+    LOGF_INFO("Connected to dishmotiond at %s: %s", ServiceT[0].text,
+              config.value("positioner", "?").c_str());
     SetTimer(getCurrentPollingPeriod());
     return true;
   }
@@ -166,7 +167,8 @@ class DishmotionXY : public INDI::Telescope {
 
   bool updateLocation(double latitude, double longitude, double) override {
     // The service's site is the truth; a client's differing location is reported, not taken.
-    if (std::abs(latitude - site_.latitude) > 1e-4 || std::abs(std::fmod(longitude - site_.longitude + 540.0, 360.0) - 180.0) > 1e-4) {
+    if (std::abs(latitude - site_.latitude) > 1e-4 ||
+        std::abs(std::fmod(longitude - site_.longitude + 540.0, 360.0) - 180.0) > 1e-4) {
       LOGF_WARN("The site is dishmotiond's (lat %.5f, lon %.5f); %.5f, %.5f is not taken", site_.latitude,
                 site_.longitude, latitude, longitude);
       return false;
@@ -186,7 +188,8 @@ class DishmotionXY : public INDI::Telescope {
                                      pose["elevation_deg"].get<double>()};
     const std::string motion = s.value("motion_state", "");
     const bool moving = s.value("moving", false);
-    const double daz = std::fmod(pose.value("demand_azimuth_deg", hor.azimuth) - hor.azimuth + 540.0, 360.0) - 180.0;
+    const double daz =
+        std::fmod(pose.value("demand_azimuth_deg", hor.azimuth) - hor.azimuth + 540.0, 360.0) - 180.0;
     const double del = pose.value("demand_elevation_deg", hor.altitude) - hor.altitude;
     const bool on_target = std::hypot(daz * std::cos(hor.altitude * M_PI / 180), del) < 0.01;
     HorizontalN[0].value = hor.azimuth;
@@ -218,11 +221,14 @@ class DishmotionXY : public INDI::Telescope {
     if (track) {
       INDI::IEquatorialCoordinates j2000{};
       INDI::ObservedToJ2000(&target_, julian_date(service_time()), &j2000);
-      ok = command({{"command", "track"}, {"args", {{"ra_deg", j2000.rightascension * 15.0}, {"dec_deg", j2000.declination}}}}, why);
+      ok = command({{"command", "track"},
+                    {"args", {{"ra_deg", j2000.rightascension * 15.0}, {"dec_deg", j2000.declination}}}},
+                   why);
     } else {
       INDI::IHorizontalCoordinates hor{};
       INDI::EquatorialToHorizontal(&target_, &site_, julian_date(service_time()), &hor);
-      ok = command({{"command", "point"}, {"args", {{"az_deg", hor.azimuth}, {"el_deg", hor.altitude}}}}, why);
+      ok =
+          command({{"command", "point"}, {"args", {{"az_deg", hor.azimuth}, {"el_deg", hor.altitude}}}}, why);
     }
     if (!ok) {
       LOGF_ERROR("Refused by dishmotiond: %s", why.c_str());
@@ -242,13 +248,16 @@ class DishmotionXY : public INDI::Telescope {
       }
       INDI::IEquatorialCoordinates j2000{};
       INDI::ObservedToJ2000(&target_, julian_date(service_time()), &j2000);
-      if (!command({{"command", "track"}, {"args", {{"ra_deg", j2000.rightascension * 15.0}, {"dec_deg", j2000.declination}}}}, why)) {
+      if (!command({{"command", "track"},
+                    {"args", {{"ra_deg", j2000.rightascension * 15.0}, {"dec_deg", j2000.declination}}}},
+                   why)) {
         LOGF_ERROR("Refused by dishmotiond: %s", why.c_str());
         return false;
       }
       return true;
     }
-    if (TrackState == SCOPE_TRACKING || TrackState == SCOPE_SLEWING) return command({{"command", "stop"}}, why);
+    if (TrackState == SCOPE_TRACKING || TrackState == SCOPE_SLEWING)
+      return command({{"command", "stop"}}, why);
     return true;
   }
 
@@ -284,7 +293,8 @@ class DishmotionXY : public INDI::Telescope {
     return get("/api/v1/status", s) ? s.value("time", 0.0) : 0.0;
   }
 
-  // One HTTP request to the service (a connection each: the service's limits apply to a driver as to any client).
+  // One HTTP request to the service (a connection each: the service's limits apply to a driver as to any
+  // client).
   bool request(http::verb verb, const std::string& target, const json* body, json& out, int& status) {
     try {
       boost::asio::io_context io;

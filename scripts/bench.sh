@@ -11,3 +11,4 @@ PYTHONPATH=build/release/python /usr/bin/python3 bench/bench_python.py --cpp-ben
 build/release/bench/dishmotion_bench_service --seconds 30
 /usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30
 /usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30 --loop-rate-hz 1000
+/usr/bin/python3 bench/bench_protocols.py build/release/daemon/dishmotiond --count 3000

@@ -1,7 +1,7 @@
-// The protocol fronts' meaning without their sockets (service/rotctld.hpp, service/mscu.hpp), on an in-process
-// Service on its simulated clock: the MSCU's time and register layout against DISCOS's own structs as the
-// compiler lays them out (x86-64, natural alignment), its reset sequence, rotctld's replies, and random
-// input to both (never an exception, never a reply out of the protocol).
+// The protocol fronts' meaning without their sockets (service/rotctld.hpp, service/mscu.hpp), on an
+// in-process Service on its simulated clock: the MSCU's time and register layout against DISCOS's own structs
+// as the compiler lays them out (x86-64, natural alignment), its reset sequence, rotctld's replies, and
+// random input to both (never an exception, never a reply out of the protocol).
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -52,9 +52,11 @@ struct StatusBlock {
   AxisStatus axis[5];
 };
 static_assert(sizeof(SetPos) == 112 && sizeof(SetPosAnswer) == 24 && sizeof(StatusBlock) == 120);
-static_assert(offsetof(SetPos, escs) == 64 && offsetof(SetPos, vel) == 72 && offsetof(StatusBlock, axis) == 40);
+static_assert(offsetof(SetPos, escs) == 64 && offsetof(SetPos, vel) == 72 &&
+              offsetof(StatusBlock, axis) == 40);
 
-// Days from 1970-01-01 of a Gregorian date (H. Hinnant's days_from_civil), independent of the code under test.
+// Days from 1970-01-01 of a Gregorian date (H. Hinnant's days_from_civil), independent of the code under
+// test.
 long days_from_civil(long y, unsigned m, unsigned d) {
   y -= m <= 2;
   const long era = (y >= 0 ? y : y - 399) / 400;
@@ -68,7 +70,8 @@ struct TempService {
   std::string dir;
   std::unique_ptr<Service> s;
   explicit TempService(const std::string& preset) {
-    dir = (std::filesystem::temp_directory_path() / fmt::format("dm-proto-{}-{}", preset, ::getpid())).string();
+    dir =
+        (std::filesystem::temp_directory_path() / fmt::format("dm-proto-{}-{}", preset, ::getpid())).string();
     std::filesystem::remove_all(dir);
     ServiceConfig c;
     c.preset = preset;
@@ -101,7 +104,8 @@ std::array<std::uint16_t, 56> registers(const SetPos& p) {
   std::array<std::uint16_t, 56> r{};
   std::uint8_t b[112];
   std::memcpy(b, &p, sizeof b);
-  for (int k = 0; k < 56; ++k) r[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>(b[2 * k] | (b[2 * k + 1] << 8));
+  for (int k = 0; k < 56; ++k)
+    r[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>(b[2 * k] | (b[2 * k + 1] << 8));
   return r;
 }
 template <class T>
@@ -123,8 +127,9 @@ TEST(Mscu, TicksSince1601AgainstTheCalendar) {
   EXPECT_EQ(days_from_civil(1601, 1, 1), -134774);
   EXPECT_EQ(days_from_civil(1601, 1, 1) - days_from_civil(1582, 10, 15), 6653);
   EXPECT_EQ(unix_to_mscu_ticks(0.0), 134774ULL * 86400ULL * 10000000ULL);
-  EXPECT_EQ(unix_to_mscu_ticks(static_cast<double>(days_from_civil(2026, 12, 16)) * 86400.0 + 0.5),
-            (134774ULL + static_cast<std::uint64_t>(days_from_civil(2026, 12, 16))) * 864000000000ULL + 5000000ULL);
+  EXPECT_EQ(
+      unix_to_mscu_ticks(static_cast<double>(days_from_civil(2026, 12, 16)) * 86400.0 + 0.5),
+      (134774ULL + static_cast<std::uint64_t>(days_from_civil(2026, 12, 16))) * 864000000000ULL + 5000000ULL);
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> t(0.0, 4.1e9);  // 1970 … 2100
   for (int k = 0; k < 100000; ++k) {
@@ -182,13 +187,15 @@ TEST(Mscu, DiscosResetAndSetPositionInItsOwnLayout) {
   const double target[5] = {12.5, -7.25, 3.0, 2.0, 1.0};
   std::memcpy(cmd.pos, target, sizeof target);
   EXPECT_EQ(send(1, 0), 0u);
-  ASSERT_TRUE(t.wait([](const nlohmann::json& st) { return !st["moving"].get<bool>() && st["motion_state"] == "READY"; }));
+  ASSERT_TRUE(t.wait(
+      [](const nlohmann::json& st) { return !st["moving"].get<bool>() && st["motion_state"] == "READY"; }));
   const StatusBlock at = status();
   for (int k = 0; k < 5; ++k) {
     EXPECT_NEAR(at.axis[k].pos, target[k], 0.005) << k;
     EXPECT_EQ(at.axis[k].enable, 1u);
     // The same reading a moment later (the axis still settling by nanometres).
-    EXPECT_NEAR(at.axis[k].pos, t.s->status()["axes"][static_cast<std::size_t>(k)]["actual_mm"].get<double>(), 1e-4);
+    EXPECT_NEAR(at.axis[k].pos, t.s->status()["axes"][static_cast<std::size_t>(k)]["actual_mm"].get<double>(),
+                1e-4);
   }
   // Outside a stroke, NaN, a bad mode: error 1, nothing moves.
   cmd.pos[0] = 80.001;
@@ -238,7 +245,7 @@ TEST(Rotctld, RepliesAsRotctldDoes) {
   EXPECT_EQ(r.handle("P 200 40", close), "RPRT -9\n");  // not enabled: refused by the state
   EXPECT_EQ(t.command({{"command", "enable"}})["answer"], "accepted");
   ASSERT_TRUE(t.wait([](const nlohmann::json& s) { return s["summary_state"] == "ENABLED"; }));
-  EXPECT_EQ(r.handle("P 135 15", close), "RPRT -1\n");   // a length outside its stroke
+  EXPECT_EQ(r.handle("P 135 15", close), "RPRT -1\n");                  // a length outside its stroke
   EXPECT_EQ(r.handle("+P 100 5", close), "set_pos: 100 5\nRPRT -1\n");  // below the elevation limit
   EXPECT_EQ(r.handle("P 200,5 40", close), "RPRT 0\n");  // Hamlib takes ',' for the decimal point
   ASSERT_TRUE(t.wait([](const nlohmann::json& s) {

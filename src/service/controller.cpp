@@ -320,7 +320,7 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
 }
 
 std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
-                                         std::string& reason) const {
+                                         std::string& reason, bool& by_state) const {
   auto m = std::make_unique<Motion>();
   m->id = id;
   auto reject = [&](std::string why) {
@@ -336,6 +336,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
   const bool el_ok = elevation_time_.load() >= 0 && now - elevation_time_.load() <= c_.elevation_stale;
   auto need_elevation = [&]() {
     if (el_ok) return true;
+    by_state = true;
     reason = elevation_time_.load() < 0
                  ? std::string("no elevation: send set_elevation first (the service never assumes 45°)")
                  : fmt::format("the elevation is stale (last set_elevation {:.1f} s ago, limit {} s)",
@@ -888,8 +889,9 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       break;
     default: {
       std::string reason;
-      std::unique_ptr<Motion> m = plan(cmd, s, id, now, reason);
-      if (!m) return Answer{false, reason};
+      bool by_state = false;
+      std::unique_ptr<Motion> m = plan(cmd, s, id, now, reason, by_state);
+      if (!m) return Answer{false, reason, false, by_state};
       // Every waypoint with the offsets that will be added to it: within the strokes and the interlocks (the
       // plans check their targets without offsets).
       std::array<double, kMaxAxes> at{};

@@ -23,7 +23,8 @@ constexpr const char* kAxisNames[7] = {"AX", "AY", "AZ1", "AZ2", "AZ3", "YP", "Z
 // Little-endian fields at byte offsets of DISCOS's structs (x86-64, natural alignment).
 template <std::size_t N>
 void put(std::array<std::uint8_t, N>& b, std::size_t at, std::uint64_t v, int bytes) {
-  for (int i = 0; i < bytes; ++i) b[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
+  for (int i = 0; i < bytes; ++i)
+    b[at + static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(v >> (8 * i));
 }
 template <std::size_t N>
 void put_f64(std::array<std::uint8_t, N>& b, std::size_t at, double x) {
@@ -34,7 +35,8 @@ void put_f64(std::array<std::uint8_t, N>& b, std::size_t at, double x) {
 template <std::size_t N>
 std::uint64_t get(const std::array<std::uint8_t, N>& b, std::size_t at, int bytes) {
   std::uint64_t v = 0;
-  for (int i = 0; i < bytes; ++i) v |= static_cast<std::uint64_t>(b[at + static_cast<std::size_t>(i)]) << (8 * i);
+  for (int i = 0; i < bytes; ++i)
+    v |= static_cast<std::uint64_t>(b[at + static_cast<std::size_t>(i)]) << (8 * i);
   return v;
 }
 template <std::size_t N>
@@ -61,9 +63,10 @@ std::uint64_t unix_to_mscu_ticks(double unix_seconds) {
 Mscu::Mscu(Service& service, std::string who) : s_(service), who_(std::move(who)) {
   const operations::Positioner& p = s_.positioner();
   if (p.xy_mount() != nullptr || p.axes().size() != 7)
-    throw InputError(fmt::format("the Medicina MSCU needs the Medicina positioner (AX, AY, AZ1, AZ2, AZ3, YP, "
-                                 "ZP); '{}' is not",
-                                 p.description().name));
+    throw InputError(
+        fmt::format("the Medicina MSCU needs the Medicina positioner (AX, AY, AZ1, AZ2, AZ3, YP, "
+                    "ZP); '{}' is not",
+                    p.description().name));
   for (int k = 0; k < 7; ++k) {
     bool found = false;
     for (std::size_t i = 0; i < p.axes().size(); ++i)
@@ -135,7 +138,8 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
     phase_ = Phase::kInterlock;
   } else if (phase_ == Phase::kInterlock && ack == 1 && last_ack_ == 0) {
     if (summary == "FAULT") error = static_cast<std::uint32_t>(submit({{"command", "reset"}}));
-    if (error == 0 && summary != "ENABLED") error = static_cast<std::uint32_t>(submit({{"command", "enable"}}));
+    if (error == 0 && summary != "ENABLED")
+      error = static_cast<std::uint32_t>(submit({{"command", "enable"}}));
     if (error == 0) phase_ = Phase::kOperational;
   } else if (phase_ == Phase::kOperational) {
     // The positions of the focus `mode` names, in mm.
@@ -186,8 +190,8 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
   put(a, 16, 1, 4);
   put(a, 20, error, 4);
   for (int k = 0; k < kAnswerCount; ++k)
-    reg_[static_cast<std::size_t>(kAnswer - kFirst + k)] =
-        static_cast<std::uint16_t>(a[static_cast<std::size_t>(2 * k)] | (a[static_cast<std::size_t>(2 * k + 1)] << 8));
+    reg_[static_cast<std::size_t>(kAnswer - kFirst + k)] = static_cast<std::uint16_t>(
+        a[static_cast<std::size_t>(2 * k)] | (a[static_cast<std::size_t>(2 * k + 1)] << 8));
 }
 
 void Mscu::refresh() {
@@ -239,7 +243,9 @@ void Mscu::refresh() {
   b[19] = part(0, 5);
   // status (ASSUMPTION, DISCOS does not read it): bit 0 enabled, bit 1 moving, bit 2 a fault.
   put(b, 20,
-      (summary == "ENABLED" ? 1U : 0U) | (st["moving"].get<bool>() ? 2U : 0U) | (summary == "FAULT" ? 4U : 0U), 4);
+      (summary == "ENABLED" ? 1U : 0U) | (st["moving"].get<bool>() ? 2U : 0U) |
+          (summary == "FAULT" ? 4U : 0U),
+      4);
   put(b, 24, show_primary ? 0 : 1, 4);
   // conf, escs, enable, acknowledge, speed_enable: as last commanded.
   const auto cmd_byte = [&](int offset) {
@@ -261,8 +267,8 @@ void Mscu::refresh() {
     put_f64(b, at + 8, a["actual_mm"].get<double>());
   }
   for (int k = 0; k < kStatusCount; ++k)
-    reg_[static_cast<std::size_t>(kStatus - kFirst + k)] =
-        static_cast<std::uint16_t>(b[static_cast<std::size_t>(2 * k)] | (b[static_cast<std::size_t>(2 * k + 1)] << 8));
+    reg_[static_cast<std::size_t>(kStatus - kFirst + k)] = static_cast<std::uint16_t>(
+        b[static_cast<std::size_t>(2 * k)] | (b[static_cast<std::size_t>(2 * k + 1)] << 8));
 }
 
 }  // namespace dishmotion::service

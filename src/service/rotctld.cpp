@@ -30,16 +30,21 @@ struct Entry {
 };
 constexpr unsigned char kDumpState = 0x8f;  // Hamlib's code for \dump_state (no letter)
 constexpr Entry kTable[] = {
-    {'P', "set_pos", 2, true},     {'p', "get_pos", 0, true},    {'K', "park", 0, true},
-    {'S', "stop", 0, true},        {'M', "move", 2, true},       {'_', "get_info", 0, true},
+    {'P', "set_pos", 2, true},     {'p', "get_pos", 0, true},
+    {'K', "park", 0, true},        {'S', "stop", 0, true},
+    {'M', "move", 2, true},        {'_', "get_info", 0, true},
     {'s', "get_status", 0, true},  {kDumpState, "dump_state", 0, true},
-    {'R', "reset", 1, false},      {'V', "set_level", 2, false}, {'v', "get_level", 1, false},
-    {'U', "set_func", 2, false},   {'u', "get_func", 1, false},  {'X', "set_parm", 2, false},
-    {'x', "get_parm", 1, false},   {'C', "set_conf", 2, false},  {'1', "dump_caps", 0, false},
-    {'3', "dump_conf", 0, false},  {'L', "lonlat2loc", 3, false}, {'l', "loc2lonlat", 1, false},
-    {'D', "dms2dec", 4, false},    {'d', "dec2dms", 1, false},   {'E', "dmmm2dec", 3, false},
-    {'e', "dec2dmmm", 1, false},   {'B', "qrb", 4, false},       {'A', "a_sp2a_lp", 1, false},
-    {'a', "d_sp2d_lp", 1, false},  {0x8c, "pause", 1, false},    {0xad, "get_conf", 1, false},
+    {'R', "reset", 1, false},      {'V', "set_level", 2, false},
+    {'v', "get_level", 1, false},  {'U', "set_func", 2, false},
+    {'u', "get_func", 1, false},   {'X', "set_parm", 2, false},
+    {'x', "get_parm", 1, false},   {'C', "set_conf", 2, false},
+    {'1', "dump_caps", 0, false},  {'3', "dump_conf", 0, false},
+    {'L', "lonlat2loc", 3, false}, {'l', "loc2lonlat", 1, false},
+    {'D', "dms2dec", 4, false},    {'d', "dec2dms", 1, false},
+    {'E', "dmmm2dec", 3, false},   {'e', "dec2dmmm", 1, false},
+    {'B', "qrb", 4, false},        {'A', "a_sp2a_lp", 1, false},
+    {'a', "d_sp2d_lp", 1, false},  {0x8c, "pause", 1, false},
+    {0xad, "get_conf", 1, false},
 };
 
 const Entry* by_letter(unsigned char c) {
@@ -75,9 +80,9 @@ int direction_of(const std::string& w) {
     const char* name;
     int bit;
   };
-  constexpr N names[] = {{"UP", 2},          {"DOWN", 4},         {"LEFT", 8},          {"CCW", 8},
-                         {"RIGHT", 16},      {"CW", 16},          {"UP_LEFT", 32},      {"UP_CCW", 32},
-                         {"UP_RIGHT", 64},   {"UP_CW", 64},       {"DOWN_LEFT", 128},   {"DOWN_CCW", 128},
+  constexpr N names[] = {{"UP", 2},           {"DOWN", 4},     {"LEFT", 8},        {"CCW", 8},
+                         {"RIGHT", 16},       {"CW", 16},      {"UP_LEFT", 32},    {"UP_CCW", 32},
+                         {"UP_RIGHT", 64},    {"UP_CW", 64},   {"DOWN_LEFT", 128}, {"DOWN_CCW", 128},
                          {"DOWN_RIGHT", 256}, {"DOWN_CW", 256}};
   for (const N& n : names)
     if (w == n.name) return n.bit;
@@ -200,8 +205,8 @@ std::string RotctldSession::command(std::string_view line, bool& close) {
           }
           const double az = wrap360(pose["azimuth_deg"].get<double>());
           const double el = pose["elevation_deg"].get<double>();
-          out += fmt::format("{}{:.2f}{}{}{:.2f}{}", ext ? "Azimuth: " : "", az, sep, ext ? "Elevation: " : "",
-                             el, sep);
+          out += fmt::format("{}{:.2f}{}{}{:.2f}{}", ext ? "Azimuth: " : "", az, sep,
+                             ext ? "Elevation: " : "", el, sep);
           break;
         }
         case 'S':
@@ -236,7 +241,8 @@ std::string RotctldSession::command(std::string_view line, bool& close) {
             code = -hamlib::kNotAvailable;
             break;
           }
-          double az = pose["demand_azimuth_deg"].get<double>(), el = pose["demand_elevation_deg"].get<double>();
+          double az = pose["demand_azimuth_deg"].get<double>(),
+                 el = pose["demand_elevation_deg"].get<double>();
           if (dir & (2 | 32 | 64)) el = 90.0;
           if (dir & (4 | 128 | 256)) el = min_el_deg_ + 1e-9;  // the limit itself, not a rounding below it
           if (dir & (8 | 32 | 128)) az -= 90.0;
@@ -257,9 +263,12 @@ std::string RotctldSession::command(std::string_view line, bool& close) {
           const json& pose = st["pose"];
           if (st["moving"].get<bool>() && pose.is_object() && pose.contains("demand_azimuth_deg")) {
             flags += "MOVING ";
-            const double daz = wrap180(pose["demand_azimuth_deg"].get<double>() - pose["azimuth_deg"].get<double>());
-            const double del = pose["demand_elevation_deg"].get<double>() - pose["elevation_deg"].get<double>();
-            if (std::abs(daz) > 0.005) flags += daz < 0 ? "MOVING_AZ MOVING_LEFT " : "MOVING_AZ MOVING_RIGHT ";
+            const double daz =
+                wrap180(pose["demand_azimuth_deg"].get<double>() - pose["azimuth_deg"].get<double>());
+            const double del =
+                pose["demand_elevation_deg"].get<double>() - pose["elevation_deg"].get<double>();
+            if (std::abs(daz) > 0.005)
+              flags += daz < 0 ? "MOVING_AZ MOVING_LEFT " : "MOVING_AZ MOVING_RIGHT ";
             if (std::abs(del) > 0.005) flags += del > 0 ? "MOVING_EL MOVING_UP " : "MOVING_EL MOVING_DOWN ";
           }
           out += fmt::format("{}{}{}", ext ? "Status flags: " : "", flags, sep);

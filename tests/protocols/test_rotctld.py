@@ -274,21 +274,26 @@ def test_malformed_input_and_bad_clients_leave_the_service_and_its_loop_running(
             assert exchange(s, "p").count("\n") == 2
     finally:
         hog.close()
-    # Too many clients at once: the 17th is closed, the others served.
-    many = [connect(port) for _ in range(16)]
+    # Too many clients at once: at most 16 are served, the others closed at once.
+    many = [connect(port) for _ in range(20)]
+    served = closed = 0
     try:
-        time.sleep(0.2)
-        extra = connect(port)
-        extra.settimeout(2)
-        extra.sendall(b"p\n")
-        try:
-            assert extra.recv(64) == b""
-        except ConnectionResetError:
-            pass
-        extra.close()
+        time.sleep(0.3)
+        for c in many:
+            c.settimeout(3)
+            try:
+                c.sendall(b"p\n")
+                reply = c.recv(64)
+            except (ConnectionResetError, BrokenPipeError):
+                reply = b""
+            if reply:
+                served += 1
+            else:
+                closed += 1
     finally:
         for c in many:
             c.close()
+    assert served <= 16 and closed >= 4, (served, closed)
     time.sleep(0.3)
     with connect(port) as s:
         assert exchange(s, "p").count("\n") == 2

@@ -241,8 +241,9 @@ class Controller {
   Answer submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
                               bool restart);
   Answer plan_sky_track(const Command& cmd, Command& track, double now) const;
+  /// `by_state`: set when the refusal is the state's (no fresh elevation), not the command's values.
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
-                               std::string& reason) const;
+                               std::string& reason, bool& by_state) const;
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
             int axis = -1, double value = 0.0, double limit = 0.0);
   void apply(const Message& m);

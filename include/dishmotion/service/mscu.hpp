@@ -14,9 +14,9 @@
 ///
 /// What a set-position command does (the control unit's part, which DISCOS's sources imply):
 /// - the ID: the answer's ID becomes the command's once it has been processed (DISCOS writes ID + 1 and polls
-///   the answer for it); `returned` 1, `error` 0 when accepted, else kErrorValue (a position outside a stroke,
-///   NaN, a bad mode: nothing moves, never clamped; the service records an event) or kErrorState (refused by
-///   the state: not reset, a fault, a transfer under way);
+///   the answer for it); `returned` 1, `error` 0 when accepted, else kErrorValue (a position outside a
+///   stroke, NaN, a bad mode: nothing moves, never clamped; the service records an event) or kErrorState
+///   (refused by the state: not reset, a fault, a transfer under way);
 /// - enable, acknowledge (DISCOS's reset): enable 0 → SYSTEM_BLOCK (the drives disabled); enable 1 →
 ///   INTERLOCK; a rising edge of acknowledge → the faults reset, the drives enabled, a success code
 ///   (PRIMARY or SECONDARY);
