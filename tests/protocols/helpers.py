@@ -14,10 +14,11 @@ from test_dishmotiond import Daemon  # noqa: E402  (the service tests' helper: H
 class FrontDaemon(Daemon):
     """A Daemon whose stdout also names the protocol fronts' ports: `self.fronts["rotctld"]` = port."""
 
-    def __init__(self, tmp, scale=10, extra=()):
+    def __init__(self, tmp, scale=10, extra=(), fronts=None):
         super().__init__(tmp, scale=scale, extra=extra)
         self.fronts = {}
-        wanted = sum(1 for a in extra if a in ("--rotctld", "--modbus"))
+        # How many fronts it prints: those on the command line unless told (a configuration file's).
+        wanted = fronts if fronts is not None else sum(1 for a in extra if a in ("--rotctld", "--modbus"))
         deadline = time.time() + 10
         while len(self.fronts) < wanted and time.time() < deadline:
             line = self.proc.stdout.readline()

@@ -138,3 +138,33 @@ def test_an_unreachable_slew_is_refused_with_the_services_reason(indi):
     assert [a["demand_mm"] for a in d.get("/api/v1/status")["axes"]] == [a["demand_mm"] for a in before]
     ev = d.get("/api/v1/events?since=0")
     assert any(e["kind"] == "rejection" and "point from http" in e["text"] for e in ev)
+
+
+def test_a_bad_token_file_or_a_service_gone_leaves_the_driver_running(tmp_path):
+    d = FrontDaemon(tmp_path, scale=10, extra=("--preset", "rpa"))
+    i = None
+    try:
+        i = Indi(tmp_path, d)
+        # A token file that does not exist: the connection fails (Alert), nothing is sent.
+        i.set(f"DISHMOTION_SERVICE.URL;TOKEN_FILE={d.url};{tmp_path}/no-such-token")
+        i.set("CONNECTION.CONNECT=On")
+        i.wait("CONNECTION", state=3, timeout=30)
+        # A URL that is not http://HOST:PORT: the same.
+        i.set("DISHMOTION_SERVICE.URL;TOKEN_FILE=ftp://x;" + os.path.join(d.state, "token"))
+        i.set("CONNECTION.CONNECT=On")
+        i.wait("CONNECTION", state=3, timeout=30)
+        # The right ones: connected; then the service goes away: the driver reports it and keeps serving INDI.
+        i.set(f"DISHMOTION_SERVICE.URL;TOKEN_FILE={d.url};" + os.path.join(d.state, "token"))
+        i.set("CONNECTION.CONNECT=On")
+        i.wait("CONNECTION")
+        d.stop()
+        time.sleep(1.0)
+        i.set("HORIZONTAL_COORD.AZ;ALT=200;40")
+        i.wait("HORIZONTAL_COORD", state=3, timeout=30)
+        assert i.proc.poll() is None
+        assert "DRIVER_INFO" in subprocess.run(["indi_getprop", "-p", str(i.port), f"{DEV}.DRIVER_INFO.*"],
+                                               capture_output=True, text=True, timeout=10).stdout
+    finally:
+        if i:
+            i.stop()
+        d.stop()
