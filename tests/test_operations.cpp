@@ -191,6 +191,47 @@ TEST(FocusChange, ToPrimaryThenBackInTheStatedOrder) {
                InputError);
 }
 
+TEST(FocusChange, ToGivenPositionsAgreesWithTheReceiversPlanAndRefusesWhatIsNotOfThatFocus) {
+  // The MSCU's focus change: the primary's YP and ZP given (here XXP's at 45°) must plan exactly what the
+  // receiver's focus change plans, since XXP's other axes are at their primary-focus parks.
+  const auto& p = medicina();
+  const auto kqw = p.positions_for(p.receiver("KQW"), deg_to_rad(45.0));
+  const auto xxp = p.positions_for(p.receiver("XXP"), deg_to_rad(45.0));
+  const auto Y = static_cast<std::size_t>(p.axis_index("YP")),
+             Z = static_cast<std::size_t>(p.axis_index("ZP"));
+  const operations::MovePlan by_receiver =
+      operations::plan_focus_change(p, kqw, operations::Focus::kPrimary, deg_to_rad(45.0));
+  const operations::MovePlan given =
+      operations::plan_focus_change_to(p, kqw, operations::Focus::kPrimary, {{"YP", xxp[Y]}, {"ZP", xxp[Z]}});
+  EXPECT_EQ(given.state, "transfer to primary");
+  EXPECT_EQ(given.receiver, "-");
+  ASSERT_EQ(given.steps.size(), by_receiver.steps.size());
+  for (std::size_t k = 0; k < given.steps.size(); ++k)
+    EXPECT_NEAR(given.steps[k].duration, by_receiver.steps[k].duration, 1e-12);
+  for (std::size_t i = 0; i < xxp.size(); ++i) EXPECT_NEAR(given.to[i], by_receiver.to[i], 1e-15) << i;
+  // Back: the mirror's five given, the receivers to their park.
+  std::vector<std::pair<std::string, double>> mirror;
+  for (const char* n : {"AX", "AY", "AZ1", "AZ2", "AZ3"})
+    mirror.emplace_back(n, kqw[static_cast<std::size_t>(p.axis_index(n))]);
+  const operations::MovePlan back =
+      operations::plan_focus_change_to(p, given.to, operations::Focus::kSecondary, mirror);
+  EXPECT_EQ(back.state, "transfer to secondary");
+  EXPECT_EQ(back.steps[0].moves[0].axis, "ZP");  // the receivers up first
+  for (std::size_t i = 0; i < kqw.size(); ++i) EXPECT_NEAR(back.to[i], kqw[i], 1e-15) << i;
+  // Refused: an axis of the other focus, one missing, outside a stroke, not at that focus.
+  EXPECT_THROW((void)operations::plan_focus_change_to(p, kqw, operations::Focus::kPrimary,
+                                                      {{"AX", 0.0}, {"ZP", xxp[Z]}}),
+               InputError);
+  EXPECT_THROW((void)operations::plan_focus_change_to(p, kqw, operations::Focus::kPrimary, {{"YP", xxp[Y]}}),
+               InputError);
+  EXPECT_THROW((void)operations::plan_focus_change_to(p, kqw, operations::Focus::kPrimary,
+                                                      {{"YP", xxp[Y]}, {"ZP", -0.5}}),
+               LimitError);
+  EXPECT_THROW((void)operations::plan_focus_change_to(p, kqw, operations::Focus::kPrimary,
+                                                      {{"YP", xxp[Y]}, {"ZP", 0.0}}),
+               InputError);
+}
+
 // ---- Beam switching
 // ----------------------------------------------------------------------------------------
 

@@ -1,6 +1,7 @@
 #include "dishmotion/operations/plans.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -70,15 +71,13 @@ std::optional<Step> make_step(const Positioner& p, AxisPositions& cur, const Axi
   return st;
 }
 
-MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subreflector::ReceiverTrack& r,
-                    double el) {
+// Every axis from `from` to `to` in the safe order; `target` names the destination in the steps' labels.
+MovePlan plan_moves_to(const Positioner& p, const AxisPositions& from, const AxisPositions& to,
+                       bool to_primary, const std::string& destination) {
   p.check(from);
   MovePlan plan;
-  plan.receiver = r.code;
-  plan.elevation = el;
   plan.from = from;
-  plan.to = p.positions_for(r, el);
-  const bool to_primary = r.focus == "primary";
+  plan.to = to;
   const bool was_primary = p.at_primary(from);
   plan.state = to_primary && !was_primary   ? "transfer to primary"
                : !to_primary && was_primary ? "transfer to secondary"
@@ -124,8 +123,7 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
       together.push_back(z);
     add(make_step(p, cur, target, together,
                   to_primary ? "subreflector to its primary-focus park, YP onto the receiver"
-                             : fmt::format("subreflector to {} at {:.1f}°, YP to its park", r.code,
-                                           units::rad_to_deg(el)),
+                             : fmt::format("subreflector to {}, YP to its park", destination),
                   fmt::format("with the receivers up (ZP ≥ {}) the mirror and YP cannot meet, so they move "
                               "together",
                               mm(fc.zp_retracted)),
@@ -134,10 +132,19 @@ MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subref
   // 3. For the primary focus, ZP down into the focus.
   if (to_primary)
     add(make_step(
-        p, cur, plan.to, {z}, fmt::format("ZP down to {} ({} in the focus)", mm(plan.to[Z]), r.code),
+        p, cur, plan.to, {z}, fmt::format("ZP down to {} ({} in the focus)", mm(plan.to[Z]), destination),
         fmt::format("the receiver goes down only once AY ≥ {} (the mirror is clear) and YP is on it",
                     mm(fc.ay_clear)),
         true));
+  return plan;
+}
+
+MovePlan plan_moves(const Positioner& p, const AxisPositions& from, const subreflector::ReceiverTrack& r,
+                    double el) {
+  MovePlan plan = plan_moves_to(p, from, p.positions_for(r, el), r.focus == "primary",
+                                fmt::format("{} at {:.1f}°", r.code, units::rad_to_deg(el)));
+  plan.receiver = r.code;
+  plan.elevation = el;
   return plan;
 }
 
@@ -164,6 +171,45 @@ MovePlan plan_focus_change(const Positioner& p, const AxisPositions& from, Focus
     throw InputError(fmt::format("receiver {} is at the {} focus, not the {}", code, r.focus,
                                  to == Focus::kPrimary ? "primary" : "secondary"));
   return plan_moves(p, from, r, el);
+}
+
+MovePlan plan_focus_change_to(const Positioner& p, const AxisPositions& from, Focus to,
+                              const std::vector<std::pair<std::string, double>>& target) {
+  // The focus's own axes as given, every other at its park for that focus (focus_change's parks).
+  const auto& fc = p.description().focus_change;
+  const bool primary = to == Focus::kPrimary;
+  AxisPositions end = from;
+  for (const auto& [n, v] : primary ? fc.subreflector_park : fc.receiver_park)
+    end[static_cast<std::size_t>(p.axis_index(n))] = v;
+  std::vector<std::string> own;
+  if (primary) {
+    for (const auto& [n, v] : fc.receiver_park) own.push_back(n);
+  } else {
+    for (int k = 0; k < p.subreflector().axis_count(); ++k)
+      own.push_back(p.axes()[static_cast<std::size_t>(p.subreflector_axis(k))].name);
+  }
+  std::size_t given = 0;
+  for (const auto& [n, v] : target) {
+    if (std::find(own.begin(), own.end(), n) == own.end())
+      throw InputError(fmt::format("{} is not an axis of the {} focus ({})", n,
+                                   primary ? "primary" : "secondary", fmt::join(own, ", ")));
+    require_finite(n.c_str(), v);
+    end[static_cast<std::size_t>(p.axis_index(n))] = v;
+    ++given;
+  }
+  if (given != own.size())
+    throw InputError(fmt::format("a focus change to given positions needs every axis of the {} focus: {}",
+                                 primary ? "primary" : "secondary", fmt::join(own, ", ")));
+  p.check(end);
+  if (primary && !p.at_primary(end))
+    throw InputError(
+        fmt::format("those positions are not at the primary focus (ZP below {})", mm(fc.zp_retracted)));
+  if (!primary && p.at_primary(end))
+    throw InputError("those positions are at the primary focus, not the secondary");
+  MovePlan plan = plan_moves_to(p, from, end, primary, "the given positions");
+  plan.receiver.push_back(
+      '-');  // no receiver (an assignment of "-" trips GCC 12's false -Wrestrict, bug 105329)
+  return plan;
 }
 
 std::string default_receiver(Focus f) { return f == Focus::kPrimary ? "XXP" : "KQW"; }

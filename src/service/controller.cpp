@@ -394,14 +394,22 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         break;
       }
       case CommandKind::kFocusChange: {
-        if (!need_elevation()) return nullptr;
-        const operations::MovePlan plan =
-            operations::plan_focus_change(p_, from, cmd.focus, el, cmd.receiver);
+        operations::MovePlan plan;
+        if (!cmd.strokes.empty()) {
+          // To the positions given (the MSCU's set position in the other focus): no receiver, no elevation.
+          std::vector<std::pair<std::string, double>> target;
+          for (const auto& [i, v] : cmd.strokes)
+            target.emplace_back(p_.axes()[static_cast<std::size_t>(i)].name, v);
+          plan = operations::plan_focus_change_to(p_, from, cmd.focus, target);
+        } else {
+          if (!need_elevation()) return nullptr;
+          plan = operations::plan_focus_change(p_, from, cmd.focus, el, cmd.receiver);
+        }
         from_plan(plan);
         m->state = cmd.focus == operations::Focus::kPrimary ? MotionState::kTransferToPrimary
                                                             : MotionState::kTransferToSecondary;
         m->receiver = plan.receiver;
-        table_for(p_.receiver(plan.receiver));
+        if (plan.receiver != "-") table_for(p_.receiver(plan.receiver));  // given positions: no receiver
         m->clear_table = m->table.empty();
         break;
       }

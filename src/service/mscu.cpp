@@ -132,7 +132,6 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
   // DISCOS's reset: enable 0, then 1, then a rising edge of acknowledge.
   if (enable == 0) {
     phase_ = Phase::kBlocked;
-    pending_ = false;
     if (summary == "ENABLED") error = static_cast<std::uint32_t>(submit({{"command", "disable"}}));
   } else if (phase_ == Phase::kBlocked) {
     phase_ = Phase::kInterlock;
@@ -163,12 +162,10 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
       if (transfer) {
         error = kErrorState;  // a focus change under way: its end is the next command's start
       } else if ((mode == 0) != primary) {
-        error = static_cast<std::uint32_t>(
-            submit({{"command", "focus_change"}, {"args", {{"to", mode == 0 ? "primary" : "secondary"}}}}));
-        if (error == 0) {
-          pending_ = true;
-          pending_move_ = {{"command", "move"}, {"args", args}};
-        }
+        // The other focus: the focus change in its safe order, ending on this command's positions.
+        json fc = args;
+        fc["to"] = mode == 0 ? "primary" : "secondary";
+        error = static_cast<std::uint32_t>(submit({{"command", "focus_change"}, {"args", fc}}));
       } else if (time > s_.now() + 0.05) {
         // Time-tagged: a program-track point at that time (appended to the running track, or starting one).
         json point = args;
@@ -201,11 +198,6 @@ void Mscu::refresh() {
   for (const json& a : st["axes"]) actual.push_back(units::mm_to_m(a["actual_mm"].get<double>()));
   const bool primary = s_.positioner().at_primary(actual);
   const bool to_primary = motion == "TRANSFER_TO_PRIMARY", to_secondary = motion == "TRANSFER_TO_SECONDARY";
-  // After the focus change a command started: that command's positions.
-  if (pending_ && !to_primary && !to_secondary && summary == "ENABLED") {
-    pending_ = false;
-    (void)submit(pending_move_);
-  }
   using namespace mscu_status;
   std::uint8_t code = kSystemBlock;
   if (phase_ == Phase::kInterlock)

@@ -265,12 +265,21 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       break;
     }
     case CommandKind::kFocusChange: {
-      a.only({"to", "receiver"});
+      // To a receiver (at the elevation), or to positions of the focus's own axes (`<axis>_mm`: the MSCU's
+      // set positions; no elevation needed).
+      for (const auto& [k, v] : aj.items()) {
+        if (k == "to" || k == "receiver") continue;
+        const int i = axis_key(k, p);
+        if (i < 0) a.fail(k, "is not an argument of focus_change (it takes: to, receiver, or <axis>_mm)");
+        c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
+      }
       const std::string to = a.string("to");
       if (to != "primary" && to != "secondary")
         a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
       c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
       if (a.has("receiver")) c.receiver = receiver_named("receiver");
+      if (a.has("receiver") && !c.strokes.empty())
+        a.fail("receiver", "and axis positions exclude each other: a receiver's positions are its own");
       break;
     }
     case CommandKind::kScan: {

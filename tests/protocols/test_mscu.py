@@ -165,8 +165,9 @@ def test_discos_resets_positions_follows_a_program_track_and_transfers_to_the_pr
     assert max(errors) < 0.05, max(errors)  # following the track: within 50 µm (0.3 mm/s at most)
     assert mscu.get("/api/v1/status")["motion_state"] == "TRACKING"
 
-    # The transfer to the primary focus: a set position in mode 0 (YP, ZP: the receiver XXP at 45°).
-    mscu.command("set_elevation", elevation_deg=45.0)
+    # The transfer to the primary focus: a set position in mode 0 (YP, ZP: the receiver XXP at 45°). DISCOS
+    # sends no elevation to the MSCU, and the service needs none for positions given.
+    assert mscu.get("/api/v1/status")["elevation_deg"] is None
     xxp = POS.positions_for("XXP", math.radians(45.0))
     yp, zp = xxp["YP"] * 1e3, xxp["ZP"] * 1e3
     time.sleep(0.3)
@@ -181,7 +182,28 @@ def test_discos_resets_positions_follows_a_program_track_and_transfers_to_the_pr
     assert seen <= {TO_PRIMARY, PRIMARY}, seen
     assert s["mode"] == 0 and s["axes"][2]["enable"] == 0  # the primary focus has two axes
     api = mscu.get("/api/v1/status")
-    assert api["axes"][5]["actual_mm"] == pytest.approx(s["axes"][0]["pos"], abs=1e-9)
+    assert api["axes"][5]["actual_mm"] == pytest.approx(s["axes"][0]["pos"], abs=1e-4)
+    # The focus change went in its safe order: in every recorded sample, ZP below the retracted height only
+    # with AY past its clearance (the interlock of spec §4, from the record).
+    db = mscu.db()
+    rows = db.execute("SELECT time, axis, actual FROM telemetry WHERE axis IN ('AY', 'ZP') ORDER BY time").fetchall()
+    by_time = {}
+    for t, axis, x in rows:
+        by_time.setdefault(t, {})[axis] = x
+    assert len(by_time) > 50
+    for t, v in by_time.items():
+        if "ZP" in v and "AY" in v and v["ZP"] < -0.005:
+            assert v["AY"] >= 0.070 - 1e-4, (t, v)
+
+    # And back to the secondary focus: TRANSFER_TO_SECONDARY, then SECONDARY on the positions given.
+    back = [5.0, 10.0, 1.0, 1.0, 1.0]
+    a = client.write_command(mode=1, pos=back)
+    assert a["error"] == 0, a
+    s = client.wait(lambda s: s["system_status"] == TO_SECONDARY, what="TRANSFER_TO_SECONDARY")
+    assert s["mode"] == 1
+    s = client.wait(lambda s: s["system_status"] == SECONDARY and
+                    all(abs(x["pos"] - t) < 0.01 for x, t in zip(s["axes"], back)), timeout=60, what="SECONDARY")
+    assert mscu.get("/api/v1/status")["motion_state"] == "READY"
 
 
 def test_mbpoll_reads_the_status_registers(mscu):

@@ -60,6 +60,13 @@ enum class Focus { kPrimary, kSecondary };
 /// primary focus, ZP down into the focus, only once AY is past its clearance.
 MovePlan plan_focus_change(const Positioner& p, const AxisPositions& from, Focus to, double el,
                            const std::string& receiver = "");
+/// The same order to positions given for the focus's own axes (the primary's YP and ZP, or the secondary's
+/// mirror axes), every other axis to its park for that focus: what the Medicina MSCU does with a set position
+/// in the other focus's mode (DISCOS gives the actuators' positions; no elevation is needed). Throws
+/// InputError for an axis not of that focus, a missing one, a value outside a stroke, or positions not at
+/// that focus.
+MovePlan plan_focus_change_to(const Positioner& p, const AxisPositions& from, Focus to,
+                              const std::vector<std::pair<std::string, double>>& target);
 /// The receiver a focus change to `f` ends on by default: XXP for the primary, KQW for the secondary.
 std::string default_receiver(Focus f);
 /// Where the axes are before a focus change to `to` by default: on the other focus's default receiver at

@@ -21,8 +21,8 @@
 ///   INTERLOCK; a rising edge of acknowledge → the faults reset, the drives enabled, a success code
 ///   (PRIMARY or SECONDARY);
 /// - once enabled, the positions of the focus `mode` names (0 primary: pos_x_yp = YP, pos_y_zp = ZP; 1
-///   secondary: AX, AY, AZ1, AZ2, AZ3): in the other focus, a focus change (TRANSFER_TO_PRIMARY or
-///   TRANSFER_TO_SECONDARY while it runs) and then the positions; in this focus, at once when `time` is not
+///   secondary: AX, AY, AZ1, AZ2, AZ3): in the other focus, a focus change to them in its safe order
+///   (TRANSFER_TO_PRIMARY or TRANSFER_TO_SECONDARY while it runs); in this focus, at once when `time` is not
 ///   in the future, else a program-track point at that time (a stream of them is followed as a track).
 ///   speed_enable and the speeds are shown back but not applied (ASSUMPTION: the service moves at the axes'
 ///   limits; DISCOS sets them only in set_position_with_speed/_with_time, which its scans use).
@@ -81,9 +81,6 @@ class Mscu {
   Phase phase_ = Phase::kBlocked;
   std::uint8_t last_ack_ = 0;
   std::uint64_t status_id_ = 0;
-  // The last set position (its focus and positions), to be reached after the focus change it started.
-  bool pending_ = false;
-  nlohmann::json pending_move_;
 };
 
 }  // namespace dishmotion::service
