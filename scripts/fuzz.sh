@@ -14,7 +14,7 @@ elif [ "${1:-}" = "--runs" ]; then limit=(-runs="$2"); shift 2; fi
 gen=()
 command -v ninja >/dev/null && gen=(-G Ninja)
 cmake -S . -B build/fuzz "${gen[@]}" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DDISHMOTION_FUZZ=ON > /dev/null
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDISHMOTION_FUZZ=ON > /dev/null
 cmake --build build/fuzz -j "$(nproc)" > /dev/null
 names=("$@")
 if ((${#names[@]} == 0)); then

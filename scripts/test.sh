@@ -24,7 +24,9 @@ build/ci-release/bench/dishmotion_bench --benchmark_min_time=0.01 > build/ci-rel
 echo "benchmark smoke run: ok"
 
 echo "== 2/4 AddressSanitizer + UndefinedBehaviorSanitizer"
+# -O1 -g1 (line tables for the reports): half the compile time of -O2 -g on this 2-core machine.
 cmake -S . -B build/ci-sanitize "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDISHMOTION_WERROR=ON \
+      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
       -DDISHMOTION_SANITIZE=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF -DDISHMOTION_BUILD_DAEMON=OFF
 cmake --build build/ci-sanitize -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -130,6 +130,11 @@ TEST(Mscu, TicksSince1601AgainstTheCalendar) {
   EXPECT_EQ(
       unix_to_mscu_ticks(static_cast<double>(days_from_civil(2026, 12, 16)) * 86400.0 + 0.5),
       (134774ULL + static_cast<std::uint64_t>(days_from_civil(2026, 12, 16))) * 864000000000ULL + 5000000ULL);
+  // Any 64-bit value a client writes is a time: 1601 itself, and the far end, without overflow.
+  EXPECT_DOUBLE_EQ(mscu_ticks_to_unix(0), -11644473600.0);
+  EXPECT_NEAR(mscu_ticks_to_unix(~0ULL), 1.8446744073709552e12 - 11644473600.0, 1e-3 * 1.8e12);
+  EXPECT_EQ(unix_to_mscu_ticks(-2e10), 0u);
+  EXPECT_EQ(unix_to_mscu_ticks(std::nan("")), 0u);
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> t(0.0, 4.1e9);  // 1970 … 2100
   for (int k = 0; k < 100000; ++k) {

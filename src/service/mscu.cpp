@@ -52,9 +52,15 @@ double get_f64(const std::array<std::uint8_t, N>& b, std::size_t at) {
 // In integers where a double would lose the ticks (1.3e17 of them today: 16 ticks a double's step).
 constexpr std::int64_t kEpochTicks = static_cast<std::int64_t>(kEpochOffset) * 10000000;
 double mscu_ticks_to_unix(std::uint64_t ticks) {
-  return static_cast<double>(static_cast<std::int64_t>(ticks) - kEpochTicks) * 1e-7;
+  // Unsigned on both sides: any 64-bit value a client writes is a time (before 1970 negative), never an
+  // overflow.
+  constexpr auto e = static_cast<std::uint64_t>(kEpochTicks);
+  return ticks >= e ? static_cast<double>(ticks - e) * 1e-7 : -static_cast<double>(e - ticks) * 1e-7;
 }
 std::uint64_t unix_to_mscu_ticks(double unix_seconds) {
+  // 1601 … 30 000 years on (the service's own clock: always well inside); outside, the nearest end.
+  if (!(unix_seconds > -kEpochOffset)) return 0;
+  if (unix_seconds > 9e11) return unix_to_mscu_ticks(9e11);
   const double whole = std::floor(unix_seconds);
   return static_cast<std::uint64_t>(kEpochTicks + static_cast<std::int64_t>(whole) * 10000000 +
                                     std::llround((unix_seconds - whole) * 1e7));
