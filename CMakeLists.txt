@@ -21,6 +21,8 @@ option(DISHMOTION_BUILD_CLI "Build the dishmotion command-line tool" ON)
 option(DISHMOTION_BUILD_PYTHON "Build the Python module (pybind11); not under the sanitizers" ON)
 option(DISHMOTION_BUILD_DAEMON "Build dishmotiond and the CLI's service client (Boost.Beast)" ON)
 option(DISHMOTION_FUZZ "Build the libFuzzer targets of the parsers (clang) instead of the tools and tests" OFF)
+option(DISHMOTION_QUICK_TEST_BUILD
+       "Compile the tests and benchmarks at -O1 (CI: half the compile time; the library and tools keep the build type's flags)" OFF)
 
 include(GNUInstallDirs)
 include(cmake/Warnings.cmake)

@@ -13,3 +13,9 @@ target_compile_options(dishmotion_bench PRIVATE -Wno-mismatched-new-delete)
 add_executable(dishmotion_bench_service bench_service.cpp)
 target_link_libraries(dishmotion_bench_service PRIVATE dishmotion::service fmt::fmt)
 dishmotion_warnings(dishmotion_bench_service)
+
+# CI compiles these at -O1 (DISHMOTION_QUICK_TEST_BUILD): the code under test keeps its own flags.
+if(DISHMOTION_QUICK_TEST_BUILD)
+  target_compile_options(dishmotion_bench PRIVATE -O1)
+  target_compile_options(dishmotion_bench_service PRIVATE -O1)
+endif()

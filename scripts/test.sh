@@ -16,7 +16,10 @@ gen=()
 command -v ninja >/dev/null && gen=(-G Ninja)
 
 echo "== 1/4 Release build, -Werror, tests"
-cmake -S . -B build/ci-release "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DDISHMOTION_WERROR=ON
+# The tests and benchmarks at -O1 (DISHMOTION_QUICK_TEST_BUILD): half their compile time on this 2-core machine;
+# the library, the tools and the Python module are Release as installed.
+cmake -S . -B build/ci-release "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DDISHMOTION_WERROR=ON \
+      -DDISHMOTION_QUICK_TEST_BUILD=ON
 cmake --build build/ci-release -j "$jobs"
 ctest --test-dir build/ci-release --output-on-failure -j "$jobs"
 # The benchmarks must run (their figures are measured by hand: scripts/bench.sh).

@@ -5,8 +5,6 @@ import os
 import socket
 import subprocess
 
-from pymodbus.client import ModbusTcpClient
-
 from helpers import FrontDaemon, connect
 
 DAEMON = os.environ["DISHMOTIOND"]
@@ -57,12 +55,11 @@ def test_the_modbus_allow_list_from_the_command_line(tmp_path):
     d = FrontDaemon(tmp_path, extra=("--modbus", "127.0.0.1:0", "--allow-client", "127.0.0.3"))
     try:
         port = d.fronts["modbus"]
-        c = ModbusTcpClient("127.0.0.1", port=port, timeout=2, retries=0)
-        c.connect()
-        assert c.read_holding_registers(704, 60, slave=1).isError()  # closed: no answer
-        c.close()
+        frame = b"\x00\x01\x00\x00\x00\x06\x01\x03\x02\xc0\x00\x3c"  # read 60 registers at 704
+        with connect(port) as s:  # from 127.0.0.1: not in the list, closed without an answer
+            assert answered(s, frame) == b""
         with client_from("127.0.0.3", port) as s:
-            s.sendall(b"\x00\x01\x00\x00\x00\x06\x01\x03\x02\xc0\x00\x3c")  # read 60 registers at 704
+            s.sendall(frame)
             reply = b""
             while len(reply) < 9 + 120:
                 chunk = s.recv(512)
