@@ -38,12 +38,14 @@ if(DISHMOTION_SANITIZE)
 endif()
 
 if(DISHMOTION_FUZZ)
-  # Everything instrumented for libFuzzer, ASan and UBSan; only the library and the fuzz targets are built.
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
-  set(DISHMOTION_BUILD_CLI OFF)
-  set(DISHMOTION_BUILD_TESTS OFF)
-  set(DISHMOTION_BUILD_BENCHMARKS OFF)
+  # Everything instrumented for libFuzzer, ASan and UBSan, and the fuzz targets built beside the rest (with
+  # DISHMOTION_SANITIZE the tests too: CI builds the library once for both; scripts/fuzz.sh alone turns the
+  # tools and tests off).
+  if(NOT DISHMOTION_SANITIZE)
+    add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    add_link_options(-fsanitize=address,undefined)
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
   set(DISHMOTION_BUILD_PYTHON OFF)
 endif()
 
@@ -81,6 +83,11 @@ if(DISHMOTION_BUILD_PYTHON AND NOT DISHMOTION_SANITIZE)
     add_test(NAME protocol_tests
              COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/protocols)
     set_tests_properties(protocol_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
+      "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    # The operator's page in headless Chromium (Selenium, chromium-driver): docs/service.md.
+    add_test(NAME page_tests
+             COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/page)
+    set_tests_properties(page_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
       "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   endif()
 endif()

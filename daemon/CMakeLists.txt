@@ -4,7 +4,35 @@ find_package(CLI11 REQUIRED)
 # The Medicina MSCU's Modbus TCP server: Debian's libmodbus-dev.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
-add_executable(dishmotiond dishmotiond.cpp fronts.cpp)
+# The operator's page (docs/service.md, "The operator's page"): web/ and its one dependency, uPlot, installed from
+# the npm registry by scripts/setup.sh (npm ci --prefix web, pinned by web/package-lock.json), embedded in the
+# binary so that the page works from any install with no internet and no files to find at run time.
+set(dishmotion_www_root ${PROJECT_SOURCE_DIR}/web)
+set(dishmotion_uplot ${dishmotion_www_root}/node_modules/uplot)
+if(NOT EXISTS ${dishmotion_uplot}/dist/uPlot.iife.min.js)
+  message(FATAL_ERROR "The operator's page needs uPlot in ${dishmotion_uplot}: run scripts/setup.sh, or "
+                      "'npm ci --prefix web' (or configure with -DDISHMOTION_BUILD_DAEMON=OFF)")
+endif()
+set(www_sources)
+foreach(pair IN ITEMS "index.html|${dishmotion_www_root}/index.html" "app.js|${dishmotion_www_root}/app.js"
+                      "app.css|${dishmotion_www_root}/app.css" "favicon.svg|${dishmotion_www_root}/favicon.svg"
+                      "uplot_js|${dishmotion_uplot}/dist/uPlot.iife.min.js"
+                      "uplot_css|${dishmotion_uplot}/dist/uPlot.min.css" "uplot_license|${dishmotion_uplot}/LICENSE")
+  string(REPLACE "|" ";" pair "${pair}")
+  list(GET pair 0 name)
+  list(GET pair 1 input)
+  string(MAKE_C_IDENTIFIER "${name}" id)
+  set(output ${CMAKE_CURRENT_BINARY_DIR}/www_${id}.cpp)
+  add_custom_command(OUTPUT ${output}
+    COMMAND ${CMAKE_COMMAND} -DINPUT=${input} -DOUTPUT=${output} -DNAME=${id} -DNAMESPACE=dishmotiond::www
+            -P ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    DEPENDS ${input} ${PROJECT_SOURCE_DIR}/cmake/embed.cmake
+    COMMENT "Embedding ${input}")
+  list(APPEND www_sources ${output})
+endforeach()
+install(FILES ${dishmotion_uplot}/LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/dishmotion RENAME uPlot.LICENSE)
+
+add_executable(dishmotiond dishmotiond.cpp fronts.cpp page.cpp ${www_sources})
 target_link_libraries(dishmotiond PRIVATE dishmotion::service Boost::headers CLI11::CLI11 fmt::fmt
                       tomlplusplus::tomlplusplus PkgConfig::MODBUS)
 dishmotion_warnings(dishmotiond)

@@ -28,6 +28,7 @@
 #include "dishmotion/sky/time.hpp"
 #include "dishmotion/version.hpp"
 #include "fronts.hpp"
+#include "page.hpp"
 
 namespace beast = boost::beast;
 namespace http = beast::http;
@@ -111,17 +112,74 @@ double parse_time(const std::string& s, const char* what) {
 struct Server {
   ds::Service& service;
   std::string token;
-  bool loopback_only = true;
+  bool reads_open = true;  // reads need no token: on loopback, unless --require-token
+
+  // The headers of every answer: the page's Content-Security-Policy (page.hpp), no MIME sniffing, no
+  // referrer, no framing.
+  static void secure(http::response<http::string_body>& res) {
+    res.set(http::field::server, std::string("dishmotiond/") + dishmotion::kVersion);
+    res.set("Content-Security-Policy", std::string(dishmotiond::kContentSecurityPolicy));
+    res.set("X-Content-Type-Options", "nosniff");
+    res.set("Referrer-Policy", "no-referrer");
+    res.set("X-Frame-Options", "DENY");
+  }
 
   http::response<http::string_body> reply(const http::request<http::string_body>& req, http::status st,
                                           const json& body) {
     http::response<http::string_body> res{st, req.version()};
-    res.set(http::field::server, std::string("dishmotiond/") + dishmotion::kVersion);
+    secure(res);
     res.set(http::field::content_type, "application/json");
+    res.set(http::field::cache_control, "no-store");
     res.keep_alive(req.keep_alive());
     res.body() = body.dump() + "\n";
     res.prepare_payload();
     return res;
+  }
+
+  // A file of the operator's page. Public (it holds no data: everything it shows comes from the API, with
+  // the token where the API needs it).
+  http::response<http::string_body> asset(const http::request<http::string_body>& req,
+                                          const dishmotiond::Asset& a) {
+    http::response<http::string_body> res{http::status::ok, req.version()};
+    secure(res);
+    res.set(http::field::content_type, std::string(a.content_type));
+    res.set(http::field::cache_control, "no-cache");
+    res.keep_alive(req.keep_alive());
+    if (req.method() != http::verb::head) res.body() = std::string(a.body);
+    res.prepare_payload();
+    if (req.method() == http::verb::head) res.content_length(a.body.size());
+    return res;
+  }
+
+  // A WebSocket upgrade to the stream is admitted when it comes from no browser or from this service's own
+  // page (Origin: the Host it asked for: no other site's page can read the stream through a visitor's
+  // browser), and, where the API needs the token, with it: in Authorization, or, from a browser (which
+  // cannot set that header on a WebSocket), as the subprotocol "bearer.TOKEN" beside "dishmotion".
+  std::string stream_refusal(const http::request<http::string_body>& req) {
+    const auto origin = req.find(http::field::origin);
+    if (origin != req.end()) {
+      const auto host = req.find(http::field::host);
+      const std::string o(origin->value());
+      if (host == req.end() ||
+          (o != "http://" + std::string(host->value()) && o != "https://" + std::string(host->value())))
+        return fmt::format("the stream is not open to pages of another origin ({})", o);
+    }
+    if (reads_open || authorised(req)) return "";
+    const auto proto = req.find(http::field::sec_websocket_protocol);
+    if (proto != req.end()) {
+      const std::string all(proto->value());
+      std::string_view v = all;
+      while (!v.empty()) {
+        const auto comma = v.find(',');
+        std::string_view item = v.substr(0, comma);
+        while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
+        while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
+        if (item.rfind("bearer.", 0) == 0 && same(std::string(item.substr(7)), token)) return "";
+        if (comma == std::string_view::npos) break;
+        v.remove_prefix(comma + 1);
+      }
+    }
+    return "the stream needs the token (Authorization: Bearer TOKEN, or the subprotocol bearer.TOKEN)";
   }
 
   bool authorised(const http::request<http::string_body>& req) {
@@ -138,7 +196,9 @@ struct Server {
     auto error = [&](http::status st, const std::string& why) { return reply(req, st, {{"error", why}}); };
     try {
       const bool read_only = req.method() == http::verb::get;
-      if (!loopback_only && !authorised(req))
+      if (read_only || req.method() == http::verb::head)
+        if (const dishmotiond::Asset* a = dishmotiond::find_asset(path)) return asset(req, *a);
+      if (!reads_open && !authorised(req))
         return error(http::status::unauthorized, "a valid bearer token is needed");
       if (req.method() == http::verb::post && path == "/api/v1/commands") {
         if (!authorised(req))
@@ -157,6 +217,12 @@ struct Server {
       if (path == "/api/v1/status") return reply(req, http::status::ok, service.status());
       if (path == "/api/v1/axes") return reply(req, http::status::ok, service.axes());
       if (path == "/api/v1/config") return reply(req, http::status::ok, service.config());
+      if (path == "/api/v1/sky") {
+        const json sky = service.sky();
+        if (sky.is_null())
+          return error(http::status::not_found, "this positioner is not an XY mount: it has no sky map");
+        return reply(req, http::status::ok, sky);
+      }
       if (path == "/api/v1/position_at") {
         if (!q.count("time"))
           return error(http::status::bad_request,
@@ -185,6 +251,8 @@ struct Server {
                       {"window", "the last 65536 periods"}});
       }
       if (path == "/api/v1/events") {
+        if (q.count("last"))
+          return reply(req, http::status::ok, service.last_events(std::stoi(q.at("last"))));
         const std::uint64_t since = q.count("since") ? std::stoull(q.at("since")) : 0;
         return reply(req, http::status::ok,
                      service.events(since, q.count("limit") ? std::stoi(q.at("limit")) : 1000));
@@ -206,7 +274,19 @@ struct Server {
             p = c + 1;
           }
         }
-        json rows = service.telemetry(from, to, axes);
+        double interval = 0;
+        if (q.count("interval_s")) {
+          std::size_t used = 0;
+          const std::string& v = q.at("interval_s");
+          try {
+            interval = std::stod(v, &used);
+          } catch (const std::exception&) {
+            used = 0;
+          }
+          if (used == 0 || used != v.size())
+            return error(http::status::bad_request, fmt::format("interval_s = '{}' is not a number", v));
+        }
+        json rows = service.telemetry(from, to, axes, 200000, interval);
         if (q.count("format") && q.at("format") == "csv") {
           http::response<http::string_body> res{http::status::ok, req.version()};
           res.set(http::field::content_type, "text/csv");
@@ -227,9 +307,9 @@ struct Server {
         return reply(req, http::status::ok, rows);
       }
       return error(http::status::not_found,
-                   fmt::format("no such resource {} (see /api/v1/status, /api/v1/axes, "
-                               "/api/v1/config, /api/v1/events, /api/v1/telemetry, "
-                               "/api/v1/commands, /api/v1/stream)",
+                   fmt::format("no such resource {} (see / for the operator's page, /api/v1/status, "
+                               "/api/v1/axes, /api/v1/config, /api/v1/sky, /api/v1/events, "
+                               "/api/v1/telemetry, /api/v1/commands, /api/v1/stream)",
                                path));
     } catch (const std::exception& e) {
       return error(http::status::bad_request, e.what());
@@ -238,7 +318,17 @@ struct Server {
 
   void stream(tcp::socket socket, http::request<http::string_body> req) {
     websocket::stream<tcp::socket> ws(std::move(socket));
-    ws.accept(req);
+    // The subprotocol "dishmotion" when the client offered it (the page does, with its token beside it).
+    const auto offered = req.find(http::field::sec_websocket_protocol);
+    const bool named =
+        offered != req.end() && std::string(offered->value()).find("dishmotion") != std::string::npos;
+    ws.set_option(websocket::stream_base::decorator([named](websocket::response_type& res) {
+      res.set(http::field::server, std::string("dishmotiond/") + dishmotion::kVersion);
+      if (named) res.set(http::field::sec_websocket_protocol, "dishmotion");
+    }));
+    beast::error_code accept_ec;
+    ws.accept(req, accept_ec);
+    if (accept_ec) return;
     std::mutex m;
     std::condition_variable cv;
     std::deque<std::string> queue;
@@ -334,8 +424,18 @@ struct Server {
       }
       http::request<http::string_body> req = parser.release();
       if (websocket::is_upgrade(req) && std::string(req.target()).rfind("/api/v1/stream", 0) == 0) {
-        stream(std::move(socket), std::move(req));
-        return;
+        const std::string why = stream_refusal(req);
+        if (why.empty()) {
+          stream(std::move(socket), std::move(req));
+          return;
+        }
+        http::response<http::string_body> res = reply(
+            req,
+            why.find("origin") != std::string::npos ? http::status::forbidden : http::status::unauthorized,
+            {{"error", why}});
+        res.keep_alive(false);
+        http::write(socket, res, ec);
+        break;
       }
       http::response<http::string_body> res = handle(req, who);
       http::write(socket, res, ec);
@@ -352,6 +452,7 @@ struct Options {
   std::vector<std::string> allowed_clients;  // their clients (empty: loopback ones)
   double time_scale = 0, loop_rate = 100, telemetry_rate = 10;
   bool demo = false, allow_remote = false;
+  bool require_token = false;  // every request needs the token, on loopback too (a shared machine)
 };
 
 // The service configuration file (docs/service.md): strict like the others, every key known.
@@ -385,7 +486,8 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
                                        "site",
                                        "rotctld",
                                        "modbus",
-                                       "allowed_clients"};
+                                       "allowed_clients",
+                                       "require_token"};
   for (const auto& [k, v] : t) {
     const std::string key(k.str());
     if (!known.count(key))
@@ -432,6 +534,13 @@ void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   num("time_scale", o.time_scale, 1, 1000);
   str("rotctld", o.rotctld);
   str("modbus", o.modbus);
+  if (t.contains("require_token")) {
+    const auto v = t["require_token"].value<bool>();
+    if (!v)
+      throw config_error("'require_token' must be true or false", path,
+                         static_cast<int>(t["require_token"].node()->source().begin.line));
+    o.require_token = *v;
+  }
   if (t.contains("allowed_clients")) {
     const int line = static_cast<int>(t["allowed_clients"].node()->source().begin.line);
     const toml::array* a = t["allowed_clients"].as_array();
@@ -559,6 +668,8 @@ int main(int argc, char** argv) {
                "run a short scripted observation (setup, tracking, beam switch, focus change, park)");
   app.add_flag("--allow-remote", o.allow_remote,
                "allow listening on a non-loopback address (every request then needs the token)");
+  app.add_flag("--require-token", o.require_token,
+               "every request needs the token, also on loopback (reads, the stream and the page's data)");
   app.add_option("--rotctld", o.rotctld,
                  "serve Hamlib's rotctld protocol on ADDRESS:PORT (an XY mount; 4533 is rotctld's port)");
   app.add_option("--modbus", o.modbus,
@@ -618,7 +729,8 @@ int main(int argc, char** argv) {
     ds::Service service(c);
     const std::string token_path =
         o.token_file.empty() ? (std::filesystem::path(o.state_dir) / "token").string() : o.token_file;
-    Server server{service, read_or_create_token(token_path, o.token_file.empty()), address.is_loopback()};
+    Server server{service, read_or_create_token(token_path, o.token_file.empty()),
+                  address.is_loopback() && !o.require_token};
 
     boost::asio::io_context io;
     tcp::acceptor acceptor(io, tcp::endpoint(address, static_cast<unsigned short>(port)));
@@ -626,6 +738,7 @@ int main(int argc, char** argv) {
     fmt::print("dishmotiond listening on {}:{}\n", ep.address().to_string(), ep.port());
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
                ep.address().to_string(), ep.port(), token_path);
+    fmt::print("  operator's page http://{}:{}/\n", ep.address().to_string(), ep.port());
     fmt::print("  positioner {} ({} axes, simulated drives, loop {} Hz, clock x{})\n",
                service.positioner().description().name, service.positioner().axes().size(), o.loop_rate,
                c.time_scale);

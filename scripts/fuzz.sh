@@ -13,22 +13,29 @@ if [ "${1:-}" = "--seconds" ]; then limit=(-max_total_time="$2"); shift 2;
 elif [ "${1:-}" = "--runs" ]; then limit=(-runs="$2"); shift 2; fi
 gen=()
 command -v ninja >/dev/null && gen=(-G Ninja)
-cmake -S . -B build/fuzz "${gen[@]}" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDISHMOTION_FUZZ=ON > /dev/null
-cmake --build build/fuzz -j "$(nproc)" > /dev/null
+# FUZZ_BUILD_DIR: a build with DISHMOTION_FUZZ=ON already made (CI's sanitizer build); else build/fuzz, the
+# library and the fuzz targets only.
+build=${FUZZ_BUILD_DIR:-}
+if [ -z "$build" ]; then
+  build=build/fuzz
+  cmake -S . -B "$build" "${gen[@]}" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DDISHMOTION_FUZZ=ON -DDISHMOTION_BUILD_CLI=OFF \
+        -DDISHMOTION_BUILD_TESTS=OFF -DDISHMOTION_BUILD_BENCHMARKS=OFF > /dev/null
+  cmake --build "$build" -j "$(nproc)" > /dev/null
+fi
 names=("$@")
 if ((${#names[@]} == 0)); then
   names=(); for d in fuzz/corpus/*/; do names+=("$(basename "$d")"); done
 fi
 for name in "${names[@]}"; do
-  work=build/fuzz/work/$name findings=build/fuzz/findings/$name
+  work=$build/work/$name findings=$build/findings/$name
   mkdir -p "$work" "$findings"
   cp -n fuzz/corpus/"$name"/* "$work"/ 2>/dev/null || true
-  log=build/fuzz/$name.log
+  log=$build/$name.log
   # -timeout: an input that takes 20 s is a hang (wall clock: generous, so that a loaded machine gives no false
   # finding; an input takes milliseconds); -rss_limit_mb: one that takes 2 GB is a finding too.
   if ! ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-       build/fuzz/fuzz/fuzz_"$name" "${limit[@]}" -timeout=20 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
+       "$build"/fuzz/fuzz_"$name" "${limit[@]}" -timeout=20 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
        -artifact_prefix="$findings/" -print_final_stats=1 "$work" > "$log" 2>&1; then
     echo "fuzz $name: FINDING (see $log and $findings/)"; tail -30 "$log"; exit 1
   fi

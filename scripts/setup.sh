@@ -22,6 +22,7 @@ packages=(
   mbpoll                 # tests: a Modbus command-line client
   libindi-dev libnova-dev  # the INDI driver indi_dishmotion (libindidriver, INDI's libnova conversions)
   indi-bin               # tests: indiserver, indi_setprop, indi_getprop, indi_eval
+  chromium chromium-driver python3-selenium  # tests: the operator's page in a real (headless) browser
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format
@@ -30,6 +31,10 @@ packages=(
   python3-numpy python3-pytest python3-matplotlib  # its arrays, tests and examples
 )
 
+# npm (for the operator's page's one dependency, below): Debian's, unless the machine has a Node.js with its
+# own npm already.
+command -v npm > /dev/null || packages+=(npm)
+
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -37,12 +42,17 @@ done
 
 if ((${#missing[@]} == 0)); then
   echo "setup: all ${#packages[@]} packages already installed"
-  exit 0
+else
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+  echo "setup: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
-SUDO=""
-if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-echo "setup: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+# The operator's page's plots: uPlot from the npm registry, the version and its checksum pinned by
+# web/package-lock.json (npm ci verifies the integrity hash); dishmotiond embeds it at build time.
+cd "$(dirname "$0")/.."
+npm ci --prefix web --no-audit --no-fund --loglevel=error
+echo "setup: web/node_modules: uPlot $(sed -n 's/.*"version": "\(.*\)".*/\1/p' web/node_modules/uplot/package.json)"

@@ -86,8 +86,8 @@ set_target_properties(dishmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
 dishmotion_warnings(dishmotion)
 
 # The positioner service (service.md): the control loop, simulated drives, the command layer and the record.
-# Its own library, so that the kinematics library needs neither SQLite nor threads. Not under the fuzz build.
-if(NOT DISHMOTION_FUZZ)
+# Its own library, so that the kinematics library needs neither SQLite nor threads. Not in the fuzz-only build.
+if(NOT DISHMOTION_FUZZ OR DISHMOTION_BUILD_TESTS OR DISHMOTION_BUILD_CLI)
   find_package(SQLite3 REQUIRED)
   find_package(Threads REQUIRED)
   add_library(dishmotion_service STATIC

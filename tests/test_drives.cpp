@@ -4,7 +4,9 @@
 #include <gtest/gtest.h>
 
 // GCC 12 reports a false -Wrestrict inside std::string for the table of CSV texts below (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wrestrict"
+#endif
 
 #include <algorithm>
 #include <cmath>

@@ -234,7 +234,8 @@ TEST(Mscu, RandomRequestsNeverThrowAndAnswerInTheProtocol) {
     }
   }
   // Whatever the random commands did, every set point stayed within the strokes (the loop's own check).
-  for (const auto& a : t.s->status()["axes"]) EXPECT_NE(a["drive_status"], "fault");
+  const nlohmann::json status = t.s->status();  // kept: a range-for over a temporary's member dangles
+  for (const auto& a : status["axes"]) EXPECT_NE(a["drive_status"], "fault");
 }
 
 TEST(Rotctld, RepliesAsRotctldDoes) {

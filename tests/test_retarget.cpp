@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "dishmotion/core/error.hpp"
@@ -175,8 +176,8 @@ TEST(Retarget, BadInputIsAnError) {
   const Limits l{0.01, 0.01, 0.05};
   EXPECT_THROW(StateProfile({0.0, 0.0, 0.02}, 0.1, 0.0, l), InputError);  // acceleration beyond its limit
   EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.01, l), InputError);  // target velocity at the limit
-  EXPECT_THROW(StateProfile({NAN, 0.0, 0.0}, 0.1, 0.0, l), InputError);
-  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, INFINITY, 0.0, l), InputError);
+  EXPECT_THROW(StateProfile({std::nan(""), 0.0, 0.0}, 0.1, 0.0, l), InputError);
+  EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, std::numeric_limits<double>::infinity(), 0.0, l), InputError);
   EXPECT_THROW(StateProfile({0.0, 0.0, 0.0}, 0.1, 0.0, Limits{0.0, 0.01, 0.05}), InputError);
   const State s{};
   const double t = 0.0;

@@ -759,3 +759,152 @@ TEST(Record, CheckpointsKeepTheLogBounded) {
   }
   for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
 }
+
+// What the operator's page shows of a fault or a warning: the axis and the text of the event that set it.
+TEST(Controller, FaultsAndWarningsKeepTheirAxisAndTheirEventsText) {
+  Loop l;
+  l.ready();
+  const int az2 = l.positioner.axis_index("AZ2");
+  Command f;
+  f.kind = CommandKind::kSimulateFault;
+  f.fault = FaultKind::kDriveFault;
+  f.axis = az2;
+  f.on = true;
+  ASSERT_TRUE(l.send(f).accepted);
+  ASSERT_TRUE(l.until([](const Status& s) { return s.summary == SummaryState::kFault; }, 5));
+  const Status s = l.c.status();
+  const Note& n = s.fault_note[static_cast<std::size_t>(FaultKind::kDriveFault)];
+  EXPECT_EQ(n.axis, az2);
+  EXPECT_STREQ(n.text, "AZ2: drive fault");
+  bool same = false;
+  for (const Event& e : l.events)
+    same |= e.kind == Event::Kind::kFault && e.axis == az2 && std::string(e.text) == n.text;
+  EXPECT_TRUE(same);
+  // No set_elevation for longer than its limit: the warning, with the event's text (its value and limit).
+  EXPECT_FALSE(s.warnings & kWarnElevationStale);
+  l.run(l.config.elevation_stale + 0.5);
+  const Status w = l.c.status();
+  ASSERT_TRUE(w.warnings & kWarnElevationStale);
+  const std::string text = w.warning_note[0].text;
+  EXPECT_EQ(text.rfind("elevation stale: no set_elevation for ", 0), 0u) << text;
+  EXPECT_NE(text.find("(limit 10 s)"), std::string::npos) << text;
+}
+
+// The sky map the page draws for an XY mount, against the mount's checked inverse: a grid direction is
+// reachable exactly when the inverse has a solution within both strokes; the keyholes are where it has none.
+TEST(ServiceViews, TheSkyMapAgreesWithTheMountsInverseAndTheSwitchesLieBeyondTheStrokes) {
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / fmt::format("dm-views-{}", ::getpid())).string();
+  std::filesystem::remove_all(dir);
+  {
+    ServiceConfig c;
+    c.preset = "rpa";
+    c.state_dir = dir;
+    Service svc(c);
+    const xy::XyMount& m = *svc.positioner().xy_mount();
+    const nlohmann::json sky = svc.sky();
+    const int na = sky["az_count"], ne = sky["el_count"];
+    ASSERT_EQ(sky["reachable"].size(), static_cast<std::size_t>(na * ne));
+    int reachable = 0;
+    for (int j = 0; j < ne; ++j)
+      for (int i = 0; i < na; ++i) {
+        const double az = units::deg_to_rad(2.0 * i), el = units::deg_to_rad(std::min(90.0, 2.0 * j));
+        bool ok = false;
+        try {
+          const xy::XyPoint p = m.inverse(az, el);
+          m.check_strokes(p.x, p.y);
+          ok = true;
+        } catch (const Error&) {
+        }
+        const int shown = sky["reachable"][static_cast<std::size_t>(j * na + i)];
+        EXPECT_EQ(shown, ok ? 1 : 0) << "az " << 2 * i << " el " << 2 * j;
+        reachable += shown;
+      }
+    EXPECT_GT(reachable, 0);
+    EXPECT_LT(reachable, na * ne);
+    for (const auto& k : sky["keyholes"])
+      EXPECT_THROW(m.inverse(units::deg_to_rad(k["azimuth_deg"].get<double>()),
+                             units::deg_to_rad(k["elevation_deg"].get<double>())),
+                   SingularityError);
+    // Each axis's switches: the pre-limits 2 mm beyond the stroke, the final limits beyond them.
+    for (const auto& a : svc.axes()) {
+      const double lo = a["stroke_mm"][0], hi = a["stroke_mm"][1];
+      EXPECT_NEAR(a["prelimit_mm"][0].get<double>(), lo - 2.0, 1e-9);
+      EXPECT_NEAR(a["prelimit_mm"][1].get<double>(), hi + 2.0, 1e-9);
+      EXPECT_LT(a["final_limit_mm"][0].get<double>(), lo - 2.0);
+      EXPECT_GT(a["final_limit_mm"][1].get<double>(), hi + 2.0);
+    }
+  }
+  {
+    // The subreflector has no sky; its primary-focus receivers' fixed positions are in the configuration.
+    ServiceConfig c;
+    c.state_dir = dir;
+    Service svc(c);
+    EXPECT_TRUE(svc.sky().is_null());
+    const nlohmann::json config = svc.config();
+    bool xxp = false;
+    for (const auto& r : config["receivers"])
+      if (r["code"] == "XXP") {
+        xxp = true;
+        EXPECT_NEAR(r["positions_mm"]["YP"].get<double>(), -331.09, 1e-9);
+        EXPECT_NEAR(r["positions_mm"]["ZP"].get<double>(), -306.92, 1e-9);
+      } else if (r["focus"] == "secondary") {
+        EXPECT_FALSE(r.contains("positions_mm")) << r["code"];  // they follow the elevation
+      }
+    EXPECT_TRUE(xxp);
+    EXPECT_NEAR(config["focus_change"]["receiver_park_mm"]["ZP"].get<double>(), 0.0, 1e-9);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// The history the page plots over long spans: decimated in the record, one row per axis per interval.
+TEST(Record, TelemetryDecimatedKeepsOneRowPerAxisPerIntervalAndTheLastEventsAreTheLast) {
+  const std::string path =
+      (std::filesystem::temp_directory_path() / fmt::format("dm-decimate-{}.sqlite", ::getpid())).string();
+  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
+  {
+    SqliteStore store(path);
+    std::vector<Sample> v;
+    for (int k = 0; k < 600; ++k) {  // 60 s at 10 Hz, two axes
+      Sample q;
+      q.time = 1000.0 + 0.1 * k;
+      q.axes = 2;
+      q.axis[0].actual = 1e-3 * k;
+      v.push_back(q);
+    }
+    {
+      Transaction tx(store);
+      store.add_samples(v, {"A", "B"});
+      for (int k = 0; k < 30; ++k) {
+        Event e;
+        e.time = 1000.0 + k;
+        fmt::format_to_n(e.text, sizeof e.text - 1, "event {}", k).out[0] = 0;
+        store.add_event(e, "");
+      }
+      tx.commit();
+    }
+    EXPECT_EQ(store.telemetry(1000, 1100, {}, 1000000).size(), 1200u);
+    for (const double interval : {1.0, 2.5, 7.0}) {
+      const nlohmann::json rows = store.telemetry(1000, 1100, {"A"}, 1000000, interval);
+      ASSERT_FALSE(rows.empty());
+      EXPECT_NEAR(static_cast<double>(rows.size()), std::ceil(60.0 / interval), 1.0) << interval;
+      for (std::size_t i = 1; i < rows.size(); ++i) {
+        EXPECT_EQ(rows[i]["axis"], "A");
+        EXPECT_GE(rows[i]["time"].get<double>() - rows[i - 1]["time"].get<double>(), interval - 1e-9);
+        EXPECT_LT(rows[i]["time"].get<double>() - rows[i - 1]["time"].get<double>(), interval + 0.1 + 1e-9);
+      }
+      // Each row is a recorded one, not an average.
+      for (const auto& r : rows)
+        EXPECT_NEAR(r["actual_mm"].get<double>(), std::round((r["time"].get<double>() - 1000.0) / 0.1), 1e-6);
+    }
+    // The limit counts the rows returned.
+    EXPECT_EQ(store.telemetry(1000, 1100, {}, 10, 1.0).size(), 10u);
+    // The last events: the newest, oldest first.
+    const std::uint64_t last = store.last_event_id();
+    const nlohmann::json tail = store.events_since(last - 5, 5);
+    ASSERT_EQ(tail.size(), 5u);
+    EXPECT_EQ(tail[0]["text"], "event 25");
+    EXPECT_EQ(tail[4]["text"], "event 29");
+  }
+  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
+}

@@ -1,11 +1,14 @@
 #include "dishmotion/service/controller.hpp"
 
 // GCC 12 reports a false -Wrestrict inside std::string's inlined copies here (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wrestrict"
+#endif
 
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 
@@ -1026,6 +1029,22 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
 
 // ---- loop side -------------------------------------------------------------------------------------------
 
+namespace {
+// Records why `bit` of a fault or warning mask is set (the lowest set bit of `bit`).
+template <std::size_t N>
+void note(std::array<Note, N>& notes, std::uint32_t bit, int axis, const char* text) {
+  const auto k = static_cast<std::size_t>(std::countr_zero(bit));
+  if (k >= N) return;
+  notes[k].axis = static_cast<std::int8_t>(axis);
+  copy_text(notes[k].text, sizeof notes[k].text, text);
+}
+}  // namespace
+
+void Controller::warn(std::uint32_t bit, int axis, const char* text) {
+  if (!(s_.warnings & bit)) note(s_.warning_note, bit, axis, text);
+  s_.warnings |= bit;
+}
+
 void Controller::emit(Event::Kind kind, const char* text, std::uint64_t command, Completion c, int axis,
                       double value, double limit) {
   Event e;
@@ -1037,7 +1056,7 @@ void Controller::emit(Event::Kind kind, const char* text, std::uint64_t command,
   e.value = value;
   e.limit = limit;
   copy_text(e.text, sizeof e.text, text);
-  if (!events_.push(e)) s_.warnings |= kWarnQueueFull;
+  if (!events_.push(e)) warn(kWarnQueueFull, -1, "the record's queue is full: events were lost");
 }
 
 void Controller::set_summary(SummaryState st) {
@@ -1060,7 +1079,7 @@ void Controller::set_motion(MotionState st) {
 void Controller::retire(Motion* m) {
   // The command side frees retired motions at each submit, so the queue (256) never fills in practice; if it
   // did, the motion is kept (a bounded leak of one motion) rather than freed here, in the loop.
-  if (m && !retired_.push(m)) s_.warnings |= kWarnQueueFull;
+  if (m && !retired_.push(m)) warn(kWarnQueueFull, -1, "the retired-operations queue is full");
 }
 
 void Controller::end_motion(Completion c, const char* why) {
@@ -1106,7 +1125,10 @@ void Controller::brake_all() {
 void Controller::fault(std::uint32_t bit, int axis, double value, double limit, const char* what) {
   const bool new_bit = !(s_.faults & bit);
   s_.faults |= bit;
-  if (new_bit) emit(Event::Kind::kFault, what, 0, Completion::kNone, axis, value, limit);
+  if (new_bit) {
+    note(s_.fault_note, bit, axis, what);
+    emit(Event::Kind::kFault, what, 0, Completion::kNone, axis, value, limit);
+  }
   if (s_.summary == SummaryState::kFault) return;
   end_motion(Completion::kFailed, what);
   set_summary(SummaryState::kFault);
@@ -1373,9 +1395,9 @@ void Controller::advance_motion() {
       }
       if (!between && a.time <= now_ && !underrun_) {
         underrun_ = true;
-        s_.warnings |= kWarnTrackUnderrun;
-        emit(Event::Kind::kWarning, "program track underrun: no point after the last; decelerating to it", 0,
-             Completion::kNone, -1, now_, a.time);
+        const char* t = "program track underrun: no point after the last; decelerating to it";
+        warn(kWarnTrackUnderrun, -1, t);
+        emit(Event::Kind::kWarning, t, 0, Completion::kNone, -1, now_, a.time);
       }
       if (between) {
         underrun_ = false;
@@ -1417,7 +1439,6 @@ void Controller::advance_motion() {
         base_ = next;
         s_.warnings &= ~kWarnTrackOutOfStroke;
       } else if (!(s_.warnings & kWarnTrackOutOfStroke)) {
-        s_.warnings |= kWarnTrackOutOfStroke;
         const auto B = static_cast<std::size_t>(bad);
         const double x = next[B] + user_[B] + system_[B];
         const Range& r = p_.axes()[B].stroke;
@@ -1429,6 +1450,7 @@ void Controller::advance_motion() {
             p_.axes()[B].name, units::m_to_mm(x), units::rad_to_deg(el), units::m_to_mm(r.lower),
             units::m_to_mm(r.upper))
             .out[0] = 0;
+        warn(kWarnTrackOutOfStroke, bad, t);
         emit(Event::Kind::kWarning, t, 0, Completion::kNone, bad, x, x < r.lower ? r.lower : r.upper);
       }
     }
@@ -1574,6 +1596,7 @@ void Controller::step(double now) {
     fmt::format_to_n(t, sizeof t - 1, "elevation stale: no set_elevation for {:.1f} s (limit {} s); holding",
                      now - et, c_.elevation_stale)
         .out[0] = 0;
+    note(s_.warning_note, kWarnElevationStale, -1, t);
     emit(Event::Kind::kWarning, t, 0, Completion::kNone, -1, now - et, c_.elevation_stale);
   }
   s_.elevation_stale = stale;
@@ -1623,7 +1646,7 @@ void Controller::step(double now) {
     q.elevation = s_.elevation_known ? s_.elevation : std::nan("");  // NULL in the record when unknown
     q.axes = n_;
     q.axis = s_.axis;
-    if (!samples_.push(q)) s_.warnings |= kWarnQueueFull;
+    if (!samples_.push(q)) warn(kWarnQueueFull, -1, "the record's queue is full: samples were lost");
   }
 }
 

@@ -138,6 +138,12 @@ void SimulatedDrive::advance(double now) {
   for (int i = 0; i < n && i < 100000; ++i) integrate(h, decay);
 }
 
+SwitchPositions SimulatedDrive::switches() const {
+  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
+  return {axis_.stroke.lower - pre, axis_.stroke.upper + pre, axis_.stroke.lower - fin,
+          axis_.stroke.upper + fin};
+}
+
 DriveReading SimulatedDrive::read() const {
   DriveReading r;
   const bool link = !fault_active(FaultKind::kLinkLoss);

@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <memory>
 
@@ -272,6 +273,12 @@ nlohmann::json SqliteStore::command(std::uint64_t id) {
   return j;
 }
 
+std::uint64_t SqliteStore::last_event_id() {
+  Stmt s(prepare("SELECT MAX(id) FROM events"));
+  if (sqlite3_step(s.get()) != SQLITE_ROW || sqlite3_column_type(s.get(), 0) == SQLITE_NULL) return 0;
+  return static_cast<std::uint64_t>(sqlite3_column_int64(s.get(), 0));
+}
+
 nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
   Stmt s(
       prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text FROM events "
@@ -296,19 +303,27 @@ nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
   return out;
 }
 
-nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<std::string>& axes,
-                                      int limit) {
+nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
+                                      double interval) {
   Stmt s(
       prepare("SELECT time, axis, demand, actual, error, speed, current, torque, temperature, user_offset, "
               "system_offset, limit_switches, drive_status, summary_state, motion_state, elevation FROM "
               "telemetry WHERE time >= ? AND time <= ? ORDER BY time, rowid LIMIT ?"));
   sqlite3_bind_double(s.get(), 1, from);
   sqlite3_bind_double(s.get(), 2, to);
-  sqlite3_bind_int(s.get(), 3, limit);
+  // Decimated: every row is read (the limit counts the rows returned).
+  sqlite3_bind_int(s.get(), 3, interval > 0 ? std::numeric_limits<int>::max() : limit);
   nlohmann::json out = nlohmann::json::array();
-  while (sqlite3_step(s.get()) == SQLITE_ROW) {
+  std::map<std::string, double> next;  // per axis: the earliest time of the next row kept
+  while (static_cast<int>(out.size()) < limit && sqlite3_step(s.get()) == SQLITE_ROW) {
     const std::string axis = text(s.get(), 1);
     if (!axes.empty() && std::find(axes.begin(), axes.end(), axis) == axes.end()) continue;
+    if (interval > 0) {
+      const double t = sqlite3_column_double(s.get(), 0);
+      const auto it = next.find(axis);
+      if (it != next.end() && t < it->second) continue;
+      next[axis] = t + interval;
+    }
     auto mm = [&](int c) { return units::m_to_mm(sqlite3_column_double(s.get(), c)); };
     out.push_back(
         {{"time", sqlite3_column_double(s.get(), 0)},

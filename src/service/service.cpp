@@ -7,14 +7,19 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/version.hpp"
+#include "dishmotion/xy/sky_map.hpp"
 
 // GCC 12 reports a false -Wrestrict inside std::string's inlined copies here (GCC bug 105329).
+#if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wrestrict"
+#endif
 
 namespace dishmotion::service {
 
@@ -402,16 +407,61 @@ Command parse_command(const json& request, const operations::Positioner& p) {
   return c;
 }
 
+json limit_switches_json(const LimitSwitches& l) {
+  json ls = json::array();
+  if (l.prelimit_negative) ls.push_back("prelimit_negative");
+  if (l.prelimit_positive) ls.push_back("prelimit_positive");
+  if (l.final_negative) ls.push_back("final_negative");
+  if (l.final_positive) ls.push_back("final_positive");
+  return ls;
+}
+
+// The pose the actual readings give: an XY mount's direction (and the demanded one), a subreflector's pose
+// (the forward model); null where it does not exist or converge.
+json pose_json(const std::array<AxisStatus, kMaxAxes>& axis, const operations::Positioner& p) {
+  json pose = nullptr;
+  if (const xy::XyMount* m = p.xy_mount()) {
+    // An XY mount: the direction the actual lengths give (the forward kinematics), and the demanded one.
+    auto sky = [&](double x, double y) -> json {
+      try {
+        const xy::XyMount::Sky d = m->forward(x, y);
+        return {{"azimuth_deg", units::rad_to_deg(d.azimuth)},
+                {"elevation_deg", units::rad_to_deg(d.elevation)}};
+      } catch (const Error&) {
+        return nullptr;  // a length outside its triangle (a simulated fault can put it there)
+      }
+    };
+    pose = sky(axis[0].actual, axis[1].actual);
+    json demand = sky(axis[0].demand, axis[1].demand);
+    if (pose.is_object() && demand.is_object()) {
+      pose["demand_azimuth_deg"] = demand["azimuth_deg"];
+      pose["demand_elevation_deg"] = demand["elevation_deg"];
+    }
+  } else {
+    // The mirror's pose from the actual readings (the forward model; null when it does not converge).
+    const subreflector::Subreflector& sr = p.subreflector();
+    subreflector::ActuatorVector r(sr.axis_count());
+    for (int k = 0; k < sr.axis_count(); ++k)
+      r[k] = axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
+    try {
+      const subreflector::ForwardSolution f = sr.forward(r);
+      if (f.converged)
+        pose = {{"x_mm", units::m_to_mm(f.pose.x)},
+                {"y_mm", units::m_to_mm(f.pose.y)},
+                {"z_mm", units::m_to_mm(f.pose.z)},
+                {"theta_x_deg", units::rad_to_deg(f.pose.theta_x)},
+                {"theta_y_deg", units::rad_to_deg(f.pose.theta_y)}};
+    } catch (const Error&) {
+    }
+  }
+  return pose;
+}
+
 json status_json(const Status& s, const operations::Positioner& p) {
   json axes = json::array(), offsets = json::object(), faults = json::array(), warnings = json::array();
   for (int i = 0; i < s.axes; ++i) {
     const AxisStatus& a = s.axis[static_cast<std::size_t>(i)];
     const std::string& n = p.axes()[static_cast<std::size_t>(i)].name;
-    json ls = json::array();
-    if (a.limits.prelimit_negative) ls.push_back("prelimit_negative");
-    if (a.limits.prelimit_positive) ls.push_back("prelimit_positive");
-    if (a.limits.final_negative) ls.push_back("final_negative");
-    if (a.limits.final_positive) ls.push_back("final_positive");
     axes.push_back({{"name", n},
                     {"demand_mm", units::m_to_mm(a.demand)},
                     {"actual_mm", units::m_to_mm(a.actual)},
@@ -420,7 +470,7 @@ json status_json(const Status& s, const operations::Positioner& p) {
                     {"current_a", a.current},
                     {"torque_nm", a.torque},
                     {"winding_temperature_c", units::kelvin_to_celsius(a.temperature)},
-                    {"limit_switches", ls},
+                    {"limit_switches", limit_switches_json(a.limits)},
                     {"drive_status", to_string(a.drive)}});
     if (a.user_offset != 0 || a.system_offset != 0)
       offsets[n] = {{"user_mm", units::m_to_mm(a.user_offset)},
@@ -439,49 +489,34 @@ json status_json(const Status& s, const operations::Positioner& p) {
       offsets["virtual"][kind ? "system" : "user"][key] = value;
     }
   }
-  for (int k = 0; k < kFaultKinds; ++k)
-    if (s.faults & (1U << k)) faults.push_back(to_string(static_cast<FaultKind>(k)));
-  if (s.faults & kFaultFollowingError) faults.push_back("following_error");
-  if (s.faults & kFaultInterlock) faults.push_back("interlock");
-  if (s.warnings & kWarnElevationStale) warnings.push_back("elevation_stale");
-  if (s.warnings & kWarnQueueFull) warnings.push_back("record_queue_full");
-  if (s.warnings & kWarnTrackUnderrun) warnings.push_back("program_track_underrun");
-  if (s.warnings & kWarnTrackOutOfStroke) warnings.push_back("tracking_out_of_stroke");
-  json pose = nullptr;
-  if (const xy::XyMount* m = p.xy_mount()) {
-    // An XY mount: the direction the actual lengths give (the forward kinematics), and the demanded one.
-    auto sky = [&](double x, double y) -> json {
-      try {
-        const xy::XyMount::Sky d = m->forward(x, y);
-        return {{"azimuth_deg", units::rad_to_deg(d.azimuth)},
-                {"elevation_deg", units::rad_to_deg(d.elevation)}};
-      } catch (const Error&) {
-        return nullptr;  // a length outside its triangle (a simulated fault can put it there)
-      }
-    };
-    pose = sky(s.axis[0].actual, s.axis[1].actual);
-    json demand = sky(s.axis[0].demand, s.axis[1].demand);
-    if (pose.is_object() && demand.is_object()) {
-      pose["demand_azimuth_deg"] = demand["azimuth_deg"];
-      pose["demand_elevation_deg"] = demand["elevation_deg"];
-    }
-  } else {
-    // The mirror's pose from the actual readings (the forward model; null when it does not converge).
-    const subreflector::Subreflector& sr = p.subreflector();
-    subreflector::ActuatorVector r(sr.axis_count());
-    for (int k = 0; k < sr.axis_count(); ++k)
-      r[k] = s.axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
-    try {
-      const subreflector::ForwardSolution f = sr.forward(r);
-      if (f.converged)
-        pose = {{"x_mm", units::m_to_mm(f.pose.x)},
-                {"y_mm", units::m_to_mm(f.pose.y)},
-                {"z_mm", units::m_to_mm(f.pose.z)},
-                {"theta_x_deg", units::rad_to_deg(f.pose.theta_x)},
-                {"theta_y_deg", units::rad_to_deg(f.pose.theta_y)}};
-    } catch (const Error&) {
-    }
-  }
+  // Each fault and warning by name, and in *_details with its axis and the text (value and limit) of the
+  // event that set it.
+  json fault_details = json::array(), warning_details = json::array();
+  auto detail = [&](json& list, const Note& n, const std::string& name) {
+    list.push_back(
+        {{"name", name},
+         {"axis", n.axis >= 0 && n.axis < s.axes ? json(p.axes()[static_cast<std::size_t>(n.axis)].name)
+                                                 : json(nullptr)},
+         {"text", n.text}});
+  };
+  auto add_fault = [&](std::uint32_t bit, const std::string& name) {
+    if (!(s.faults & bit)) return;
+    faults.push_back(name);
+    detail(fault_details, s.fault_note[static_cast<std::size_t>(std::countr_zero(bit))], name);
+  };
+  for (int k = 0; k < kFaultKinds; ++k) add_fault(1U << k, std::string(to_string(static_cast<FaultKind>(k))));
+  add_fault(kFaultFollowingError, "following_error");
+  add_fault(kFaultInterlock, "interlock");
+  auto add_warning = [&](std::uint32_t bit, const std::string& name) {
+    if (!(s.warnings & bit)) return;
+    warnings.push_back(name);
+    detail(warning_details, s.warning_note[static_cast<std::size_t>(std::countr_zero(bit))], name);
+  };
+  add_warning(kWarnElevationStale, "elevation_stale");
+  add_warning(kWarnQueueFull, "record_queue_full");
+  add_warning(kWarnTrackUnderrun, "program_track_underrun");
+  add_warning(kWarnTrackOutOfStroke, "tracking_out_of_stroke");
+  const json pose = pose_json(s.axis, p);
   return {{"time", s.time},
           {"summary_state", to_string(s.summary)},
           {"motion_state", to_string(s.motion)},
@@ -494,7 +529,9 @@ json status_json(const Status& s, const operations::Positioner& p) {
           {"pose", pose},
           {"offsets", offsets},
           {"faults", faults},
-          {"warnings", warnings}};
+          {"fault_details", fault_details},
+          {"warnings", warnings},
+          {"warning_details", warning_details}};
 }
 
 json sample_json(const Sample& q, const operations::Positioner& p) {
@@ -507,14 +544,17 @@ json sample_json(const Sample& q, const operations::Positioner& p) {
                     {"error_mm", units::m_to_mm(a.error)},
                     {"speed_mm_s", units::m_to_mm(a.speed)},
                     {"current_a", a.current},
-                    {"winding_temperature_c", units::kelvin_to_celsius(a.temperature)}});
+                    {"winding_temperature_c", units::kelvin_to_celsius(a.temperature)},
+                    {"limit_switches", limit_switches_json(a.limits)},
+                    {"drive_status", to_string(a.drive)}});
   }
   return {{"type", "sample"},
           {"time", q.time},
           {"summary_state", to_string(q.summary)},
           {"motion_state", to_string(q.motion)},
           {"elevation_deg", std::isnan(q.elevation) ? json(nullptr) : json(units::rad_to_deg(q.elevation))},
-          {"axes", axes}};
+          {"axes", axes},
+          {"pose", pose_json(q.axis, p)}};
 }
 
 // ---- the service --------------------------------------------------------------------------------------
@@ -762,10 +802,13 @@ json Service::axes() {
   const auto& lim = controller_->limits();
   for (std::size_t i = 0; i < controller_->positioner().axes().size(); ++i) {
     const operations::Axis& a = controller_->positioner().axes()[i];
+    const SwitchPositions sw = controller_->switches(static_cast<int>(i));
     out.push_back({{"name", a.name},
                    {"unit", "mm"},
                    {"drive", a.drive},
                    {"stroke_mm", {units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper)}},
+                   {"prelimit_mm", {units::m_to_mm(sw.prelimit_lower), units::m_to_mm(sw.prelimit_upper)}},
+                   {"final_limit_mm", {units::m_to_mm(sw.final_lower), units::m_to_mm(sw.final_upper)}},
                    {"speed_mm_s", units::m_to_mm(lim[i].velocity)},
                    {"acceleration_mm_s2", units::m_to_mm(lim[i].acceleration)},
                    {"jerk_mm_s3", units::m_to_mm(lim[i].jerk)}});
@@ -776,8 +819,21 @@ json Service::axes() {
 json Service::config() {
   const operations::PositionerDescription& d = controller_->positioner().description();
   json receivers = json::array();
-  for (const auto& r : controller_->positioner().receivers())
-    receivers.push_back({{"code", r.code}, {"focus", r.focus}, {"description", r.description}});
+  for (const auto& r : controller_->positioner().receivers()) {
+    json j = {{"code", r.code}, {"focus", r.focus}, {"description", r.description}, {"axes", r.actuators}};
+    // Positions that do not depend on the elevation (the primary-focus receivers'): given as such.
+    json fixed = json::object();
+    for (std::size_t k = 0; k < r.polynomials.size() && k < r.actuators.size(); ++k) {
+      const auto& c = r.polynomials[k].c;
+      if (c[1] != 0 || c[2] != 0 || c[3] != 0 || c[4] != 0) {
+        fixed = nullptr;
+        break;
+      }
+      fixed[r.actuators[k]] = units::m_to_mm(c[0]);
+    }
+    if (fixed.is_object() && !fixed.empty()) j["positions_mm"] = fixed;
+    receivers.push_back(j);
+  }
   json mount = nullptr;
   if (const xy::XyMount* m = controller_->positioner().xy_mount())
     mount = {{"kind", "xy"},
@@ -788,8 +844,18 @@ json Service::config() {
              {"site", c_.controller.site.name},
              {"latitude_deg", units::rad_to_deg(c_.controller.site.latitude)},
              {"longitude_deg", units::rad_to_deg(c_.controller.site.longitude)}};
+  json focus_change = nullptr;
+  if (d.has_focus_change) {
+    focus_change = {{"subreflector_park_mm", json::object()}, {"receiver_park_mm", json::object()}};
+    for (const auto& [n, v] : d.focus_change.subreflector_park)
+      focus_change["subreflector_park_mm"][n] = units::m_to_mm(v);
+    for (const auto& [n, v] : d.focus_change.receiver_park)
+      focus_change["receiver_park_mm"][n] = units::m_to_mm(v);
+  }
   return {{"positioner", d.name},
+          {"version", kVersion},
           {"kind", mount.is_null() ? "subreflector" : "xy"},
+          {"focus_change", focus_change},
           {"xy_mount", mount},
           {"source", d.source},
           {"simulated", c_.controller.simulated},
@@ -806,6 +872,32 @@ json Service::config() {
           {"axes", axes()}};
 }
 
+json Service::sky() const {
+  const xy::XyMount* m = controller_->positioner().xy_mount();
+  if (!m) return nullptr;
+  xy::SkyGrid g;
+  g.az_step = g.el_step = units::deg_to_rad(2.0);
+  const xy::ReachableSky r = xy::reachable_sky(*m, g);
+  json reachable = json::array();
+  for (float v : r.reachable) reachable.push_back(v > 0.5f ? 1 : 0);
+  json keyholes = json::array();
+  for (const xy::XyMount::Sky& k : m->keyholes())
+    keyholes.push_back(
+        {{"azimuth_deg", units::rad_to_deg(k.azimuth)}, {"elevation_deg", units::rad_to_deg(k.elevation)}});
+  return {{"az_step_deg", 2.0},
+          {"el_step_deg", 2.0},
+          {"az_count", g.az_count()},
+          {"el_count", g.el_count()},
+          {"el_min_deg", 0.0},
+          {"reachable", reachable},
+          {"order", "elevation outer, azimuth inner"},
+          {"reachable_fraction", r.fraction},
+          {"full_coverage_elevation_deg", units::rad_to_deg(r.full_coverage_elevation)},
+          {"elevation_limit_deg", units::rad_to_deg(m->description().elevation_limit)},
+          {"keyhole_warning_deg", units::rad_to_deg(m->description().keyhole_warning)},
+          {"keyholes", keyholes}};
+}
+
 json Service::command(std::uint64_t id) {
   std::lock_guard<std::mutex> lock(store_mutex_);
   return store_->command(id);
@@ -816,9 +908,20 @@ json Service::events(std::uint64_t since, int limit) {
   return store_->events_since(since, std::clamp(limit, 1, 10000));
 }
 
-json Service::telemetry(double from, double to, const std::vector<std::string>& axes, int limit) {
+json Service::last_events(int n) {
+  n = std::clamp(n, 1, 10000);
   std::lock_guard<std::mutex> lock(store_mutex_);
-  return store_->telemetry(from, to, axes, std::clamp(limit, 1, 1000000));
+  const std::uint64_t last = store_->last_event_id();
+  return store_->events_since(last > static_cast<std::uint64_t>(n) ? last - static_cast<std::uint64_t>(n) : 0,
+                              n);
+}
+
+json Service::telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
+                        double interval) {
+  std::lock_guard<std::mutex> lock(store_mutex_);
+  if (!(interval >= 0 && interval <= 86400))
+    throw InputError(fmt::format("interval_s = {} is outside [0, 86400] s", interval));
+  return store_->telemetry(from, to, axes, std::clamp(limit, 1, 1000000), interval);
 }
 
 json Service::position_at(double time) {
@@ -841,10 +944,10 @@ LoopStats Service::loop_stats() const {
   };
   s.late_p50 = at(l, 0.5);
   s.late_p99 = at(l, 0.99);
-  s.late_max = l.back();
+  s.late_max = static_cast<double>(l.back());
   s.compute_p50 = at(c, 0.5);
   s.compute_p99 = at(c, 0.99);
-  s.compute_max = c.back();
+  s.compute_max = static_cast<double>(c.back());
   std::lock_guard<std::mutex> lock(command_mutex_);
   const std::size_t k = std::min<std::size_t>(commands_timed_, kCommandRing);
   if (k > 0) {

@@ -274,7 +274,18 @@ def test_bad_requests_get_4xx_and_the_service_keeps_running(service):
     code, a = d.request("POST", "/api/v1/commands", {"command": "set_elevation", "args": {"elevation_deg": 91}})
     assert code == 400 and "91" in a["reason"]
     assert d.request("GET", "/api/v1/nothing", token=False)[0] == 404
+    # The queries' own arguments: named with their value and limit.
+    for bad, why in (("interval_s=abc", "interval_s = 'abc' is not a number"),
+                     ("interval_s=nan", "interval_s = nan is outside [0, 86400] s"),
+                     ("interval_s=-1", "interval_s = -1 is outside [0, 86400] s")):
+        code, a = d.request("GET", f"/api/v1/telemetry?{bad}", token=False)
+        assert code == 400 and why in a["error"], (bad, a)
+    assert d.request("GET", "/api/v1/sky", token=False)[0] == 404  # the subreflector has no sky
     assert d.get("/api/v1/status")["summary_state"] == "STANDBY"
+    # The last events: the newest, oldest first.
+    every = d.get("/api/v1/events?since=0&limit=10000")
+    last = d.get("/api/v1/events?last=3")
+    assert last == every[-3:], (last, every[-3:])
 
 
 def test_kill_9_during_tracking_loses_no_acknowledged_command(tmp_path):

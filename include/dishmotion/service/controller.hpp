@@ -155,6 +155,14 @@ struct AxisStatus {
   std::uint8_t simulated = 0;  ///< simulated faults active on the drive (bits: FaultKind)
 };
 
+/// Why a fault or warning bit is set: the axis (−1: none) and the text of the event that set it, with its
+/// value and limit in the operators' units.
+struct Note {
+  std::int8_t axis = -1;
+  char text[120] = {};
+};
+inline constexpr int kFaultBits = 11, kWarningBits = 4;
+
 /// What the loop publishes each period (fixed size: copied without allocation).
 struct Status {
   double time = 0.0;
@@ -169,8 +177,10 @@ struct Status {
   /// The offsets set on the virtual axes (set_offset x_mm, …; [m, rad]): shown as such, applied as the axis
   /// offsets they were converted to (included in each axis's user_offset, system_offset).
   std::array<double, kVirtualAxes> virtual_user{}, virtual_system{};
-  std::uint32_t faults = 0;    ///< bits: FaultKind, plus kFollowingError, kInterlock
-  std::uint32_t warnings = 0;  ///< bits: kWarnElevationStale, kWarnQueueFull
+  std::uint32_t faults = 0;                       ///< bits: FaultKind, plus kFollowingError, kInterlock
+  std::uint32_t warnings = 0;                     ///< bits: kWarnElevationStale, kWarnQueueFull, …
+  std::array<Note, kFaultBits> fault_note{};      ///< per fault bit, while it is set
+  std::array<Note, kWarningBits> warning_note{};  ///< per warning bit, while it is set
   std::uint64_t active_command = 0;
   std::uint64_t periods = 0, overruns = 0;
   double compute_time = 0.0;  ///< of the last period [s]
@@ -214,6 +224,8 @@ class Controller {
   const ControllerConfig& config() const { return c_; }
   /// The axes' limits as configured now (configure changes them within the preset's). Command side.
   const std::vector<motion::Limits>& limits() const { return cmd_limits_; }
+  /// Where axis `i`'s limit switches are (its drive's; constant, any thread).
+  SwitchPositions switches(int i) const { return drives_[static_cast<std::size_t>(i)]->switches(); }
 
   // ---- command side ----
   /// Checks and plans `cmd` (id `id`, at time `now`) and, when accepted, queues it for the loop.
@@ -244,6 +256,8 @@ class Controller {
   /// `by_state`: set when the refusal is the state's (no fresh elevation), not the command's values.
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
                                std::string& reason, bool& by_state) const;
+  /// Sets warning `bit` and, when it was clear, notes why (Status::warning_note).
+  void warn(std::uint32_t bit, int axis, const char* text);
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
             int axis = -1, double value = 0.0, double limit = 0.0);
   void apply(const Message& m);
@@ -301,11 +315,10 @@ class Controller {
   motion::Retarget profile_;
   double profile_start_ = 0.0, demand_time_ = 0.0;  ///< the profile's t = 0; when demand_ was written
   std::array<double, kMaxAxes> profile_goal_{}, profile_goal_v_{};
-  bool profile_valid_ = false, braking_ = false, tracking_ = false;
+  bool profile_valid_ = false, braking_ = false;
   const double* track_table_ = nullptr;  ///< positions every 0.1° of elevation, owned by table_motion_
   Motion* table_motion_ = nullptr;
   double now_ = 0.0, last_sample_ = -1e300, last_time_ = 0.0;
-  std::uint64_t follow_up_ = 0;  ///< the command whose completion is pending
   // Program track (loop side): a fixed ring of the points taken from points_.
   std::unique_ptr<TrackPoint[]> ring_{new TrackPoint[kMaxTrackPoints]};
   int ring_head_ = 0, ring_size_ = 0;

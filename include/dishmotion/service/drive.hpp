@@ -57,6 +57,13 @@ struct DriveReading {
   DriveStatus status = DriveStatus::kDisabled;
 };
 
+/// Where an axis's limit switches are, in its position [m]: the pre-limits (the drive brakes to rest) and the
+/// final limits (power cut, fault latched), below and above the software stroke.
+struct SwitchPositions {
+  double prelimit_lower = 0.0, prelimit_upper = 0.0;
+  double final_lower = 0.0, final_upper = 0.0;
+};
+
 /// What the service drives. A real back-end (a fieldbus drive) implements the same calls.
 class Drive {
  public:
@@ -69,6 +76,8 @@ class Drive {
   /// Advances to time `now` [s] (the simulation integrates; a real drive does nothing).
   virtual void advance(double now) = 0;
   virtual DriveReading read() const = 0;
+  /// Where its switches are (a real drive: from its configuration, as mounted). Constant.
+  virtual SwitchPositions switches() const = 0;
 };
 
 /// A simulated axis (see the file comment).
@@ -84,6 +93,7 @@ class SimulatedDrive final : public Drive {
   void set_point(double position, double velocity, double acceleration) override;
   void advance(double now) override;
   DriveReading read() const override;
+  SwitchPositions switches() const override;
 
   void set_elevation(double e);
   /// Sets or clears a simulated fault (emergency stop is the service's, not a drive's).

@@ -44,9 +44,13 @@ class Store {
   /// Null when there is no such command.
   virtual nlohmann::json command(std::uint64_t id) = 0;
   virtual nlohmann::json events_since(std::uint64_t id, int limit) = 0;
-  /// Rows (time, axis, …) over [from, to], for the axes named (all when empty), at most `limit`.
-  virtual nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes,
-                                   int limit) = 0;
+  /// The id of the latest event (0: none).
+  virtual std::uint64_t last_event_id() = 0;
+  /// Rows (time, axis, …) over [from, to], for the axes named (all when empty), at most `limit`; with
+  /// `interval` > 0 [s], at most one row per axis per interval (the first at or after it: a decimation for
+  /// plots of long spans).
+  virtual nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
+                                   double interval = 0.0) = 0;
   /// Every axis's actual and demand positions at `time`, interpolated linearly between the two recorded
   /// samples around it; null when the record does not hold samples on both sides.
   virtual nlohmann::json position_at(double time) = 0;
@@ -99,7 +103,9 @@ class SqliteStore final : public Store {
   void add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& axis_names) override;
   nlohmann::json command(std::uint64_t id) override;
   nlohmann::json events_since(std::uint64_t id, int limit) override;
-  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit) override;
+  std::uint64_t last_event_id() override;
+  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
+                           double interval = 0.0) override;
   nlohmann::json position_at(double time) override;
   void retain(double before) override;
   /// On a connection of its own: thread-safe against the other calls (SQLite serialises them).

@@ -74,9 +74,16 @@ class Service {
   nlohmann::json status();
   nlohmann::json axes();
   nlohmann::json config();
+  /// An XY mount's sky (for a sky plot): the directions reachable within the strokes on a 2° grid, the
+  /// elevation limit and the keyholes. Null for a subreflector.
+  nlohmann::json sky() const;
   nlohmann::json command(std::uint64_t id);
   nlohmann::json events(std::uint64_t since, int limit = 1000);
-  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit = 200000);
+  /// The last `n` events (1 … 10 000), oldest first.
+  nlohmann::json last_events(int n);
+  /// The record's telemetry (Store::telemetry); `interval` [s] > 0 decimates.
+  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit = 200000,
+                           double interval = 0.0);
   /// The recorded positions at `time` (past): null when the record does not cover it.
   nlohmann::json position_at(double time);
   LoopStats loop_stats() const;

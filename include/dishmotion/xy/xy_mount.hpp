@@ -19,12 +19,14 @@
 /// of A and E, square roots and divisions (no inverse trigonometry), which is what makes a full-sky map
 /// cheap.
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <string>
 
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/core/range.hpp"
+#include "dishmotion/core/units.hpp"
 #include "dishmotion/xy/actuator_triangle.hpp"
 
 namespace dishmotion::xy {
@@ -95,6 +97,13 @@ class XyMount {
 
   /// Axes (α, β) [rad] → sky, and back.
   Sky sky_from_axes(double alpha, double beta) const;
+
+  /// The two keyholes, the horizon points ±u₂ where α is undefined (see the file comment): XYEW azimuths
+  /// 90° and 270°, XYNS 0° and 180°, elevation 0 [rad].
+  std::array<Sky, 2> keyholes() const {
+    const double a = d_.orientation == Orientation::kEastWest ? units::kPi / 2 : 0.0;
+    return {Sky{a, 0.0}, Sky{a + units::kPi, 0.0}};
+  }
 
   /// Throws LimitError naming the value and the limit if x or y is outside its stroke.
   void check_strokes(double x, double y) const;
