@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages that dishmotion's build, tests and benchmarks need.
+# Installs the Debian 12 packages that dishmotion's build, tests and benchmarks need, and the operator's page's one npm
+# package (web/package-lock.json).
 # Idempotent: packages already present are left as they are. Run as root (or with sudo available).
 set -euo pipefail
 

@@ -181,6 +181,8 @@ TEST(Mscu, DiscosResetAndSetPositionInItsOwnLayout) {
   EXPECT_EQ(send(1, 0), 0u);
   EXPECT_EQ(status().system_status, mscu_status::kInterlock);
   EXPECT_EQ(send(1, 1), 0u);
+  // The reset and the enable are the loop's (a period or two; longer on a loaded machine).
+  ASSERT_TRUE(t.wait([](const nlohmann::json& st) { return st["summary_state"] == "ENABLED"; }));
   EXPECT_EQ(send(1, 0), 0u);
   const StatusBlock s = status();
   EXPECT_EQ(s.system_status, mscu_status::kSecondary);

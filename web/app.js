@@ -474,7 +474,10 @@
     { key: "current", title: "motor currents", unit: "A", value: (a) => a.current_a },
     { key: "temperature", title: "winding temperatures", unit: "°C", value: (a) => a.winding_temperature_c },
   ];
-  const live = { charts: {}, rings: {}, dirty: false, lastDraw: 0, samples: 0 };
+  // drawMs: how long the last redraws' scripts took; canvasMs: each chart's canvas drawing (uPlot's drawClear
+  // to draw hooks). Bounded lists, for bench/bench_page.py and a console.
+  const live = { charts: {}, rings: {}, dirty: false, lastDraw: 0, samples: 0, drawMs: [], canvasMs: [] };
+  const bounded = (list, v) => { list.push(v); if (list.length > 256) list.shift(); };
   const history = { charts: {} };
   function chartOptions(title, unit, width) {
     return {
@@ -482,6 +485,10 @@
       tzDate: (ts) => uPlot.tzDate(new Date(ts * 1e3), "Etc/UTC"),
       scales: { x: { time: true } },
       cursor: { drag: { x: true, y: false } },
+      hooks: {
+        drawClear: [(u) => { u.drawStart = performance.now(); }],
+        draw: [(u) => bounded(live.canvasMs, performance.now() - u.drawStart)],
+      },
       legend: { live: true },
       series: [{ label: "time (UTC)", value: (u, v) => (v === null || v === undefined ? "—" : utc(v)) }, ...axisNames.map((n, i) => ({
         label: n, stroke: COLORS[i % COLORS.length], width: 1.25, points: { show: false },
@@ -540,6 +547,7 @@
   // Drawing at most 10 times a second, and only while the page is visible (the rings go on filling).
   function frame(now) {
     if (live.dirty && now - live.lastDraw >= 100) {
+      const t0 = performance.now();
       live.dirty = false;
       live.lastDraw = now;
       for (const p of PLOTS) if (live.charts[p.key]) live.charts[p.key].setData(live.rings[p.key].view());
@@ -550,6 +558,7 @@
         if ("pose" in s) showPose(s.pose);
         showState(s);
       }
+      bounded(live.drawMs, performance.now() - t0);
     }
     requestAnimationFrame(frame);
   }

@@ -37,7 +37,7 @@ class Browser:
     """Headless Chromium with its own profile, no network but the loopback (every other name fails to
     resolve; no background services), its console kept."""
 
-    def __init__(self, tmp):
+    def __init__(self, tmp, extra=()):
         opts = Options()
         opts.binary_location = CHROMIUM
         for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
@@ -45,7 +45,7 @@ class Browser:
                   "--no-default-browser-check", "--disable-extensions", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--disable-default-apps", "--no-pings",
                   "--disable-domain-reliability", "--disable-client-side-phishing-detection",
-                  "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1"):
+                  "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1", *extra):
             opts.add_argument(a)
         opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
         # Selenium 4.8 (Debian 12) names the log file log_path.
@@ -298,13 +298,13 @@ def test_without_the_token_the_page_commands_nothing_and_keeps_no_token(page):
     # With the right token: stored nowhere but the tab's memory.
     b.driver.find_element(By.CSS_SELECTOR, "button[data-command='park']").click()
     b.give_token(d.token)
-    b.until(lambda _: re.search(r"#\d+ park: accepted", b.text("answers")), "the park")
+    b.until(lambda _: re.search(r"#\d+ park: (accepted|done)", b.text("answers")), "the park")
     store = b.js("return [localStorage.length, sessionStorage.length, document.cookie, location.href]")
     assert store[:3] == [0, 0, ""] and d.token not in store[3], store
     assert d.token not in b.driver.page_source
     # A second command does not ask again.
     b.click("stop")
-    b.until(lambda _: re.search(r"#\d+ stop: accepted", b.text("answers")), "the second command")
+    b.until(lambda _: re.search(r"#\d+ stop: (accepted|done)", b.text("answers")), "the second command")
 
 
 def test_values_are_shown_as_text_never_as_html(page):
@@ -338,8 +338,12 @@ def test_a_focus_change_from_the_page_shows_the_transfer(tmp_path):
         ready(d)
         b.driver.find_element(By.CSS_SELECTOR, "#fc-to option[value='primary']").click()
         b.driver.find_element(By.CSS_SELECTOR, "#fc-receiver option[value='XXP']").click()
+        d.command("set_elevation", elevation_deg=45.0)  # fresh (a focus change to a receiver needs it)
         b.click("focus-change")
         b.give_token(d.token)
+        b.until(lambda _: re.search(r"#\d+ focus_change .*: (accepted|done|rejected.*)$", b.text("answers"), re.M),
+                "the answer")
+        assert "rejected" not in b.text("answers"), b.text("answers")
         b.until(lambda _: b.text("motion-state") == "TRANSFER_TO_PRIMARY", "the transfer on the page")
         # Part of the way: the receivers' carriage moving (the screenshot of docs/images/operator-page.png).
         time.sleep(4.0)

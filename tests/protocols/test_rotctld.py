@@ -109,10 +109,15 @@ def test_rotctl_sets_gets_stops_parks_and_reads_the_real_limits(mount):
     assert rc == 0 and "dishmotion" in out and "RPA" in out
     # dump_state: rotctl read the mount's real limits at open: below the elevation limit it refuses by itself
     # (Hamlib's rot_set_position against min_el), and nothing reaches the service.
-    before = len(mount.get("/api/v1/events?since=0"))
+    # (Counted by what a command leaves: a record and, refused, a rejection event; the park's own events may
+    # still be on their way to the record.)
+    def commands():
+        return mount.db().execute("SELECT COUNT(*) FROM commands").fetchone()[0], len(mount.events("rejection"))
+    before = commands()
     rc, out, err = rotctl(port, "P", "100", f"{EL_LIMIT - 2:.1f}")
     assert rc != 0
-    assert len(mount.get("/api/v1/events?since=0")) == before
+    time.sleep(0.3)
+    assert commands() == before
     with connect(port) as s:
         dump = exchange(s, "\\dump_state")
     assert dump == (f"1\n2\nmin_az=0.000000\nmax_az=360.000000\nmin_el={EL_LIMIT:.6f}\nmax_el=90.000000\n"
