@@ -341,7 +341,7 @@ def test_a_focus_change_from_the_page_shows_the_transfer(tmp_path):
         d.command("set_elevation", elevation_deg=45.0)  # fresh (a focus change to a receiver needs it)
         b.click("focus-change")
         b.give_token(d.token)
-        b.until(lambda _: re.search(r"#\d+ focus_change .*: (accepted|done|rejected.*)$", b.text("answers"), re.M),
+        b.until(lambda _: re.search(r"#\d+ focus_change .*: (accepted|done|rejected)", b.text("answers")),
                 "the answer")
         assert "rejected" not in b.text("answers"), b.text("answers")
         b.until(lambda _: b.text("motion-state") == "TRANSFER_TO_PRIMARY", "the transfer on the page")
