@@ -194,8 +194,16 @@ TEST(Mscu, DiscosResetAndSetPositionInItsOwnLayout) {
   const double target[5] = {12.5, -7.25, 3.0, 2.0, 1.0};
   std::memcpy(cmd.pos, target, sizeof target);
   EXPECT_EQ(send(1, 0), 0u);
-  ASSERT_TRUE(t.wait(
-      [](const nlohmann::json& st) { return !st["moving"].get<bool>() && st["motion_state"] == "READY"; }));
+  // Reached and at rest; with no receiver set up the positioner stays UNCONFIGURED (however the two set
+  // positions above and here fall in the loop's periods).
+  ASSERT_TRUE(t.wait([&](const nlohmann::json& st) {
+    if (st["moving"].get<bool>() || !st["active_command"].is_null()) return false;
+    for (int k = 0; k < 5; ++k)
+      if (std::abs(st["axes"][static_cast<std::size_t>(k)]["actual_mm"].get<double>() - target[k]) > 0.005)
+        return false;
+    return true;
+  })) << t.s->status().dump();
+  EXPECT_EQ(t.s->status()["motion_state"], "UNCONFIGURED");
   const StatusBlock at = status();
   for (int k = 0; k < 5; ++k) {
     EXPECT_NEAR(at.axis[k].pos, target[k], 0.005) << k;

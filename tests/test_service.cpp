@@ -908,3 +908,84 @@ TEST(Record, TelemetryDecimatedKeepsOneRowPerAxisPerIntervalAndTheLastEventsAreT
   }
   for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
 }
+
+// A move's states come from the loop when it starts, not from the command side's view (which has not seen the
+// commands queued before it): two moves sent within one period leave an unconfigured positioner UNCONFIGURED,
+// as one does; after a setup a move ends READY.
+TEST(Controller, AMovesEndStateIsTheLoopsWhateverTheCommandsBeforeIt) {
+  Loop l;
+  Command e;
+  e.kind = CommandKind::kSetElevation;
+  e.elevation = units::deg_to_rad(45.0);
+  ASSERT_TRUE(l.send(e).accepted);
+  ASSERT_TRUE(l.send(CommandKind::kEnable).accepted);
+  l.run(0.05);
+  const int az1 = l.positioner.axis_index("AZ1");
+  const double x0 = l.c.status().axis[static_cast<std::size_t>(az1)].actual;
+  auto rest = [](const Status& s) { return !s.moving && s.active_command == 0; };
+  Command m;
+  m.kind = CommandKind::kMove;
+  // One move; two sent together (the loop has applied neither); two a few periods apart (the second
+  // supersedes the first under way: the command side then sees STARTING, which is no configuration).
+  double x = x0;
+  for (const double apart : {-1.0, 0.0, 0.05}) {
+    for (int k = 0; k < (apart < 0 ? 1 : 2); ++k) {
+      x += 1e-3;
+      m.strokes = {{az1, x}};
+      ASSERT_TRUE(l.send(m).accepted);
+      if (apart > 0) l.run(apart);
+    }
+    l.run(0.02);
+    ASSERT_TRUE(l.until(rest, 60));
+    const Status s = l.c.status();
+    EXPECT_EQ(s.motion, MotionState::kUnconfigured) << "apart " << apart;
+    EXPECT_NEAR(s.axis[static_cast<std::size_t>(az1)].actual, x, 5e-5) << "apart " << apart;
+  }
+  const Status ready = l.ready();
+  m.strokes = {{az1, ready.axis[static_cast<std::size_t>(az1)].demand + 1e-3}};
+  ASSERT_TRUE(l.send(m).accepted);
+  m.strokes = {{az1, ready.axis[static_cast<std::size_t>(az1)].demand + 2e-3}};
+  ASSERT_TRUE(l.send(m).accepted);
+  l.run(0.02);
+  ASSERT_TRUE(l.until(rest, 60));
+  EXPECT_EQ(l.c.status().motion, MotionState::kReady);
+}
+
+// A program track's next points sent before the loop has started the track (a loaded machine, or a client
+// that streams at once) are appended to it, not a new track that drops the first points.
+TEST(Controller, PointsSentBeforeTheLoopStartsTheTrackAreAppended) {
+  Loop l;
+  const Status s0 = l.ready();
+  const int az1 = l.positioner.axis_index("AZ1");
+  const double x0 = s0.axis[static_cast<std::size_t>(az1)].demand, t0 = l.t + 1.0;
+  auto batch = [&](int from, int to) {
+    Command c;
+    c.kind = CommandKind::kProgramTrack;
+    for (int k = from; k < to; ++k) {
+      TrackPoint p;
+      p.time = t0 + 0.2 * k;
+      p.mask = 1U << az1;
+      p.position[static_cast<std::size_t>(az1)] = x0 + 1e-4 * k;
+      c.points.push_back(p);
+    }
+    return c;
+  };
+  const std::uint64_t first = l.id;
+  ASSERT_TRUE(l.send(batch(0, 30)).accepted);
+  const Answer second = l.send(batch(30, 60));  // the loop has not run since the first
+  ASSERT_TRUE(second.accepted) << second.reason;
+  ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kTracking; }, 5));
+  ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kReady && !s.moving; }, 60));
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(az1)].actual, x0 + 1e-4 * 59, 5e-5);
+  bool done = false, superseded = false;
+  for (const Event& e : l.events)
+    if (e.kind == Event::Kind::kCompletion && e.command == first) {
+      done |= e.completion == Completion::kDone;
+      superseded |= e.completion == Completion::kSuperseded;
+    }
+  EXPECT_TRUE(done);
+  EXPECT_FALSE(superseded);
+  // After its end, a new track is a new one (its first point may not be in the past).
+  Command late = batch(0, 2);
+  EXPECT_FALSE(l.send(late).accepted);
+}

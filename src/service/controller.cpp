@@ -115,6 +115,10 @@ struct Motion {
   std::vector<double> table;  ///< elevation tracking: (kTableSteps + 1) × axes, NaN where unreachable
   bool clear_table = false;   ///< the motion ends tracking (park, focus change to primary)
   bool program = false;       ///< a program track: the goal follows the queued points
+  /// A move: its states are taken from the loop's state when it starts (not from the command side's view,
+  /// which may not have seen the commands queued before it): the positioner stays UNCONFIGURED if it is,
+  /// or if the motion it supersedes was to leave it so; otherwise it ends READY.
+  bool states_from_loop = false;
 };
 
 struct Controller::Message {
@@ -517,11 +521,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           m->clear_table = true;
           break;
         }
-        m->state = s.motion == MotionState::kUnconfigured ? MotionState::kStarting : s.motion;
-        if (m->state == MotionState::kTracking || m->state == MotionState::kParked)
-          m->state = MotionState::kStarting;
-        m->end_state =
-            s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+        m->states_from_loop = true;  // set when it starts (apply)
         m->start_time = cmd.start_time;
         m->clear_table = true;
         break;
@@ -945,6 +945,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     delete msg.motion;
     return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
   }
+  if (msg.type == Message::Type::kMotion) last_motion_id_ = id;
   if (msg.type == Message::Type::kOffsets) virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
   return Answer{true, {}};
 }
@@ -954,9 +955,14 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
   // `restart`: a new track even while one runs (an XY mount's track command supersedes the running one).
   Message msg;
   msg.id = id;
-  // Appended while a program track runs; otherwise it starts one (superseding what runs).
-  const bool running = !restart && s.active_command != 0 && s.active_command == track_id_ &&
-                       s.motion == MotionState::kTracking && last_point_time_ > now;
+  // Appended while a program track runs, or is queued for the loop and not yet started (the command side's
+  // own record: the loop's status may not show it yet); otherwise it starts one (superseding what runs). It
+  // runs while it is the last motion sent, its points last, the service is enabled, and the loop shows it
+  // or nothing newer.
+  const bool running =
+      !restart && track_id_ != 0 && last_motion_id_ == track_id_ && last_point_time_ > now &&
+      s.summary == SummaryState::kEnabled &&
+      ((s.active_command == track_id_ && s.motion == MotionState::kTracking) || s.active_command < track_id_);
   double last = running ? last_point_time_ : -1e300;
   const std::uint32_t mask = cmd.points.empty() ? 0 : cmd.points.front().mask;
   if (running && mask != track_mask_)
@@ -1024,6 +1030,7 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
     delete msg.motion;
     return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
   }
+  last_motion_id_ = id;
   return Answer{true, {}};
 }
 
@@ -1232,6 +1239,15 @@ void Controller::apply(const Message& m) {
              Completion::kFailed);
         retire(m.motion);
         break;
+      }
+      if (m.motion->states_from_loop) {
+        const bool unconfigured = s_.motion == MotionState::kUnconfigured ||
+                                  (motion_ && motion_->end_state == MotionState::kUnconfigured);
+        MotionState st = s_.motion;
+        if (st == MotionState::kUnconfigured || st == MotionState::kTracking || st == MotionState::kParked)
+          st = MotionState::kStarting;
+        m.motion->state = st;
+        m.motion->end_state = unconfigured ? MotionState::kUnconfigured : MotionState::kReady;
       }
       end_motion(Completion::kSuperseded, "superseded by a new command");
       if (m.motion->program) {

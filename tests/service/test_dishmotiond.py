@@ -426,9 +426,14 @@ def pose_of(readings_mm):
     return f.pose
 
 
-def settled(d):
-    return d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"] and s["active_command"] is None,
-                  what="at rest")
+def settled(d, also=lambda s: True):
+    """At rest, READY, and `also` true (a command's effect seen: on a loaded machine the loop may take it a
+    few periods after its answer); twice, 0.1 s apart, so that a motion it starts has started."""
+    def ok(s):
+        return s["motion_state"] == "READY" and not s["moving"] and s["active_command"] is None and also(s)
+    d.wait(ok, what="at rest")
+    time.sleep(0.1)
+    return d.wait(ok, what="at rest")
 
 
 def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
@@ -437,8 +442,7 @@ def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
     p0 = pose_of(axes_mm(settled(d)))
     d.command("set_offset", kind="user", z_mm=2.0)
     d.command("set_offset", kind="system", theta_x_deg=0.01)
-    time.sleep(0.1)
-    s = settled(d)
+    s = settled(d, lambda s: "virtual" in s["offsets"] and len(s["offsets"]["virtual"]) == 2)
     assert s["offsets"]["virtual"] == {"user": {"z_mm": 2.0}, "system": {"theta_x_deg": 0.01}}, s["offsets"]
     # The axis offsets they became are in the axes' entries, and the mirror's pose moved by the offsets only
     # (within the position tolerance's worth of pose).
@@ -450,10 +454,10 @@ def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
     assert abs(math.degrees(p1.theta_y - p0.theta_y)) < 2e-4
     # Clearing a virtual axis takes back exactly what it added; ALL clears the rest.
     d.command("clear_offset", kind="user", axis="z")
-    p2 = pose_of(axes_mm(settled(d)))
+    p2 = pose_of(axes_mm(settled(d, lambda s: "user" not in s["offsets"].get("virtual", {}))))
     assert abs(p2.z - p0.z) * 1e3 < 0.05 and abs(math.degrees(p2.theta_x - p0.theta_x) - 0.01) < 2e-4
     d.command("clear_offset", kind="system", axis="ALL")
-    s = settled(d)
+    s = settled(d, lambda s: s["offsets"] == {})
     assert "virtual" not in s["offsets"] and s["offsets"] == {}, s["offsets"]
     # Beyond a virtual-axis limit or with the wrong unit: refused with the value.
     code, r = d.request("POST", "/api/v1/commands", {"command": "set_offset", "args": {"kind": "user", "z_deg": 1}})

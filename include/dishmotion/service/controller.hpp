@@ -291,6 +291,7 @@ class Controller {
   double last_point_time_ = -1.0;                  ///< command side: the last point queued
   std::uint32_t track_mask_ = 0;                   ///< command side: the axes of the program track
   std::uint64_t track_id_ = 0;                     ///< command side: the command that started it
+  std::uint64_t last_motion_id_ = 0;               ///< command side: the last motion sent to the loop
   SpscQueue<Event> events_{8192};
   SpscQueue<Sample> samples_{4096};
   std::atomic<bool> estop_{false};
