@@ -155,16 +155,21 @@ struct Server {
   // page (Origin: the Host it asked for: no other site's page can read the stream through a visitor's
   // browser), and, where the API needs the token, with it: in Authorization, or, from a browser (which
   // cannot set that header on a WebSocket), as the subprotocol "bearer.TOKEN" beside "dishmotion".
-  std::string stream_refusal(const http::request<http::string_body>& req) {
+  struct Refusal {
+    http::status status = http::status::ok;  // ok: admitted
+    std::string reason;
+  };
+  Refusal stream_refusal(const http::request<http::string_body>& req) {
     const auto origin = req.find(http::field::origin);
     if (origin != req.end()) {
       const auto host = req.find(http::field::host);
       const std::string o(origin->value());
       if (host == req.end() ||
           (o != "http://" + std::string(host->value()) && o != "https://" + std::string(host->value())))
-        return fmt::format("the stream is not open to pages of another origin ({})", o);
+        return {http::status::forbidden,
+                fmt::format("the stream is not open to pages of another origin ({})", o)};
     }
-    if (reads_open || authorised(req)) return "";
+    if (reads_open || authorised(req)) return {};
     const auto proto = req.find(http::field::sec_websocket_protocol);
     if (proto != req.end()) {
       const std::string all(proto->value());
@@ -174,12 +179,13 @@ struct Server {
         std::string_view item = v.substr(0, comma);
         while (!item.empty() && item.front() == ' ') item.remove_prefix(1);
         while (!item.empty() && item.back() == ' ') item.remove_suffix(1);
-        if (item.rfind("bearer.", 0) == 0 && same(std::string(item.substr(7)), token)) return "";
+        if (item.rfind("bearer.", 0) == 0 && same(std::string(item.substr(7)), token)) return {};
         if (comma == std::string_view::npos) break;
         v.remove_prefix(comma + 1);
       }
     }
-    return "the stream needs the token (Authorization: Bearer TOKEN, or the subprotocol bearer.TOKEN)";
+    return {http::status::unauthorized,
+            "the stream needs the token (Authorization: Bearer TOKEN, or the subprotocol bearer.TOKEN)"};
   }
 
   bool authorised(const http::request<http::string_body>& req) {
@@ -424,15 +430,12 @@ struct Server {
       }
       http::request<http::string_body> req = parser.release();
       if (websocket::is_upgrade(req) && std::string(req.target()).rfind("/api/v1/stream", 0) == 0) {
-        const std::string why = stream_refusal(req);
-        if (why.empty()) {
+        const Refusal no = stream_refusal(req);
+        if (no.status == http::status::ok) {
           stream(std::move(socket), std::move(req));
           return;
         }
-        http::response<http::string_body> res = reply(
-            req,
-            why.find("origin") != std::string::npos ? http::status::forbidden : http::status::unauthorized,
-            {{"error", why}});
+        http::response<http::string_body> res = reply(req, no.status, {{"error", no.reason}});
         res.keep_alive(false);
         http::write(socket, res, ec);
         break;

@@ -52,6 +52,9 @@ SimulatedDrive::SimulatedDrive(const operations::Axis& axis, const drives::Actua
   eta_r_ = a_.screw.efficiency * a_.reducer.reverse_efficiency;
   friction_ = drives::at_temperature(a_.friction, a_.friction_model, ambient);
   set_elevation(units::kReferenceElevation);
+  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
+  sw_ = {axis_.stroke.lower - pre, axis_.stroke.upper + pre, axis_.stroke.lower - fin,
+         axis_.stroke.upper + fin};
 }
 
 void SimulatedDrive::set_elevation(double e) { force_ = drives::load_force(a_.load, e); }
@@ -124,9 +127,7 @@ void SimulatedDrive::integrate(double dt, double decay) {
       m.rated_temperature_rise * torque_ * torque_ / (m.continuous_torque * m.continuous_torque);
   rise_ = steady + (rise_ - steady) * decay;  // decay = exp(−dt/τ), the same for every sub-step
   // The final limit switches cut the power and latch a fault.
-  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
-  if (x_ <= axis_.stroke.lower - fin || x_ >= axis_.stroke.upper + fin) latched_ = true;
-  (void)pre;
+  if (x_ <= sw_.final_lower || x_ >= sw_.final_upper) latched_ = true;
 }
 
 void SimulatedDrive::advance(double now) {
@@ -138,11 +139,7 @@ void SimulatedDrive::advance(double now) {
   for (int i = 0; i < n && i < 100000; ++i) integrate(h, decay);
 }
 
-SwitchPositions SimulatedDrive::switches() const {
-  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
-  return {axis_.stroke.lower - pre, axis_.stroke.upper + pre, axis_.stroke.lower - fin,
-          axis_.stroke.upper + fin};
-}
+SwitchPositions SimulatedDrive::switches() const { return sw_; }
 
 DriveReading SimulatedDrive::read() const {
   DriveReading r;
@@ -153,11 +150,10 @@ DriveReading SimulatedDrive::read() const {
   r.current = torque_ / a_.motor.torque_constant;
   r.temperature = ambient_ + rise_;
   if (fault_active(FaultKind::kOvertemperature)) r.temperature = a_.motor.max_winding_temperature + 5.0;
-  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
-  r.limits.prelimit_negative = x_ <= axis_.stroke.lower - pre;
-  r.limits.prelimit_positive = x_ >= axis_.stroke.upper + pre || fault_active(FaultKind::kPrelimit);
-  r.limits.final_negative = x_ <= axis_.stroke.lower - fin;
-  r.limits.final_positive = x_ >= axis_.stroke.upper + fin;
+  r.limits.prelimit_negative = x_ <= sw_.prelimit_lower;
+  r.limits.prelimit_positive = x_ >= sw_.prelimit_upper || fault_active(FaultKind::kPrelimit);
+  r.limits.final_negative = x_ <= sw_.final_lower;
+  r.limits.final_positive = x_ >= sw_.final_upper;
   r.status = !link      ? DriveStatus::kLinkLost
              : latched_ ? DriveStatus::kFault
              : enabled_ ? DriveStatus::kEnabled

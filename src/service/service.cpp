@@ -675,7 +675,14 @@ void Service::drain() {
     tx.commit();
   }
   store_->sync();
-  for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
+  bool listened;
+  {
+    std::lock_guard<std::mutex> lock(listeners_mutex_);
+    listened = !listeners_.empty();
+  }
+  // A sample's JSON (with its pose: a forward solve) only for a stream that someone reads.
+  if (listened)
+    for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
   std::lock_guard<std::mutex> lock(listeners_mutex_);
   for (const std::string& m : out)
     for (auto& [id, f] : listeners_) f(m);

@@ -153,7 +153,8 @@ def test_discos_resets_positions_follows_a_program_track_and_transfers_to_the_pr
     errors, k = [], 0
     while k * 0.2 <= 60.0:
         now = client.status()["time"]
-        while k * 0.2 <= 60.0 and t0 + k * 0.2 <= now + 1.0:
+        # Points up to 3 s ahead of the service's clock (0.3 s here at 10×: room for a loaded machine).
+        while k * 0.2 <= 60.0 and t0 + k * 0.2 <= now + 3.0:
             a = client.write_command(time_s=t0 + k * 0.2, pos=traj(k * 0.2))
             assert a["error"] == 0, (k, a)
             k += 1
@@ -163,6 +164,7 @@ def test_discos_resets_positions_follows_a_program_track_and_transfers_to_the_pr
         time.sleep(0.01)
     assert len(errors) > 100
     assert max(errors) < 0.05, max(errors)  # following the track: within 50 µm (0.3 mm/s at most)
+    assert not [e for e in mscu.events("warning") if "underrun" in e["text"]], "the stream fell behind"
     assert mscu.get("/api/v1/status")["motion_state"] == "TRACKING"
 
     # The transfer to the primary focus: a set position in mode 0 (YP, ZP: the receiver XXP at 45°). DISCOS

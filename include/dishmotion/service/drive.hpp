@@ -107,6 +107,7 @@ class SimulatedDrive final : public Drive {
   void integrate(double dt, double decay);
   operations::Axis axis_;
   drives::Actuator a_;
+  SwitchPositions sw_;  ///< where the switches are (constant: from the stroke, kPrelimitMargin and the gap)
   double k_ = 0.0, inertia_ = 0.0, tau_max_ = 0.0, eta_f_ = 1.0, eta_r_ = 1.0;
   drives::ViscousFriction friction_;
   double ambient_ = 0.0, force_ = 0.0, now_ = 0.0;
