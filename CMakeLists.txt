@@ -89,6 +89,13 @@ if(DISHMOTION_BUILD_PYTHON AND NOT DISHMOTION_SANITIZE)
              COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/page)
     set_tests_properties(page_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
       "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    # The Tango device server with PyTango (python3-tango): docs/tango.md.
+    if(TARGET DishmotionDS)
+      add_test(NAME tango_tests
+               COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/tango)
+      set_tests_properties(tango_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
+        "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_DS=$<TARGET_FILE:DishmotionDS>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    endif()
   endif()
 endif()
 

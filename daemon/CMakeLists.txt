@@ -50,13 +50,32 @@ find_library(INDI_DRIVER_LIBRARY indidriver)
 find_library(NOVA_LIBRARY nova)
 find_path(INDI_INCLUDE_DIR libindi/inditelescope.h)
 if(INDI_DRIVER_LIBRARY AND NOVA_LIBRARY AND INDI_INCLUDE_DIR)
-  add_executable(indi_dishmotion indi_dishmotion.cpp)
+  add_executable(indi_dishmotion indi_dishmotion.cpp api_client.cpp)
   target_include_directories(indi_dishmotion SYSTEM PRIVATE ${INDI_INCLUDE_DIR}/libindi)
-  target_link_libraries(indi_dishmotion PRIVATE ${INDI_DRIVER_LIBRARY} ${NOVA_LIBRARY} Boost::headers
+  target_link_libraries(indi_dishmotion PRIVATE ${INDI_DRIVER_LIBRARY} ${NOVA_LIBRARY} Boost::headers fmt::fmt
                         nlohmann_json::nlohmann_json Threads::Threads)
   dishmotion_warnings(indi_dishmotion)
   target_compile_options(indi_dishmotion PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)  # Asio, as above
   install(TARGETS indi_dishmotion RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 else()
   message(WARNING "libindi-dev or libnova-dev not found: indi_dishmotion is not built (scripts/setup.sh installs them)")
+endif()
+
+
+# DishmotionDS: the Tango Controls device server (docs/tango.md), a client of dishmotiond's API (api_client).
+# Debian's libtango-dev 9.3 (omniORB 4.2, ZeroMQ), found through its pkg-config file.
+pkg_check_modules(TANGO IMPORTED_TARGET tango)
+if(TANGO_FOUND)
+  add_executable(DishmotionDS tango/main.cpp tango/positioner.cpp tango/array.cpp tango/classes.cpp api_client.cpp)
+  # Tango's headers as system headers: they use what C++20 deprecates (std::binary_function, …).
+  target_include_directories(DishmotionDS SYSTEM PRIVATE ${TANGO_INCLUDE_DIRS})
+  target_link_libraries(DishmotionDS PRIVATE ${TANGO_LINK_LIBRARIES} Boost::headers fmt::fmt nlohmann_json::nlohmann_json
+                        Threads::Threads)
+  target_compile_options(DishmotionDS PRIVATE ${TANGO_CFLAGS_OTHER})
+  dishmotion_warnings(DishmotionDS)
+  # Asio, as above; Tango's CORBA types convert between int widths in their own inline code.
+  target_compile_options(DishmotionDS PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)
+  install(TARGETS DishmotionDS RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+else()
+  message(WARNING "libtango-dev not found: DishmotionDS is not built (scripts/setup.sh installs it)")
 endif()

@@ -13,42 +13,19 @@
 #include <libindi/inditelescope.h>
 #include <libindi/libastro.h>
 
-#include <boost/asio/connect.hpp>
-#include <boost/asio/ip/tcp.hpp>
-#include <boost/beast/core.hpp>
-#include <boost/beast/http.hpp>
-
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
 #include <memory>
-#include <sstream>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
-namespace beast = boost::beast;
-namespace http = beast::http;
-using tcp = boost::asio::ip::tcp;
+#include "api_client.hpp"
+
 using nlohmann::json;
 
 namespace {
-
-struct Url {
-  std::string host, port;
-};
-
-// "http://HOST:PORT" (the only form the service serves).
-bool parse_url(const std::string& url, Url& out) {
-  const std::string prefix = "http://";
-  if (url.rfind(prefix, 0) != 0) return false;
-  std::string rest = url.substr(prefix.size());
-  if (const auto slash = rest.find('/'); slash != std::string::npos) rest = rest.substr(0, slash);
-  const auto colon = rest.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 >= rest.size()) return false;
-  out = {rest.substr(0, colon), rest.substr(colon + 1)};
-  return true;
-}
 
 double julian_date(double unix_seconds) { return unix_seconds / 86400.0 + 2440587.5; }
 
@@ -132,13 +109,13 @@ class DishmotionXY : public INDI::Telescope {
 
  protected:
   bool Connect() override {
-    if (!parse_url(ServiceT[0].text, url_)) {
-      LOGF_ERROR("DISHMOTION_SERVICE.URL '%s' is not http://HOST:PORT", ServiceT[0].text);
-      return false;
-    }
-    std::ifstream f(ServiceT[1].text);
-    if (!(f >> token_)) {
-      LOGF_ERROR("Cannot read the token file '%s' (DISHMOTION_SERVICE.TOKEN_FILE)", ServiceT[1].text);
+    std::string token;
+    try {
+      token = dishmotion::api::read_token(ServiceT[1].text);
+      // A connection per request, each bounded (the service's limits apply to a driver as to any client).
+      client_ = std::make_unique<dishmotion::api::Client>(ServiceT[0].text, token, std::chrono::seconds(10));
+    } catch (const std::exception& e) {
+      LOGF_ERROR("%s (DISHMOTION_SERVICE)", e.what());
       return false;
     }
     json config;
@@ -293,56 +270,30 @@ class DishmotionXY : public INDI::Telescope {
     return get("/api/v1/status", s) ? s.value("time", 0.0) : 0.0;
   }
 
-  // One HTTP request to the service (a connection each: the service's limits apply to a driver as to any
-  // client).
-  bool request(http::verb verb, const std::string& target, const json* body, json& out, int& status) {
-    try {
-      boost::asio::io_context io;
-      tcp::resolver resolver(io);
-      beast::tcp_stream stream(io);
-      stream.connect(resolver.resolve(url_.host, url_.port));
-      http::request<http::string_body> req{verb, target, 11};
-      req.set(http::field::host, url_.host);
-      req.set(http::field::content_type, "application/json");
-      if (body) {
-        req.set(http::field::authorization, "Bearer " + token_);
-        req.body() = body->dump();
-        req.prepare_payload();
-      }
-      http::write(stream, req);
-      beast::flat_buffer buffer;
-      http::response<http::string_body> res;
-      http::read(stream, buffer, res);
-      status = static_cast<int>(res.result_int());
-      out = json::parse(res.body(), nullptr, false);
-      beast::error_code ec;
-      stream.socket().shutdown(tcp::socket::shutdown_both, ec);
-      return !out.is_discarded();
-    } catch (const std::exception& e) {
-      LOGF_ERROR("dishmotiond at %s: %s", ServiceT[0].text, e.what());
-      return false;
-    }
-  }
-
   bool get(const std::string& path, json& out) {
-    int status = 0;
-    if (!request(http::verb::get, path, nullptr, out, status)) return false;
-    if (status != 200) {
-      LOGF_ERROR("dishmotiond: GET %s: %d %s", path.c_str(), status, out.dump().c_str());
+    if (!client_) return false;
+    try {
+      out = client_->get(path);
+      return true;
+    } catch (const std::exception& e) {
+      LOGF_ERROR("%s", e.what());
       return false;
     }
-    return true;
   }
 
   bool command(const json& c, std::string& why) {
-    json a;
-    int status = 0;
-    if (!request(http::verb::post, "/api/v1/commands", &c, a, status)) {
-      why = "the service does not answer";
+    if (!client_) {
+      why = "not connected";
       return false;
     }
-    if (status == 200 && a.value("answer", "") == "accepted") return true;
-    why = a.value("reason", a.value("error", a.dump()));
+    try {
+      const auto a =
+          client_->command(c.value("command", ""), c.contains("args") ? c["args"] : json::object());
+      if (a.accepted) return true;
+      why = a.reason;
+    } catch (const std::exception& e) {
+      why = e.what();
+    }
     return false;
   }
 
@@ -350,8 +301,7 @@ class DishmotionXY : public INDI::Telescope {
   ITextVectorProperty ServiceTP{};
   INumber HorizontalN[2]{};
   INumberVectorProperty HorizontalNP{};
-  Url url_;
-  std::string token_;
+  std::unique_ptr<dishmotion::api::Client> client_;
   INDI::IGeographicCoordinates site_{0, 0, 0};
   INDI::IEquatorialCoordinates target_{0, 0};
   bool have_target_ = false;

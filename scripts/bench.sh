@@ -3,7 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build/release -DCMAKE_BUILD_TYPE=Release > /dev/null
-cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion dishmotion_bench_service dishmotiond
+cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion dishmotion_bench_service dishmotiond DishmotionDS
 build/release/bench/dishmotion_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true "$@"
 # The Python module against a Python loop and the C++ loop (bench/bench_python.py).
 PYTHONPATH=build/release/python /usr/bin/python3 bench/bench_python.py --cpp-bench build/release/bench/dishmotion_bench
@@ -15,3 +15,5 @@ build/release/bench/dishmotion_bench_service --seconds 30
 # The operator's page in headless Chromium under the stream (bench/bench_page.py).
 PYTHONPATH=build/release/python DISHMOTIOND=build/release/daemon/dishmotiond DISHMOTION_CLI=build/release/cli/dishmotion \
   /usr/bin/python3 bench/bench_page.py --seconds 30
+# The Tango device server: command round trip and event latency with three devices at 10 Hz (bench/bench_tango.py).
+/usr/bin/python3 bench/bench_tango.py build/release/daemon/dishmotiond build/release/daemon/DishmotionDS --count 1200 --seconds 30

@@ -24,6 +24,8 @@ packages=(
   libindi-dev libnova-dev  # the INDI driver indi_dishmotion (libindidriver, INDI's libnova conversions)
   indi-bin               # tests: indiserver, indi_setprop, indi_getprop, indi_eval
   chromium chromium-driver python3-selenium  # tests: the operator's page in a real (headless) browser
+  libtango-dev           # the Tango device server DishmotionDS (docs/tango.md; Tango 9.3, omniORB, ZeroMQ)
+  python3-tango          # tests and examples: PyTango, the Tango clients' Python binding
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format

@@ -224,6 +224,42 @@ TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
   EXPECT_NE(a.reason.find("outside its stroke"), std::string::npos) << a.reason;
 }
 
+TEST(Controller, OffsetsSentWithinOnePeriodAllApply) {
+  // Two offset commands before the loop has run once: the second must build on the first, not on a status
+  // that has not seen it (found under load: a user z offset lost to a system θx offset sent right after).
+  Loop l;
+  Status s = l.ready();
+  const int ax = l.positioner.axis_index("AX"), ay = l.positioner.axis_index("AY");
+  Command user;
+  user.kind = CommandKind::kSetOffset;
+  user.strokes = {{ax, 0.001}};
+  Command system = user;
+  system.system = true;
+  system.strokes = {{ay, -0.002}};
+  Command virtual_z;
+  virtual_z.kind = CommandKind::kSetOffset;
+  virtual_z.virtual_offsets = {{2, 0.0005}};  // z
+  ASSERT_TRUE(l.send(user).accepted);
+  ASSERT_TRUE(l.send(system).accepted);
+  ASSERT_TRUE(l.send(virtual_z).accepted);
+  l.run(5);
+  const Status st = l.c.status();
+  EXPECT_NEAR(st.axis[static_cast<std::size_t>(ax)].user_offset, 0.001, 1e-15);
+  EXPECT_NEAR(st.axis[static_cast<std::size_t>(ay)].system_offset, -0.002, 1e-15);
+  EXPECT_NEAR(st.virtual_user[2], 0.0005, 1e-15);
+  EXPECT_NEAR(st.axis[static_cast<std::size_t>(ax)].demand,
+              s.axis[static_cast<std::size_t>(ax)].demand + 0.001, 1e-9);
+  // And a clear right after a set takes back exactly that set.
+  Command clear;
+  clear.kind = CommandKind::kClearOffset;
+  clear.axis = -1;
+  ASSERT_TRUE(l.send(user).accepted);
+  ASSERT_TRUE(l.send(clear).accepted);
+  l.run(5);
+  EXPECT_EQ(l.c.status().axis[static_cast<std::size_t>(ax)].user_offset, 0.0);
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ay)].system_offset, -0.002, 1e-15);
+}
+
 TEST(Controller, BeamSwitchOnSourceFractionMatchesThePlan) {
   // Measured every control period: the time the mirror sits on an end position (demand there, actual within
   // the tolerance), less the settling at each arrival, over the plan's total time; against the plan (2 %).

@@ -765,12 +765,12 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     case CommandKind::kSetOffset:
     case CommandKind::kClearOffset: {
       msg.type = Message::Type::kOffsets;
-      for (int i = 0; i < n_; ++i) {
-        msg.user[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].user_offset;
-        msg.system[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].system_offset;
-      }
-      msg.virtual_user = s.virtual_user;
-      msg.virtual_system = s.virtual_system;
+      // From the offsets this side has queued, not the published status: an offset message the loop has not
+      // applied yet (two set_offset in one period) must not be undone by the next (found under load).
+      msg.user = queued_offsets_.user;
+      msg.system = queued_offsets_.system;
+      msg.virtual_user = queued_offsets_.virtual_user;
+      msg.virtual_system = queued_offsets_.virtual_system;
       auto& dst = cmd.system ? msg.system : msg.user;
       auto& vdst = cmd.system ? msg.virtual_system : msg.virtual_user;
       auto& contribution = virtual_contribution_[cmd.system ? 1 : 0];
@@ -946,7 +946,10 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
   }
   if (msg.type == Message::Type::kMotion) last_motion_id_ = id;
-  if (msg.type == Message::Type::kOffsets) virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
+  if (msg.type == Message::Type::kOffsets) {
+    virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
+    queued_offsets_ = {msg.user, msg.system, msg.virtual_user, msg.virtual_system};
+  }
   return Answer{true, {}};
 }
 
@@ -1660,6 +1663,8 @@ void Controller::step(double now) {
     q.summary = s_.summary;
     q.motion = s_.motion;
     q.elevation = s_.elevation_known ? s_.elevation : std::nan("");  // NULL in the record when unknown
+    q.faults = s_.faults;
+    q.warnings = s_.warnings;
     q.axes = n_;
     q.axis = s_.axis;
     if (!samples_.push(q)) warn(kWarnQueueFull, -1, "the record's queue is full: samples were lost");

@@ -123,6 +123,27 @@ const std::map<std::string, CommandKind>& command_names() {
   return m;
 }
 
+// The names of the fault and warning bits, in the order the status and the samples list them.
+using BitNames = std::vector<std::pair<std::uint32_t, std::string>>;
+const BitNames& fault_names() {
+  static const BitNames names = [] {
+    BitNames v;
+    for (int k = 0; k < kFaultKinds; ++k)
+      v.emplace_back(1U << k, std::string(to_string(static_cast<FaultKind>(k))));
+    v.emplace_back(kFaultFollowingError, "following_error");
+    v.emplace_back(kFaultInterlock, "interlock");
+    return v;
+  }();
+  return names;
+}
+const BitNames& warning_names() {
+  static const BitNames names = {{kWarnElevationStale, "elevation_stale"},
+                                 {kWarnQueueFull, "record_queue_full"},
+                                 {kWarnTrackUnderrun, "program_track_underrun"},
+                                 {kWarnTrackOutOfStroke, "tracking_out_of_stroke"}};
+  return names;
+}
+
 }  // namespace
 
 Command parse_command(const json& request, const operations::Positioner& p) {
@@ -499,23 +520,16 @@ json status_json(const Status& s, const operations::Positioner& p) {
                                                  : json(nullptr)},
          {"text", n.text}});
   };
-  auto add_fault = [&](std::uint32_t bit, const std::string& name) {
-    if (!(s.faults & bit)) return;
+  for (const auto& [bit, name] : fault_names()) {
+    if (!(s.faults & bit)) continue;
     faults.push_back(name);
     detail(fault_details, s.fault_note[static_cast<std::size_t>(std::countr_zero(bit))], name);
-  };
-  for (int k = 0; k < kFaultKinds; ++k) add_fault(1U << k, std::string(to_string(static_cast<FaultKind>(k))));
-  add_fault(kFaultFollowingError, "following_error");
-  add_fault(kFaultInterlock, "interlock");
-  auto add_warning = [&](std::uint32_t bit, const std::string& name) {
-    if (!(s.warnings & bit)) return;
+  }
+  for (const auto& [bit, name] : warning_names()) {
+    if (!(s.warnings & bit)) continue;
     warnings.push_back(name);
     detail(warning_details, s.warning_note[static_cast<std::size_t>(std::countr_zero(bit))], name);
-  };
-  add_warning(kWarnElevationStale, "elevation_stale");
-  add_warning(kWarnQueueFull, "record_queue_full");
-  add_warning(kWarnTrackUnderrun, "program_track_underrun");
-  add_warning(kWarnTrackOutOfStroke, "tracking_out_of_stroke");
+  }
   const json pose = pose_json(s.axis, p);
   return {{"time", s.time},
           {"summary_state", to_string(s.summary)},
@@ -535,6 +549,11 @@ json status_json(const Status& s, const operations::Positioner& p) {
 }
 
 json sample_json(const Sample& q, const operations::Positioner& p) {
+  json faults = json::array(), warnings = json::array();
+  for (const auto& [bit, name] : fault_names())
+    if (q.faults & bit) faults.push_back(name);
+  for (const auto& [bit, name] : warning_names())
+    if (q.warnings & bit) warnings.push_back(name);
   json axes = json::array();
   for (int i = 0; i < q.axes; ++i) {
     const AxisStatus& a = q.axis[static_cast<std::size_t>(i)];
@@ -554,7 +573,9 @@ json sample_json(const Sample& q, const operations::Positioner& p) {
           {"motion_state", to_string(q.motion)},
           {"elevation_deg", std::isnan(q.elevation) ? json(nullptr) : json(units::rad_to_deg(q.elevation))},
           {"axes", axes},
-          {"pose", pose_json(q.axis, p)}};
+          {"pose", pose_json(q.axis, p)},
+          {"faults", faults},
+          {"warnings", warnings}};
 }
 
 // ---- the service --------------------------------------------------------------------------------------

@@ -440,6 +440,7 @@ def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
     d = service
     ready(d)
     p0 = pose_of(axes_mm(settled(d)))
+    d.command("set_elevation", elevation_deg=45.0)
     d.command("set_offset", kind="user", z_mm=2.0)
     d.command("set_offset", kind="system", theta_x_deg=0.01)
     s = settled(d, lambda s: "virtual" in s["offsets"] and len(s["offsets"]["virtual"]) == 2)
@@ -452,10 +453,13 @@ def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
     assert abs(math.degrees(p1.theta_x - p0.theta_x) - 0.01) < 2e-4, (p0, p1)
     assert abs(p1.x - p0.x) * 1e3 < 0.05 and abs(p1.y - p0.y) * 1e3 < 0.05
     assert abs(math.degrees(p1.theta_y - p0.theta_y)) < 2e-4
-    # Clearing a virtual axis takes back exactly what it added; ALL clears the rest.
+    # Clearing a virtual axis takes back exactly what it added; ALL clears the rest. (A fresh elevation first:
+    # at 50x, 10 s of the service's clock without one is 0.2 s here, and a stale elevation holds the axes.)
+    d.command("set_elevation", elevation_deg=45.0)
     d.command("clear_offset", kind="user", axis="z")
     p2 = pose_of(axes_mm(settled(d, lambda s: "user" not in s["offsets"].get("virtual", {}))))
     assert abs(p2.z - p0.z) * 1e3 < 0.05 and abs(math.degrees(p2.theta_x - p0.theta_x) - 0.01) < 2e-4
+    d.command("set_elevation", elevation_deg=45.0)
     d.command("clear_offset", kind="system", axis="ALL")
     s = settled(d, lambda s: s["offsets"] == {})
     assert "virtual" not in s["offsets"] and s["offsets"] == {}, s["offsets"]

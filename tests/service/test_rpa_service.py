@@ -66,7 +66,9 @@ def test_point_goes_through_the_mounts_kinematics(rpa):
     assert [a["name"] for a in d.get("/api/v1/axes")] == ["X", "Y"]
     enable(d)
     for az, el in [(120.0, 50.0), (200.0, 30.0), (10.0, 80.0)]:
-        d.command("point", az_deg=az, el_deg=el)
+        a = d.command("point", az_deg=az, el_deg=el)
+        # Its completion first: on a loaded machine the status may still be the previous point's READY.
+        d.wait(lambda s: d.get(f"/api/v1/commands/{a['id']}")["completion"] is not None, what=f"point {az}, {el}")
         s = d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"], what=f"on {az}, {el}")
         x, y = bock_lengths_mm(az, el)
         got = lengths(s)

@@ -196,6 +196,8 @@ struct Sample {
   SummaryState summary = SummaryState::kStandby;
   MotionState motion = MotionState::kUnconfigured;
   double elevation = 0.0;
+  std::uint32_t faults = 0;    ///< latched faults (Status::faults' bits)
+  std::uint32_t warnings = 0;  ///< active warnings (Status::warnings' bits)
   int axes = 0;
   std::array<AxisStatus, kMaxAxes> axis{};
 };
@@ -298,6 +300,12 @@ class Controller {
   std::vector<double> max_temperature_;  ///< of each axis's motor winding [K]
   /// Command side: the axis offsets each virtual-axis offset was converted to, [user, system][virtual][axis].
   std::array<std::array<std::array<double, kMaxAxes>, kVirtualAxes>, 2> virtual_contribution_{};
+  /// Command side: the offsets of the last offset message queued (the loop applies exactly these; nothing
+  /// else changes its offsets), each set_offset/clear_offset building on them [m, rad].
+  struct QueuedOffsets {
+    std::array<double, kMaxAxes> user{}, system{};
+    std::array<double, kVirtualAxes> virtual_user{}, virtual_system{};
+  } queued_offsets_;
 
   // Published status (seqlock).
   mutable std::atomic<std::uint64_t> seq_{0};
