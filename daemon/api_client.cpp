@@ -216,7 +216,8 @@ struct Stream::Impl {
         ec == beast::error::timeout ? fmt::format("no message for {} ms", idle.count()) : ec.message();
     on_link(false, fmt::format("dishmotiond at http://{}:{} ({} of the stream): {}", endpoint.host,
                                endpoint.port, stage, why));
-    ws.reset();
+    // The stream object is replaced by the next attempt's (start), not destroyed here: this may run inside one
+    // of its own completion handlers.
     buffer.consume(buffer.size());
     timer.expires_after(retry);
     timer.async_wait([this](beast::error_code ec2) {

@@ -320,6 +320,7 @@ def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
     r = ctl("enable")
     assert r.returncode == 0 and "accepted" in r.stdout, r
     d.wait(lambda s: s["summary_state"] == "ENABLED")
+    d.command("set_elevation", elevation_deg=45.0)  # fresh: at 50x, a loaded machine's second is 50 s here
     assert ctl("setup", "KQW").returncode == 0
     d.wait(lambda s: s["motion_state"] == "READY")
     r = ctl("--json", "status")

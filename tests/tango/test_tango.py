@@ -20,7 +20,7 @@ from helpers import free_port  # noqa: E402
 from test_dishmotiond import Daemon  # noqa: E402
 
 DS = os.environ["DISHMOTION_DS"]
-SCALE = 4  # the services' clock: 4x real time (the stream's samples at 40 Hz real)
+SCALE = 8  # the services' clock: 8x real time (the stream's samples at 80 Hz real)
 NAMES = ["dm/positioner/1", "dm/positioner/2", "dm/positioner/3"]
 ARRAY = "dm/array/1"
 
@@ -127,10 +127,22 @@ def expected_state(s):
     return tango.DevState.MOVING if s["motion_state"] in TRANSIENT else tango.DevState.ON
 
 
-def same_as_service(dev, svc, tol_mm=1e-9):
+def same_as_service(dev, svc, tol_mm=1e-9, timeout_s=5):
     """The device's attributes against its service's own status. The device shows the stream's last sample (at
-    most one telemetry period and the transport older than the status): at rest they agree within the settling
-    drives' last creep, well within the change criterion (0.1 µm); in STANDBY, exactly."""
+    most one telemetry period and the transport older than the status, more on a loaded machine, so the check
+    is repeated for up to `timeout_s` until they agree): at rest within the settling drives' last creep, well
+    within the change criterion (0.1 µm); in STANDBY, exactly."""
+    deadline = time.time() + timeout_s
+    while True:
+        try:
+            return compare(dev, svc, tol_mm)
+        except AssertionError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.1)
+
+
+def compare(dev, svc, tol_mm):
     s = svc.get("/api/v1/status")
     assert dev.state() == expected_state(s), (dev.status(), s)
     assert dev.MotionState == s["motion_state"]
@@ -471,8 +483,8 @@ def test_every_command_reaches_its_service_with_its_arguments(rig):
     run("ClearOffset", '{"kind": "user", "axis": "ALL"}', "clear_offset", {"kind": "user", "axis": "ALL"}, False)
     wait(lambda: settled(svc) and not any(dev.Offsets), what="the offsets cleared")
     run("Move", '{"AZ1_mm": 5.0}', "move", {"AZ1_mm": 5.0})
-    wait(lambda: settled(svc), what="at rest")
-    assert abs(dict(zip(dev.AxisNames, dev.ActualPositions))["AZ1"] - 5.0) < 0.01
+    wait(lambda: settled(svc) and abs(dict(zip(dev.AxisNames, dev.ActualPositions))["AZ1"] - 5.0) < 0.01,
+         what="AZ1 at 5 mm")
     run("Scan", '{"axis": "z", "range_mm": 2.0, "duration_s": 4.0}', "scan",
         {"axis": "z", "range_mm": 2.0, "duration_s": 4.0})
     dev.SetElevation(45.0)
@@ -480,7 +492,9 @@ def test_every_command_reaches_its_service_with_its_arguments(rig):
         {"throw_deg": 0.05, "about": "x", "dwell_s": 5.0, "cycles": 1})
     dev.SetElevation(45.0)
     run("FocusChange", "primary", "focus_change", {"to": "primary"})
-    assert dev.Receiver == svc.get("/api/v1/status")["receiver"] and dev.MotionState == "READY"
+    # The device shows it once the completion's event has come down its stream.
+    wait(lambda: dev.Receiver == svc.get("/api/v1/status")["receiver"] == "XXP" and dev.MotionState == "READY",
+         what="XXP shown")
     dev.SetElevation(45.0)
     run("FocusChange", '{"to": "secondary", "receiver": "KQW"}', "focus_change", {"to": "secondary", "receiver": "KQW"})
     run("Stop", None, "stop", {}, completes=False)
