@@ -5,13 +5,9 @@ target_link_libraries(dishmotion_cli PRIVATE dishmotion::dishmotion dishmotion::
                       nlohmann_json::nlohmann_json)
 # The service's client (`ctl`, `telemetry export`), with dishmotiond.
 if(DISHMOTION_BUILD_DAEMON)
-  find_package(Boost 1.74 REQUIRED)
   target_sources(dishmotion_cli PRIVATE service_commands.cpp)
-  target_link_libraries(dishmotion_cli PRIVATE Boost::headers)
+  target_link_libraries(dishmotion_cli PRIVATE dishmotion_api_client)  # daemon/CMakeLists.txt
   target_compile_definitions(dishmotion_cli PRIVATE DISHMOTION_WITH_SERVICE_CLIENT=1)
-  # Asio and Beast, inlined here, trip GCC 12's -Wnull-dereference and (under the sanitizers)
-  # -Wmaybe-uninitialized: false positives inside Boost 1.74.
-  set_source_files_properties(service_commands.cpp PROPERTIES COMPILE_OPTIONS "-Wno-null-dereference;-Wno-maybe-uninitialized")
 endif()
 dishmotion_warnings(dishmotion_cli)
 install(TARGETS dishmotion_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -3,18 +3,14 @@
 // become the API's JSON (units in the names, as the API takes them), the answers become text or --json.
 
 #include <fmt/format.h>
-#include <boost/asio/connect.hpp>
-#include <boost/asio/ip/tcp.hpp>
-#include <boost/beast/core.hpp>
-#include <boost/beast/http.hpp>
-#include <boost/beast/websocket.hpp>
 
+#include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "api_client.hpp"
 #include "commands.hpp"
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/service/record.hpp"
@@ -24,84 +20,57 @@
 namespace dishmotion::cli {
 namespace {
 
-namespace beast = boost::beast;
-namespace http = beast::http;
-using tcp = boost::asio::ip::tcp;
 using nlohmann::json;
 
+// The ctl's settings and how it prints; the requests are api::Client's (daemon/api_client.hpp, shared with
+// the INDI driver and the Tango device server).
 struct Client {
   std::string url = "http://127.0.0.1:8470";
   std::string token_file;
   bool json_out = false;
 
-  std::pair<std::string, std::string> host_port() const {
-    std::string u = url;
-    if (u.rfind("http://", 0) == 0) u = u.substr(7);
-    if (const auto s = u.find('/'); s != std::string::npos) u = u.substr(0, s);
-    const auto c = u.rfind(':');
-    if (c == std::string::npos) return {u, "80"};
-    return {u.substr(0, c), u.substr(c + 1)};
-  }
-
-  std::string token() const {
-    std::string path = token_file;
-    if (path.empty()) path = (std::filesystem::path("dishmotion-state") / "token").string();
-    std::ifstream in(path);
-    if (!in) throw InputError(fmt::format("{}: cannot read the token (--token-file names it)", path));
-    std::string t;
-    std::getline(in, t);
-    return t;
-  }
-
-  // One request; the status code and the body.
-  std::pair<int, std::string> request(http::verb verb, const std::string& target,
-                                      const std::string& body = "") const {
-    const auto [host, port] = host_port();
-    boost::asio::io_context io;
-    tcp::resolver resolver(io);
-    beast::tcp_stream stream(io);
-    beast::error_code ec;
-    const auto results = resolver.resolve(host, port, ec);
-    if (!ec) stream.connect(results, ec);
-    if (ec) throw std::runtime_error(fmt::format("cannot reach dishmotiond at {}: {}", url, ec.message()));
-    http::request<http::string_body> req{verb, target, 11};
-    req.set(http::field::host, host);
-    req.set(http::field::content_type, "application/json");
-    if (verb == http::verb::post) req.set(http::field::authorization, "Bearer " + token());
-    req.body() = body;
-    req.prepare_payload();
-    stream.expires_after(std::chrono::seconds(30));
-    http::write(stream, req);
-    beast::flat_buffer buffer;
-    http::response<http::string_body> res;
-    http::read(stream, buffer, res);
-    stream.socket().shutdown(tcp::socket::shutdown_both, ec);
-    return {static_cast<int>(res.result_int()), res.body()};
+  // A client for one request: reads need no token (unless the service requires one); commands do.
+  api::Client connect(bool with_token) const {
+    std::string token;
+    if (with_token) {
+      const std::string path =
+          token_file.empty() ? (std::filesystem::path("dishmotion-state") / "token").string() : token_file;
+      try {
+        token = api::read_token(path);
+      } catch (const std::exception& e) {
+        throw InputError(fmt::format("{} (--token-file names it)", e.what()));
+      }
+    }
+    try {
+      return api::Client(url, token, std::chrono::seconds(30));
+    } catch (const std::invalid_argument& e) {
+      throw InputError(fmt::format("--url: {}", e.what()));
+    }
   }
 
   json get(const std::string& target) const {
-    const auto [code, body] = request(http::verb::get, target);
-    if (code != 200) throw InputError(fmt::format("GET {}: HTTP {}: {}", target, code, body));
-    return json::parse(body);
+    try {
+      return connect(false).get(target);
+    } catch (const api::Unreachable&) {
+      throw;
+    } catch (const std::runtime_error& e) {  // a status other than 200
+      throw InputError(e.what());
+    }
   }
 
   int command(const std::string& name, const json& args) const {
-    const auto [code, body] =
-        request(http::verb::post, "/api/v1/commands", json{{"command", name}, {"args", args}}.dump());
-    const json a = json::parse(body, nullptr, false);
+    const api::Answer a = connect(true).command(name, args);
     if (json_out) {
-      std::cout << (a.is_discarded() ? json{{"http", code}, {"body", body}} : a).dump() << "\n";
-    } else if (a.is_object() && a.contains("answer")) {
-      std::cout << fmt::format("{} {}: {}{}\n", name,
-                               a.contains("id") ? fmt::format("#{}", a["id"].get<long>()) : "",
-                               a["answer"].get<std::string>(),
-                               a.contains("reason") ? " (" + a["reason"].get<std::string>() + ")" : "");
+      std::cout << a.body.dump() << "\n";
+    } else if (a.body.contains("answer")) {
+      std::cout << fmt::format("{} {}: {}{}\n", name, a.id >= 0 ? fmt::format("#{}", a.id) : "",
+                               a.accepted ? "accepted" : "rejected",
+                               a.reason.empty() ? "" : " (" + a.reason + ")");
     } else {
-      std::cout << fmt::format("{}: HTTP {}: {}\n", name, code, body);
+      std::cout << fmt::format("{}: HTTP {}: {}\n", name, a.http_status, a.reason);
     }
-    if (code == 401) return kUsage;
-    if (code >= 400) return kUsage;
-    return a.value("answer", "") == "accepted" ? kOk : kLimit;  // a rejected command exits 3
+    if (a.http_status >= 400) return kUsage;
+    return a.accepted ? kOk : kLimit;  // a rejected command exits 3
   }
 };
 

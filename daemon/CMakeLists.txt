@@ -32,6 +32,16 @@ foreach(pair IN ITEMS "index.html|${dishmotion_www_root}/index.html" "app.js|${d
 endforeach()
 install(FILES ${dishmotion_uplot}/LICENSE DESTINATION ${CMAKE_INSTALL_DATADIR}/doc/dishmotion RENAME uPlot.LICENSE)
 
+# The service's API from a client (api_client.hpp): `dishmotion ctl`, indi_dishmotion, DishmotionDS.
+add_library(dishmotion_api_client STATIC api_client.cpp)
+target_include_directories(dishmotion_api_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+find_package(Threads REQUIRED)
+target_link_libraries(dishmotion_api_client PUBLIC nlohmann_json::nlohmann_json Threads::Threads PRIVATE Boost::headers
+                      fmt::fmt)
+dishmotion_warnings(dishmotion_api_client)
+# Asio and Beast, inlined here, trip GCC 12's -Wnull-dereference and -Wmaybe-uninitialized: false positives.
+target_compile_options(dishmotion_api_client PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)
+
 add_executable(dishmotiond dishmotiond.cpp fronts.cpp page.cpp ${www_sources})
 target_link_libraries(dishmotiond PRIVATE dishmotion::service Boost::headers CLI11::CLI11 fmt::fmt
                       tomlplusplus::tomlplusplus PkgConfig::MODBUS)
@@ -50,10 +60,10 @@ find_library(INDI_DRIVER_LIBRARY indidriver)
 find_library(NOVA_LIBRARY nova)
 find_path(INDI_INCLUDE_DIR libindi/inditelescope.h)
 if(INDI_DRIVER_LIBRARY AND NOVA_LIBRARY AND INDI_INCLUDE_DIR)
-  add_executable(indi_dishmotion indi_dishmotion.cpp api_client.cpp)
+  add_executable(indi_dishmotion indi_dishmotion.cpp)
   target_include_directories(indi_dishmotion SYSTEM PRIVATE ${INDI_INCLUDE_DIR}/libindi)
-  target_link_libraries(indi_dishmotion PRIVATE ${INDI_DRIVER_LIBRARY} ${NOVA_LIBRARY} Boost::headers fmt::fmt
-                        nlohmann_json::nlohmann_json Threads::Threads)
+  target_link_libraries(indi_dishmotion PRIVATE ${INDI_DRIVER_LIBRARY} ${NOVA_LIBRARY} dishmotion_api_client
+                        Threads::Threads)
   dishmotion_warnings(indi_dishmotion)
   target_compile_options(indi_dishmotion PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)  # Asio, as above
   install(TARGETS indi_dishmotion RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
@@ -66,11 +76,10 @@ endif()
 # Debian's libtango-dev 9.3 (omniORB 4.2, ZeroMQ), found through its pkg-config file.
 pkg_check_modules(TANGO IMPORTED_TARGET tango)
 if(TANGO_FOUND)
-  add_executable(DishmotionDS tango/main.cpp tango/positioner.cpp tango/array.cpp tango/classes.cpp api_client.cpp)
+  add_executable(DishmotionDS tango/main.cpp tango/positioner.cpp tango/array.cpp tango/classes.cpp)
   # Tango's headers as system headers: they use what C++20 deprecates (std::binary_function, …).
   target_include_directories(DishmotionDS SYSTEM PRIVATE ${TANGO_INCLUDE_DIRS})
-  target_link_libraries(DishmotionDS PRIVATE ${TANGO_LINK_LIBRARIES} Boost::headers fmt::fmt nlohmann_json::nlohmann_json
-                        Threads::Threads)
+  target_link_libraries(DishmotionDS PRIVATE ${TANGO_LINK_LIBRARIES} dishmotion_api_client fmt::fmt Threads::Threads)
   target_compile_options(DishmotionDS PRIVATE ${TANGO_CFLAGS_OTHER})
   dishmotion_warnings(DishmotionDS)
   # Asio, as above; Tango's CORBA types convert between int widths in their own inline code.

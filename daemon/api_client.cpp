@@ -52,7 +52,7 @@ std::string read_token(const std::string& path) {
   std::ifstream in(path);
   std::string t;
   if (!in || !std::getline(in, t))
-    throw std::runtime_error(fmt::format("{}: cannot read the service's token", path));
+    throw std::runtime_error(fmt::format("{}: cannot read the token", path));
   while (!t.empty() && (t.back() == '\r' || t.back() == ' ')) t.pop_back();
   if (t.empty()) throw std::runtime_error(fmt::format("{}: line 1: the token is empty", path));
   return t;

@@ -83,7 +83,9 @@ class Positioner : public TANGO_BASE_CLASS {
   void refresh();       // GET /api/v1/status into the view (after an event)
   void publish();       // the view to the attributes' buffers and their change/archive events
   void require_link();  // DevFailed DISHMOTION_NO_SERVICE unless the stream is up
-  void copy_shown();    // view_ → shown_ (under the device's monitor)
+  void show(Tango::Attribute& a, std::vector<double>& values);  // a spectrum of shown_, dated
+  void show(Tango::Attribute& a, const std::vector<std::string>& names, std::vector<Tango::DevString>& ptrs);
+  void copy_shown();  // view_ → shown_ (under the device's monitor)
 
   std::string url_, token_file_;
   std::string token_error_;

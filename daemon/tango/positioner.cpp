@@ -464,54 +464,28 @@ void Positioner::read_ServiceTime(Tango::Attribute& a) {
   a.set_value_date_quality(&d_time_, tv_, Tango::ATTR_VALID);
 }
 
-void Positioner::read_AxisNames(Tango::Attribute& a) {
+// A spectrum of the shown view, dated with its sample (under the monitor, as every read).
+void Positioner::show(Tango::Attribute& a, std::vector<double>& values) {
   require_link();
-  point_into(shown_.axes, p_axes_);
-  a.set_value_date_quality(p_axes_.data(), tv_, Tango::ATTR_VALID, length(p_axes_));
+  a.set_value_date_quality(values.data(), tv_, Tango::ATTR_VALID, length(values));
 }
 
-void Positioner::read_PoseNames(Tango::Attribute& a) {
+void Positioner::show(Tango::Attribute& a, const std::vector<std::string>& names,
+                      std::vector<Tango::DevString>& ptrs) {
   require_link();
-  point_into(shown_.pose_names, p_pose_names_);
-  a.set_value_date_quality(p_pose_names_.data(), tv_, Tango::ATTR_VALID, length(p_pose_names_));
+  point_into(names, ptrs);
+  a.set_value_date_quality(ptrs.data(), tv_, Tango::ATTR_VALID, length(ptrs));
 }
 
-void Positioner::read_Faults(Tango::Attribute& a) {
-  require_link();
-  point_into(shown_.faults, p_faults_);
-  a.set_value_date_quality(p_faults_.data(), tv_, Tango::ATTR_VALID, length(p_faults_));
-}
-
-void Positioner::read_Warnings(Tango::Attribute& a) {
-  require_link();
-  point_into(shown_.warnings, p_warnings_);
-  a.set_value_date_quality(p_warnings_.data(), tv_, Tango::ATTR_VALID, length(p_warnings_));
-}
-
-void Positioner::read_DemandPositions(Tango::Attribute& a) {
-  require_link();
-  a.set_value_date_quality(shown_.demand_mm.data(), tv_, Tango::ATTR_VALID, length(shown_.demand_mm));
-}
-
-void Positioner::read_ActualPositions(Tango::Attribute& a) {
-  require_link();
-  a.set_value_date_quality(shown_.actual_mm.data(), tv_, Tango::ATTR_VALID, length(shown_.actual_mm));
-}
-
-void Positioner::read_FollowingErrors(Tango::Attribute& a) {
-  require_link();
-  a.set_value_date_quality(shown_.error_mm.data(), tv_, Tango::ATTR_VALID, length(shown_.error_mm));
-}
-
-void Positioner::read_Offsets(Tango::Attribute& a) {
-  require_link();
-  a.set_value_date_quality(shown_.offset_mm.data(), tv_, Tango::ATTR_VALID, length(shown_.offset_mm));
-}
-
-void Positioner::read_Pose(Tango::Attribute& a) {
-  require_link();
-  a.set_value_date_quality(shown_.pose.data(), tv_, Tango::ATTR_VALID, length(shown_.pose));
-}
+void Positioner::read_AxisNames(Tango::Attribute& a) { show(a, shown_.axes, p_axes_); }
+void Positioner::read_PoseNames(Tango::Attribute& a) { show(a, shown_.pose_names, p_pose_names_); }
+void Positioner::read_Faults(Tango::Attribute& a) { show(a, shown_.faults, p_faults_); }
+void Positioner::read_Warnings(Tango::Attribute& a) { show(a, shown_.warnings, p_warnings_); }
+void Positioner::read_DemandPositions(Tango::Attribute& a) { show(a, shown_.demand_mm); }
+void Positioner::read_ActualPositions(Tango::Attribute& a) { show(a, shown_.actual_mm); }
+void Positioner::read_FollowingErrors(Tango::Attribute& a) { show(a, shown_.error_mm); }
+void Positioner::read_Offsets(Tango::Attribute& a) { show(a, shown_.offset_mm); }
+void Positioner::read_Pose(Tango::Attribute& a) { show(a, shown_.pose); }
 
 std::string Positioner::submit(const std::string& origin, const std::string& command, const json& args) {
   if (!client_) fail("DISHMOTION_NO_SERVICE", status_of(shown_, url_), origin);
