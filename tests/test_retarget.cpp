@@ -186,9 +186,9 @@ TEST(Retarget, BadInputIsAnError) {
 }
 
 TEST(Retarget, TheNewtonStepsDerivativesMatchFiniteDifferences) {
-  // dT/dvc and dD/dvc of the two velocity changes, against central differences, over random states and
-  // cruise velocities in every regime (reaching the acceleration limit or not, either direction, infinite
-  // jerk), away from the kinks where a regime changes.
+  // dT/dvc and dD/dvc of the two velocity changes, and their second derivatives (Halley's steps), against
+  // central differences, over random states and cruise velocities in every regime (reaching the
+  // acceleration limit or not, either direction, infinite jerk), away from the kinks where a regime changes.
   std::mt19937_64 rng(31);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   int checked = 0;
@@ -196,22 +196,76 @@ TEST(Retarget, TheNewtonStepsDerivativesMatchFiniteDifferences) {
     const Limits l{0.014, 0.05, k % 10 == 0 ? std::numeric_limits<double>::infinity() : 0.5};
     const State from{0.0, 0.012 * u(rng), std::isinf(l.jerk) ? 0.0 : 0.045 * u(rng)};
     const double tv = 0.004 * u(rng), vc = 0.02 * u(rng);
-    double t, d, dt, dd;
-    dishmotion::motion::detail::change_pair(from, tv, l, vc, t, d, dt, dd);
+    struct At {
+      double t, d, dt, dd, d2t, d2d;
+    };
+    auto at = [&](double x) {
+      At a;
+      dishmotion::motion::detail::change_pair(from, tv, l, x, a.t, a.d, a.dt, a.dd, a.d2t, a.d2d);
+      return a;
+    };
     const double h = 1e-7;
-    double tp, dp, tm, dm, x1, x2;
-    dishmotion::motion::detail::change_pair(from, tv, l, vc + h, tp, dp, x1, x2);
-    dishmotion::motion::detail::change_pair(from, tv, l, vc - h, tm, dm, x1, x2);
-    const double fdt = (tp - tm) / (2 * h), fdd = (dp - dm) / (2 * h);
-    // Skip the kinks (a regime boundary within ±h): there the one-sided slopes differ.
-    double tpp, dpp, tmm, dmm;
-    dishmotion::motion::detail::change_pair(from, tv, l, vc + 2 * h, tpp, dpp, x1, x2);
-    dishmotion::motion::detail::change_pair(from, tv, l, vc - 2 * h, tmm, dmm, x1, x2);
-    if (std::abs((tpp - tp) - (tm - tmm)) > 1e-3 * std::abs(tp - tm) + 1e-12) continue;
+    const At c = at(vc), p = at(vc + h), m = at(vc - h), pp = at(vc + 2 * h), mm = at(vc - 2 * h);
+    // Skip the kinks (a regime boundary within ±2h): there the one-sided slopes differ.
+    if (std::abs((pp.t - p.t) - (m.t - mm.t)) > 1e-3 * std::abs(p.t - m.t) + 1e-12) continue;
+    if (std::abs((pp.dt - p.dt) - (m.dt - mm.dt)) > 1e-2 * std::abs(p.dt - m.dt) + 1e-9) continue;
     ++checked;
-    EXPECT_NEAR(dt, fdt, 1e-4 * (1 + std::abs(fdt)))
+    const double fdt = (p.t - m.t) / (2 * h), fdd = (p.d - m.d) / (2 * h);
+    EXPECT_NEAR(c.dt, fdt, 1e-4 * (1 + std::abs(fdt)))
         << "vc " << vc << " v " << from.velocity << " a " << from.acceleration;
-    EXPECT_NEAR(dd, fdd, 1e-4 * (1 + std::abs(fdd))) << "vc " << vc;
+    EXPECT_NEAR(c.dd, fdd, 1e-4 * (1 + std::abs(fdd))) << "vc " << vc;
+    const double f2t = (p.dt - m.dt) / (2 * h), f2d = (p.dd - m.dd) / (2 * h);
+    EXPECT_NEAR(c.d2t, f2t, 1e-4 * (1 + std::abs(f2t)))
+        << "vc " << vc << " v " << from.velocity << " a " << from.acceleration;
+    EXPECT_NEAR(c.d2d, f2d, 1e-4 * (1 + std::abs(f2d))) << "vc " << vc;
   }
   EXPECT_GT(checked, 15000);
+}
+
+TEST(Retarget, ClosedFormsAgreeWithRootFinding) {
+  // Two ways to the same plan: the closed forms (quadratics on the piece where both velocity changes reach
+  // A; fixed peak accelerations below it) against Newton/Halley root finding on the bang-bang equations,
+  // over random states, limits and targets, time-optimal and stretched to a longer duration. The closed
+  // piece gives the bang-bang cruise itself; fixed peaks a profile a little softer, whose cruise differs
+  // from the bang-bang's by a small fraction of the velocity limit. Every stretched profile is also sampled
+  // against the limits, for continuity and for its arrival (check()).
+  using dishmotion::motion::detail::Method;
+  using dishmotion::motion::detail::plan_axis;
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), stretch(0.02, 3.0);
+  int counts[5] = {0, 0, 0, 0, 0};
+  const int cases = DISHMOTION_RANDOM_CASES;
+  for (int i = 0; i < cases; ++i) {
+    const Limits l = random_limits(rng, false);
+    const State from = random_state(rng, l, false);
+    const double target = 0.25 * u(rng), vf = i % 2 ? 0.0 : 0.5 * l.velocity * u(rng);
+    const auto fast = plan_axis(from, target, vf, l, 0.0, true);
+    const auto slow = plan_axis(from, target, vf, l, 0.0, false);
+    ASSERT_NEAR(fast.duration, slow.duration, 1e-9 * (1 + slow.duration)) << "case " << i;
+    if (fast.method == Method::closed) {
+      ASSERT_NEAR(fast.cruise_velocity, slow.cruise_velocity, 1e-9 * l.velocity) << "case " << i;
+    }
+    const double T = slow.duration * (1 + stretch(rng));
+    const auto fs = plan_axis(from, target, vf, l, T, true);
+    const auto ss = plan_axis(from, target, vf, l, T, false);
+    ++counts[static_cast<int>(fs.method)];
+    ASSERT_EQ(fs.method == Method::none, ss.method == Method::none) << "case " << i;
+    if (ss.method == Method::none) continue;
+    const double rel = std::abs(fs.cruise_velocity - ss.cruise_velocity) / l.velocity;
+    const double tol = fs.method == Method::closed     ? 1e-9
+                       : fs.method == Method::fixed_up ? 1e-3
+                                                       : 2e-2;  // fixed_down; root finding: the same solve
+    ASSERT_LE(rel, tol) << "case " << i << " method " << static_cast<int>(fs.method);
+    const StateProfile p(from, target, vf, l, T);
+    ASSERT_TRUE(p.arrives()) << "case " << i;
+    ASSERT_NEAR(p.duration(), T, 1e-12 * (1 + T)) << "case " << i;
+    ASSERT_NO_FATAL_FAILURE(check(p, from, target, vf, l)) << "case " << i;
+  }
+  // Every way is taken, most often a closed one (so that this test compares something).
+  RecordProperty("closed", counts[1]);
+  RecordProperty("fixed_up", counts[2]);
+  RecordProperty("fixed_down", counts[3]);
+  RecordProperty("root_finding", counts[4]);
+  for (int m = 1; m <= 4; ++m) EXPECT_GT(counts[m], cases / 100) << "method " << m;
+  EXPECT_GT(counts[1] + counts[2] + counts[3], cases * 9 / 10);
 }

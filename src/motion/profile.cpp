@@ -8,13 +8,11 @@
 #include "dishmotion/core/error.hpp"
 
 namespace dishmotion::motion {
-void check_limits(const Limits& l) {
-  if (!(std::isfinite(l.velocity) && l.velocity > 0 && std::isfinite(l.acceleration) && l.acceleration > 0 &&
-        l.jerk > 0 && !std::isnan(l.jerk)))
-    throw InputError(
-        fmt::format("motion limits: velocity {}, acceleration {} and jerk {} must be > 0 (jerk may "
-                    "be infinite)",
-                    l.velocity, l.acceleration, l.jerk));
+void detail::throw_bad_limits(const Limits& l) {
+  throw InputError(
+      fmt::format("motion limits: velocity {}, acceleration {} and jerk {} must be > 0 (jerk may "
+                  "be infinite)",
+                  l.velocity, l.acceleration, l.jerk));
 }
 
 ScalarProfile::ScalarProfile(double distance, const Limits& l) : distance_(distance) {
@@ -78,7 +76,7 @@ ScalarProfile::ScalarProfile(double distance, const Limits& l) : distance_(dista
     a0_[K] = std::isinf(J) ? acc[K] : (k == 0 ? 0.0 : a);
     p0_[K] = p;
     v0_[K] = vv;
-    p += vv * d + a0_[K] * d * d / 2 + j_[K] * d * d * d / 6;
+    p += vv * d + a0_[K] * d * d / 2 + j_[K] * d * d * d * detail::kSixth;
     vv += a0_[K] * d + j_[K] * d * d / 2;
     t += d;
   }
@@ -92,7 +90,7 @@ State ScalarProfile::at(double t) const {
   while (k + 1 < n_ && t >= t_[static_cast<std::size_t>(k + 1)]) ++k;
   const auto K = static_cast<std::size_t>(k);
   const double u = t - t_[K], j = j_[K], a = a0_[K], v = v0_[K];
-  return State{p0_[K] + u * (v + u * (a / 2 + u * j / 6)), v + u * (a + u * j / 2), a + u * j};
+  return State{p0_[K] + u * (v + u * (a / 2 + u * j * detail::kSixth)), v + u * (a + u * j / 2), a + u * j};
 }
 
 SynchronizedMove::SynchronizedMove(int axes, const double* start, const double* target, const Limits* limits)

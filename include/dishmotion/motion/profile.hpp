@@ -17,14 +17,29 @@ namespace dishmotion::motion {
 /// The most axes a synchronised move takes.
 inline constexpr int kMaxAxes = 8;
 
+namespace detail {
+// 1/6 and 1/3 as constants: `x / 6` is a division (about 13 cycles of latency on the test machine's EPYC,
+// on the planners' critical paths); `x * kSixth` a multiplication (rounded once more, ~1e-16 relative).
+inline constexpr double kSixth = 1.0 / 6, kThird = 1.0 / 3;
+}  // namespace detail
+
 struct Limits {
   double velocity = 0.0;                                  ///< > 0
   double acceleration = 0.0;                              ///< > 0
   double jerk = std::numeric_limits<double>::infinity();  ///< > 0; infinite: trapezoidal
 };
 
-/// Throws InputError unless the limits are positive and finite (the jerk may be infinite).
-void check_limits(const Limits& l);
+namespace detail {
+[[noreturn]] void throw_bad_limits(const Limits& l);
+}
+/// Throws InputError unless the limits are positive and finite (the jerk may be infinite). Inline: the
+/// planners check every axis's limits at every call.
+inline void check_limits(const Limits& l) {
+  // x − x == 0 is false for ±inf and NaN (no <cmath> here); the jerk may be +inf, never NaN.
+  if (!(l.velocity > 0 && l.velocity - l.velocity == 0 && l.acceleration > 0 &&
+        l.acceleration - l.acceleration == 0 && l.jerk > 0))
+    detail::throw_bad_limits(l);
+}
 
 /// Position, velocity and acceleration at an instant.
 struct State {

@@ -10,24 +10,34 @@
 /// change from (v_0 − v_f, a_0) to a cruise velocity v_c with zero acceleration (at most three segments of
 /// constant jerk ±J, the middle one at ±A), an optional cruise, and a velocity change from (v_c, 0) to rest
 /// (three more). The distance covered without a cruise, D(v_c), is increasing in v_c outside the band between
-/// the velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there
-/// (Newton's method with D's analytic derivative, kept inside a bracket, to 1e-13 m), or cruises at the
-/// limit when Δ is beyond D(±V). This
-/// is the time-optimal bang-bang profile (jerk ±J, cruise only at the velocity limit) except for targets in
-/// that band (between the nearest stop and the stop after the acceleration first reaches zero): there the
-/// profile passes through zero acceleration once, which costs at most |a_0|/J more than the optimum.
+/// the velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there,
+/// or cruises at the limit when Δ is beyond D(±V). This is the time-optimal bang-bang profile (jerk ±J,
+/// cruise only at the velocity limit) except for targets in that band (between the nearest stop and the
+/// stop after the acceleration first reaches zero): there the profile passes through zero acceleration once,
+/// which costs at most |a_0|/J more than the optimum.
 ///
 /// Synchronisation: every axis arrives at T, the longest of their minimum times. A faster axis cruises at the
-/// v_c where D(v_c) + v_c·(T − t(v_c)) = Δ (t(v_c) the time of its two velocity changes), found in the same
-/// way between its time-optimal v_c and zero. When no such profile exists for an axis (rare: its state forces
-/// it past the target and back), it takes its time-optimal profile and waits, moving with the target;
-/// `synchronized()` says whether every axis arrives together.
+/// v_c where D(v_c) + v_c·(T − t(v_c)) = Δ (t(v_c) the time of its two velocity changes), between its
+/// time-optimal v_c and zero. When no such profile exists for an axis (rare: its state forces it past the
+/// target and back), it takes its time-optimal profile and waits, moving with the target; `synchronized()`
+/// says whether every axis arrives together.
+///
+/// Solving (retarget.cpp). Where both velocity changes reach A (a cruise fast enough), t is linear and D
+/// quadratic in v_c, so both equations are quadratics: the time-optimal plan of nearly every axis and the
+/// stretched one of about 40 % are closed forms. A stretched cruise too slow for that is solved with the
+/// peak accelerations fixed, again a quadratic, from peaks just below the bang-bang's at an estimate of the
+/// solution: a profile a little softer than the bang-bang's, within the limits, arriving at T (its cruise
+/// differs from the bang-bang's by at most 0.02 % of the velocity limit, 0.8 % when the first change slows
+/// the axis, in the tests' 100 000 random cases).
+/// The rest (about 1 %, and every infinite-jerk case) is root finding: Newton's method with D's analytic
+/// derivative for the time-optimal plan, Halley's with the second derivative for the stretched one, kept
+/// inside a bracket, to 1e-13 m.
 ///
 /// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
 /// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (the profile brings it back as fast
 /// as the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes from
-/// arbitrary states takes about 1.7 µs on the 2-core test machine (bench_motion.cpp: about 60 evaluations of
-/// D, 8 per axis that must be stretched). Units are the caller's (SI: m, m/s, m/s², m/s³, s).
+/// arbitrary states takes about 0.5 µs on the 2-core test machine (bench_motion.cpp). Units are the caller's
+/// (SI: m, m/s, m/s², m/s³, s).
 #include <array>
 
 #include "dishmotion/motion/profile.hpp"
@@ -35,11 +45,22 @@
 namespace dishmotion::motion {
 namespace detail {
 struct Problem;
+struct Change;
 /// For the tests: the time and distance of the two velocity changes from `from` (relative to a target moving
-/// at `target_velocity`) through the relative cruise velocity vc and back to rest, and their derivatives in
-/// vc, which the planner's Newton steps use.
+/// at `target_velocity`) through the relative cruise velocity vc and back to rest, and their first and
+/// second derivatives in vc, which the planner's Newton and Halley steps use.
 void change_pair(const State& from, double target_velocity, const Limits& limits, double vc, double& time,
-                 double& distance, double& dtime, double& ddistance);
+                 double& distance, double& dtime, double& ddistance, double& d2time, double& d2distance);
+/// How a cruise velocity was found (see the file comment).
+enum class Method { none, closed, fixed_up, fixed_down, root_finding };
+struct AxisPlan {
+  double cruise_velocity = 0.0, duration = 0.0;  // relative to the target
+  Method method = Method::none;                  // none: no profile of that duration (the optimum kept)
+};
+/// For the tests: one axis's time-optimal plan, or the one stretched to `duration` when that is longer, by
+/// the closed forms where they apply (`closed_forms`) or by root finding alone.
+AxisPlan plan_axis(const State& from, double target, double target_velocity, const Limits& limits,
+                   double duration, bool closed_forms);
 }  // namespace detail
 
 /// One axis's profile: up to seven segments of constant jerk, then the target's constant velocity.
@@ -47,7 +68,11 @@ class Retarget;
 
 class StateProfile {
  public:
-  StateProfile() = default;
+  StateProfile() { t_[0] = 0.0; }
+  /// Copies the segments in use only: the rest of the arrays is neither initialised nor read (a planner
+  /// builds eight profiles per call, and zeroing their 3.6 KB took a quarter of its time).
+  StateProfile(const StateProfile& o) { *this = o; }
+  StateProfile& operator=(const StateProfile& o);
   /// Time-optimal from `from` to the moving target p(t) = target + target_velocity·t (t from now), within
   /// `limits` (jerk finite or infinite). Throws InputError for a non-finite value, bad limits,
   /// |from.acceleration| > limits.acceleration or |target_velocity| ≥ limits.velocity.
@@ -72,15 +97,23 @@ class StateProfile {
   void init(const State& from, double target, double target_velocity, const Limits& limits) {
     from_ = from, target_ = target, target_velocity_ = target_velocity, limits_ = limits;
   }
-  void build(const detail::Problem& p, double vc, double cruise_time, double wait);
-  /// Stretched to `duration` from the time-optimal cruise vc of time tmin (`built`: that profile is built).
-  void retime(const detail::Problem& p, double vc, double tmin, double duration, bool built);
+  /// `closed`: vc lies on the problem's closed-form piece (the changes are written down, not solved);
+  /// `changes`: the two velocity changes given.
+  void build(const detail::Problem& p, double vc, double cruise_time, bool closed = false,
+             const detail::Change* changes = nullptr);
+  /// Stretched to `duration` from the time-optimal cruise vc of time tmin (`built`: that profile is built;
+  /// `closed`: vc was found in closed form).
+  void retime(const detail::Problem& p, double vc, double tmin, double duration, bool built, bool closed);
   State from_{};
   Limits limits_{};
   int n_ = 0;
-  std::array<double, 10> t_{};  // segment start times; t_[n_] = duration
-  std::array<double, 9> j_{};
-  std::array<State, 9> s_{};  // state at the start of each segment, relative to the target's frame
+  struct Start {  // as State, without default member initialisers (see the copy constructor)
+    double position, velocity, acceleration;
+  };
+  // Seven segments, and an eighth (at rest on the target) for a profile that arrives early and waits.
+  std::array<double, 9> t_;  // segment start times; t_[n_] = duration
+  std::array<double, 8> j_;
+  std::array<Start, 8> s_;  // state at the start of each segment, relative to the target's frame
   double target_ = 0.0, target_velocity_ = 0.0, cruise_ = 0.0;
   bool arrives_ = true;
 };
@@ -105,7 +138,7 @@ class Retarget {
   int n_ = 0;
   double duration_ = 0.0;
   bool synchronized_ = true;
-  std::array<StateProfile, kMaxAxes> p_{};
+  std::array<StateProfile, kMaxAxes> p_;
 };
 
 }  // namespace dishmotion::motion
