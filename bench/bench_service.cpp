@@ -8,6 +8,9 @@
 //   - resident memory at the start and the end of the run.
 // Targets: jitter p99 ≤ 100 µs and no overrun at 100 Hz; compute p99 ≤ 20 µs; accept p99 ≤ 2 ms (over
 // loopback HTTP the daemon adds its parsing and a socket round trip); store ≥ 100 000 axis samples/s.
+// The baseline for the compute, in the same run: the same 100 Hz periods (and a command each) on a simulated
+// clock ten times faster, periods 1 ms apart in real time, so that the loop's code and data stay in the cache
+// between them: what the loop's work costs, against what a period 10 ms after the last one costs.
 // Usage: dishmotion_bench_service [--seconds S] (default 20 per rate).
 
 #include <fmt/format.h>
@@ -45,11 +48,13 @@ double pct(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(q * static_cast<double>(v.size() - 1))];
 }
 
-void run(double rate, double seconds, const std::string& dir) {
+// `scale`: the simulated clock's speed (1: real time).
+void run(double rate, double seconds, const std::string& dir, double scale = 1.0) {
   std::filesystem::remove_all(dir);
   ServiceConfig c;
   c.state_dir = dir;
   c.controller.period = 1.0 / rate;
+  c.time_scale = scale;
   Service s(c);
   std::atomic<long> delivered{0};
   for (int k = 0; k < 4; ++k)
@@ -76,18 +81,19 @@ void run(double rate, double seconds, const std::string& dir) {
     (void)s.submit(cmd, "bench", "bench", code);
     accept.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     ++k;
-    std::this_thread::sleep_until(t0 + std::chrono::milliseconds(10));
+    std::this_thread::sleep_until(t0 + std::chrono::duration<double>(0.01 / scale));
   }
   const LoopStats st = s.loop_stats();
   const long rss1 = rss_kib();
   s.stop();
   fmt::print(
-      "loop {:>5.0f} Hz, {:.0f} s: {} periods, {} overruns ({:.3f} %); lateness p50 {:.1f} µs, p99 {:.1f} "
+      "loop {:>5.0f} Hz{}, {:.0f} s: {} periods, {} overruns ({:.3f} %); lateness p50 {:.1f} µs, p99 {:.1f} "
       "µs, max "
       "{:.1f} µs; compute p50 {:.2f} µs, p99 {:.2f} µs, max {:.1f} µs\n",
-      rate, seconds, st.periods, st.overruns,
-      100.0 * static_cast<double>(st.overruns) / static_cast<double>(st.periods), st.late_p50 * 1e6,
-      st.late_p99 * 1e6, st.late_max * 1e6, st.compute_p50 * 1e6, st.compute_p99 * 1e6, st.compute_max * 1e6);
+      rate, scale == 1.0 ? std::string() : fmt::format(" (clock ×{:.0f}: warm baseline)", scale), seconds,
+      st.periods, st.overruns, 100.0 * static_cast<double>(st.overruns) / static_cast<double>(st.periods),
+      st.late_p50 * 1e6, st.late_p99 * 1e6, st.late_max * 1e6, st.compute_p50 * 1e6, st.compute_p99 * 1e6,
+      st.compute_max * 1e6);
   fmt::print(
       "  commands: {} accepted every 10 ms, accept latency p50 {:.3f} ms, p99 {:.3f} ms, max {:.3f} ms; {} "
       "stream "
@@ -129,6 +135,7 @@ int main(int argc, char** argv) {
   store_throughput(dir + "-store");
   run(100, seconds, dir);
   run(1000, seconds, dir);
+  run(100, seconds, dir, 10.0);
   std::filesystem::remove_all(dir);
   std::filesystem::remove_all(dir + "-store");
 }

@@ -1025,3 +1025,97 @@ TEST(Controller, PointsSentBeforeTheLoopStartsTheTrackAreAppended) {
   Command late = batch(0, 2);
   EXPECT_FALSE(l.send(late).accepted);
 }
+
+TEST(Controller, WarmingBetweenPeriodsChangesNothing) {
+  // warm() runs while the loop waits (the period's data read into the cache, each drive's simulation and a
+  // retarget rehearsed on copies): two loops given the same commands, one warmed before every period, must
+  // publish the same status, bit for bit, through a setup, tracking with the elevation changing and an
+  // offset.
+  Loop a, b;
+  auto both = [&](const Command& c) {
+    const Answer x = a.send(c), y = b.send(c);
+    EXPECT_EQ(x.accepted, y.accepted);
+  };
+  Command e;
+  e.kind = CommandKind::kSetElevation;
+  e.elevation = units::deg_to_rad(30);
+  both(e);
+  Command en;
+  en.kind = CommandKind::kEnable;
+  both(en);
+  Command s;
+  s.kind = CommandKind::kSetup;
+  s.receiver = "KQW";
+  Command t;
+  t.kind = CommandKind::kElevationTracking;
+  t.on = true;
+  Command o;
+  o.kind = CommandKind::kSetOffset;
+  o.strokes = {{a.positioner.axis_index("AX"), 0.0005}};
+  int compared = 0;
+  for (int k = 0; k < 3000; ++k) {
+    if (k == 5) both(s);
+    if (k == 2000) both(t);
+    if (k == 2400) both(o);
+    if (k >= 2000) {
+      e.elevation = units::deg_to_rad(30 + 0.01 * (k - 2000));
+      both(e);
+    }
+    b.c.warm();
+    a.c.step(a.t);
+    b.c.step(b.t);
+    a.drain();
+    b.drain();
+    a.t += a.config.period;
+    b.t += b.config.period;
+    const Status x = a.c.status(), y = b.c.status();
+    ASSERT_EQ(x.motion, y.motion) << "period " << k;
+    for (int i = 0; i < x.axes; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      ASSERT_EQ(x.axis[I].demand, y.axis[I].demand) << "period " << k << " axis " << i;
+      ASSERT_EQ(x.axis[I].actual, y.axis[I].actual) << "period " << k << " axis " << i;
+      ASSERT_EQ(x.axis[I].temperature, y.axis[I].temperature) << "period " << k << " axis " << i;
+    }
+    ++compared;
+  }
+  EXPECT_EQ(a.c.status().motion, MotionState::kTracking);
+  EXPECT_EQ(a.events.size(), b.events.size());
+  EXPECT_EQ(compared, 3000);
+}
+
+TEST(SimulatedDrive, RehearsingReachesWhereAdvancingDoesAndChangesNothing) {
+  // The loop rehearses each drive's next period while it waits: the position must be the one advance()
+  // then reaches (the same sub-steps), at rest, moving under its position loop, braking and at a final limit,
+  // and the drive must read exactly as before.
+  const operations::Positioner p = presets::medicina_positioner();
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int moving = 0;
+  for (int k = 0; k < 200; ++k) {
+    const operations::Axis& a = p.axes()[static_cast<std::size_t>(k) % p.axes().size()];
+    const double mid = 0.5 * (a.stroke.lower + a.stroke.upper), span = a.stroke.upper - a.stroke.lower;
+    SimulatedDrive d(a, p.drive_of(a).actuator, mid, 293.15, 0.0);
+    d.set_elevation(units::deg_to_rad(90 * std::abs(u(rng))));
+    double t = 0.0;
+    if (k % 4 != 0) d.enable();
+    const double target = mid + 0.3 * span * u(rng);
+    for (int n = 0; n < 50 + k; ++n) {
+      t += 0.01;
+      d.set_point(target, 0.0, 0.0);
+      d.advance(t);
+    }
+    if (k % 7 == 3) d.disable();  // braking from a speed
+    const DriveReading before = d.read();
+    moving += before.speed != 0.0;
+    const double dt = ((k % 2 ? 0.01 : 0.001) + t) - t;  // the step advance(t + dt) will take
+    const double rehearsed = d.rehearse(dt);
+    const DriveReading same = d.read();
+    EXPECT_EQ(same.position, before.position);
+    EXPECT_EQ(same.speed, before.speed);
+    EXPECT_EQ(same.torque, before.torque);
+    EXPECT_EQ(same.temperature, before.temperature);
+    d.advance(t + dt);
+    EXPECT_EQ(rehearsed, d.read().position) << "case " << k;
+  }
+  EXPECT_GT(moving, 100);
+}

@@ -1569,7 +1569,44 @@ void Controller::advance_motion() {
   end_motion(Completion::kDone, "done");
 }
 
+namespace {
+// Reads a byte of every cache line of [p, p + n): the bytes' sum, to be kept.
+unsigned touch(const void* p, std::size_t n) {
+  const auto* b = static_cast<const unsigned char*>(p);
+  unsigned sum = 0;
+  for (std::size_t k = 0; k < n; k += 64) sum += b[k];
+  return sum + (n ? b[n - 1] : 0U);
+}
+}  // namespace
+
 void Controller::warm() const {
+  // All of this object (its status, the published copy, the profile, the tables' headers: 15 KB), each drive,
+  // and the queues' next slots: after 10 ms of other threads on this core they are out of the L1 and L2
+  // caches, and a period that starts cold takes four times as long (bench_service: compute p99 35 µs at
+  // 100 Hz in real time against 9 µs on a 10× simulated clock, the same work).
+  unsigned bytes = touch(this, sizeof *this);
+  double rehearsed = 0.0;
+  for (const auto& d : drives_) {
+    bytes += touch(d.get(), sizeof *d);
+    rehearsed += d->rehearse(c_.period);  // the simulation's code too (the same sub-steps, nothing changed)
+  }
+  // And a retarget from where the axes are to the current goal (the loop's heaviest call when the goal moves
+  // every period, as in elevation tracking): its code into the cache; the result is not used.
+  if (profile_valid_) {
+    try {
+      const motion::Retarget r(n_, demand_.data(), profile_goal_.data(), profile_goal_v_.data(),
+                               limits_.data(), false);
+      rehearsed += r.duration();
+    } catch (const InputError&) {  // not for the loop to act on: step() plans (and checks) for itself
+    }
+  }
+  const volatile double keep_rehearsed = rehearsed;
+  (void)keep_rehearsed;
+  bytes += touch(to_loop_->next_pop_slot(), sizeof(Message));
+  bytes += touch(samples_.next_push_slot(), sizeof(Sample));
+  bytes += touch(events_.next_push_slot(), sizeof(Event));
+  const volatile unsigned keep_bytes = bytes;
+  (void)keep_bytes;
   double sink = 0.0;
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);

@@ -85,49 +85,49 @@ void SimulatedDrive::simulate(FaultKind kind, bool on) {
   if (on && (kind == FaultKind::kDriveFault || kind == FaultKind::kOvertemperature)) latched_ = true;
 }
 
-void SimulatedDrive::integrate(double dt, double decay) {
+void SimulatedDrive::integrate(Motion& s, double dt, double decay) const {
   const drives::Motor& m = a_.motor;
-  const bool powered = enabled_ && !latched_;
+  const bool powered = enabled_ && !s.latched;
   const bool stuck = fault_active(FaultKind::kStuck);
-  const double w = v_ / k_;  // motor speed [rad/s]
+  const double w = s.v / k_;  // motor speed [rad/s]
   // Load torque at the shaft (drives/simulation.hpp's convention): the motor supplies +force at the nut.
   double load;
-  if (v_ == 0.0)
+  if (s.v == 0.0)
     load = a_.reducer.self_locking ? 0.0 : force_ * k_ * eta_r_;
-  else if (force_ * v_ >= 0)
+  else if (force_ * s.v >= 0)
     load = force_ * k_ / eta_f_;
   else
     load = force_ * k_ * eta_r_;
-  const double fr = v_ != 0.0 ? std::copysign(friction_.torque(w), v_) : 0.0;
+  const double fr = s.v != 0.0 ? std::copysign(friction_.torque(w), s.v) : 0.0;
   double tau = 0.0;
   if (powered) {
-    const double a_cmd = ad_ + 2 * kBandwidth * (vd_ - v_) + kBandwidth * kBandwidth * (xd_ - x_);
+    const double a_cmd = ad_ + 2 * kBandwidth * (vd_ - s.v) + kBandwidth * kBandwidth * (xd_ - s.x);
     tau = std::clamp(inertia_ * a_cmd / k_ + fr + load, -tau_max_, tau_max_);
   }
-  if (stuck || (!powered && (a_.reducer.self_locking || v_ == 0.0))) {
+  if (stuck || (!powered && (a_.reducer.self_locking || s.v == 0.0))) {
     // Held: a jammed screw, or the brake (self-locking gear) with the power off: at rest at once.
-    torque_ = powered ? tau : 0.0;
-    v_ = 0.0;
+    s.torque = powered ? tau : 0.0;
+    s.v = 0.0;
   } else if (!powered) {
     // Brake: the drive's braking torque against the motion until rest (pre-limit stop, check 9).
     const double brake = drives::braking_torque(a_, m) + std::abs(fr);
     const double dv = brake / inertia_ * k_ * dt;
-    v_ = std::abs(v_) <= dv ? 0.0 : v_ - std::copysign(dv, v_);
-    torque_ = 0.0;
+    s.v = std::abs(s.v) <= dv ? 0.0 : s.v - std::copysign(dv, s.v);
+    s.torque = 0.0;
   } else {
     const double acc = (tau - fr - load) * k_ / inertia_;
-    const double v_new = v_ + acc * dt;
+    const double v_new = s.v + acc * dt;
     // Friction cannot reverse the motion within a step: stop at zero when the drive holds.
-    v_ = (v_ != 0.0 && v_new * v_ < 0 && std::abs(tau - load) < std::abs(fr)) ? 0.0 : v_new;
-    torque_ = tau;
+    s.v = (s.v != 0.0 && v_new * s.v < 0 && std::abs(tau - load) < std::abs(fr)) ? 0.0 : v_new;
+    s.torque = tau;
   }
-  x_ += v_ * dt;
+  s.x += s.v * dt;
   // Winding: first-order, exact over the step for a constant τ² (thermal.hpp).
   const double steady =
-      m.rated_temperature_rise * torque_ * torque_ / (m.continuous_torque * m.continuous_torque);
-  rise_ = steady + (rise_ - steady) * decay;  // decay = exp(−dt/τ), the same for every sub-step
+      m.rated_temperature_rise * s.torque * s.torque / (m.continuous_torque * m.continuous_torque);
+  s.rise = steady + (s.rise - steady) * decay;  // decay = exp(−dt/τ), the same for every sub-step
   // The final limit switches cut the power and latch a fault.
-  if (x_ <= sw_.final_lower || x_ >= sw_.final_upper) latched_ = true;
+  if (s.x <= sw_.final_lower || s.x >= sw_.final_upper) s.latched = true;
 }
 
 void SimulatedDrive::advance(double now) {
@@ -136,7 +136,18 @@ void SimulatedDrive::advance(double now) {
   now_ = now;
   const int n = std::max(1, static_cast<int>(std::ceil(dt / kMaxSubstep)));
   const double h = dt / n, decay = std::exp(-h / a_.motor.thermal_time_constant);
-  for (int i = 0; i < n && i < 100000; ++i) integrate(h, decay);
+  Motion m{x_, v_, torque_, rise_, latched_};
+  for (int i = 0; i < n && i < 100000; ++i) integrate(m, h, decay);
+  x_ = m.x, v_ = m.v, torque_ = m.torque, rise_ = m.rise, latched_ = m.latched;
+}
+
+double SimulatedDrive::rehearse(double dt) const {
+  if (!(dt > 0)) return x_;
+  const int n = std::max(1, static_cast<int>(std::ceil(dt / kMaxSubstep)));
+  const double h = dt / n, decay = std::exp(-h / a_.motor.thermal_time_constant);
+  Motion m{x_, v_, torque_, rise_, latched_};
+  for (int i = 0; i < n && i < 100000; ++i) integrate(m, h, decay);
+  return m.x;
 }
 
 SwitchPositions SimulatedDrive::switches() const { return sw_; }

@@ -96,6 +96,9 @@ class SimulatedDrive final : public Drive {
   SwitchPositions switches() const override;
 
   void set_elevation(double e);
+  /// The position advance() would reach in `dt` [s], changing nothing: a waiting control loop runs it to
+  /// have the simulation's code and data in the cache when its period starts.
+  double rehearse(double dt) const;
   /// Sets or clears a simulated fault (emergency stop is the service's, not a drive's).
   void simulate(FaultKind kind, bool on);
   bool fault_active(FaultKind kind) const { return (faults_ >> static_cast<int>(kind)) & 1U; }
@@ -104,7 +107,11 @@ class SimulatedDrive final : public Drive {
   static constexpr double kPrelimitMargin = 2e-3;  ///< [m]
 
  private:
-  void integrate(double dt, double decay);
+  struct Motion {  // what a sub-step changes
+    double x, v, torque, rise;
+    bool latched;
+  };
+  void integrate(Motion& s, double dt, double decay) const;
   operations::Axis axis_;
   drives::Actuator a_;
   SwitchPositions sw_;  ///< where the switches are (constant: from the stroke, kPrelimitMargin and the gap)

@@ -34,6 +34,10 @@ class SpscQueue {
     tail_.store(t + 1, std::memory_order_release);
     return true;
   }
+  /// The slot the next push (or pop) will use, for a waiting thread to read into its cache (a byte per
+  /// cache line of it; nothing is changed).
+  const T* next_push_slot() const { return &slots_[head_.load(std::memory_order_relaxed) & mask_]; }
+  const T* next_pop_slot() const { return &slots_[tail_.load(std::memory_order_relaxed) & mask_]; }
   std::size_t size() const {
     return head_.load(std::memory_order_acquire) - tail_.load(std::memory_order_acquire);
   }
