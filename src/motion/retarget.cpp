@@ -61,13 +61,13 @@ inline Change change(double v, double a, double w, double A, double J, double iA
   return c;
 }
 
-// f(x) = 0 on the bracket [lo, hi] (f(lo), f(hi) of opposite signs, or one zero), by Newton's method with
-// the analytic derivative, kept inside the bracket (a step that would leave it, or a flat derivative,
-// bisects instead). `fdf(x, f, df)` gives f and f'. Quadratic near the root: 3 to 6 evaluations where the
-// Illinois variant of regula falsi needed 10 to 20.
-// The same with Halley's steps: `fdf(x, f, df, d2f)` gives the second derivative too (cubic near the root).
+// f(x) = 0 on the bracket [lo, hi] (f(lo), f(hi) of opposite signs, or one zero), by Halley's method with the
+// analytic derivatives, kept inside the bracket (a step that would leave it falls back to Newton's, then to
+// bisection). `fdf(x, f, df, d2f)` gives f, f' and f''; with d2f = 0 the steps are Newton's. From x (NaN: the
+// secant point). Newton is quadratic near the root (3 to 6 evaluations where the Illinois variant of regula
+// falsi needed 10 to 20), Halley cubic.
 template <class F>
-double solve_halley(F&& fdf, double lo, double flo, double hi, double fhi, double x, double tol) {
+double solve(F&& fdf, double lo, double flo, double hi, double fhi, double x, double tol) {
   if (flo == 0) return lo;
   if (fhi == 0) return hi;
   if (flo > 0) {  // orient: f(lo) < 0 < f(hi)
@@ -88,31 +88,6 @@ double solve_halley(F&& fdf, double lo, double flo, double hi, double fhi, doubl
     const double den = 2 * df * df - f * d2f;
     double xn = den != 0 ? x - 2 * f * df / den : x - f / df;
     if (!(xn > std::min(lo, hi) && xn < std::max(lo, hi))) xn = x - f / df;
-    x = (xn > std::min(lo, hi) && xn < std::max(lo, hi)) ? xn : 0.5 * (lo + hi);
-  }
-  return x;
-}
-
-template <class F>
-double solve(F&& fdf, double lo, double flo, double hi, double fhi, double tol) {
-  if (flo == 0) return lo;
-  if (fhi == 0) return hi;
-  if (flo > 0) {  // orient: f(lo) < 0 < f(hi)
-    std::swap(lo, hi);
-    std::swap(flo, fhi);
-  }
-  double x = (lo * fhi - hi * flo) / (fhi - flo);  // the secant point to start
-  if (!(x > std::min(lo, hi) && x < std::max(lo, hi))) x = 0.5 * (lo + hi);
-  for (int it = 0; it < 100; ++it) {
-    double f, df;
-    fdf(x, f, df);
-    if (std::abs(f) <= tol) return x;
-    if (f < 0)
-      lo = x;
-    else
-      hi = x;
-    if (std::abs(hi - lo) <= 1e-15 * (std::abs(lo) + std::abs(hi))) return x;
-    const double xn = x - f / df;
     x = (xn > std::min(lo, hi) && xn < std::max(lo, hi)) ? xn : 0.5 * (lo + hi);
   }
   return x;
@@ -368,11 +343,13 @@ void time_optimal_general(const detail::Problem& p, double& vc, double& cruise) 
   const double hi = std::max(vz, 0.0), lo = std::min(vz, 0.0);
   const double vhi = std::max(p.vhi, hi), vlo = std::min(p.vlo, lo);
   auto f = [&](double x) { return p.distance(x) - p.delta; };
-  auto fdf = [&](double x, double& fx, double& dfx) {
+  auto fdf = [&](double x, double& fx, double& dfx, double& d2fx) {  // Newton's steps (d2fx = 0)
     double t, dt;
     p.eval(x, t, fx, dt, dfx);
     fx -= p.delta;
+    d2fx = 0.0;
   };
+  constexpr double kSecant = std::numeric_limits<double>::quiet_NaN();
   cruise = 0.0;
   // A cruise at a velocity limit first (the common case of a long move: one evaluation). D increases on
   // [hi, vhi] and on [vlo, lo], so D(vhi) ≤ Δ implies D(hi) ≤ Δ, and D(vlo) ≥ Δ implies D(lo) ≥ Δ.
@@ -400,7 +377,7 @@ void time_optimal_general(const detail::Problem& p, double& vc, double& cruise) 
       cruise = -fl / vhi;
       return;
     }
-    vc = solve(fdf, hi, fhi, vhi, fl, kTolerance);
+    vc = solve(fdf, hi, fhi, vhi, fl, kSecant, kTolerance);
     return;
   }
   const double flo = f(lo);
@@ -411,10 +388,10 @@ void time_optimal_general(const detail::Problem& p, double& vc, double& cruise) 
       cruise = fl / -vlo;
       return;
     }
-    vc = solve(fdf, vlo, fl, lo, flo, kTolerance);
+    vc = solve(fdf, vlo, fl, lo, flo, kSecant, kTolerance);
     return;
   }
-  vc = solve(fdf, lo, flo, hi, fhi,
+  vc = solve(fdf, lo, flo, hi, fhi, kSecant,
              kTolerance);  // the band between the nearest stop and rest (see the header)
 }
 
@@ -457,7 +434,7 @@ bool stretched_general(const detail::Problem& p, double vc, double tmin, double 
   FdF(0.0, f0, df0, d2f0);
   const double fc = vc * (duration - tmin);
   if (!(f0 == 0 || (f0 > 0) != (fc > 0))) return false;
-  x = solve_halley(FdF, 0.0, f0, vc, fc, std::numeric_limits<double>::quiet_NaN(), kTolerance);
+  x = solve(FdF, 0.0, f0, vc, fc, std::numeric_limits<double>::quiet_NaN(), kTolerance);
   double tx, dx;
   p.eval(x, tx, dx);
   cruise = duration - tx;
