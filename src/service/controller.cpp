@@ -1570,24 +1570,25 @@ void Controller::advance_motion() {
 }
 
 namespace {
-// Reads a byte of every cache line of [p, p + n): the bytes' sum, to be kept.
-unsigned touch(const void* p, std::size_t n) {
-  const auto* b = static_cast<const unsigned char*>(p);
-  unsigned sum = 0;
-  for (std::size_t k = 0; k < n; k += 64) sum += b[k];
-  return sum + (n ? b[n - 1] : 0U);
+// Every cache line of [p, p + n) fetched into the cache (a prefetch: no value is read, so bytes never
+// written, such as a profile's unused segments, are no concern).
+void touch(const void* p, std::size_t n) {
+  const auto* b = static_cast<const char*>(p);
+  for (std::size_t k = 0; k < n; k += 64) __builtin_prefetch(b + k, 0, 3);
+  if (n) __builtin_prefetch(b + n - 1, 0, 3);
 }
 }  // namespace
 
 void Controller::warm() const {
   // All of this object (its status, the published copy, the profile, the tables' headers: 15 KB), each drive,
   // and the queues' next slots: after 10 ms of other threads on this core they are out of the L1 and L2
-  // caches, and a period that starts cold takes four times as long (bench_service: compute p99 35 µs at
-  // 100 Hz in real time against 9 µs on a 10× simulated clock, the same work).
-  unsigned bytes = touch(this, sizeof *this);
+  // caches, and a period that starts cold takes twice as long, four times at p99 (bench_service: compute
+  // p50 7 µs, p99 35 µs at 100 Hz in real time against 3.5 and 9 µs on a 10× simulated clock, the same
+  // work; warmed, 2–3 and 11–25 µs).
+  touch(this, sizeof *this);
   double rehearsed = 0.0;
   for (const auto& d : drives_) {
-    bytes += touch(d.get(), sizeof *d);
+    touch(d.get(), sizeof *d);
     rehearsed += d->rehearse(c_.period);  // the simulation's code too (the same sub-steps, nothing changed)
   }
   // And a retarget from where the axes are to the current goal (the loop's heaviest call when the goal moves
@@ -1600,14 +1601,10 @@ void Controller::warm() const {
     } catch (const InputError&) {  // not for the loop to act on: step() plans (and checks) for itself
     }
   }
-  const volatile double keep_rehearsed = rehearsed;
-  (void)keep_rehearsed;
-  bytes += touch(to_loop_->next_pop_slot(), sizeof(Message));
-  bytes += touch(samples_.next_push_slot(), sizeof(Sample));
-  bytes += touch(events_.next_push_slot(), sizeof(Event));
-  const volatile unsigned keep_bytes = bytes;
-  (void)keep_bytes;
-  double sink = 0.0;
+  touch(to_loop_->next_pop_slot(), sizeof(Message));
+  touch(samples_.next_push_slot(), sizeof(Sample));
+  touch(events_.next_push_slot(), sizeof(Event));
+  double sink = rehearsed;
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     sink += drives_[I]->read().position + s_.axis[I].demand + base_[I] + user_[I] + system_[I];
@@ -1616,7 +1613,7 @@ void Controller::warm() const {
   }
   if (track_table_) sink += track_table_[0];
   if (motion_ && waypoint_ < motion_->waypoints.size()) sink += motion_->waypoints[waypoint_].target[0];
-  const volatile double keep = sink;  // the reads are the point: keep them
+  const volatile double keep = sink;  // the rehearsals and reads are the point: keep them
   (void)keep;
 }
 
