@@ -604,19 +604,23 @@ void StateProfile::retime(double duration) {
   if (!(duration > tmin + 1e-12) || !std::isfinite(duration)) return;
   detail::Problem p;
   problem(p, from_, target_, target_velocity_, limits_);
-  retime(p, cruise_, tmin, duration, true, false);
-}
-
-void StateProfile::retime(const detail::Problem& p, double vc, double tmin, double duration, bool built,
-                          bool closed) {
   double x, cruise;
   Change changes[2];
-  const detail::Method m = stretch(p, vc, tmin, duration, true, x, cruise, changes);
-  if (m != detail::Method::none) {
-    build(p, x, std::max(0.0, cruise), m == detail::Method::closed,
-          m == detail::Method::fixed_up || m == detail::Method::fixed_down ? changes : nullptr);
-    return;
-  }
+  const detail::Method m = stretch(p, cruise_, tmin, duration, true, x, cruise, changes);
+  if (m != detail::Method::none)
+    build_stretched(p, m, x, cruise, changes);
+  else
+    wait_on_target(p, cruise_, tmin, duration, true, false);
+}
+
+void StateProfile::build_stretched(const detail::Problem& p, detail::Method m, double x, double cruise,
+                                   const Change* changes) {
+  build(p, x, std::max(0.0, cruise), m == detail::Method::closed,
+        m == detail::Method::fixed_up || m == detail::Method::fixed_down ? changes : nullptr);
+}
+
+void StateProfile::wait_on_target(const detail::Problem& p, double vc, double tmin, double duration,
+                                  bool built, bool closed) {
   if (!built) {
     double t, d;
     if (closed)
@@ -711,11 +715,9 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
     if (!stretched[I]) {
       p_[I].build(pr[I], vc[I], cruise[I], closed[I]);
     } else if (method[I] != Method::none) {
-      const bool fixed = method[I] == Method::fixed_up || method[I] == Method::fixed_down;
-      p_[I].build(pr[I], x[I], std::max(0.0, xcruise[I]), method[I] == Method::closed,
-                  fixed ? changes[I].data() : nullptr);
+      p_[I].build_stretched(pr[I], method[I], x[I], xcruise[I], changes[I].data());
     } else {  // no profile of that duration (rare): the time-optimal one, then waiting on the target
-      p_[I].retime(pr[I], vc[I], tmin[I], duration_, false, closed[I]);
+      p_[I].wait_on_target(pr[I], vc[I], tmin[I], duration_, false, closed[I]);
       synchronized_ = synchronized_ && p_[I].arrives();
     }
   }

@@ -101,9 +101,14 @@ class StateProfile {
   /// `changes`: the two velocity changes given.
   void build(const detail::Problem& p, double vc, double cruise_time, bool closed = false,
              const detail::Change* changes = nullptr);
-  /// Stretched to `duration` from the time-optimal cruise vc of time tmin (`built`: that profile is built;
-  /// `closed`: vc was found in closed form).
-  void retime(const detail::Problem& p, double vc, double tmin, double duration, bool built, bool closed);
+  /// The profile of a stretched cruise x found by `m` (not none), its cruise time and, for fixed peaks, its
+  /// two velocity changes.
+  void build_stretched(const detail::Problem& p, detail::Method m, double x, double cruise,
+                       const detail::Change* changes);
+  /// No profile of `duration` exists: the time-optimal one (cruise vc, time tmin; `built`: already built,
+  /// `closed`: found in closed form), then waiting on the target until `duration`. arrives() false.
+  void wait_on_target(const detail::Problem& p, double vc, double tmin, double duration, bool built,
+                      bool closed);
   State from_{};
   Limits limits_{};
   int n_ = 0;
