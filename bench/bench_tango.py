@@ -16,7 +16,6 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -28,15 +27,7 @@ import tango
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "service"))
 from wsclient import WebSocket  # noqa: E402
-
-
-def free_port():
-    """A free loopback port for omniORB's endpoint (it is given one; it cannot report one it picked)."""
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from ports import free_port  # noqa: E402  (omniORB is given its endpoint: it cannot report one it picked)
 
 
 def pct(xs):

@@ -9,6 +9,7 @@ import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "service"))
 from test_dishmotiond import Daemon  # noqa: E402  (the service tests' helper: HTTP API, token, stop by pid)
+from ports import free_port  # noqa: E402,F401  (re-exported for the protocol and Tango tests)
 
 
 class FrontDaemon(Daemon):
@@ -33,15 +34,6 @@ class FrontDaemon(Daemon):
     def events(self, kind=None):
         ev = self.get("/api/v1/events?since=0")
         return [e for e in ev if kind is None or e["kind"] == kind]
-
-
-def free_port():
-    """A free loopback port for a program that cannot bind port 0 itself (rotctld -t)."""
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def connect(port, timeout=5.0):
