@@ -125,6 +125,9 @@ def test_discos_resets_positions_follows_a_program_track_and_transfers_to_the_pr
     s = client.reset()
     assert s["system_status"] == SECONDARY and s["escs"] == 1 and s["enable"] == 1 and s["ack"] == 0
     assert mscu.get("/api/v1/status")["summary_state"] == "ENABLED"
+    # Each axis's enable is its drive's reading, taken at the start of a period: the period that enabled the
+    # unit read the drives before it enabled them, so the axes may show it one period later (seen under load).
+    s = client.wait(lambda s: all(a["enable"] == 1 for a in s["axes"]), timeout=1.0, what="every axis enabled")
     assert all(a["enable"] == 1 for a in s["axes"])
 
     # A set position in the secondary focus (DISCOS's kinematics gives the actuators' lengths in mm).
