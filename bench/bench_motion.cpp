@@ -6,6 +6,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -174,11 +175,10 @@ const bool registered = [] {
 
 }  // namespace
 
-// Superseding a motion (service.md §2): seven axes retargeted from arbitrary states (position, speed and
-// acceleration not zero, within the limits) to targets at rest, and to moving program-track points, all
-// arriving together. Target ≤ 0.5 µs for seven axes; a general jerk-limited library takes about 8 µs for
-// seven axes from arbitrary states on this machine (the issue's figure, not measured here). The baseline in
-// the same run: the seven-axis rest-to-rest synchronised move above.
+// Superseding a motion (service.md §2): seven axes retargeted from states near the middle of the range
+// (|v| ≤ V/2, |a| ≤ A/2, one limit set) to targets at rest, and to moving program-track points, all arriving
+// together; then from arbitrary states (below). The baseline in the same run: the seven-axis rest-to-rest
+// synchronised move above.
 namespace {
 struct RetargetCase {
   State from[7];
@@ -225,4 +225,56 @@ void BM_Plan7Axes_RestToRest(benchmark::State& state) {
 BENCHMARK(BM_Plan7Axes_RestToRest);
 BENCHMARK(BM_Retarget7Axes_ToRest);
 BENCHMARK(BM_Retarget7Axes_ToMovingPoint);
+
+// Seven axes from arbitrary states, as real use gives them (issue 23): positions and targets within ±0.1 m,
+// velocities within ±V and accelerations within ±A (states that must pass V among them: a program track's
+// frame), targets at rest or moving within ±0.9 V; the Medicina-size limits on every axis, or random limits
+// per axis over wide ranges (V 2–50 mm/s, V/A 0.05–2 s, A/J 0.01–1 s, log-uniform). Each call timed on its
+// own (latency.hpp): p50 and p99. Target ≤ 0.5 µs p50 for seven axes.
+struct ArbitraryCase {
+  State from[7];
+  double target[7], velocity[7];
+  Limits limits[7];
+};
+const std::vector<ArbitraryCase>& arbitrary_cases(bool random_limits) {
+  auto make = [](bool random) {
+    std::vector<ArbitraryCase> out(kCases * 16);
+    std::mt19937_64 rng(random ? 4 : 3);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), w(0.0, 1.0);
+    auto logu = [&](double lo, double hi) { return lo * std::pow(hi / lo, w(rng)); };
+    for (auto& k : out)
+      for (int i = 0; i < 7; ++i) {
+        Limits l{0.014, 0.05, 0.5};
+        if (random) {
+          l.velocity = logu(0.002, 0.05);
+          l.acceleration = l.velocity / logu(0.05, 2.0);
+          l.jerk = l.acceleration / logu(0.01, 1.0);
+        }
+        k.limits[i] = l;
+        k.from[i] = State{0.1 * u(rng), l.velocity * u(rng), l.acceleration * u(rng)};
+        k.target[i] = 0.1 * u(rng);
+        k.velocity[i] = w(rng) < 0.5 ? 0.0 : 0.9 * l.velocity * u(rng);
+      }
+    return out;
+  };
+  static const std::vector<ArbitraryCase> fixed = make(false), random = make(true);
+  return random_limits ? random : fixed;
+}
+void retarget_arbitrary(benchmark::State& state, bool random_limits) {
+  const auto& cases = arbitrary_cases(random_limits);
+  std::size_t k = 0;
+  bench::latency(state, [&] {
+    const ArbitraryCase& c = cases[k++ % cases.size()];
+    benchmark::DoNotOptimize(Retarget(7, c.from, c.target, c.velocity, c.limits));
+  });
+}
+void BM_Retarget7Axes_Arbitrary(benchmark::State& s) { retarget_arbitrary(s, false); }
+void BM_Retarget7Axes_Arbitrary_RandomLimits(benchmark::State& s) { retarget_arbitrary(s, true); }
+BENCHMARK(BM_Retarget7Axes_Arbitrary);
+BENCHMARK(BM_Retarget7Axes_Arbitrary_RandomLimits);
+const bool retarget_registered = [] {
+  bench::compare("BM_Retarget7Axes_Arbitrary", "BM_Plan7Axes_RestToRest");
+  bench::compare("BM_Retarget7Axes_Arbitrary_RandomLimits", "BM_Plan7Axes_RestToRest");
+  return true;
+}();
 }  // namespace

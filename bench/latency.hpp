@@ -1,7 +1,7 @@
 #pragma once
 // Per-call latency in a benchmark: each call timed on its own with steady_clock, the clock's own cost (the
-// median of empty timings, taken first) subtracted, and the mean, 99.9th percentile and worst reported as
-// counters beside Google Benchmark's own mean. The worst case includes whatever the OS does to the thread
+// median of empty timings, taken first) subtracted, and the mean, median, 99th and 99.9th percentiles and worst reported as
+// counters beside Google Benchmark's own mean, with the median and the 99th percentile. The worst case includes whatever the OS does to the thread
 // (interrupts, preemption) during the run: it is what a control loop on this machine would see.
 
 #include <benchmark/benchmark.h>
@@ -41,9 +41,14 @@ void latency(benchmark::State& state, F&& f) {
   if (t.empty()) return;
   double sum = 0;
   for (double x : t) sum += x;
-  const std::size_t k = static_cast<std::size_t>(0.999 * static_cast<double>(t.size() - 1));
-  std::nth_element(t.begin(), t.begin() + static_cast<std::ptrdiff_t>(k), t.end());
-  const double p999 = t[k];
+  auto quantile = [&](double q) {
+    const auto k = static_cast<std::ptrdiff_t>(q * static_cast<double>(t.size() - 1));
+    std::nth_element(t.begin(), t.begin() + k, t.end());
+    return t[static_cast<std::size_t>(k)];
+  };
+  state.counters["p50_ns"] = quantile(0.5);
+  state.counters["p99_ns"] = quantile(0.99);
+  const double p999 = quantile(0.999);
   state.counters["mean_ns"] = sum / static_cast<double>(t.size());
   state.counters["p99.9_ns"] = p999;
   state.counters["worst_ns"] = *std::max_element(t.begin(), t.end());

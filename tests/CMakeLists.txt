@@ -17,6 +17,7 @@ add_executable(dishmotion_tests
   test_drives.cpp
   test_motion.cpp
   test_retarget.cpp
+  test_retarget_reference.cpp
   test_service.cpp
   test_protocols.cpp
   test_elevation_tracking.cpp
@@ -28,6 +29,11 @@ target_link_libraries(dishmotion_tests PRIVATE dishmotion::dishmotion dishmotion
 target_compile_definitions(dishmotion_tests PRIVATE
   DISHMOTION_RANDOM_CASES=${DISHMOTION_RANDOM_CASES}
   DISHMOTION_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The planner against its independent reference: a million single-axis problems, a tenth under the
+# sanitizers (the same code paths, several times slower there).
+if(DISHMOTION_SANITIZE)
+  target_compile_definitions(dishmotion_tests PRIVATE DISHMOTION_REFERENCE_CASES=100000)
+endif()
 dishmotion_warnings(dishmotion_tests)
 gtest_discover_tests(dishmotion_tests DISCOVERY_TIMEOUT 60)
 

@@ -321,6 +321,14 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   const std::vector<std::string> receivers = {"KQW", "KKC0", "CCC", "XXP", "LLP", "NONE"};
   int accepted = 0, faults = 0, refusals = 0;
   Status before = l.c.status();
+  // Speed (issue 23): each axis's demand moves, over every period, at no more than its speed limit, except
+  // in the braking that a configure lowering the limit below the axis's speed forces: from the period the
+  // new limit applies until the speed is first back within it, and no longer than such a braking can take
+  // ((v − V)/A + 2A/J, v the speed when it began).
+  std::vector<motion::Limits> lim_now(static_cast<std::size_t>(n));
+  std::vector<double> braking_left(static_cast<std::size_t>(n), -1.0), last_speed(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) lim_now[static_cast<std::size_t>(i)] = l.positioner.axes()[static_cast<std::size_t>(i)].limits;
+  int brakings = 0;
   std::deque<std::string> trace;  // the last commands, for a failure's message
   std::vector<Sample> batch;
   auto dump = [&] {
@@ -389,13 +397,18 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         const Status s = l.c.status();
         const int other = std::uniform_int_distribution<int>(0, n - 1)(rng);
         double t = l.t + (u(rng) - 0.1) * 2;
-        for (int j = 0; j < 1 + static_cast<int>(u(rng) * 20); ++j, t += 0.2) {
+        // Or a smooth track whose velocity keeps changing (a sinusoid of 1–5 mm over 2–10 s, up to about
+        // twice an axis's speed limit): in the frame of such a target the axis must often pass its limit.
+        const bool smooth = u(rng) < 0.4;
+        const double amp = 1e-3 + 4e-3 * u(rng), w = 2 * units::kPi / (2 + 8 * u(rng)), t0 = t;
+        for (int j = 0; j < 1 + static_cast<int>(u(rng) * (smooth ? 40 : 20)); ++j, t += 0.2) {
           TrackPoint p;
           p.time = t;
           p.mask = (1U << axis) | (u(rng) < 0.5 ? 1U << other : 0U);
           for (int i = 0; i < n; ++i)
             p.position[static_cast<std::size_t>(i)] =
-                s.axis[static_cast<std::size_t>(i)].demand + (u(rng) - 0.5) * (u(rng) < 0.9 ? 2e-3 : 0.3);
+                s.axis[static_cast<std::size_t>(i)].demand +
+                (smooth ? amp * std::sin(w * (t - t0)) : (u(rng) - 0.5) * (u(rng) < 0.9 ? 2e-3 : 0.3));
           c.points.push_back(p);
         }
         break;
@@ -412,6 +425,16 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     }
     const Answer a = l.send(c);
     accepted += a.accepted;
+    if (a.accepted && c.kind == CommandKind::kConfigure)
+      for (const auto& [i, lim] : c.limits) {
+        const auto I = static_cast<std::size_t>(i);
+        const double v = last_speed[I];
+        lim_now[I] = lim;
+        braking_left[I] = v > lim.velocity ? (v - lim.velocity) / lim.acceleration +
+                                                 2 * lim.acceleration / lim.jerk + 2 * l.config.period
+                                           : -1.0;
+        brakings += v > lim.velocity;
+      }
     trace.push_back(fmt::format(
         "{} {} {} [{}] {}", k, to_string(c.kind), a.accepted ? "accepted" : "rejected",
         c.strokes.empty() ? std::string()
@@ -430,6 +453,23 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
       ASSERT_EQ(v, "") << "after command " << k << " (" << to_string(c.kind) << "), state "
                        << to_string(s.summary) << "/" << to_string(s.motion) << "\n"
                        << dump();
+      // (The demands are the planner's while ENABLED; otherwise they follow the drives.)
+      const bool planned = s.summary == SummaryState::kEnabled && before.summary == SummaryState::kEnabled;
+      for (int i = 0; i < n && planned; ++i) {
+        const auto I = static_cast<std::size_t>(i);
+        const double speed = std::abs(s.axis[I].demand - before.axis[I].demand) / l.config.period;
+        last_speed[I] = speed;
+        if (braking_left[I] >= 0) {
+          braking_left[I] -= l.config.period;
+          ASSERT_GE(braking_left[I], 0.0) << l.positioner.axes()[I].name << " still above its limit\n" << dump();
+          if (speed <= lim_now[I].velocity * (1 + 1e-9)) braking_left[I] = -1.0;
+          continue;
+        }
+        ASSERT_LE(speed, lim_now[I].velocity * (1 + 1e-9) + 1e-12)
+            << l.positioner.axes()[I].name << " above its speed limit after command " << k << " ("
+            << to_string(c.kind) << "), state " << to_string(s.summary) << "/" << to_string(s.motion) << "\n"
+            << dump();
+      }
       before = s;
     }
     Event e;
@@ -505,6 +545,8 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   RecordProperty("accepted", accepted);
   RecordProperty("faults", faults);
   RecordProperty("refused_set_points", refusals);
+  RecordProperty("brakings_after_configure", brakings);
+  EXPECT_GT(brakings, 0);
   std::printf(
       "random commands: %d of %d accepted, %d fault events (%d set points refused by the loop), %zu "
       "samples\n",

@@ -118,10 +118,21 @@ struct Closed {
 
 // The axis in the frame of its target: relative velocity v, acceleration a, distance to go delta.
 struct detail::Problem {
+  // After the forced braking (if any): the state from which the profile proper starts, and what is left.
   double v, a, delta;
   double A, J, iA, iJ;  // iJ = 0 for an infinite jerk
   double vlo, vhi;      // cruise velocities allowed (relative)
   Closed closed;        // the closed-form piece of the branch towards delta
+  // [m] what the solves meet the target to (then exactly): 1e-13, finer for short moves (a time to 1e-9
+  // relative needs the distance to a few 1e-9 relative).
+  double tol;
+  // The time-optimal profile is the band's (a pulse of τ, then the nearest stop) when tau is not NaN.
+  mutable double tau;
+  // The forced braking of a state that must pass a velocity limit (see brake()): its time and distance, the
+  // relative state before it, and its segments (duration, jerk, acceleration at the start: last, read only
+  // where there is a braking).
+  int nb;
+  double v0, a0, t0, x0;
   // The last evaluation's first change, kept for build() (the solution is the last point evaluated; none
   // while last_vc is NaN).
   mutable Change last;
@@ -195,11 +206,113 @@ struct detail::Problem {
     eval(vc, t, d);
     return d;
   }
+  double bdur[kMaxBrakeSegments], bjerk[kMaxBrakeSegments], bacc[kMaxBrakeSegments];
 };
 
 namespace {
 
 constexpr double kTolerance = 1e-13;  // [m] of distance: the target is met to this, then exactly
+
+// The forced braking (the header's "a state that must pass a velocity limit"). A state whose velocity is
+// beyond a limit, or will be once its acceleration is brought to zero at the jerk limit (v_z = v + a·|a|/2J
+// beyond it), cannot keep the limit: it is brought back as fast as J and A allow, the jerk towards the limit's
+// inside (the acceleration held at ∓A once there), until the velocity is at the limit again. That is the
+// only profile that is above the limit for no longer than it must be (any other is farther above it at every
+// instant). The profile proper then starts from the braked state; when that state must pass the other limit
+// (a jerk limit too small for the acceleration: A²/2J beyond the velocity range), it is braked again, at most
+// kMaxBrakeSegments/2 times. With an infinite jerk the acceleration steps to ∓A.
+[[gnu::noinline]] void brake(detail::Problem& p) {
+  const bool inf = std::isinf(p.J);
+  for (int phase = 0;; ++phase) {
+    const double vz = p.v + 0.5 * p.a * std::abs(p.a) * p.iJ;
+    double s, lim;  // s: the sign of the braking jerk; lim: the limit being passed
+    if (p.v > p.vhi || vz > p.vhi) {
+      s = -1, lim = p.vhi;
+    } else if (p.v < p.vlo || vz < p.vlo) {
+      s = 1, lim = p.vlo;
+    } else {
+      return;
+    }
+    if (2 * phase + 2 > detail::kMaxBrakeSegments)
+      throw InputError(fmt::format(
+          "retarget: from velocity {} and acceleration {} (relative to the target) the axis passes its "
+          "velocity limits more than {} times: jerk limit {} too small for acceleration limit {}",
+          p.v0, p.a0, detail::kMaxBrakeSegments / 2, p.J, p.A));
+    // In the mirror where the limit passed is the upper one: velocity u, acceleration b, limit L.
+    const double u = -s * p.v, b = -s * p.a, L = -s * lim, A = p.A, J = p.J;
+    double tj = 0.0, th, ub = b;  // jerk phase, hold at −A, acceleration at the end of the jerk phase
+    if (inf) {
+      th = (u - L) * p.iA;
+      ub = -A;
+    } else {
+      const double uA = u + 0.5 * (b * b - A * A) * p.iJ;  // velocity when the acceleration reaches −A
+      if (uA <= L) {  // back at the limit before: the later root of u + b·t − J·t²/2 = L
+        tj = (b + std::sqrt(std::max(0.0, b * b + 2 * J * (u - L)))) * p.iJ;
+        th = 0.0;
+      } else {
+        tj = (b + A) * p.iJ;
+        th = (uA - L) * p.iA;
+      }
+      ub = b - J * tj;
+    }
+    const double u1 = u + tj * (b - 0.5 * J * (inf ? 0.0 : tj));
+    const double dist = tj * (u + tj * (0.5 * b - (inf ? 0.0 : J) * tj * detail::kSixth)) +
+                        th * (u1 - 0.5 * A * th);
+    const auto k = static_cast<std::size_t>(p.nb);
+    p.bdur[k] = tj, p.bjerk[k] = inf ? 0.0 : s * J, p.bacc[k] = p.a;
+    p.bdur[k + 1] = th, p.bjerk[k + 1] = 0.0, p.bacc[k + 1] = s * A;
+    p.nb += 2;
+    p.t0 += tj + th;
+    p.x0 += -s * dist;
+    p.delta -= -s * dist;
+    p.v = lim;
+    p.a = inf ? 0.0 : (th > 0 ? s * A : -s * ub);
+  }
+}
+
+// The band (see the header): from a state whose acceleration opposes its velocity (decelerating) towards a
+// target between the nearest stop and the stop after the acceleration is first brought to zero, the
+// time-optimal profile never passes through zero acceleration before it stops: a pulse of jerk s·J
+// (s = −sign a, towards zero acceleration) for τ ∈ [0, |a|/J], then the nearest stop from there (jerk −s·J,
+// a hold at the limit if reached, jerk s·J back to zero). τ = 0 is the nearest stop; τ = |a|/J reaches zero
+// acceleration at v_z, where the profiles through a cruise velocity begin.
+inline void pulse(const detail::Problem& p, double tau, double& time, double& distance, Change* stop = nullptr,
+                  double* v1 = nullptr, double* a1 = nullptr) {
+  const double s = p.a < 0 ? 1.0 : -1.0, J = p.J;
+  const double a = p.a + s * J * tau, v = p.v + tau * (p.a + 0.5 * s * J * tau);
+  const double x = tau * (p.v + tau * (0.5 * p.a + s * J * tau * detail::kSixth));
+  const Change c = change(v, a, 0.0, p.A, J, p.iA, p.iJ);
+  time = tau + c.time;
+  distance = x + c.distance;
+  if (stop) *stop = c, *v1 = v, *a1 = a;
+}
+
+// f(x) = 0 on a bracket [lo, hi] (f of opposite signs at its ends) without derivatives: the Illinois variant
+// of regula falsi, to |f| ≤ tol. For the band, which is rare.
+template <class F>
+double illinois(F&& f, double lo, double flo, double hi, double fhi, double tol) {
+  if (flo == 0) return lo;
+  if (fhi == 0) return hi;
+  int side = 0;
+  double x = lo;
+  for (int it = 0; it < 200; ++it) {
+    x = (lo * fhi - hi * flo) / (fhi - flo);
+    if (!(x > std::min(lo, hi) && x < std::max(lo, hi))) x = 0.5 * (lo + hi);
+    const double fx = f(x);
+    if (std::abs(fx) <= tol) return x;
+    if ((fx > 0) == (fhi > 0)) {
+      hi = x, fhi = fx;
+      if (side == -1) flo *= 0.5;
+      side = -1;
+    } else {
+      lo = x, flo = fx;
+      if (side == 1) fhi *= 0.5;
+      side = 1;
+    }
+    if (std::abs(hi - lo) <= 1e-16 * (std::abs(lo) + std::abs(hi))) return x;
+  }
+  return x;
+}
 
 // Written in place (p.closed): a struct returned and copied costs store-forwarding stalls here.
 [[gnu::always_inline]] inline void closed_piece(detail::Problem& p) {
@@ -377,7 +490,7 @@ void time_optimal_general(const detail::Problem& p, double& vc, double& cruise) 
       cruise = -fl / vhi;
       return;
     }
-    vc = solve(fdf, hi, fhi, vhi, fl, kSecant, kTolerance);
+    vc = solve(fdf, hi, fhi, vhi, fl, kSecant, p.tol);
     return;
   }
   const double flo = f(lo);
@@ -388,11 +501,39 @@ void time_optimal_general(const detail::Problem& p, double& vc, double& cruise) 
       cruise = fl / -vlo;
       return;
     }
-    vc = solve(fdf, vlo, fl, lo, flo, kSecant, kTolerance);
+    vc = solve(fdf, vlo, fl, lo, flo, kSecant, p.tol);
     return;
   }
-  vc = solve(fdf, lo, flo, hi, fhi, kSecant,
-             kTolerance);  // the band between the nearest stop and rest (see the header)
+  // The band between the nearest stop (vc = 0) and the stop after the acceleration first reaches zero
+  // (vc = v_z): the pulse's τ (τ = 0 is vc = 0, τ = |a|/J is vc = v_z).
+  const double tmax = std::abs(p.a) * p.iJ;
+  const double g0 = vz >= 0 ? flo : fhi, gmax = vz >= 0 ? fhi : flo;
+  auto g = [&](double tau) {
+    double t, d;
+    pulse(p, tau, t, d);
+    return d - p.delta;
+  };
+  p.tau = illinois(g, 0.0, g0, tmax, gmax, p.tol);
+  vc = 0.0;
+}
+
+// For an axis whose time-optimal profile is the band's: the profiles through a cruise velocity x between 0
+// and v_z reach the same target only from a longer duration, that of x* where D(x*) = Δ with no cruise
+// (`tgap`, the forced braking included); between the optimum and tgap no profile of ours arrives.
+void band_gap(const detail::Problem& p, double& xstar, double& tgap) {
+  const double vz = p.v + 0.5 * p.a * std::abs(p.a) * p.iJ;
+  const double lo = std::min(vz, 0.0), hi = std::max(vz, 0.0);
+  auto fdf = [&](double x, double& fx, double& dfx, double& d2fx) {
+    double t, dt;
+    p.eval(x, t, fx, dt, dfx);
+    fx -= p.delta;
+    d2fx = 0.0;
+  };
+  const double flo = p.distance(lo) - p.delta, fhi = p.distance(hi) - p.delta;
+  xstar = solve(fdf, lo, flo, hi, fhi, std::numeric_limits<double>::quiet_NaN(), p.tol);
+  double t, d;
+  p.eval(xstar, t, d);
+  tgap = p.t0 + t;
 }
 
 // Time-optimal cruise velocity vc, cruise time and duration: true when found in closed form (vc then lies on
@@ -402,15 +543,22 @@ void time_optimal_general(const detail::Problem& p, double& vc, double& cruise) 
   double x;
   if (closed_forms && closed_time_optimal(p, p.closed, x, cruise)) {
     vc = p.closed.sgn * x;
-    tmin = 2 * x * p.iA + p.closed.tau0 + cruise;
+    tmin = p.t0 + 2 * x * p.iA + p.closed.tau0 + cruise;
     return true;
   }
   if (p.delta == 0 && p.v == 0 && p.a == 0) {  // at rest on its target: nothing to plan
-    vc = cruise = tmin = 0.0;
+    vc = cruise = 0.0;
+    tmin = p.t0;
     return false;
   }
   time_optimal_general(p, vc, cruise);
-  double t = p.last_time;
+  if (!std::isnan(p.tau)) {
+    double d;
+    pulse(p, p.tau, tmin, d);
+    tmin += p.t0;
+    return false;
+  }
+  double t = p.t0 + p.last_time;
   if (vc != p.last_vc) {
     double d;
     p.eval(vc, t, d);
@@ -434,7 +582,7 @@ bool stretched_general(const detail::Problem& p, double vc, double tmin, double 
   FdF(0.0, f0, df0, d2f0);
   const double fc = vc * (duration - tmin);
   if (!(f0 == 0 || (f0 > 0) != (fc > 0))) return false;
-  x = solve(FdF, 0.0, f0, vc, fc, std::numeric_limits<double>::quiet_NaN(), kTolerance);
+  x = solve(FdF, 0.0, f0, vc, fc, std::numeric_limits<double>::quiet_NaN(), p.tol);
   double tx, dx;
   p.eval(x, tx, dx);
   cruise = duration - tx;
@@ -465,6 +613,16 @@ bool stretched_general(const detail::Problem& p, double vc, double tmin, double 
   p.iJ = std::isinf(l.jerk) ? 0.0 : 1.0 / l.jerk;
   p.vhi = l.velocity - target_velocity;
   p.vlo = -l.velocity - target_velocity;
+  p.v0 = p.v, p.a0 = p.a, p.t0 = p.x0 = 0.0, p.nb = 0;
+  p.tau = std::numeric_limits<double>::quiet_NaN();
+  // A state that must pass a velocity limit is braked first (rare: out of line).
+  if (p.v > p.vhi || p.v < p.vlo) {
+    brake(p);
+  } else {
+    const double vz = p.v + 0.5 * p.a * std::abs(p.a) * p.iJ;
+    if (vz > p.vhi || vz < p.vlo) brake(p);
+  }
+  p.tol = std::clamp(1e-10 * (std::abs(p.delta) + p.v * p.v * p.iA), 1e-19, kTolerance);
   closed_piece(p);  // for an infinite jerk too (its values then unused: `valid` false)
 }
 
@@ -480,6 +638,8 @@ detail::Method stretch(const detail::Problem& p, double vc, double tmin, double 
                        double& x, double& cruise, Change* changes) {
   using detail::Method;
   const detail::Closed& c = p.closed;
+  T -= p.t0;  // the profile proper starts after the forced braking
+  tmin -= p.t0;
   if (closed_forms) {
     if (closed_stretched(p, c, c.sgn * vc, T, x, cruise)) {
       x *= c.sgn;
@@ -515,6 +675,27 @@ detail::Method stretch(const detail::Problem& p, double vc, double tmin, double 
 }
 }  // namespace
 
+// The plan of an axis whose time-optimal profile (cruise vc, duration tmin) is stretched to T > tmin: the
+// cruise x found by the returned method, or none when no profile of ours takes T (then `gap` is the
+// shortest duration above tmin that has one, for an axis in the band; NaN otherwise).
+detail::Method stretch_axis(const detail::Problem& p, double vc, double tmin, double T, bool closed_forms,
+                            double& x, double& cruise, Change* changes, double& gap) {
+  gap = std::numeric_limits<double>::quiet_NaN();
+  if (std::isnan(p.tau)) return stretch(p, vc, tmin, T, closed_forms, x, cruise, changes);
+  double xstar, tgap;
+  band_gap(p, xstar, tgap);
+  if (T < tgap - 1e-12) {
+    gap = tgap;
+    return detail::Method::none;
+  }
+  if (T <= tgap + 1e-12) {  // the band's x* itself, with no cruise
+    x = xstar;
+    cruise = std::max(0.0, T - tgap);
+    return detail::Method::root_finding;
+  }
+  return stretch(p, xstar, tgap, T, closed_forms, x, cruise, changes);
+}
+
 detail::AxisPlan detail::plan_axis(const State& from, double target, double target_velocity,
                                    const Limits& limits, double duration, bool closed_forms) {
   detail::Problem p;
@@ -526,8 +707,8 @@ detail::AxisPlan detail::plan_axis(const State& from, double target, double targ
   r.duration = tmin;
   if (duration > tmin + 1e-12) {
     Change changes[2];
-    double x;
-    r.method = stretch(p, vc, tmin, duration, closed_forms, x, cruise, changes);
+    double x, gap;
+    r.method = stretch_axis(p, vc, tmin, duration, closed_forms, x, cruise, changes, gap);
     if (r.method != Method::none) {
       r.cruise_velocity = x;
       r.duration = duration;
@@ -544,6 +725,48 @@ void detail::change_pair(const State& from, double target_velocity, const Limits
   p.eval(vc, time, distance, dtime, ddistance, d2time, d2distance);
 }
 
+// The segments of a plan, integrated exactly in the target's frame r = x − v_f·t from r(0) = x(0): first the
+// forced braking, then N segments (duration, jerk, acceleration at the start). The velocity is set
+// exactly to `junction_v` at the end of segment `junction` (the cruise's start; −1: none) and to the braked
+// velocity after the braking. Segments of zero duration are kept (at() steps over them): no branch on which
+// exist, and every store at a fixed place.
+std::size_t StateProfile::emit_braking(const detail::Problem& p, double& x, double& v, double& t) {
+  std::size_t k = 0;
+  for (int b = 0; b < p.nb; ++b, ++k) {
+    const auto B = static_cast<std::size_t>(b);
+    const double d = p.bdur[B], a = p.bacc[B], j = p.bjerk[B];
+    t_[k] = t;
+    j_[k] = j;
+    s_[k] = Start{x, v, a};
+    x += d * (v + d * (a / 2 + d * j * detail::kSixth));
+    v += d * (a + d * j / 2);
+    t += d;
+  }
+  v = p.v;  // exact at the end of the braking
+  return k;
+}
+
+template <int N>
+[[gnu::always_inline]] inline void StateProfile::emit(const detail::Problem& p, const double* dur,
+                                                      const double* jerk, const double* acc, int junction,
+                                                      double junction_v) {
+  double x = from_.position, v = p.v0, t = 0.0;
+  std::size_t k = 0;
+  if (p.nb > 0) [[unlikely]]
+    k = emit_braking(p, x, v, t);
+  for (int i = 0; i < N; ++i, ++k) {
+    const double d = std::max(0.0, dur[i]);  // NaN → 0 too
+    t_[k] = t;
+    j_[k] = jerk[i];
+    s_[k] = Start{x, v, acc[i]};
+    x += d * (v + d * (acc[i] / 2 + d * jerk[i] * detail::kSixth));
+    v = i == junction ? junction_v : v + d * (acc[i] + d * jerk[i] / 2);
+    t += d;
+  }
+  n_ = static_cast<int>(k);
+  t_[k] = t;
+}
+
 void StateProfile::build(const detail::Problem& p, double vc, double cruise_time, bool closed,
                          const Change* changes) {
   cruise_ = vc;
@@ -557,25 +780,31 @@ void StateProfile::build(const detail::Problem& p, double vc, double cruise_time
     c1 = vc == p.last_vc ? p.last : change(p.v, p.a, vc, p.A, p.J, p.iA, p.iJ);
     c3 = change(vc, 0.0, 0.0, p.A, p.J, p.iA, p.iJ);
   }
-  // Relative frame r = x − v_f·t: integrate the segments exactly from r(0) = x(0). All seven segments are
-  // kept, those of zero duration too (at() steps over them): no branch on which exist, which varies from
-  // call to call, and every store at a fixed place.
   const double J = std::isinf(p.J) ? 0.0 : p.J;
   const double dur[7] = {c1.t1, c1.th, c1.t3, cruise_time, c3.t1, c3.th, c3.t3};
   const double jerk[7] = {c1.d * J, 0.0, -c1.d * J, 0.0, c3.d * J, 0.0, -c3.d * J};
   const double acc[7] = {p.a, c1.d * c1.ap, c1.d * c1.ap, 0.0, 0.0, c3.d * c3.ap, c3.d * c3.ap};
-  double x = from_.position, v = p.v, t = 0.0;
-  for (std::size_t k = 0; k < 7; ++k) {
-    const double d = std::max(0.0, dur[k]);  // NaN → 0 too
-    t_[k] = t;
-    j_[k] = jerk[k];
-    s_[k] = Start{x, v, acc[k]};
-    x += d * (v + d * (acc[k] / 2 + d * jerk[k] * detail::kSixth));
-    v = k == 2 ? vc : v + d * (acc[k] + d * jerk[k] / 2);  // exact at the junction with the cruise
-    t += d;
-  }
-  n_ = 7;
-  t_[7] = t;
+  emit<7>(p, dur, jerk, acc, 2, vc);
+}
+
+void StateProfile::build_band(const detail::Problem& p) {
+  cruise_ = 0.0;
+  band_ = true;
+  Change c;
+  double t, d, v1, a1;
+  pulse(p, p.tau, t, d, &c, &v1, &a1);
+  const double s = p.a < 0 ? 1.0 : -1.0;
+  const double dur[4] = {p.tau, c.t1, c.th, c.t3};
+  const double jerk[4] = {s * p.J, c.d * p.J, 0.0, -c.d * p.J};
+  const double acc[4] = {p.a, a1, c.d * c.ap, c.d * c.ap};
+  emit<4>(p, dur, jerk, acc, -1, 0.0);
+}
+
+void StateProfile::build_optimal(const detail::Problem& p, double vc, double cruise_time, bool closed) {
+  if (std::isnan(p.tau))
+    build(p, vc, cruise_time, closed);
+  else
+    build_band(p);
 }
 
 StateProfile::StateProfile(const State& from, double target, double target_velocity, const Limits& l)
@@ -584,7 +813,7 @@ StateProfile::StateProfile(const State& from, double target, double target_veloc
   problem(p, from, target, target_velocity, l);
   double vc = 0, cruise = 0, tmin = 0;
   const bool closed = time_optimal(p, vc, cruise, tmin, true);
-  build(p, vc, cruise, closed);
+  build_optimal(p, vc, cruise, closed);
 }
 
 StateProfile::StateProfile(const State& from, double target, double target_velocity, const Limits& l,
@@ -596,7 +825,9 @@ StateProfile::StateProfile(const State& from, double target, double target_veloc
 StateProfile StateProfile::stop(const State& from, const Limits& l) {
   detail::Problem p;
   problem(p, from, from.position, 0.0, l);
-  return StateProfile(from, from.position + change(p.v, p.a, 0.0, p.A, p.J, p.iA, p.iJ).distance, 0.0, l);
+  // After any forced braking, the nearest stop from the braked state.
+  return StateProfile(
+      from, from.position + p.x0 + change(p.v, p.a, 0.0, p.A, p.J, p.iA, p.iJ).distance, 0.0, l);
 }
 
 void StateProfile::retime(double duration) {
@@ -604,42 +835,35 @@ void StateProfile::retime(double duration) {
   if (!(duration > tmin + 1e-12) || !std::isfinite(duration)) return;
   detail::Problem p;
   problem(p, from_, target_, target_velocity_, limits_);
-  double x, cruise;
+  if (band_) {  // the band's τ again (stretch_axis needs to know the optimum was the band's)
+    double vc, cruise, t;
+    time_optimal(p, vc, cruise, t, true);
+  }
+  double x, cruise, gap;
   Change changes[2];
-  const detail::Method m = stretch(p, cruise_, tmin, duration, true, x, cruise, changes);
+  const detail::Method m = stretch_axis(p, cruise_, tmin, duration, true, x, cruise, changes, gap);
   if (m != detail::Method::none)
     build_stretched(p, m, x, cruise, changes);
   else
-    wait_on_target(p, cruise_, tmin, duration, true, false);
+    wait_on_target(tmin, duration);
 }
 
 void StateProfile::build_stretched(const detail::Problem& p, detail::Method m, double x, double cruise,
                                    const Change* changes) {
+  band_ = false;
   build(p, x, std::max(0.0, cruise), m == detail::Method::closed,
         m == detail::Method::fixed_up || m == detail::Method::fixed_down ? changes : nullptr);
 }
 
-void StateProfile::wait_on_target(const detail::Problem& p, double vc, double tmin, double duration,
-                                  bool built, bool closed) {
-  if (!built) {
-    double t, d;
-    if (closed)
-      t = 2 * p.closed.sgn * vc * p.iA + p.closed.tau0;
-    else
-      p.eval(vc, t, d);
-    build(p, vc, std::max(0.0, tmin - t), closed);
-  }
+void StateProfile::wait_on_target(double tmin, double duration) {
   arrives_ = false;
-  t_[static_cast<std::size_t>(n_)] = duration;  // waits on the target, moving with it
-  if (n_ < 8) {
-    // A last segment at rest relative to the target, from where the profile ends.
-    const auto k = static_cast<std::size_t>(n_);
-    s_[k] = Start{target_, 0.0, 0.0};
-    j_[k] = 0.0;
-    t_[k] = tmin;
-    ++n_;
-    t_[static_cast<std::size_t>(n_)] = duration;
-  }
+  // A last segment at rest relative to the target, from where the profile ends.
+  const auto k = static_cast<std::size_t>(n_);
+  s_[k] = Start{target_, 0.0, 0.0};
+  j_[k] = 0.0;
+  t_[k] = tmin;
+  ++n_;
+  t_[k + 1] = duration;
 }
 
 StateProfile& StateProfile::operator=(const StateProfile& o) {
@@ -650,7 +874,8 @@ StateProfile& StateProfile::operator=(const StateProfile& o) {
   target_velocity_ = o.target_velocity_;
   cruise_ = o.cruise_;
   arrives_ = o.arrives_;
-  const auto n = static_cast<std::size_t>(std::clamp(n_, 0, 8));
+  band_ = o.band_;
+  const auto n = static_cast<std::size_t>(std::clamp(n_, 0, detail::kMaxSegments));
   for (std::size_t k = 0; k < n; ++k) {
     t_[k] = o.t_[k];
     j_[k] = o.j_[k];
@@ -680,7 +905,7 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
     throw InputError(fmt::format("retarget: {} axes: must be 1 to {}", axes, kMaxAxes));
   n_ = axes;
   // Each axis's time-optimal cruise and time first (no profile built), then one profile per axis: its
-  // time-optimal one, or the one stretched to the slowest axis's time.
+  // time-optimal one, or the one stretched to the common time.
   std::array<detail::Problem, kMaxAxes> pr;
   std::array<double, kMaxAxes> vc{}, cruise{}, tmin{};
   std::array<bool, kMaxAxes> closed{};
@@ -697,28 +922,41 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
     p_[I].init(from[i], target[i], tv, limits[i]);
   }
   // The stretched cruises, all solved before any profile is built (short, independent loop bodies: the
-  // processor overlaps the axes' square roots and divisions), then the profiles.
+  // processor overlaps the axes' square roots and divisions), then the profiles. An axis in the band has
+  // no profile between its optimum and its gap's end (stretch_axis): the common time is moved past it, which
+  // can move it into another's (each gap is passed once: at most n rounds).
   using detail::Method;
   std::array<Method, kMaxAxes> method;
   std::array<std::array<Change, 2>, kMaxAxes> changes;
   std::array<double, kMaxAxes> x, xcruise;
   std::array<bool, kMaxAxes> stretched{};
-  for (int i = 0; i < n_; ++i) {
-    const auto I = static_cast<std::size_t>(i);
-    stretched[I] = synchronize && tmin[I] < duration_ - 1e-12;
-    if (stretched[I])
-      method[I] = stretch(pr[I], vc[I], tmin[I], duration_, true, x[I], xcruise[I], changes[I].data());
+  for (int round = 0; round <= n_; ++round) {
+    bool moved = false;
+    for (int i = 0; i < n_; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      stretched[I] = synchronize && tmin[I] < duration_ - 1e-12;
+      if (!stretched[I]) continue;
+      double gap;
+      method[I] = stretch_axis(pr[I], vc[I], tmin[I], duration_, true, x[I], xcruise[I], changes[I].data(),
+                               gap);
+      if (method[I] == Method::none && !std::isnan(gap) && round < n_) {
+        duration_ = gap;
+        moved = true;
+      }
+    }
+    if (!moved) break;
   }
   synchronized_ = synchronize;
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     if (!stretched[I]) {
-      p_[I].build(pr[I], vc[I], cruise[I], closed[I]);
+      p_[I].build_optimal(pr[I], vc[I], cruise[I], closed[I]);
     } else if (method[I] != Method::none) {
       p_[I].build_stretched(pr[I], method[I], x[I], xcruise[I], changes[I].data());
     } else {  // no profile of that duration (rare): the time-optimal one, then waiting on the target
-      p_[I].wait_on_target(pr[I], vc[I], tmin[I], duration_, false, closed[I]);
-      synchronized_ = synchronized_ && p_[I].arrives();
+      p_[I].build_optimal(pr[I], vc[I], cruise[I], closed[I]);
+      p_[I].wait_on_target(tmin[I], duration_);
+      synchronized_ = false;
     }
   }
 }

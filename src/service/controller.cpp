@@ -1154,6 +1154,12 @@ void Controller::apply(const Message& m) {
   switch (m.type) {
     case Message::Type::kEnable:
       if (s_.summary == SummaryState::kFault) break;
+      if (s_.summary == SummaryState::kEnabled) {
+        // Already enabled: the motion goes on (taking over from the drives' positions here would step the
+        // demands by the following error and stop them dead, beyond every limit).
+        emit(Event::Kind::kCompletion, "already enabled", m.id, Completion::kDone);
+        break;
+      }
       for (auto& d : drives_) d->enable();
       for (int i = 0; i < n_; ++i) {
         // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less

@@ -46,6 +46,9 @@ namespace dishmotion::motion {
 namespace detail {
 struct Problem;
 struct Change;
+/// The forced braking's segments at most (two per limit passed: a jerk phase and a hold), and a profile's:
+/// the braking, seven segments, and one waiting on the target.
+inline constexpr int kMaxBrakeSegments = 16, kMaxSegments = kMaxBrakeSegments + 8;
 /// For the tests: the time and distance of the two velocity changes from `from` (relative to a target moving
 /// at `target_velocity`) through the relative cruise velocity vc and back to rest, and their first and
 /// second derivatives in vc, which the planner's Newton and Halley steps use.
@@ -101,26 +104,35 @@ class StateProfile {
   /// `changes`: the two velocity changes given.
   void build(const detail::Problem& p, double vc, double cruise_time, bool closed = false,
              const detail::Change* changes = nullptr);
+  /// The band's profile (the problem's τ): a pulse, then the nearest stop.
+  void build_band(const detail::Problem& p);
+  /// The time-optimal profile: the band's, or through cruise velocity vc.
+  void build_optimal(const detail::Problem& p, double vc, double cruise_time, bool closed);
+  /// The segments of a plan (see retarget.cpp): the forced braking, then N segments.
+  template <int N>
+  void emit(const detail::Problem& p, const double* dur, const double* jerk, const double* acc, int junction,
+            double junction_v);
+  std::size_t emit_braking(const detail::Problem& p, double& x, double& v, double& t);
   /// The profile of a stretched cruise x found by `m` (not none), its cruise time and, for fixed peaks, its
   /// two velocity changes.
   void build_stretched(const detail::Problem& p, detail::Method m, double x, double cruise,
                        const detail::Change* changes);
-  /// No profile of `duration` exists: the time-optimal one (cruise vc, time tmin; `built`: already built,
-  /// `closed`: found in closed form), then waiting on the target until `duration`. arrives() false.
-  void wait_on_target(const detail::Problem& p, double vc, double tmin, double duration, bool built,
-                      bool closed);
+  /// No profile of `duration` exists: the time-optimal one (built, of duration tmin), then waiting on the
+  /// target until `duration`. arrives() false.
+  void wait_on_target(double tmin, double duration);
   State from_{};
   Limits limits_{};
   int n_ = 0;
   struct Start {  // as State, without default member initialisers (see the copy constructor)
     double position, velocity, acceleration;
   };
-  // Seven segments, and an eighth (at rest on the target) for a profile that arrives early and waits.
-  std::array<double, 9> t_;  // segment start times; t_[n_] = duration
-  std::array<double, 8> j_;
-  std::array<Start, 8> s_;  // state at the start of each segment, relative to the target's frame
+  // The forced braking, seven segments, and one more (at rest on the target) for a profile that arrives
+  // early and waits.
+  std::array<double, detail::kMaxSegments + 1> t_;  // segment start times; t_[n_] = duration
+  std::array<double, detail::kMaxSegments> j_;
+  std::array<Start, detail::kMaxSegments> s_;  // state at the start of each segment, in the target's frame
   double target_ = 0.0, target_velocity_ = 0.0, cruise_ = 0.0;
-  bool arrives_ = true;
+  bool arrives_ = true, band_ = false;
 };
 
 /// Several axes retargeted together (see the file comment). ≤ kMaxAxes axes.
