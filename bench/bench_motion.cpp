@@ -1,8 +1,6 @@
 // Motion: planning a five-axis rest-to-rest move (targets within ±0.1 m; 0.014 m/s, 0.05 m/s², 0.5 m/s³;
-// synchronised), trapezoidal (target ≤ 0.5 µs) and jerk-limited (≤ 1 µs), and sampling it (≤ 15 ns).
-// For reference, on this machine a general jerk-limited trajectory library takes about 1.1 µs (0.64 µs
-// without the jerk limit) to plan and 17 ns to sample the same problem (the figures, not measured
-// here).
+// synchronised), trapezoidal (target ≤ 0.5 µs) and jerk-limited (≤ 1 µs), and sampling it (≤ 15 ns). A general
+// library measured side by side on the same problems (outside the repository): README, "Performance".
 
 #include <benchmark/benchmark.h>
 

@@ -6,21 +6,37 @@
 /// together so that they arrive at the same time.
 ///
 /// Method. A moving target x(t) = p_f + v_f·t is a target at rest in the frame that moves with it; there the
-/// axis's velocity limits are the asymmetric [−V − v_f, V − v_f]. In that frame a profile is a velocity
-/// change from (v_0 − v_f, a_0) to a cruise velocity v_c with zero acceleration (at most three segments of
-/// constant jerk ±J, the middle one at ±A), an optional cruise, and a velocity change from (v_c, 0) to rest
-/// (three more). The distance covered without a cruise, D(v_c), is increasing in v_c outside the band between
-/// the velocity at which the acceleration can first be zero and rest; the profile solves D(v_c) = Δ there,
-/// or cruises at the limit when Δ is beyond D(±V). This is the time-optimal bang-bang profile (jerk ±J,
-/// cruise only at the velocity limit) except for targets in that band (between the nearest stop and the
-/// stop after the acceleration first reaches zero): there the profile passes through zero acceleration once,
-/// which costs at most |a_0|/J more than the optimum.
+/// axis's velocity limits are the asymmetric [−V − v_f, V − v_f]. In that frame the time-optimal profile is,
+/// in order:
 ///
-/// Synchronisation: every axis arrives at T, the longest of their minimum times. A faster axis cruises at the
-/// v_c where D(v_c) + v_c·(T − t(v_c)) = Δ (t(v_c) the time of its two velocity changes), between its
-/// time-optimal v_c and zero. When no such profile exists for an axis (rare: its state forces it past the
-/// target and back), it takes its time-optimal profile and waits, moving with the target; `synchronized()`
-/// says whether every axis arrives together.
+/// 1. **The forced braking**, for a state that must pass a velocity limit: its velocity is beyond it, or will
+///    be once its acceleration is brought to zero at the jerk limit (v_z = v + a·|a|/2J beyond it; a program
+///    track's frame gives such states when the target's velocity changes). The jerk goes towards the limit's
+///    inside (the acceleration held at ∓A once there) until the velocity is back at the limit: the one
+///    profile that is above the limit for no longer than the jerk and acceleration force, since every other
+///    is farther above it at every instant. (A jerk limit too small for the acceleration, A²/2J beyond the
+///    velocity range, can make the braked state pass the other limit: it is braked again, at most 8 times.)
+///    From then on the velocity stays within the limits.
+/// 2. **Through a cruise velocity v_c**: a velocity change to (v_c, 0) (at most three segments of constant
+///    jerk ±J, the middle one at ±A), a cruise only at a velocity limit, and the change from (v_c, 0) to rest
+///    (three more). The distance covered without a cruise, D(v_c), increases in v_c outside the band below;
+///    the profile solves D(v_c) = Δ, or cruises at the limit when Δ is beyond D(±V).
+/// 3. **The band**: from a decelerating state (acceleration against the velocity, v_z of the velocity's sign)
+///    to a target between its nearest stop and the stop after the acceleration first reaches zero, the
+///    optimum never reaches zero acceleration before it stops: a pulse of jerk towards zero acceleration for
+///    τ ≤ |a|/J, then the nearest stop from there (τ solved so that it ends on the target).
+///
+/// The per-axis time is the optimum: `test_retarget_reference.cpp` checks it to 1e-9 relative on a million
+/// random problems over wide limits against a reference that enumerates the jerk structures of a
+/// time-optimal profile and solves each for its switching times, sharing none of this case analysis.
+///
+/// Synchronisation: every axis arrives at a common time T, the longest of their minimum times unless that
+/// falls in an axis's gap. A faster axis cruises at the x where D(x) + x·(T − t(x)) = Δ (t(x) the time of
+/// its two velocity changes), between its time-optimal v_c and zero. An axis in the band has no such profile
+/// between its optimum and the duration of the profile through the x* where D(x*) = Δ (its gap): T is moved
+/// to the end of the gap (and past another axis's gap that it then falls into). When no profile of T exists
+/// for an axis even so, it takes its time-optimal profile and waits, moving with the target, and
+/// `synchronized()` says so (none in the tests' 50 000 seven-axis cases over wide limits).
 ///
 /// Solving (retarget.cpp). Where both velocity changes reach A (a cruise fast enough), t is linear and D
 /// quadratic in v_c, so both equations are quadratics: the time-optimal plan of nearly every axis and the
@@ -31,13 +47,13 @@
 /// the axis, in the tests' 100 000 random cases).
 /// The rest (about 1 %, and every infinite-jerk case) is root finding: Newton's method with D's analytic
 /// derivative for the time-optimal plan, Halley's with the second derivative for the stretched one, kept
-/// inside a bracket, to 1e-13 m.
+/// inside a bracket; the band's τ by regula falsi (Illinois). The target is met to 1e-13 m, or to 1e-10 of
+/// the move's scale (|Δ| + v²/A) for short moves, then exactly.
 ///
 /// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
-/// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (the profile brings it back as fast
-/// as the jerk and acceleration allow). Profiles are plain values (no heap); planning seven axes from
-/// arbitrary states takes about 0.5 µs on the 2-core test machine (bench_motion.cpp). Units are the caller's
-/// (SI: m, m/s, m/s², m/s³, s).
+/// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (step 1). Profiles are plain values
+/// (no heap). Times for seven axes: README, "Performance" (bench_motion.cpp). Units are the caller's (SI:
+/// m, m/s, m/s², m/s³, s).
 #include <array>
 
 #include "dishmotion/motion/profile.hpp"
