@@ -92,6 +92,7 @@ if(NOT DISHMOTION_FUZZ OR DISHMOTION_BUILD_TESTS OR DISHMOTION_BUILD_CLI)
   find_package(Threads REQUIRED)
   add_library(dishmotion_service STATIC
     service/drive.cpp
+    service/hardware.cpp
     service/controller.cpp
     service/record.cpp
     service/service.cpp

@@ -11,6 +11,7 @@
 #include "dishmotion/motion/track_follower.hpp"
 #include "dishmotion/presets.hpp"
 #include "dishmotion/service/controller.hpp"
+#include "scripted_hardware.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -72,10 +73,13 @@ TEST(NoAllocation, MotionPlanningSamplingAndFollowing) {
 // The service's control loop (spec service.md §1: nothing in the loop allocates): periods of a setup, of
 // elevation tracking with the elevation changing, of a beam switch and of a fault and its braking. The
 // commands are submitted (and planned, which allocates) outside the counted periods.
-TEST(NoAllocation, ServiceControlLoopPeriods) {
+namespace {
+// Periods of a setup, of elevation tracking with the elevation changing, of a beam switch and of a fault
+// (`fault()` sets it) and its braking, on controller `c`; returns the allocations counted in them.
+template <class Fault>
+long loop_periods(dishmotion::service::Controller& c, const dishmotion::service::ControllerConfig& cfg,
+                  Fault&& fault) {
   using namespace dishmotion::service;
-  ControllerConfig cfg;
-  Controller c(dishmotion::presets::medicina_positioner(), cfg, 1.8e9);
   double t = 1.8e9;
   std::uint64_t id = 1;
   Event e;
@@ -94,7 +98,7 @@ TEST(NoAllocation, ServiceControlLoopPeriods) {
       }
     }
   };
-  auto send = [&](Command cmd) { ASSERT_TRUE(c.submit(cmd, id++, t).accepted); };
+  auto send = [&](Command cmd) { EXPECT_TRUE(c.submit(cmd, id++, t).accepted) << to_string(cmd.kind); };
   Command el;
   el.kind = CommandKind::kSetElevation;
   el.elevation = 0.8;
@@ -124,13 +128,39 @@ TEST(NoAllocation, ServiceControlLoopPeriods) {
   bs.cycles = 2;
   send(bs);
   periods(600);
-  Command f;
-  f.kind = CommandKind::kSimulateFault;
-  f.fault = FaultKind::kDriveFault;
-  f.axis = 2;
-  f.on = true;
-  send(f);
+  fault(send);
   periods(300);
   EXPECT_EQ(c.status().summary, SummaryState::kFault);
+  return counted;
+}
+}  // namespace
+
+// The service's control loop (spec service.md §1: nothing in the loop allocates), on the simulated drives and
+// on a scripted back-end (tests/scripted_hardware.hpp). The commands are submitted (and planned, which
+// allocates) outside the counted periods.
+TEST(NoAllocation, ServiceControlLoopPeriods) {
+  using namespace dishmotion::service;
+  ControllerConfig cfg;
+  Controller c(dishmotion::presets::medicina_positioner(), cfg, 1.8e9);
+  const long counted = loop_periods(c, cfg, [](auto& send) {
+    Command f;
+    f.kind = CommandKind::kSimulateFault;
+    f.fault = FaultKind::kDriveFault;
+    f.axis = 2;
+    f.on = true;
+    send(f);
+  });
   EXPECT_EQ(counted, 0) << "allocations in " << 10 + 500 + 200 + 600 + 300 << " control periods";
+}
+
+TEST(NoAllocation, ServiceControlLoopPeriodsOnAnotherBackEnd) {
+  using namespace dishmotion::service;
+  ControllerConfig cfg;
+  const dishmotion::operations::Positioner p = dishmotion::presets::medicina_positioner();
+  auto hw = std::make_unique<dishmotion::testing::ScriptedHardware>(p, p.rest_at_secondary());
+  auto* h = hw.get();
+  Controller c(p, cfg, 1.8e9, std::move(hw));
+  const long counted = loop_periods(c, cfg, [h](auto&) { h->drive_fault(2, true); });
+  EXPECT_EQ(counted, 0) << "allocations in " << 10 + 500 + 200 + 600 + 300 << " control periods";
+  EXPECT_GT(h->writes, 1000);
 }

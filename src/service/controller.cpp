@@ -146,8 +146,19 @@ struct Controller::Message {
 
 // ---- construction ----------------------------------------------------------------------------------------
 
+namespace {
+std::unique_ptr<Hardware> simulated_hardware(const operations::Positioner& p, const ControllerConfig& c,
+                                             double now) {
+  return std::make_unique<SimulatedHardware>(p, p.rest_at_secondary(), c.ambient, now);
+}
+}  // namespace
+
 Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
-    : p_(std::move(p)), c_(c), to_loop_(new SpscQueue<Message>(1024)) {
+    : Controller(p, c, now, simulated_hardware(p, c, now)) {}
+
+Controller::Controller(operations::Positioner p, ControllerConfig c, double now,
+                       std::unique_ptr<Hardware> hardware)
+    : p_(std::move(p)), c_(c), hw_(std::move(hardware)), to_loop_(new SpscQueue<Message>(1024)) {
   if (!(c_.period >= 1e-4 && c_.period <= 0.1))
     throw InputError(fmt::format("loop period {} s is outside [1e-4, 0.1] s", c_.period));
   if (!(c_.telemetry_interval >= c_.period && c_.telemetry_interval <= 10))
@@ -157,16 +168,21 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   if (n_ < 1 || n_ > kMaxAxes)
     throw InputError(fmt::format("positioner '{}': {} axes, the service takes 1 to {}", p_.description().name,
                                  n_, kMaxAxes));
-  const operations::AxisPositions rest = p_.rest_at_secondary();
+  if (!hw_ || hw_->axes() != n_)
+    throw InputError(fmt::format("positioner '{}': {} axes, its drives {}", p_.description().name, n_,
+                                 hw_ ? hw_->axes() : 0));
+  sim_ = hw_->simulation();
+  c_.simulated = sim_ != nullptr;
+  // The axes taken over where the drives find them.
+  hw_->read(now, reading_.data());
   for (int i = 0; i < n_; ++i) {
     const operations::Axis& a = p_.axes()[static_cast<std::size_t>(i)];
     limits_.push_back(a.limits);
     cmd_limits_.push_back(a.limits);
     max_temperature_.push_back(p_.drive_of(a).actuator.motor.max_winding_temperature);
-    drives_.push_back(std::make_unique<SimulatedDrive>(a, p_.drive_of(a).actuator,
-                                                       rest[static_cast<std::size_t>(i)], c_.ambient, now));
-    base_[static_cast<std::size_t>(i)] = rest[static_cast<std::size_t>(i)];
-    demand_[static_cast<std::size_t>(i)] = motion::State{rest[static_cast<std::size_t>(i)], 0.0, 0.0};
+    const double x = reading_[static_cast<std::size_t>(i)].position;
+    base_[static_cast<std::size_t>(i)] = x;
+    demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
   }
   hard_limits_ = limits_;
   yp_ = p_.find_axis("YP");
@@ -181,7 +197,7 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now)
   for (int i = 0; i < n_; ++i) {
     // The status before the first period: the drives' readings (an axis's position is never shown as 0
     // before the loop runs: 0 is outside an XY mount's strokes).
-    const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
+    const DriveReading& r = reading_[static_cast<std::size_t>(i)];
     AxisStatus& a = s_.axis[static_cast<std::size_t>(i)];
     a.demand = base_[static_cast<std::size_t>(i)];
     a.actual = r.position;
@@ -313,7 +329,7 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
                               s.moving ? " and moving" : ""));
       break;
     case CommandKind::kSimulateFault:
-      if (!c_.simulated) return no("simulate_fault needs simulated drives");
+      if (!sim_) return no("simulate_fault needs simulated drives: this positioner's are real");
       break;
     case CommandKind::kBeamSwitch:
     case CommandKind::kScan:
@@ -1143,7 +1159,7 @@ void Controller::fault(std::uint32_t bit, int axis, double value, double limit, 
   end_motion(Completion::kFailed, what);
   set_summary(SummaryState::kFault);
   if (bit == (1U << static_cast<int>(FaultKind::kEmergencyStop))) {
-    for (auto& d : drives_) d->disable();  // at once: the brakes
+    hw_->error();  // at once: the brakes
     profile_valid_ = false;
   } else {
     brake_all();
@@ -1160,12 +1176,12 @@ void Controller::apply(const Message& m) {
         emit(Event::Kind::kCompletion, "already enabled", m.id, Completion::kDone);
         break;
       }
-      for (auto& d : drives_) d->enable();
+      hw_->activate();
       for (int i = 0; i < n_; ++i) {
         // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less
         // than the position tolerance (a following error at the end of a move, then a fault) is taken over at
         // the limit, a step within the tolerance; further out, enable was refused (submit).
-        const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
+        const DriveReading& r = reading_[static_cast<std::size_t>(i)];
         const Range& st = p_.axes()[static_cast<std::size_t>(i)].stroke;
         const double x = r.position < st.lower ? st.lower : r.position > st.upper ? st.upper : r.position;
         demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
@@ -1181,7 +1197,7 @@ void Controller::apply(const Message& m) {
     case Message::Type::kDisable:
     case Message::Type::kStandby:
       end_motion(Completion::kSuperseded, "the drives were disabled");
-      for (auto& d : drives_) d->disable();
+      hw_->deactivate();
       profile_valid_ = false;
       if (m.type == Message::Type::kStandby) {
         s_.faults = 0;
@@ -1193,11 +1209,11 @@ void Controller::apply(const Message& m) {
            Completion::kDone);
       break;
     case Message::Type::kReset:
-      for (auto& d : drives_) d->reset();
-      for (auto& d : drives_) d->disable();
+      hw_->recover();
       // What the drives say now, not at the top of the period (or the cleared fault is seen again).
+      hw_->read(now_, reading_.data());
       for (int i = 0; i < n_; ++i) {
-        const DriveReading r = drives_[static_cast<std::size_t>(i)]->read();
+        const DriveReading& r = reading_[static_cast<std::size_t>(i)];
         s_.axis[static_cast<std::size_t>(i)].drive = r.status;
         s_.axis[static_cast<std::size_t>(i)].temperature = r.temperature;
         s_.axis[static_cast<std::size_t>(i)].limits = r.limits;
@@ -1230,8 +1246,7 @@ void Controller::apply(const Message& m) {
       if (m.fault == FaultKind::kEmergencyStop) {
         if (m.on) fault(1U << static_cast<int>(FaultKind::kEmergencyStop), -1, 0, 0, "emergency stop");
       } else {
-        for (int i = 0; i < n_; ++i)
-          if (m.axis < 0 || m.axis == i) drives_[static_cast<std::size_t>(i)]->simulate(m.fault, m.on);
+        if (sim_) sim_->simulate(m.fault, m.axis, m.on);
       }
       emit(Event::Kind::kCompletion, m.on ? "simulated fault set" : "simulated fault cleared", m.id,
            Completion::kDone);
@@ -1527,21 +1542,22 @@ void Controller::advance_motion() {
     profile_valid_ = false;
     braking_ = false;
     // No set point can be trusted now: the brakes, at once (as for an emergency stop).
-    for (auto& d : drives_) d->disable();
+    hw_->error();
     demand_time_ = now_;
     return;
   }
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     demand_[I] = motion::State{x[I], v[I], a[I]};
-    drives_[I]->set_point(x[I], v[I], a[I]);
+    set_point_[I] = SetPoint{x[I], v[I], a[I]};
   }
+  hw_->write(set_point_.data());
   demand_time_ = now_;
   s_.moving = !arrived;
   if (braking_ && arrived) {
     braking_ = false;
     if (s_.summary == SummaryState::kFault) {
-      for (auto& d : drives_) d->disable();  // at rest: the brakes hold it
+      hw_->deactivate();  // at rest: the brakes hold it
     } else if (motion_ && motion_->stop) {
       set_motion(motion_->end_state);
       end_motion(Completion::kDone, "stopped: every axis at rest");
@@ -1592,11 +1608,7 @@ void Controller::warm() const {
   // p50 7 µs, p99 35 µs at 100 Hz in real time against 3.5 and 9 µs on a 10× simulated clock, the same
   // work; warmed, 2–3 and 11–25 µs).
   touch(this, sizeof *this);
-  double rehearsed = 0.0;
-  for (const auto& d : drives_) {
-    touch(d.get(), sizeof *d);
-    rehearsed += d->rehearse(c_.period);  // the simulation's code too (the same sub-steps, nothing changed)
-  }
+  double rehearsed = hw_->warm(c_.period);  // the back-end's code and data too, nothing changed
   // And a retarget from where the axes are to the current goal (the loop's heaviest call when the goal moves
   // every period, as in elevation tracking): its code into the cache; the result is not used.
   if (profile_valid_) {
@@ -1613,7 +1625,7 @@ void Controller::warm() const {
   double sink = rehearsed;
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
-    sink += drives_[I]->read().position + s_.axis[I].demand + base_[I] + user_[I] + system_[I];
+    sink += reading_[I].position + s_.axis[I].demand + base_[I] + user_[I] + system_[I];
     if (profile_valid_) sink += profile_.axis(i).at(now_ - profile_start_).position;
     sink += limits_[I].velocity;
   }
@@ -1626,12 +1638,11 @@ void Controller::warm() const {
 void Controller::step(double now) {
   now_ = now;
   // Read the drives.
+  if (sim_) sim_->set_elevation(s_.elevation_known ? s_.elevation : units::kReferenceElevation);
+  hw_->read(now, reading_.data());
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
-    SimulatedDrive& d = *drives_[I];
-    d.set_elevation(s_.elevation_known ? s_.elevation : units::kReferenceElevation);
-    d.advance(now);
-    const DriveReading r = d.read();
+    const DriveReading& r = reading_[I];
     AxisStatus& a = s_.axis[I];
     a.actual = r.position;
     a.speed = r.speed;
@@ -1641,9 +1652,7 @@ void Controller::step(double now) {
     a.limits = r.limits;
     a.drive = r.status;
     a.error = a.demand - a.actual;
-    a.simulated = 0;
-    for (int k = 0; k < kFaultKinds; ++k)
-      if (d.fault_active(static_cast<FaultKind>(k))) a.simulated |= static_cast<std::uint8_t>(1U << k);
+    a.simulated = sim_ ? sim_->simulated(i) : 0;
   }
   // The elevation source.
   const double et = elevation_time_.load(std::memory_order_relaxed);
@@ -1673,7 +1682,7 @@ void Controller::step(double now) {
     } catch (const std::exception& e) {
       // Nothing in the motion should throw (every input is checked before it reaches the loop); if something
       // does, the drives brake at once and the service latches FAULT rather than the thread dying.
-      for (auto& d : drives_) d->disable();
+      hw_->error();
       braking_ = false;
       profile_valid_ = false;
       char t[200];

@@ -583,9 +583,6 @@ json sample_json(const Sample& q, const operations::Positioner& p) {
 Service::Service(ServiceConfig c) : c_(std::move(c)) {
   if (!(c_.time_scale >= 1.0 && c_.time_scale <= 1000.0))
     throw InputError(fmt::format("time scale {} is outside [1, 1000]", c_.time_scale));
-  if (c_.time_scale != 1.0 && !c_.controller.simulated)
-    throw InputError("a time scale other than 1 needs simulated drives");
-  std::filesystem::create_directories(c_.state_dir);
   t0_real_ = wall_now();
   t0_sim_ = c_.start_time > 0 ? c_.start_time : t0_real_;
   sim_now_ = t0_sim_;
@@ -599,8 +596,17 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
   } else if (c_.controller.site.name.empty()) {
     c_.controller.site = presets::site("medicina");
   }
-  controller_ = std::make_unique<Controller>(
-      c_.preset == "rpa" ? presets::rpa_positioner() : presets::positioner(c_.files), c_.controller, t0_sim_);
+  operations::Positioner positioner =
+      c_.preset == "rpa" ? presets::rpa_positioner() : presets::positioner(c_.files);
+  if (c_.drives) {
+    std::unique_ptr<Hardware> hw = c_.drives(positioner, t0_sim_);
+    controller_ = std::make_unique<Controller>(std::move(positioner), c_.controller, t0_sim_, std::move(hw));
+  } else {
+    controller_ = std::make_unique<Controller>(std::move(positioner), c_.controller, t0_sim_);
+  }
+  if (c_.time_scale != 1.0 && !controller_->simulated())
+    throw InputError("a time scale other than 1 needs simulated drives");
+  std::filesystem::create_directories(c_.state_dir);
   store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
   for (const auto& a : controller_->positioner().axes()) axis_names_.push_back(a.name);
   late_.reset(new float[kTimingRing]);

@@ -338,8 +338,10 @@ def test_a_focus_change_from_the_page_shows_the_transfer(tmp_path):
         ready(d)
         b.driver.find_element(By.CSS_SELECTOR, "#fc-to option[value='primary']").click()
         b.driver.find_element(By.CSS_SELECTOR, "#fc-receiver option[value='XXP']").click()
-        d.command("set_elevation", elevation_deg=45.0)  # fresh (a focus change to a receiver needs it)
         b.click("focus-change")
+        # Fresh (a focus change to a receiver needs it), right before the page sends the command: on a loaded
+        # machine the clicks above can take seconds of the 5× clock.
+        d.command("set_elevation", elevation_deg=45.0)
         b.give_token(d.token)
         b.until(lambda _: re.search(r"#\d+ focus_change .*: (accepted|done|rejected)", b.text("answers")),
                 "the answer")

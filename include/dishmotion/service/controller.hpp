@@ -5,7 +5,8 @@
 /// Two sides. The command side (`prepare`, `dispatch`: any thread, one at a time; the Service serialises
 /// them) checks a command against the state and the limits, plans it with the library's operations
 /// (operations/plans.hpp) and hands the loop a ready motion through a bounded lock-free queue. The loop side
-/// (`step`, its own thread, fixed period) never allocates, blocks or locks: each period it reads the drives,
+/// (`step`, its own thread, fixed period) never allocates, blocks or locks: each period it reads the drives
+/// (service/hardware.hpp: simulated, or any back-end given to the constructor),
 /// applies the queued messages, advances the motion (every change of target is a jerk-limited profile from
 /// the axes' present state: motion/retarget.hpp, so a new command supersedes the running one without a jump),
 /// checks every set point against its stroke and the focus-change interlocks, writes the drives and publishes
@@ -24,6 +25,7 @@
 #include "dishmotion/motion/retarget.hpp"
 #include "dishmotion/operations/plans.hpp"
 #include "dishmotion/service/drive.hpp"
+#include "dishmotion/service/hardware.hpp"
 #include "dishmotion/service/spsc.hpp"
 #include "dishmotion/sky/observer.hpp"
 
@@ -208,7 +210,7 @@ struct ControllerConfig {
   double elevation_stale = 10.0;             ///< no set_elevation for this long: warn and hold [s]
   double following_error = 5e-3;             ///< beyond it on any axis: FAULT [m]
   double ambient = units::kStandardAmbient;  ///< of the simulated drives [K]
-  bool simulated = true;
+  bool simulated = true;  ///< simulated drives (the Controller sets it from its back-end: Hardware::simulation())
   sky::Site site;  ///< where the antenna is (an XY mount's track); an empty name: none, track refused
 };
 
@@ -218,6 +220,9 @@ class Controller {
  public:
   /// Simulated drives on `p`'s axes, at rest at the secondary focus's rest state, STANDBY.
   Controller(operations::Positioner p, ControllerConfig c, double now);
+  /// On `hardware` (one drive per axis of `p`, in its order; InputError otherwise): the axes are taken over
+  /// where its first reading finds them, STANDBY.
+  Controller(operations::Positioner p, ControllerConfig c, double now, std::unique_ptr<Hardware> hardware);
   ~Controller();
   Controller(const Controller&) = delete;
   Controller& operator=(const Controller&) = delete;
@@ -227,7 +232,9 @@ class Controller {
   /// The axes' limits as configured now (configure changes them within the preset's). Command side.
   const std::vector<motion::Limits>& limits() const { return cmd_limits_; }
   /// Where axis `i`'s limit switches are (its drive's; constant, any thread).
-  SwitchPositions switches(int i) const { return drives_[static_cast<std::size_t>(i)]->switches(); }
+  SwitchPositions switches(int i) const { return hw_->switches(i); }
+  /// Whether the drives are simulated (simulate_fault and a faster clock need them).
+  bool simulated() const { return sim_ != nullptr; }
 
   // ---- command side ----
   /// Checks and plans `cmd` (id `id`, at time `now`) and, when accepted, queues it for the loop.
@@ -282,7 +289,10 @@ class Controller {
   std::vector<motion::Limits> limits_;      ///< the loop's
   std::vector<motion::Limits> cmd_limits_;  ///< the command side's copy (configure sends the loop its own)
   std::vector<motion::Limits> hard_limits_;
-  std::vector<std::unique_ptr<SimulatedDrive>> drives_;
+  std::unique_ptr<Hardware> hw_;
+  Simulation* sim_ = nullptr;                   ///< hw_'s simulation, or null (real drives)
+  std::array<DriveReading, kMaxAxes> reading_{};  ///< this period's (loop side)
+  std::array<SetPoint, kMaxAxes> set_point_{};    ///< this period's (loop side)
   int yp_ = -1, zp_ = -1, ay_ = -1;
   std::uint32_t subreflector_mask_ = 0;
 

@@ -64,7 +64,8 @@ struct SwitchPositions {
   double final_lower = 0.0, final_upper = 0.0;
 };
 
-/// What the service drives. A real back-end (a fieldbus drive) implements the same calls.
+/// One axis's drive (the simulated one below). The control loop does not call it: it drives a set of axes
+/// through hardware.hpp's Hardware, whose simulated back-end holds one SimulatedDrive per axis.
 class Drive {
  public:
   virtual ~Drive() = default;

@@ -32,6 +32,9 @@ struct ServiceConfig {
   double time_scale = 1.0;          ///< simulated clock K times real time (simulated drives only), 1 … 1000
   double retention = 30 * 86400.0;  ///< telemetry and events older than this are deleted [s]
   double start_time = 0.0;          ///< of the simulated clock [s since 1970]; 0: now
+  /// The drives, built for the positioner once it is (service/hardware.hpp); empty: simulated drives. A
+  /// back-end plugs in here without a change to the controller.
+  std::function<std::unique_ptr<Hardware>(const operations::Positioner&, double now)> drives;
 };
 
 /// A command request `{"command": NAME, "args": {…}}` → Command (SI). Throws InputError naming the argument,

@@ -1,0 +1,212 @@
+// The controller on a back-end that is not the simulated one (service/hardware.hpp): a scripted plant that
+// records what it is told (tests/scripted_hardware.hpp), written against the interface alone. The loop's
+// lifecycle calls, its reads and writes, its fault handling on a drive's own fault and a pre-limit switch, and
+// what needs a simulation refused.
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/core/units.hpp"
+#include "dishmotion/operations/plans.hpp"
+#include "dishmotion/presets.hpp"
+#include "dishmotion/service/controller.hpp"
+#include "dishmotion/service/service.hpp"
+#include "scripted_hardware.hpp"
+
+using namespace dishmotion;
+using namespace dishmotion::service;
+using dishmotion::testing::ScriptedHardware;
+
+namespace {
+
+struct Rig {
+  ControllerConfig config;
+  operations::Positioner positioner = presets::medicina_positioner();
+  ScriptedHardware* hw = nullptr;
+  std::unique_ptr<Controller> c;
+  double t = 1.8e9;
+  std::uint64_t id = 1;
+
+  explicit Rig(std::vector<double> start = {}) {
+    if (start.empty()) start = positioner.rest_at_secondary();
+    auto h = std::make_unique<ScriptedHardware>(positioner, start);
+    hw = h.get();
+    c = std::make_unique<Controller>(positioner, config, t, std::move(h));
+  }
+  Answer send(const Command& cmd) { return c->submit(cmd, id++, t); }
+  Answer send(CommandKind k) {
+    Command cmd;
+    cmd.kind = k;
+    return send(cmd);
+  }
+  void run(double seconds) {
+    Event e;
+    Sample s;
+    for (const double end = t + seconds; t < end; t += config.period) {
+      c->step(t);
+      while (c->next_event(e)) {
+      }
+      while (c->next_sample(s)) {
+      }
+    }
+  }
+  Status status() const { return c->status(); }
+  void elevation(double deg) {
+    Command e;
+    e.kind = CommandKind::kSetElevation;
+    e.elevation = units::deg_to_rad(deg);
+    ASSERT_TRUE(send(e).accepted);
+  }
+};
+
+}  // namespace
+
+TEST(Hardware, TheAxesAreTakenOverWhereTheDrivesFindThem) {
+  std::vector<double> start = presets::medicina_positioner().rest_at_secondary();
+  start[0] += 1.5e-3, start[3] -= 0.7e-3;  // not the rest state the simulated drives start at
+  Rig r(start);
+  EXPECT_EQ(r.hw->reads, 1);  // the first reading, at construction
+  EXPECT_FALSE(r.c->simulated());
+  for (int i = 0; i < 7; ++i) {
+    EXPECT_EQ(r.status().axis[static_cast<std::size_t>(i)].demand, start[static_cast<std::size_t>(i)]);
+    EXPECT_EQ(r.status().axis[static_cast<std::size_t>(i)].actual, start[static_cast<std::size_t>(i)]);
+  }
+  r.run(0.1);
+  EXPECT_EQ(r.hw->reads, 1 + 10);  // one read a period
+  EXPECT_EQ(r.hw->writes, 0);      // nothing written before ENABLED
+  EXPECT_EQ(r.hw->activations, 0);
+}
+
+TEST(Hardware, EnableSetupAndDisableGoThroughTheLifecycle) {
+  Rig r;
+  r.elevation(45);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.05);
+  EXPECT_EQ(r.hw->activations, 1);
+  EXPECT_TRUE(r.hw->active);
+  EXPECT_EQ(r.status().summary, SummaryState::kEnabled);
+  // Enabling again changes nothing (no second take-over).
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.05);
+  EXPECT_EQ(r.hw->activations, 1);
+  Command s;
+  s.kind = CommandKind::kSetup;
+  s.receiver = "KQW";
+  ASSERT_TRUE(r.send(s).accepted);
+  for (int k = 0; k < 6000 && r.status().motion != MotionState::kReady; ++k) r.run(0.01);
+  ASSERT_EQ(r.status().motion, MotionState::kReady);
+  // The plan: the receiver's positions at 45°, from the operations layer (not from the controller).
+  const operations::MovePlan plan =
+      operations::plan_setup(r.positioner, r.positioner.rest_at_secondary(), "KQW", units::deg_to_rad(45));
+  const operations::AxisPositions& want = plan.to;
+  for (int i = 0; i < 7; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    EXPECT_NEAR(r.hw->position(i), want[I], 1e-9) << r.positioner.axes()[I].name;
+    EXPECT_EQ(r.hw->last[I].position, r.status().axis[I].demand);  // what was written is the demand
+  }
+  EXPECT_GT(r.hw->writes, 100);
+  EXPECT_EQ(r.hw->writes_while_inactive, 0);
+  ASSERT_TRUE(r.send(CommandKind::kDisable).accepted);
+  const long writes = r.hw->writes;
+  r.run(0.1);
+  EXPECT_EQ(r.hw->deactivations, 1);
+  EXPECT_FALSE(r.hw->active);
+  EXPECT_EQ(r.hw->writes, writes);  // nothing written once inactive
+}
+
+TEST(Hardware, ADrivesOwnFaultLatchesAndIsResetOnlyOnceItsCauseIsGone) {
+  Rig r;
+  r.elevation(45);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.05);
+  Command m;
+  m.kind = CommandKind::kMove;
+  m.strokes = {{0, r.status().axis[0].demand + 5e-3}};
+  ASSERT_TRUE(r.send(m).accepted);
+  r.run(0.3);
+  ASSERT_TRUE(r.status().moving);
+  r.hw->drive_fault(2, true);
+  r.run(0.01);
+  EXPECT_EQ(r.status().summary, SummaryState::kFault);
+  EXPECT_NE(r.status().faults, 0u);
+  r.run(3.0);  // the others brought to rest, then the amplifiers off
+  EXPECT_FALSE(r.hw->active);
+  EXPECT_GE(r.hw->deactivations + r.hw->errors, 1);
+  // The cause still there: a reset clears nothing the drive still reports.
+  ASSERT_TRUE(r.send(CommandKind::kReset).accepted);
+  r.run(0.05);
+  EXPECT_EQ(r.hw->recoveries, 1);
+  EXPECT_EQ(r.status().axis[2].drive, DriveStatus::kFault);
+  EXPECT_FALSE(r.send(CommandKind::kEnable).accepted);
+  // Gone: the next reset clears it, and enable powers the drives again.
+  r.hw->drive_fault(2, false);
+  r.run(0.05);
+  if (r.status().summary == SummaryState::kFault) {
+    ASSERT_TRUE(r.send(CommandKind::kReset).accepted);
+    r.run(0.05);
+  }
+  EXPECT_EQ(r.status().axis[2].drive, DriveStatus::kDisabled);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted) << r.send(CommandKind::kEnable).reason;
+  r.run(0.05);
+  EXPECT_TRUE(r.hw->active);
+  EXPECT_EQ(r.status().summary, SummaryState::kEnabled);
+}
+
+TEST(Hardware, APrelimitSwitchFromTheDrivesIsAFault) {
+  Rig r;
+  r.elevation(45);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.05);
+  r.hw->prelimit_axis = 4;
+  r.run(0.02);
+  EXPECT_EQ(r.status().summary, SummaryState::kFault);
+  EXPECT_TRUE(r.status().axis[4].limits.prelimit_positive);
+}
+
+TEST(Hardware, WhatNeedsASimulationIsRefusedOnOtherDrives) {
+  Rig r;
+  Command f;
+  f.kind = CommandKind::kSimulateFault;
+  f.fault = FaultKind::kDriveFault;
+  f.axis = 1;
+  f.on = true;
+  const Answer a = r.send(f);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_NE(a.reason.find("simulated"), std::string::npos) << a.reason;
+}
+
+TEST(Hardware, DrivesForAnotherNumberOfAxesAreRefused) {
+  const operations::Positioner p = presets::medicina_positioner();
+  std::vector<double> five(5, 0.0);
+  EXPECT_THROW(Controller(p, ControllerConfig{}, 0.0, std::make_unique<ScriptedHardware>(p, five)), InputError);
+}
+
+TEST(Hardware, TheServiceTakesABackEndFromItsConfiguration) {
+  // A back-end plugs in through ServiceConfig::drives, without a change to the controller; a faster clock
+  // needs simulated drives.
+  const auto dir = std::filesystem::temp_directory_path() / fmt::format("dm-hardware-{}", ::getpid());
+  std::filesystem::remove_all(dir);
+  ServiceConfig cfg;
+  cfg.state_dir = dir.string();
+  int built = 0;
+  cfg.drives = [&](const operations::Positioner& p, double) {
+    ++built;
+    return std::make_unique<ScriptedHardware>(p, p.rest_at_secondary());
+  };
+  cfg.time_scale = 10;
+  EXPECT_THROW(Service{cfg}, InputError);
+  EXPECT_FALSE(std::filesystem::exists(dir));  // refused before anything was created
+  cfg.time_scale = 1;
+  {
+    Service s(cfg);
+    EXPECT_EQ(built, 2);
+  }
+  std::filesystem::remove_all(dir);
+}
