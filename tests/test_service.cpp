@@ -1161,3 +1161,79 @@ TEST(SimulatedDrive, RehearsingReachesWhereAdvancingDoesAndChangesNothing) {
   }
   EXPECT_GT(moving, 100);
 }
+
+TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
+  // Issue 20: a focus change interrupted by disable left TRANSFER_TO_PRIMARY with nothing moving, and every
+  // later set position was refused by that state. Cut short by disable, standby or a fault, a transfer, a
+  // setup or a park leaves UNCONFIGURED (no receiver set up); a scan leaves READY.
+  for (int how = 0; how < 3; ++how) {
+    Loop l;
+    l.ready("KQW");
+    Command f;
+    f.kind = CommandKind::kFocusChange;
+    f.focus = operations::Focus::kPrimary;
+    f.receiver = "XXP";
+    ASSERT_TRUE(l.send(f).accepted);
+    ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kTransferToPrimary && s.moving; },
+                        10));
+    l.run(1.0);
+    if (how == 0) {
+      ASSERT_TRUE(l.send(CommandKind::kDisable).accepted);
+    } else if (how == 1) {
+      ASSERT_TRUE(l.send(CommandKind::kStandby).accepted);
+    } else {
+      Command e;
+      e.kind = CommandKind::kSimulateFault;
+      e.fault = FaultKind::kDriveFault;
+      e.axis = 1;
+      e.on = true;
+      ASSERT_TRUE(l.send(e).accepted);
+    }
+    l.run(3.0);
+    EXPECT_EQ(l.c.status().motion, MotionState::kUnconfigured) << how;
+    EXPECT_STREQ(l.c.status().receiver, "") << how;
+    if (how == 2) {
+      Command e;
+      e.kind = CommandKind::kSimulateFault;
+      e.fault = FaultKind::kDriveFault;
+      e.axis = 1;
+      e.on = false;
+      ASSERT_TRUE(l.send(e).accepted);
+      l.run(0.05);
+      ASSERT_TRUE(l.send(CommandKind::kReset).accepted);
+      l.run(0.05);
+    }
+    // The next motion is taken: enable, then a move of one axis, and a setup from there.
+    ASSERT_TRUE(l.send(CommandKind::kEnable).accepted);
+    l.run(0.05);
+    Command m;
+    m.kind = CommandKind::kMove;
+    m.strokes = {{0, l.c.status().axis[0].demand + 1e-3}};
+    const Answer a = l.send(m);
+    EXPECT_TRUE(a.accepted) << how << ": " << a.reason;
+    l.run(2.0);
+    Command e;
+    e.kind = CommandKind::kSetElevation;
+    e.elevation = units::deg_to_rad(45);
+    ASSERT_TRUE(l.send(e).accepted);
+    Command s;
+    s.kind = CommandKind::kSetup;
+    s.receiver = "KQW";
+    const Answer b = l.send(s);
+    EXPECT_TRUE(b.accepted) << how << ": " << b.reason;
+  }
+  // A scan cut short keeps its receiver set up.
+  Loop l;
+  l.ready("KQW");
+  Command sc;
+  sc.kind = CommandKind::kScan;
+  sc.axis = 0;
+  sc.range = 2e-3;
+  sc.duration = 10;
+  ASSERT_TRUE(l.send(sc).accepted);
+  ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kScanning; }, 5));
+  ASSERT_TRUE(l.send(CommandKind::kDisable).accepted);
+  l.run(0.1);
+  EXPECT_EQ(l.c.status().motion, MotionState::kReady);
+  EXPECT_STREQ(l.c.status().receiver, "KQW");
+}

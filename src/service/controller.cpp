@@ -1119,6 +1119,34 @@ void Controller::end_motion(Completion c, const char* why) {
   waypoint_since_ = -1;
 }
 
+void Controller::interrupt_motion(Completion c, const char* why) {
+  // A transient motion state names a motion that is running: once it is cut short the state says where the
+  // axes are left. A setup, focus change, slew or park stopped partway leaves no receiver set up and nothing
+  // parked (UNCONFIGURED, the receiver cleared); a beam switch or scan leaves its receiver set up (READY); a
+  // stop, the state it was stopping to. The stable states stay.
+  MotionState st = s_.motion;
+  switch (st) {
+    case MotionState::kStarting:
+    case MotionState::kTransferToPrimary:
+    case MotionState::kTransferToSecondary:
+    case MotionState::kParking:
+      st = MotionState::kUnconfigured;
+      s_.receiver[0] = '\0';
+      break;
+    case MotionState::kBeamSwitching:
+    case MotionState::kScanning:
+      st = s_.receiver[0] != '\0' ? MotionState::kReady : MotionState::kUnconfigured;
+      break;
+    case MotionState::kStopping:
+      if (motion_ && motion_->stop) st = motion_->end_state;
+      break;
+    default:
+      break;
+  }
+  end_motion(c, why);
+  set_motion(st);
+}
+
 void Controller::set_table(Motion* owner) {
   Motion* old = table_motion_;
   table_motion_ = owner;
@@ -1156,7 +1184,7 @@ void Controller::fault(std::uint32_t bit, int axis, double value, double limit, 
     emit(Event::Kind::kFault, what, 0, Completion::kNone, axis, value, limit);
   }
   if (s_.summary == SummaryState::kFault) return;
-  end_motion(Completion::kFailed, what);
+  interrupt_motion(Completion::kFailed, what);
   set_summary(SummaryState::kFault);
   if (bit == (1U << static_cast<int>(FaultKind::kEmergencyStop))) {
     hw_->error();  // at once: the brakes
@@ -1196,7 +1224,7 @@ void Controller::apply(const Message& m) {
       break;
     case Message::Type::kDisable:
     case Message::Type::kStandby:
-      end_motion(Completion::kSuperseded, "the drives were disabled");
+      interrupt_motion(Completion::kSuperseded, "the drives were disabled");
       hw_->deactivate();
       profile_valid_ = false;
       if (m.type == Message::Type::kStandby) {

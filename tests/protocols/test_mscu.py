@@ -211,6 +211,37 @@ def test_discos_resets_positions_follows_a_program_track_and_transfers_to_the_pr
     assert mscu.get("/api/v1/status")["motion_state"] == "READY"
 
 
+def test_discos_after_a_focus_change_cut_short_by_disable(mscu):
+    """Issue 20: a focus change interrupted by disable left TRANSFER_TO_PRIMARY with nothing moving, and after
+    DISCOS's reset every set position was refused by that state (error 2). Now the motion state says where
+    the axes are left, and DISCOS's reset and set position are taken."""
+    client = Discos(mscu.fronts["modbus"])
+    client.reset()
+    client.wait(lambda s: all(a["enable"] == 1 for a in s["axes"]), timeout=1.0, what="every axis enabled")
+    xxp = POS.positions_for("XXP", math.radians(45.0))
+    a = client.write_command(mode=0, pos=[xxp["YP"] * 1e3, xxp["ZP"] * 1e3, 0.0, 0.0, 0.0])
+    assert a["error"] == 0, a
+    client.wait(lambda s: s["system_status"] == TO_PRIMARY, what="TRANSFER_TO_PRIMARY")
+    time.sleep(0.3)  # partway: 3 s of the 10x clock
+    mscu.command("disable")
+    st = mscu.wait(lambda s: s["summary_state"] == "DISABLED", what="DISABLED", timeout_s=10)
+    assert st["motion_state"] == "UNCONFIGURED", st
+    # DISCOS's reset; its last write (acknowledge 0) carries the set position it wants, in the secondary focus.
+    back = [5.0, 10.0, 1.0, 1.0, 1.0]
+    client.command.update(mode=1, pos=back)
+    client.reset()
+    a = client.answer()
+    assert a["returned"] == 1 and a["error"] == 0, a  # before: 2, refused by a transfer that was not running
+    client.wait(lambda s: s["system_status"] == SECONDARY and
+                all(abs(x["pos"] - t) < 0.01 for x, t in zip(s["axes"], back)), timeout=60,
+                what="SECONDARY at the set position")
+    again = [6.0, 11.0, 0.0, 0.0, 0.0]
+    a = client.write_command(mode=1, pos=again)
+    assert a["error"] == 0, a
+    client.wait(lambda s: all(abs(x["pos"] - t) < 0.01 for x, t in zip(s["axes"], again)), timeout=30,
+                what="the next set position")
+
+
 def test_mbpoll_reads_the_status_registers(mscu):
     port = mscu.fronts["modbus"]
     r = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(port), "-a", "1", "-t", "4:hex", "-0", "-r", "704",

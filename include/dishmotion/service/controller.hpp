@@ -273,6 +273,8 @@ class Controller {
   void set_summary(SummaryState s);
   void set_motion(MotionState s);
   void end_motion(Completion c, const char* why);
+  /// Ends the running motion cut short (disable, standby, a fault), leaving a true motion state.
+  void interrupt_motion(Completion c, const char* why);
   void retire(Motion* m);
   void set_table(Motion* owner);
   void fault(std::uint32_t bit, int axis, double value, double limit, const char* what);
