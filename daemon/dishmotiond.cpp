@@ -584,20 +584,46 @@ void demo(ds::Service& s) {
     (void)s.submit({{"command", "set_elevation"}, {"args", {{"elevation_deg", elevation}}}}, "demo", "mount",
                    code);
   };
+  std::string last;  // the state last shown
+  auto show = [&] {
+    const json st = s.status();
+    const std::string now = fmt::format(
+        "{}/{}{}", st["summary_state"].get<std::string>(), st["motion_state"].get<std::string>(),
+        st["receiver"].is_string() ? ", receiver " + st["receiver"].get<std::string>() : std::string());
+    if (now != last) {
+      fmt::print("    state {}\n", now);
+      last = now;
+    }
+    return st;
+  };
   auto wait = [&](const std::function<bool(const json&)>& until, double seconds) {
-    std::string last;
     const double t0 = s.now();
     while (!g_stop.load() && s.now() - t0 < seconds) {
       mount();
-      const json st = s.status();
-      const std::string now =
-          fmt::format("{}/{}", st["summary_state"].get<std::string>(), st["motion_state"].get<std::string>());
-      if (now != last) {
-        fmt::print("    state {}\n", now);
-        last = now;
-      }
+      const json st = show();
       if (until(st)) return true;
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));  // 1 s of a 200× clock: the elevation fresh
+    }
+    return false;
+  };
+  // Each command's completion (its event in the record), then the state `until` asks for: the next step
+  // starts only once this one has ended, never superseding it.
+  std::uint64_t seen = 0;
+  auto completed = [&](std::uint64_t id, double seconds) {
+    const double t0 = s.now();
+    const auto real0 = std::chrono::steady_clock::now();  // the record's own delay is in real time
+    while (!g_stop.load() &&
+           (s.now() - t0 < seconds || std::chrono::steady_clock::now() - real0 < std::chrono::seconds(2))) {
+      mount();
+      (void)show();
+      for (const json& e : s.events(seen, 1000)) {
+        seen = std::max(seen, e["id"].get<std::uint64_t>());
+        if (e["kind"] == "completion" && e.value("command", std::uint64_t{0}) == id) {
+          fmt::print("    {}: {}\n", e["completion"].get<std::string>(), e["text"].get<std::string>());
+          return e["completion"] == "done";
+        }
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     return false;
   };
@@ -606,6 +632,8 @@ void demo(ds::Service& s) {
     const json a = s.submit(cmd, "demo", "demo", code);
     fmt::print("> {}  ->  {}\n", cmd.dump(), a.dump());
     std::fflush(stdout);
+    if (a.value("answer", "") == "accepted" && a.contains("id"))
+      (void)completed(a["id"].get<std::uint64_t>(), seconds);
     if (until) wait(until, seconds);
   };
   auto motion_is = [](const char* m) { return [m](const json& st) { return st["motion_state"] == m; }; };

@@ -3,8 +3,9 @@
 
 The order is written here and nowhere else (docs/architecture.md points to it). A module may include its own
 headers and those of any module in a lower layer; modules of one layer (subreflector, xy, sky) may include
-each other. Parsers depend on the model, never the reverse; the fronts (cli, python, service) sit on top and
-nothing in the library includes them.
+each other. Parsers depend on the model, never the reverse; the service's core (its control loop, command layer,
+drives and record) sits above the presets, and the fronts (cli, python, daemon) on top: nothing in the library
+includes them.
 
 Usage: check_layers.py [ROOT]   (ROOT: the source tree, default: this script's parent folder)
 Exit 0 when every include goes down or sideways within a layer, 1 with one line per offending include.

@@ -4,6 +4,8 @@ loopback unless --allow-remote, the allow-list of client addresses, the configur
 import os
 import socket
 import subprocess
+import threading
+import time
 
 from helpers import FrontDaemon, connect
 
@@ -27,11 +29,34 @@ def answered(s, line=b"p\n"):
         return b""
 
 
+def startup_block(d, quiet_s=1.5):
+    """The lines the daemon prints after its first (the API, the page, the positioner) and whatever follows
+    them within `quiet_s` (the fronts, one line each), read on a thread so that silence ends the wait."""
+    lines = [d.proc.stdout.readline() for _ in range(3)]
+    assert lines[2].startswith("  positioner "), lines
+    rest = []
+
+    def more():
+        for line in iter(d.proc.stdout.readline, ""):
+            rest.append(line)
+
+    threading.Thread(target=more, daemon=True).start()  # ends at EOF, when the daemon is stopped
+    time.sleep(quiet_s)
+    return lines + list(rest)
+
+
 def test_the_fronts_are_off_unless_enabled(tmp_path):
-    d = FrontDaemon(tmp_path, extra=())
+    d = FrontDaemon(tmp_path / "off", extra=())
     try:
-        lines = d.proc.stdout.readline() + d.proc.stdout.readline()
-        assert "rotctld" not in lines and "modbus" not in lines
+        lines = "".join(startup_block(d))
+        assert "rotctld" not in lines and "modbus" not in lines, lines
+    finally:
+        d.stop()
+    # The same reading sees a front when there is one (so that the check above can fail).
+    d = FrontDaemon(tmp_path / "on", extra=("--modbus", "127.0.0.1:0"), fronts=0)
+    try:
+        lines = "".join(startup_block(d))
+        assert "modbus (Medicina MSCU) on 127.0.0.1:" in lines, lines
     finally:
         d.stop()
 

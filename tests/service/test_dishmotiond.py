@@ -549,3 +549,26 @@ def test_program_track_of_poses(service):
     del bad["theta_y_deg"]
     code, r = d.request("POST", "/api/v1/commands", {"command": "program_track", "args": {"points": [bad]}})
     assert code == 400 and "all of x_mm" in r["reason"], r
+
+
+def test_the_medicina_demo_completes_every_step_and_shows_the_receiver_back(tmp_path):
+    """The newcomer's first look (README's first command): each step waits for its completion, so none is
+    superseded, and the focus change back ends with the receiver at KQW before the park."""
+    d = Daemon(tmp_path, scale=200, extra=("--demo",))
+    try:
+        lines = []
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            line = d.proc.stdout.readline()
+            lines.append(line)
+            if "demo done" in line or not line:
+                break
+        text = "".join(lines)
+        assert "demo done" in text, text
+        completions = [l.split(":")[0].strip() for l in lines if l.startswith("    ") and not l.startswith("    state")]
+        assert len(completions) == 7 and set(completions) == {"done"}, text  # enable … park: none superseded
+        back = text.split('"to":"secondary"')[-1].split('"command":"park"')[0]
+        assert "TRANSFER_TO_SECONDARY" in back and "receiver KQW" in back.split("TRANSFER_TO_SECONDARY")[-1], text
+        assert "state ENABLED/PARKED" in text, text
+    finally:
+        d.stop()

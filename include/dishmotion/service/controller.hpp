@@ -87,7 +87,7 @@ struct TrackPoint {
 /// The most points queued ahead (at DISCOS's 0.2 s, 13 minutes).
 inline constexpr int kMaxTrackPoints = 4096;
 
-/// A command with its arguments in SI units (the fronts convert: service/json.hpp).
+/// A command with its arguments in SI units (JSON requests are converted by service.hpp's parse_command).
 struct Command {
   CommandKind kind = CommandKind::kStop;
   std::string receiver;                         ///< setup, focus_change
