@@ -153,7 +153,7 @@ void add_service_commands(CLI::App& app, Action& action) {
       return int{kOk};
     };
   });
-  auto* events = ctl->add_subcommand("events", "the record's events since an id");
+  auto* events = ctl->add_subcommand("events", "the record's events since an id (times in UTC; --json: seconds since 1970)");
   auto since = std::make_shared<long>(0);
   events->add_option("--since", *since, "event id")->capture_default_str();
   events->callback([&action, client, since] {
@@ -164,7 +164,8 @@ void add_service_commands(CLI::App& app, Action& action) {
       } else {
         for (const json& e : ev)
           std::cout << fmt::format(
-              "{:>6} {:.3f} {:<10} {}{}\n", e["id"].get<long>(), e["time"].get<double>(),
+              "{:>6} {} {:<10} {}{}\n", e["id"].get<long>(),
+              sky::format_utc(sky::from_unix_seconds(e["time"].get<double>())),
               e["kind"].get<std::string>(), e["text"].get<std::string>(),
               e.contains("completion") ? " [" + e["completion"].get<std::string>() + "]" : "");
       }

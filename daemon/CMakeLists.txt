@@ -79,7 +79,8 @@ if(TANGO_FOUND)
   add_executable(DishmotionDS tango/main.cpp tango/positioner.cpp tango/array.cpp tango/classes.cpp)
   # Tango's headers as system headers: they use what C++20 deprecates (std::binary_function, …).
   target_include_directories(DishmotionDS SYSTEM PRIVATE ${TANGO_INCLUDE_DIRS})
-  target_link_libraries(DishmotionDS PRIVATE ${TANGO_LINK_LIBRARIES} dishmotion_api_client fmt::fmt Threads::Threads)
+  target_link_libraries(DishmotionDS PRIVATE ${TANGO_LINK_LIBRARIES} dishmotion_api_client dishmotion::dishmotion fmt::fmt
+                        Threads::Threads)
   target_compile_options(DishmotionDS PRIVATE ${TANGO_CFLAGS_OTHER})
   dishmotion_warnings(DishmotionDS)
   # Asio, as above; Tango's CORBA types convert between int widths in their own inline code.

@@ -35,6 +35,7 @@ add_library(dishmotion
   core/vector_trig.cpp
   core/rotation.cpp
   core/text_file.cpp
+  core/text.cpp
   subreflector/linear_model.cpp
   subreflector/mechanism.cpp
   subreflector/pivot.cpp

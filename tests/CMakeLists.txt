@@ -20,6 +20,7 @@ add_executable(dishmotion_tests
   test_retarget_reference.cpp
   test_service.cpp
   test_hardware.cpp
+  test_text.cpp
   test_protocols.cpp
   test_elevation_tracking.cpp
   test_drive_simulation.cpp

@@ -14,13 +14,18 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "../api_client.hpp"
+#include "dishmotion/core/text.hpp"
 
 namespace dishmotion::tango {
+
+/// Every string this server hands Tango (reasons, origins, Status) is the service's UTF-8 as Latin-1.
+inline std::string latin1(std::string_view utf8) { return to_latin1(utf8); }
 
 // What the service said last, in the device's terms (units as the API gives them: mm, degrees).
 struct View {

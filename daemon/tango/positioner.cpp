@@ -143,7 +143,7 @@ void point_into(const std::vector<std::string>& names, std::vector<Tango::DevStr
 }
 
 [[noreturn]] void fail(const std::string& reason, const std::string& desc, const std::string& origin) {
-  Tango::Except::throw_exception(reason, desc, origin);
+  Tango::Except::throw_exception(reason, latin1(desc), latin1(origin));
 }
 
 long length(const std::vector<double>& v) { return static_cast<long>(v.size()); }
@@ -320,9 +320,9 @@ void Positioner::publish() {
     const View& v = shown_;
     const Tango::DevState state = state_of(v);
     const std::string status = status_of(v, url_);
-    if (state != pushed_state_ || status != pushed_status_) {
+    if (state != pushed_state_ || latin1(status) != pushed_status_) {
       pushed_state_ = state;
-      pushed_status_ = status;
+      pushed_status_ = latin1(status);
       // Tango sends the State and Status it holds (set_state, set_status), whatever the pointer given.
       set_state(state);
       set_status(pushed_status_);
@@ -412,7 +412,7 @@ Tango::ConstDevString Positioner::dev_status() {
   copy_shown();
   std::string s = status_of(shown_, url_);
   if (!token_error_.empty()) s += "\nCommands need the token: " + token_error_;
-  status_ = s;
+  status_ = latin1(s);
   set_status(status_);
   return status_.c_str();
 }

@@ -214,7 +214,6 @@ Controller::~Controller() {
   while (to_loop_->pop(msg)) delete msg.motion;
   if (table_motion_ != motion_) delete table_motion_;
   delete motion_;
-  delete to_loop_;
 }
 
 // ---- any thread ------------------------------------------------------------------------------------------

@@ -2,9 +2,11 @@
 HTTP API on the simulated clock (--time-scale), checked against the library's plans (the Python module) and
 against its own record (SQLite). Each test starts its own service and stops it by its pid, also on failure."""
 
+import datetime
 import json
 import math
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -343,6 +345,14 @@ def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
     assert r.returncode == 2 and "XY mount" in r.stdout + r.stderr, r
     r = ctl("events")
     assert r.returncode == 0 and "STARTING -> READY" in r.stdout
+    # Times in UTC, matching the record's seconds since 1970 (the --json form) to the millisecond.
+    rj = ctl("--json", "events")
+    assert rj.returncode == 0, rj
+    j = json.loads(rj.stdout)
+    first = r.stdout.splitlines()[0].split()
+    assert re.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z", first[1]), first
+    t = datetime.datetime.strptime(first[1], "%Y-%m-%dT%H:%M:%S.%fZ").replace(tzinfo=datetime.timezone.utc)
+    assert int(first[0]) == j[0]["id"] and abs(t.timestamp() - j[0]["time"]) < 1e-3, (first, j[0])
     time.sleep(0.3)
     out = tmp_path / "t.csv"
     r = subprocess.run([cli, "telemetry", "export", "--state-dir", d.state, "--from", "2000-01-01T00:00:00",

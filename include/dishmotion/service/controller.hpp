@@ -299,7 +299,7 @@ class Controller {
   std::uint32_t subreflector_mask_ = 0;
 
   // Queues: command side → loop, loop → command side (retired motions), loop → record.
-  SpscQueue<Message>* to_loop_;
+  std::unique_ptr<SpscQueue<Message>> to_loop_;  ///< Message is complete in controller.cpp
   SpscQueue<Motion*> retired_{256};
   SpscQueue<TrackPoint> points_{kMaxTrackPoints};  ///< program-track points, command side → loop
   double last_point_time_ = -1.0;                  ///< command side: the last point queued
