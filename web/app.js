@@ -385,12 +385,12 @@
     root.append(demand, actual);
     diagram.parts = { sky: true, point, demand, actual };
   }
-  function showPose(pose) {
+  function showPose(pose, reason) {
     const table = $("pose-values");
     table.replaceChildren();
     const p = diagram.parts;
     if (!pose) {
-      table.append(kv("pose", "unknown (the forward model did not converge, or a length is outside its triangle)"));
+      table.append(kv("pose", reason || "unknown"));  // the service says why (status.pose_reason)
       return;
     }
     if (p && p.sky) {
@@ -555,7 +555,7 @@
       if (s) {
         showAxes(s.axes);
         showCarriage(s.axes);
-        if ("pose" in s) showPose(s.pose);
+        if ("pose" in s) showPose(s.pose, s.pose_reason);
         showState(s);
       }
       bounded(live.drawMs, performance.now() - t0);
@@ -642,7 +642,7 @@
     showAlarms(status);
     showAxes(status.axes);
     showCarriage(status.axes);
-    showPose(status.pose);
+    showPose(status.pose, status.pose_reason);
     showControlSource(status);
   }
 

@@ -439,8 +439,13 @@ json limit_switches_json(const LimitSwitches& l) {
 
 // The pose the actual readings give: an XY mount's direction (and the demanded one), a subreflector's pose
 // (the forward model); null where it does not exist or converge.
-json pose_json(const std::array<AxisStatus, kMaxAxes>& axis, const operations::Positioner& p) {
+// `why`, when given, receives why the pose is null (empty when it is not).
+json pose_json(const std::array<AxisStatus, kMaxAxes>& axis, const operations::Positioner& p,
+               std::string* why = nullptr) {
   json pose = nullptr;
+  auto unknown = [&](const std::string& reason) {
+    if (why) *why = reason;
+  };
   if (const xy::XyMount* m = p.xy_mount()) {
     // An XY mount: the direction the actual lengths give (the forward kinematics), and the demanded one.
     auto sky = [&](double x, double y) -> json {
@@ -448,8 +453,9 @@ json pose_json(const std::array<AxisStatus, kMaxAxes>& axis, const operations::P
         const xy::XyMount::Sky d = m->forward(x, y);
         return {{"azimuth_deg", units::rad_to_deg(d.azimuth)},
                 {"elevation_deg", units::rad_to_deg(d.elevation)}};
-      } catch (const Error&) {
-        return nullptr;  // a length outside its triangle (a simulated fault can put it there)
+      } catch (const Error& e) {
+        unknown(e.what());  // a length outside its triangle (a simulated fault can put it there)
+        return nullptr;
       }
     };
     pose = sky(axis[0].actual, axis[1].actual);
@@ -464,15 +470,23 @@ json pose_json(const std::array<AxisStatus, kMaxAxes>& axis, const operations::P
     subreflector::ActuatorVector r(sr.axis_count());
     for (int k = 0; k < sr.axis_count(); ++k)
       r[k] = axis[static_cast<std::size_t>(p.subreflector_axis(k))].actual;
+    // At the primary focus the mirror is parked, outside the limits its pose is defined in: say so.
+    operations::AxisPositions actual;
+    for (std::size_t i = 0; i < p.axes().size(); ++i) actual.push_back(axis[i].actual);
+    const std::string parked = p.at_primary(actual) ? "subreflector parked (the primary focus is in use): " : "";
     try {
       const subreflector::ForwardSolution f = sr.forward(r);
+      if (!f.converged)
+        unknown(parked + fmt::format("the forward model did not converge ({} iterations, residual {:.3g} mm)",
+                                     f.iterations, units::m_to_mm(f.residual)));
       if (f.converged)
         pose = {{"x_mm", units::m_to_mm(f.pose.x)},
                 {"y_mm", units::m_to_mm(f.pose.y)},
                 {"z_mm", units::m_to_mm(f.pose.z)},
                 {"theta_x_deg", units::rad_to_deg(f.pose.theta_x)},
                 {"theta_y_deg", units::rad_to_deg(f.pose.theta_y)}};
-    } catch (const Error&) {
+    } catch (const Error& e) {
+      unknown(parked + e.what());  // outside the pose limits, or a length outside its triangle
     }
   }
   return pose;
@@ -530,7 +544,8 @@ json status_json(const Status& s, const operations::Positioner& p) {
     warnings.push_back(name);
     detail(warning_details, s.warning_note[static_cast<std::size_t>(std::countr_zero(bit))], name);
   }
-  const json pose = pose_json(s.axis, p);
+  std::string pose_reason;
+  const json pose = pose_json(s.axis, p, &pose_reason);
   return {{"time", s.time},
           {"summary_state", to_string(s.summary)},
           {"motion_state", to_string(s.motion)},
@@ -541,6 +556,7 @@ json status_json(const Status& s, const operations::Positioner& p) {
           {"active_command", s.active_command ? json(s.active_command) : json(nullptr)},
           {"axes", axes},
           {"pose", pose},
+          {"pose_reason", pose.is_null() ? json(pose_reason) : json(nullptr)},
           {"offsets", offsets},
           {"faults", faults},
           {"fault_details", fault_details},
@@ -567,13 +583,16 @@ json sample_json(const Sample& q, const operations::Positioner& p) {
                     {"limit_switches", limit_switches_json(a.limits)},
                     {"drive_status", to_string(a.drive)}});
   }
+  std::string pose_reason;
+  const json pose = pose_json(q.axis, p, &pose_reason);
   return {{"type", "sample"},
           {"time", q.time},
           {"summary_state", to_string(q.summary)},
           {"motion_state", to_string(q.motion)},
           {"elevation_deg", std::isnan(q.elevation) ? json(nullptr) : json(units::rad_to_deg(q.elevation))},
           {"axes", axes},
-          {"pose", pose_json(q.axis, p)},
+          {"pose", pose},
+          {"pose_reason", pose.is_null() ? json(pose_reason) : json(nullptr)},
           {"faults", faults},
           {"warnings", warnings}};
 }

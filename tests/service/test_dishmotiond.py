@@ -160,9 +160,14 @@ def test_focus_change_keeps_the_interlocks_in_every_sample(service):
     s = d.wait(lambda s: s["motion_state"] == "READY" and s["receiver"] == "XXP", timeout_s=120)
     want = POS.positions_for("XXP", math.radians(45.0))
     assert abs(axes_mm(s)["ZP"] - want["ZP"] * 1e3) <= TOL_MM
+    # At the primary focus the mirror is parked: no pose, and the status says why (the value and its limit),
+    # not "did not converge".
+    assert s["pose"] is None and s["pose_reason"].startswith("subreflector parked"), s["pose_reason"]
+    assert "mm" in s["pose_reason"] and "converge" not in s["pose_reason"], s["pose_reason"]
     d.command("set_elevation", elevation_deg=45.0)
     d.command("focus_change", to="secondary", receiver="KQW")
-    d.wait(lambda s: s["motion_state"] == "READY" and s["receiver"] == "KQW", timeout_s=120)
+    s = d.wait(lambda s: s["motion_state"] == "READY" and s["receiver"] == "KQW", timeout_s=120)
+    assert s["pose"] is not None and s["pose_reason"] is None, s
     time.sleep(0.3)  # the last telemetry batch
     rows = d.db().execute(
         "SELECT time, axis, demand, actual FROM telemetry ORDER BY time").fetchall()
