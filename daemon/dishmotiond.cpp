@@ -20,6 +20,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
+#include <map>
 #include <random>
 #include <thread>
 
@@ -103,6 +105,22 @@ std::map<std::string, std::string> query(std::string_view target) {
     s = s.substr(amp + 1);
   }
   return q;
+}
+
+// A whole-number query parameter `name` within [lo, hi] (`fallback` when absent). InputError naming the
+// parameter, its value and the range: never a bare "stoi", never clamped.
+std::uint64_t count_param(const std::map<std::string, std::string>& q, const char* name, std::uint64_t fallback,
+                          std::uint64_t lo, std::uint64_t hi) {
+  const auto it = q.find(name);
+  if (it == q.end()) return fallback;
+  const std::string& v = it->second;
+  std::uint64_t x = 0;
+  const bool digits = !v.empty() && v.size() <= 19 && v.find_first_not_of("0123456789") == std::string::npos;
+  if (digits) x = std::stoull(v);
+  if (!digits || x < lo || x > hi)
+    throw dishmotion::InputError(fmt::format("query parameter {} = '{}' must be a whole number in [{}, {}]", name,
+                                             v, lo, hi));
+  return x;
 }
 
 double parse_time(const std::string& s, const char* what) {
@@ -258,13 +276,15 @@ struct Server {
       }
       if (path == "/api/v1/events") {
         if (q.count("last"))
-          return reply(req, http::status::ok, service.last_events(std::stoi(q.at("last"))));
-        const std::uint64_t since = q.count("since") ? std::stoull(q.at("since")) : 0;
+          return reply(req, http::status::ok,
+                       service.last_events(static_cast<int>(count_param(q, "last", 0, 1, 10000))));
+        const std::uint64_t since = count_param(q, "since", 0, 0, std::numeric_limits<std::int64_t>::max());
         return reply(req, http::status::ok,
-                     service.events(since, q.count("limit") ? std::stoi(q.at("limit")) : 1000));
+                     service.events(since, static_cast<int>(count_param(q, "limit", 1000, 1, 10000))));
       }
       if (path.rfind("/api/v1/commands/", 0) == 0) {
-        const json c = service.command(std::stoull(path.substr(17)));
+        const json c = service.command(count_param({{"id", path.substr(17)}}, "id", 0, 1,
+                                                   std::numeric_limits<std::int64_t>::max()));
         if (c.is_null()) return error(http::status::not_found, fmt::format("no command {}", path.substr(17)));
         return reply(req, http::status::ok, c);
       }

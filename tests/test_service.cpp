@@ -584,7 +584,9 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     for (const Event& e : l.events)
       event |= e.kind == Event::Kind::kFault && (fault.fault == FaultKind::kEmergencyStop || e.axis == az1);
     EXPECT_TRUE(event) << to_string(fault.fault);
-    EXPECT_FALSE(l.send(CommandKind::kReset).accepted) << to_string(fault.fault);
+    const Answer refused = l.send(CommandKind::kReset);
+    EXPECT_FALSE(refused.accepted) << to_string(fault.fault);
+    EXPECT_TRUE(refused.by_state) << to_string(fault.fault) << ": refused by the state, not by its values";
     fault.on = false;
     ASSERT_TRUE(l.send(fault).accepted);
     l.run(0.1);

@@ -765,15 +765,19 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       for (int i = 0; i < n_; ++i) {
         for (int k = 0; k < kFaultKinds; ++k)
           if ((s.axis[static_cast<std::size_t>(i)].simulated >> k) & 1U)
-            return Answer{false, fmt::format("reset refused: {} on {} is still active",
-                                             to_string(static_cast<FaultKind>(k)),
-                                             p_.axes()[static_cast<std::size_t>(i)].name)};
+            return Answer{false,
+                          fmt::format("reset refused: {} on {} is still active",
+                                      to_string(static_cast<FaultKind>(k)),
+                                      p_.axes()[static_cast<std::size_t>(i)].name),
+                          false, true};  // the state's: the same reset is taken once the cause is gone
         const AxisStatus& ax = s.axis[static_cast<std::size_t>(i)];
         if (ax.limits.any())
-          return Answer{false, fmt::format("reset refused: a limit switch of {} is still pressed",
-                                           p_.axes()[static_cast<std::size_t>(i)].name)};
+          return Answer{false,
+                        fmt::format("reset refused: a limit switch of {} is still pressed",
+                                    p_.axes()[static_cast<std::size_t>(i)].name),
+                        false, true};
       }
-      if (estop_.load()) return Answer{false, "reset refused: the emergency stop is still pressed"};
+      if (estop_.load()) return Answer{false, "reset refused: the emergency stop is still pressed", false, true};
       msg.type = Message::Type::kReset;
       break;
     }

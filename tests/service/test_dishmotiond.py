@@ -293,6 +293,15 @@ def test_bad_requests_get_4xx_and_the_service_keeps_running(service):
     every = d.get("/api/v1/events?since=0&limit=10000")
     last = d.get("/api/v1/events?last=3")
     assert last == every[-3:], (last, every[-3:])
+    # Query parameters: a value that is not a whole number, or beyond its range, is a 400 naming the parameter,
+    # its value and the range; nothing is clamped.
+    for bad, name in (("last=abc", "last"), ("last=0", "last"), ("last=10001", "last"), ("limit=-5", "limit"),
+                      ("limit=20000", "limit"), ("since=1e3", "since"), ("since=99999999999999999999", "since")):
+        code, a = d.request("GET", f"/api/v1/events?{bad}", token=False)
+        value = bad.split("=")[1]
+        assert code == 400 and f"{name} = '{value}'" in a["error"] and "[" in a["error"], (bad, a)
+    code, a = d.request("GET", "/api/v1/commands/x1", token=False)
+    assert code == 400 and "id = 'x1'" in a["error"], a
 
 
 def test_kill_9_during_tracking_loses_no_acknowledged_command(tmp_path):
