@@ -70,6 +70,7 @@ add_library(dishmotion
   config/positioner_config.cpp
   operations/positioner.cpp
   operations/plans.cpp
+  operations/safety.cpp
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)

@@ -65,6 +65,8 @@ endif()
 # CI compiles these at -O1 (DISHMOTION_QUICK_TEST_BUILD): the code under test keeps its own flags.
 if(DISHMOTION_QUICK_TEST_BUILD)
   target_compile_options(dishmotion_tests PRIVATE -O1)
+  # But the reference's million problems at -O2 (73 s at -O1, a small file to compile).
+  set_source_files_properties(test_retarget_reference.cpp PROPERTIES COMPILE_OPTIONS "-O2")
   if(TARGET dishmotion_alloc_tests)
     target_compile_options(dishmotion_alloc_tests PRIVATE -O1)
   endif()

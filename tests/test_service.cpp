@@ -1239,3 +1239,62 @@ TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
   EXPECT_EQ(l.c.status().motion, MotionState::kReady);
   EXPECT_STREQ(l.c.status().receiver, "KQW");
 }
+
+TEST(Controller, EveryPlanIsCheckedByTheSafetyRulesBeforeAnythingMoves) {
+  // Issue 20's findings, refused at once by the rules the loop's last guard applies (operations/safety.hpp),
+  // where they were accepted and then latched FAULT in the loop.
+  {
+    // A program track lowering ZP from 0 to -28 mm with AY at 0 (ZP below its retracted height with AY
+    // below its clearance).
+    Loop l;
+    l.ready("KQW");
+    const Status s = l.c.status();
+    const int zp = l.positioner.axis_index("ZP");
+    Command c;
+    c.kind = CommandKind::kProgramTrack;
+    for (int k = 0; k < 20; ++k) {
+      TrackPoint p;
+      p.time = l.t + 1.0 + 0.5 * k;
+      p.mask = 1U << zp;
+      for (int i = 0; i < s.axes; ++i) p.position[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand;
+      p.position[static_cast<std::size_t>(zp)] = s.axis[static_cast<std::size_t>(zp)].demand - 1.4e-3 * k;
+      c.points.push_back(p);
+    }
+    const Answer a = l.send(c);
+    EXPECT_FALSE(a.accepted);
+    EXPECT_NE(a.reason.find("interlock"), std::string::npos) << a.reason;
+    l.run(12);
+    EXPECT_NE(l.c.status().summary, SummaryState::kFault);
+  }
+  {
+    // At the primary focus: a scan of AZ1 is refused like a move of AZ1 (the mirror does not move while the
+    // receivers are down); a scan of ZP, a receiver's axis, is taken.
+    Loop l;
+    l.ready("KQW");
+    Command f;
+    f.kind = CommandKind::kFocusChange;
+    f.focus = operations::Focus::kPrimary;
+    f.receiver = "XXP";
+    ASSERT_TRUE(l.send(f).accepted);
+    ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kReady && !s.moving; }, 600));
+    const int az1 = l.positioner.axis_index("AZ1"), zp = l.positioner.axis_index("ZP");
+    Command m;
+    m.kind = CommandKind::kMove;
+    m.strokes = {{az1, l.c.status().axis[static_cast<std::size_t>(az1)].demand + 1e-3}};
+    const Answer move = l.send(m);
+    Command sc;
+    sc.kind = CommandKind::kScan;
+    sc.axis = az1;
+    sc.range = 2e-3;
+    sc.duration = 5;
+    const Answer scan = l.send(sc);
+    EXPECT_FALSE(move.accepted);
+    EXPECT_FALSE(scan.accepted);
+    EXPECT_NE(scan.reason.find("interlock"), std::string::npos) << scan.reason;
+    sc.axis = zp;
+    const Answer zscan = l.send(sc);
+    EXPECT_TRUE(zscan.accepted) << zscan.reason;
+    l.run(8);
+    EXPECT_EQ(l.c.status().summary, SummaryState::kEnabled);
+  }
+}

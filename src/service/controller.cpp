@@ -88,7 +88,6 @@ std::string_view to_string(Event::Kind k) {
 namespace {
 constexpr int kTableSteps = 900;  // elevation table: 0° to 90° every 0.1°
 constexpr double kTableStep = units::kPi / 2 / kTableSteps;
-constexpr double kStill = 1e-9;  // [m]: "does not move" (the plans' threshold)
 
 struct Waypoint {
   std::array<double, kMaxAxes> target{};
@@ -493,41 +492,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           to[static_cast<std::size_t>(i)] = v;
           mask |= 1U << i;
         }
-        for (int i = 0; i < n_; ++i) {
-          const auto I = static_cast<std::size_t>(i);
-          const double with = to[I] + s.axis[I].user_offset + s.axis[I].system_offset;
-          const Range& r = p_.axes()[I].stroke;
-          if (!(with >= r.lower && with <= r.upper))
-            return reject(fmt::format("{} = {} (with its offsets) is outside its stroke [{}, {}]",
-                                      p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper)));
-        }
-        // The focus-change interlocks, for the target and for the move.
-        if (zp_ >= 0 && ay_ >= 0) {
-          const auto& fc = p_.description().focus_change;
-          const bool down_now = from[static_cast<std::size_t>(zp_)] < fc.zp_retracted;
-          const bool down_after = to[static_cast<std::size_t>(zp_)] < fc.zp_retracted;
-          if (down_after && to[static_cast<std::size_t>(ay_)] < fc.ay_clear) {
-            reason = fmt::format(
-                "interlock: ZP = {} is below the retracted height {} while AY = {} is below "
-                "its clearance {}",
-                mm(to[static_cast<std::size_t>(zp_)]), mm(fc.zp_retracted),
-                mm(to[static_cast<std::size_t>(ay_)]), mm(fc.ay_clear));
-            return nullptr;
-          }
-          std::uint32_t others = subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U);
-          bool moves_others = false;
-          for (int i = 0; i < n_; ++i)
-            if ((others >> i) & 1U)
-              moves_others |=
-                  std::abs(to[static_cast<std::size_t>(i)] - from[static_cast<std::size_t>(i)]) > kStill;
-          if ((down_now || down_after) && moves_others) {
-            reason = fmt::format(
-                "interlock: the subreflector and YP move only while the receivers are up (ZP ≥ "
-                "{}); use focus_change or setup, which raise them first",
-                mm(fc.zp_retracted));
-            return nullptr;
-          }
-        }
+        // Its target and the step to it are checked with every plan's (submit: operations/safety.hpp).
         m->waypoints.push_back(full(to, mask, settle));
         if (cmd.kind == CommandKind::kPoint) {  // a slew: then on source, READY
           m->state = MotionState::kStarting;
@@ -729,6 +694,8 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   Motion* old = nullptr;
   while (retired_.pop(old)) delete old;
   const Status s = status();
+  const std::string_view what = to_string(cmd.kind);
+  std::vector<std::array<double, kMaxAxes>> pending_plan;  // a waypoint motion's steps, kept once it is sent
   Answer a = check_state(cmd, s);
   if (!a.accepted) {
     a.by_state = true;
@@ -844,35 +811,37 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
           }
         }
       }
-      // The offsets on the present positions must stay within the strokes and the interlocks (checked now,
-      // and in the loop).
-      if (zp_ >= 0 && ay_ >= 0) {
-        const auto& fc = p_.description().focus_change;
-        auto with = [&](int i) {
+      // The offsets on the present positions must keep the safety rules (operations/safety.hpp; checked now,
+      // and in the loop): a step from the present demands to them.
+      {
+        std::array<double, kMaxAxes> from{}, to{};
+        for (int i = 0; i < n_; ++i) {
           const auto I = static_cast<std::size_t>(i);
-          return s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset + msg.user[I] +
-                 msg.system[I];
-        };
-        if (with(zp_) < fc.zp_retracted && with(ay_) < fc.ay_clear)
-          return Answer{false,
-                        fmt::format("interlock: the offsets would put ZP at {} (below the retracted height "
-                                    "{}) with AY at {} (below its clearance {})",
-                                    mm(with(zp_)), mm(fc.zp_retracted), mm(with(ay_)), mm(fc.ay_clear))};
-      }
-      for (int i = 0; i < n_; ++i) {
-        const auto I = static_cast<std::size_t>(i);
-        const double base = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
-        const double with = base + msg.user[I] + msg.system[I];
-        const Range& r = p_.axes()[I].stroke;
-        if (!(with >= r.lower && with <= r.upper))
-          return Answer{false, fmt::format("{} with its offsets would be at {}, outside its stroke [{}, {}]",
-                                           p_.axes()[I].name, mm(with), mm(r.lower), mm(r.upper))};
-        if (zp_ >= 0 &&
-            s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
-            (((subreflector_mask_ >> i) & 1U) || i == yp_) && std::abs(with - s.axis[I].demand) > kStill)
-          return Answer{false, fmt::format("interlock: an offset on {} would move it while the receivers are "
-                                           "down",
-                                           p_.axes()[I].name)};
+          from[I] = s.axis[I].demand;
+          to[I] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset + msg.user[I] + msg.system[I];
+        }
+        operations::SafetyVerdict v = safety_.step(from.data(), to.data());
+        if (!v.ok()) return Answer{false, fmt::format("{}: with the offsets, {}", what, safety_.describe(v))};
+        // And a waypoint motion that may still run goes on with these offsets: the loop merges the offsets'
+        // change into whichever of its steps is under way (from where the axes are now to that waypoint with
+        // the new offsets), then takes the rest with them. Each is checked (a scan taking ZP down while an
+        // offset moves the mirror would break the interlock).
+        if (s.active_command == last_plan_id_) last_plan_seen_ = true;
+        const bool may_run = last_plan_id_ != 0 && (s.active_command == last_plan_id_ ||
+                                                    (!last_plan_seen_ && now < last_plan_time_ + 1.0));
+        std::array<double, kMaxAxes> prev = to, next{};
+        for (std::size_t k = 0; may_run && k < last_plan_.size(); ++k) {
+          for (int i = 0; i < n_; ++i) {
+            const auto I = static_cast<std::size_t>(i);
+            next[I] = last_plan_[k][I] + msg.user[I] + msg.system[I];
+          }
+          v = safety_.step(from.data(), next.data());  // merged into step k, from the present demands
+          if (v.ok()) v = safety_.step(prev.data(), next.data());  // step k after the previous, with them
+          if (!v.ok())
+            return Answer{false, fmt::format("{}: with the offsets, the running motion's step {}: {}", what, k + 1,
+                                             safety_.describe(v))};
+          prev = next;
+        }
       }
       break;
     }
@@ -922,39 +891,34 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       bool by_state = false;
       std::unique_ptr<Motion> m = plan(cmd, s, id, now, reason, by_state);
       if (!m) return Answer{false, reason, false, by_state};
-      // Every waypoint with the offsets that will be added to it: within the strokes and the interlocks (the
-      // plans check their targets without offsets).
-      std::array<double, kMaxAxes> at{};
+      // Every step of the plan, with the offsets that will be added to it, keeps the safety rules
+      // (operations/safety.hpp: strokes, the interlock zone, nothing of the mirror or YP moving while the
+      // receivers are down), from the present demands on; the plans check their targets without offsets.
+      std::array<double, kMaxAxes> at{}, with{}, before{};
       for (int i = 0; i < n_; ++i) {
         const auto I = static_cast<std::size_t>(i);
         at[I] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset;
+        before[I] = s.axis[I].demand;
       }
+      std::vector<std::array<double, kMaxAxes>> steps;
+      steps.reserve(m->waypoints.size());
       for (const Waypoint& w : m->waypoints) {
-        for (int i = 0; i < n_; ++i)
-          if ((w.mask >> i) & 1U) at[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
         for (int i = 0; i < n_; ++i) {
           const auto I = static_cast<std::size_t>(i);
-          const double with = at[I] + s.axis[I].user_offset + s.axis[I].system_offset;
-          const Range& r = p_.axes()[I].stroke;
-          if (!(with >= r.lower && with <= r.upper))
-            return Answer{
-                false,
-                fmt::format("{}: {} would reach {} with its offsets ({} user, {} system), outside its "
-                            "stroke [{}, {}]: clear the offsets first",
-                            to_string(cmd.kind), p_.axes()[I].name, mm(with), mm(s.axis[I].user_offset),
-                            mm(s.axis[I].system_offset), mm(r.lower), mm(r.upper))};
+          if ((w.mask >> i) & 1U) at[I] = w.target[I];
+          with[I] = at[I] + s.axis[I].user_offset + s.axis[I].system_offset;
         }
-        if (zp_ >= 0 && ay_ >= 0) {
-          const auto& fc = p_.description().focus_change;
-          const auto Z = static_cast<std::size_t>(zp_), A = static_cast<std::size_t>(ay_);
-          if (at[Z] + s.axis[Z].user_offset + s.axis[Z].system_offset < fc.zp_retracted &&
-              at[A] + s.axis[A].user_offset + s.axis[A].system_offset < fc.ay_clear)
-            return Answer{
-                false, fmt::format("{}: with the offsets, ZP would be below the retracted height {} while AY "
-                                   "is below its clearance {}: clear the offsets first",
-                                   to_string(cmd.kind), mm(fc.zp_retracted), mm(fc.ay_clear))};
-        }
+        const operations::SafetyVerdict v = safety_.step(before.data(), with.data());
+        if (!v.ok())
+          return Answer{false, fmt::format("{}: {}{}", what, safety_.describe(v),
+                                           s.axis[static_cast<std::size_t>(v.axis)].user_offset != 0 ||
+                                                   s.axis[static_cast<std::size_t>(v.axis)].system_offset != 0
+                                               ? " (its offsets included: clear them first?)"
+                                               : "")};
+        before = with;
+        steps.push_back(at);
       }
+      pending_plan = std::move(steps);
       msg.type = Message::Type::kMotion;
       msg.motion = m.release();
       break;
@@ -964,7 +928,13 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     delete msg.motion;
     return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
   }
-  if (msg.type == Message::Type::kMotion) last_motion_id_ = id;
+  if (msg.type == Message::Type::kMotion) {
+    last_motion_id_ = id;
+    last_plan_ = std::move(pending_plan);
+    last_plan_id_ = id;
+    last_plan_time_ = now;
+    last_plan_seen_ = false;
+  }
   if (msg.type == Message::Type::kOffsets) {
     virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
     queued_offsets_ = {msg.user, msg.system, msg.virtual_user, msg.virtual_system};
@@ -994,6 +964,8 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
                   fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
                               cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
   const TrackPoint* prev = nullptr;
+  std::array<double, kMaxAxes> from{}, at{};
+  for (int i = 0; i < n_; ++i) from[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand;
   for (const TrackPoint& q : cmd.points) {
     if (q.mask != mask) return Answer{false, "program_track: every point must name the same axes"};
     if (!(q.time > last))
@@ -1003,16 +975,21 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
     if (!running && !prev && q.time < now - c_.period)
       return Answer{false, fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})",
                                        q.time, now)};
+    // The point as the drives get it (the offsets added; the axes it does not name where they are), a step
+    // from the previous point (or the present demands), by the safety rules (operations/safety.hpp).
+    for (int i = 0; i < n_; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      at[I] = (mask >> i) & 1U ? q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset
+                               : s.axis[I].demand;
+    }
+    const operations::SafetyVerdict safe = safety_.step(from.data(), at.data());
+    if (!safe.ok())
+      return Answer{false,
+                    fmt::format("program_track: the point at {:.3f}: {}", q.time, safety_.describe(safe))};
+    from = at;
     for (int i = 0; i < n_; ++i) {
       if (!((mask >> i) & 1U)) continue;
       const auto I = static_cast<std::size_t>(i);
-      const double with = q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset;
-      const Range& r = p_.axes()[I].stroke;
-      if (!(with >= r.lower && with <= r.upper))
-        return Answer{false,
-                      fmt::format("program_track: {} = {} at {:.3f} (with its offsets) is outside its stroke "
-                                  "[{}, {}]",
-                                  p_.axes()[I].name, mm(with), q.time, mm(r.lower), mm(r.upper))};
       if (prev) {
         const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
         if (!(v < cmd_limits_[I].velocity))
@@ -1023,12 +1000,6 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
                                     units::m_to_mm(cmd_limits_[I].velocity))};
       }
     }
-    if (zp_ >= 0 &&
-        ((mask >> zp_) & 1U || (mask & subreflector_mask_) || (yp_ >= 0 && ((mask >> yp_) & 1U))) &&
-        s.axis[static_cast<std::size_t>(zp_)].demand < p_.description().focus_change.zp_retracted &&
-        (mask & (subreflector_mask_ | (yp_ >= 0 ? 1U << yp_ : 0U))))
-      return Answer{false,
-                    "program_track: interlock: the mirror and YP do not move while the receivers are down"};
     prev = &q;
     last = q.time;
   }
@@ -1373,52 +1344,17 @@ void Controller::goal(int i, double& position, double& velocity) const {
 }
 
 bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
-  char t[200];
-  for (int i = 0; i < n_; ++i) {
-    const auto I = static_cast<std::size_t>(i);
-    const Range& r = p_.axes()[I].stroke;
-    // The exact value against the limit: no truncation, no clamping (spec §4).
-    if (!(x[I] >= r.lower && x[I] <= r.upper)) {
-      fmt::format_to_n(
-          t, sizeof t - 1, "{}: set point {:.4f} mm refused, outside its stroke [{:.3f}, {:.3f}] mm",
-          p_.axes()[I].name, units::m_to_mm(x[I]), units::m_to_mm(r.lower), units::m_to_mm(r.upper))
-          .out[0] = 0;
-      fault(kFaultInterlock, i, x[I], x[I] < r.lower ? r.lower : r.upper, t);
-      return false;
-    }
-  }
-  if (zp_ >= 0 && ay_ >= 0) {
-    const auto& fc = p_.description().focus_change;
-    const double zp = x[static_cast<std::size_t>(zp_)];
-    const double zp_before = s_.axis[static_cast<std::size_t>(zp_)].demand;
-    if (zp < fc.zp_retracted && x[static_cast<std::size_t>(ay_)] < fc.ay_clear) {
-      fmt::format_to_n(t, sizeof t - 1,
-                       "interlock: ZP {:.3f} mm below {:.3f} mm with AY {:.3f} mm below {:.3f} mm",
-                       units::m_to_mm(zp), units::m_to_mm(fc.zp_retracted),
-                       units::m_to_mm(x[static_cast<std::size_t>(ay_)]), units::m_to_mm(fc.ay_clear))
-          .out[0] = 0;
-      fault(kFaultInterlock, ay_, x[static_cast<std::size_t>(ay_)], fc.ay_clear, t);
-      return false;
-    }
-    if (zp < fc.zp_retracted || zp_before < fc.zp_retracted) {
-      for (int i = 0; i < n_; ++i) {
-        if (!(((subreflector_mask_ >> i) & 1U) || i == yp_)) continue;
-        const double before = s_.axis[static_cast<std::size_t>(i)].demand;
-        if (std::abs(x[static_cast<std::size_t>(i)] - before) > kStill) {
-          fmt::format_to_n(t, sizeof t - 1,
-                           "interlock: {} would move ({:.4f} mm) while the receivers are down "
-                           "(ZP {:.3f} mm below {:.3f} mm)",
-                           p_.axes()[static_cast<std::size_t>(i)].name,
-                           units::m_to_mm(x[static_cast<std::size_t>(i)] - before), units::m_to_mm(zp),
-                           units::m_to_mm(fc.zp_retracted))
-              .out[0] = 0;
-          fault(kFaultInterlock, i, x[static_cast<std::size_t>(i)], before, t);
-          return false;
-        }
-      }
-    }
-  }
-  return true;
+  // The last guard: this period's set points, a step from the last ones, by the same rules every command was
+  // checked by (operations/safety.hpp). A refusal here is a defect of the command side; the axes brake.
+  std::array<double, kMaxAxes> before{};
+  for (int i = 0; i < n_; ++i) before[static_cast<std::size_t>(i)] = s_.axis[static_cast<std::size_t>(i)].demand;
+  const operations::SafetyVerdict v = safety_.step(before.data(), x.data());
+  if (v.ok()) return true;
+  char why[200], t[240];
+  safety_.describe(v, why, sizeof why);
+  fmt::format_to_n(t, sizeof t - 1, "set point refused: {}", why).out[0] = '\0';
+  fault(kFaultInterlock, v.axis, v.value, v.limit, t);
+  return false;
 }
 
 void Controller::advance_motion() {

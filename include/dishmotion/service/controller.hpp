@@ -24,6 +24,7 @@
 
 #include "dishmotion/motion/retarget.hpp"
 #include "dishmotion/operations/plans.hpp"
+#include "dishmotion/operations/safety.hpp"
 #include "dishmotion/service/drive.hpp"
 #include "dishmotion/service/hardware.hpp"
 #include "dishmotion/service/spsc.hpp"
@@ -286,6 +287,7 @@ class Controller {
   void publish();
 
   operations::Positioner p_;
+  operations::SafetyRules safety_{p_};  ///< the set-point rules, for the command side and the loop
   ControllerConfig c_;
   int n_ = 0;
   std::vector<motion::Limits> limits_;      ///< the loop's
@@ -306,6 +308,12 @@ class Controller {
   std::uint32_t track_mask_ = 0;                   ///< command side: the axes of the program track
   std::uint64_t track_id_ = 0;                     ///< command side: the command that started it
   std::uint64_t last_motion_id_ = 0;               ///< command side: the last motion sent to the loop
+  /// Command side: the last waypoint motion's steps (every axis, without offsets), its id and when it was
+  /// sent, so that offsets sent while it may still run are checked with its whole remaining plan.
+  std::vector<std::array<double, kMaxAxes>> last_plan_;
+  std::uint64_t last_plan_id_ = 0;
+  double last_plan_time_ = 0.0;
+  bool last_plan_seen_ = false;  ///< the loop has shown it running
   SpscQueue<Event> events_{8192};
   SpscQueue<Sample> samples_{4096};
   std::atomic<bool> estop_{false};

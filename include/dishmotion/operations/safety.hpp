@@ -1,0 +1,58 @@
+#pragma once
+/// @file
+/// The positioner's safety rules on set points (spec service.md §4, subreflector.md §7), written once, as pure
+/// functions over a set point and a step between two: every command's check and the service's control loop
+/// (its last guard) call these, and nothing else states them.
+///
+/// - **Strokes**: every axis within its stroke, exactly (no truncation, no clamping).
+/// - **Interlock zone**: ZP below its retracted height only with AY at or above its clearance (the receivers'
+///   descent clears the subreflector).
+/// - **Interlock move**: while the receivers are down (ZP below the retracted height at either end of a step),
+///   the subreflector's actuators and YP do not move (by more than `kStill`).
+///
+/// Together they make a step safe whatever path the axes take between its ends, as long as the axes that do
+/// not move hold still: in a step that has ZP down at one end AY holds, so AY is clear all along it. Positions
+/// are the ones the drives are given, the offsets included [m]. No call allocates: the loop calls them every
+/// period; describe() into a buffer formats a verdict without allocating.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "dishmotion/operations/positioner.hpp"
+
+namespace dishmotion::operations {
+
+/// "Does not move" [m], the plans' threshold.
+inline constexpr double kStill = 1e-9;
+
+enum class SafetyRule : std::uint8_t { kNone, kStroke, kInterlockZone, kInterlockMove };
+
+/// What broke a rule: the axis, its value and the limit [m] (for a move: its position before and after).
+struct [[nodiscard]] SafetyVerdict {
+  SafetyRule rule = SafetyRule::kNone;
+  int axis = -1;
+  double value = 0.0, limit = 0.0;
+  bool ok() const { return rule == SafetyRule::kNone; }
+};
+
+/// The rules on one positioner, its indices found once.
+class SafetyRules {
+ public:
+  explicit SafetyRules(const Positioner& p);
+  /// Set point `x` (every axis, in the positioner's order): the strokes, then the interlock zone.
+  SafetyVerdict set_point(const double* x) const;
+  /// The step from set point `from` to `to`: `to` as set_point(), then the interlock on moving while the
+  /// receivers are down.
+  SafetyVerdict step(const double* from, const double* to) const;
+  /// The verdict in words, with the axis's name and mm ("AZ1 = 12.000 mm is outside its stroke …").
+  std::string describe(const SafetyVerdict& v) const;
+  /// The same into `out` (n bytes, NUL-terminated, truncated if longer), without allocating.
+  void describe(const SafetyVerdict& v, char* out, std::size_t n) const;
+
+ private:
+  const Positioner* p_;
+  int n_ = 0, zp_ = -1, ay_ = -1, yp_ = -1;
+  std::uint32_t still_when_down_ = 0;  ///< the subreflector's actuators and YP
+};
+
+}  // namespace dishmotion::operations
