@@ -1179,28 +1179,26 @@ TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
     ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kTransferToPrimary && s.moving; },
                         10));
     l.run(1.0);
+    auto drive_fault = [&](bool on) {
+      Command e;
+      e.kind = CommandKind::kSimulateFault;
+      e.fault = FaultKind::kDriveFault;
+      e.axis = 1;
+      e.on = on;
+      ASSERT_TRUE(l.send(e).accepted);
+    };
     if (how == 0) {
       ASSERT_TRUE(l.send(CommandKind::kDisable).accepted);
     } else if (how == 1) {
       ASSERT_TRUE(l.send(CommandKind::kStandby).accepted);
     } else {
-      Command e;
-      e.kind = CommandKind::kSimulateFault;
-      e.fault = FaultKind::kDriveFault;
-      e.axis = 1;
-      e.on = true;
-      ASSERT_TRUE(l.send(e).accepted);
+      drive_fault(true);
     }
     l.run(3.0);
     EXPECT_EQ(l.c.status().motion, MotionState::kUnconfigured) << how;
     EXPECT_STREQ(l.c.status().receiver, "") << how;
     if (how == 2) {
-      Command e;
-      e.kind = CommandKind::kSimulateFault;
-      e.fault = FaultKind::kDriveFault;
-      e.axis = 1;
-      e.on = false;
-      ASSERT_TRUE(l.send(e).accepted);
+      drive_fault(false);
       l.run(0.05);
       ASSERT_TRUE(l.send(CommandKind::kReset).accepted);
       l.run(0.05);
