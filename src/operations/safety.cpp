@@ -57,8 +57,10 @@ void SafetyRules::describe(const SafetyVerdict& v, char* out, std::size_t n) con
       break;
     case SafetyRule::kStroke: {
       const Range& s = p_->axes()[static_cast<std::size_t>(v.axis)].stroke;
-      r = fmt::format_to_n(out, n - 1, "{} = {:.4f} mm is outside its stroke [{:.3f}, {:.3f}] mm", name,
-                           mm(v.value), mm(s.lower), mm(s.upper));
+      // To the µm, or to the nm where that would print the limit itself (never a value that looks within).
+      const int digits = std::abs(mm(v.value) - mm(v.limit)) < 5e-4 ? 6 : 3;
+      r = fmt::format_to_n(out, n - 1, "{} = {:.{}f} mm is outside its stroke [{:.3f} mm, {:.3f} mm]", name,
+                           mm(v.value), digits, mm(s.lower), mm(s.upper));
       break;
     }
     case SafetyRule::kInterlockZone:

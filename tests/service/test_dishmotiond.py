@@ -578,7 +578,7 @@ def test_program_track_of_poses(service):
 def test_the_medicina_demo_completes_every_step_and_shows_the_receiver_back(tmp_path):
     """The newcomer's first look (README's first command): each step waits for its completion, so none is
     superseded, and the focus change back ends with the receiver at KQW before the park."""
-    d = Daemon(tmp_path, scale=200, extra=("--demo",))
+    d = Daemon(tmp_path, scale=50, extra=("--demo",))  # 1 s of its clock every 20 ms: room on a loaded machine
     try:
         lines = []
         deadline = time.time() + 120
