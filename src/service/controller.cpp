@@ -184,9 +184,7 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now,
     demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
   }
   hard_limits_ = limits_;
-  yp_ = p_.find_axis("YP");
   zp_ = p_.find_axis("ZP");
-  ay_ = p_.find_axis("AY");
   if (p_.has_subreflector())
     for (int k = 0; k < p_.subreflector().axis_count(); ++k)
       subreflector_mask_ |= 1U << p_.subreflector_axis(k);

@@ -297,7 +297,7 @@ class Controller {
   Simulation* sim_ = nullptr;                   ///< hw_'s simulation, or null (real drives)
   std::array<DriveReading, kMaxAxes> reading_{};  ///< this period's (loop side)
   std::array<SetPoint, kMaxAxes> set_point_{};    ///< this period's (loop side)
-  int yp_ = -1, zp_ = -1, ay_ = -1;
+  int zp_ = -1;
   std::uint32_t subreflector_mask_ = 0;
 
   // Queues: command side → loop, loop → command side (retired motions), loop → record.
