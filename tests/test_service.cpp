@@ -58,6 +58,14 @@ struct Loop {
     }
     return false;
   }
+  /// Sends the focus change to the primary-focus receiver `receiver`; its answer.
+  Answer to_primary(const std::string& receiver = "XXP") {
+    Command f;
+    f.kind = CommandKind::kFocusChange;
+    f.focus = operations::Focus::kPrimary;
+    f.receiver = receiver;
+    return send(f);
+  }
   Status ready(const std::string& receiver = "KQW", double el_deg = 45.0) {
     Command e;
     e.kind = CommandKind::kSetElevation;
@@ -1171,11 +1179,7 @@ TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
   for (int how = 0; how < 3; ++how) {
     Loop l;
     l.ready("KQW");
-    Command f;
-    f.kind = CommandKind::kFocusChange;
-    f.focus = operations::Focus::kPrimary;
-    f.receiver = "XXP";
-    ASSERT_TRUE(l.send(f).accepted);
+    ASSERT_TRUE(l.to_primary("XXP").accepted);
     ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kTransferToPrimary && s.moving; },
                         10));
     l.run(1.0);
@@ -1269,11 +1273,7 @@ TEST(Controller, EveryPlanIsCheckedByTheSafetyRulesBeforeAnythingMoves) {
     // receivers are down); a scan of ZP, a receiver's axis, is taken.
     Loop l;
     l.ready("KQW");
-    Command f;
-    f.kind = CommandKind::kFocusChange;
-    f.focus = operations::Focus::kPrimary;
-    f.receiver = "XXP";
-    ASSERT_TRUE(l.send(f).accepted);
+    ASSERT_TRUE(l.to_primary("XXP").accepted);
     ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kReady && !s.moving; }, 600));
     const int az1 = l.positioner.axis_index("AZ1"), zp = l.positioner.axis_index("ZP");
     Command m;
