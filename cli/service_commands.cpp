@@ -63,8 +63,8 @@ struct Client {
     if (json_out) {
       std::cout << a.body.dump() << "\n";
     } else if (a.body.contains("answer")) {
-      std::cout << fmt::format("{} {}: {}{}\n", name, a.id >= 0 ? fmt::format("#{}", a.id) : "",
-                               a.accepted ? "accepted" : "rejected",
+      std::cout << fmt::format("{} {}: {}{}{}\n", name, a.id >= 0 ? fmt::format("#{}", a.id) : "",
+                               a.accepted ? "accepted" : "rejected", a.code.empty() ? "" : " [" + a.code + "]",
                                a.reason.empty() ? "" : " (" + a.reason + ")");
     } else {
       std::cout << fmt::format("{}: HTTP {}: {}\n", name, a.http_status, a.reason);

@@ -124,17 +124,17 @@ Answer Client::command(const std::string& name, const json& args) const {
   Answer a;
   a.http_status = code;
   a.body = json::parse(body, nullptr, false);
-  if (a.body.is_discarded()) a.body = json{{"error", body}};
-  if (!a.body.is_object()) a.body = json{{"error", a.body}};
+  if (a.body.is_discarded()) a.body = json{{"reason", body}};
+  if (!a.body.is_object()) a.body = json{{"reason", a.body}};
   a.accepted = code == 200 && a.body.value("answer", "") == "accepted";
   if (a.body.contains("id") && a.body["id"].is_number_integer()) a.id = a.body["id"].get<long>();
   auto text = [&](const char* key) {
     return a.body.contains(key) && a.body[key].is_string() ? a.body[key].get<std::string>() : std::string();
   };
   a.reason = text("reason");
-  if (a.reason.empty()) a.reason = text("error");
   if (a.reason.empty() && !a.accepted) a.reason = fmt::format("HTTP {}: {}", code, body);
   a.refused_by = text("refused_by");
+  a.code = text("code");
   return a;
 }
 

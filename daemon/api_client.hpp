@@ -36,6 +36,7 @@ struct [[nodiscard]] Answer {
   bool accepted = false;
   long id = -1;
   std::string reason;      // the service's reason when rejected or malformed
+  std::string code;        // the refusal's code (docs/service.md "Refusal codes") when rejected or malformed
   std::string refused_by;  // "state" or "values" when rejected
   nlohmann::json body;     // the answer as the service sent it
 };

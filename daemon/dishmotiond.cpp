@@ -6,7 +6,6 @@
 #include <fmt/format.h>
 #include <signal.h>
 #include <sys/stat.h>
-#include <toml++/toml.h>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -25,7 +24,10 @@
 #include <random>
 #include <thread>
 
+#include "dishmotion/config/service_config.hpp"
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/service/api.hpp"
+#include "dishmotion/service/json_text.hpp"
 #include "dishmotion/service/service.hpp"
 #include "dishmotion/sky/time.hpp"
 #include "dishmotion/version.hpp"
@@ -79,54 +81,6 @@ bool same(const std::string& a, const std::string& b) {
   return d == 0;
 }
 
-std::map<std::string, std::string> query(std::string_view target) {
-  std::map<std::string, std::string> q;
-  const auto p = target.find('?');
-  if (p == std::string_view::npos) return q;
-  std::string_view s = target.substr(p + 1);
-  while (!s.empty()) {
-    const auto amp = s.find('&');
-    const std::string_view kv = s.substr(0, amp);
-    const auto eq = kv.find('=');
-    std::string k(kv.substr(0, eq)), v(eq == std::string_view::npos ? "" : kv.substr(eq + 1));
-    std::string dec;
-    for (std::size_t i = 0; i < v.size(); ++i) {
-      const auto hex = [](char c) { return std::isxdigit(static_cast<unsigned char>(c)) != 0; };
-      if (v[i] == '%' && i + 2 < v.size() && hex(v[i + 1]) &&
-          hex(v[i + 2])) {  // %XY (RFC 3986); else literal
-        dec += static_cast<char>(std::stoi(v.substr(i + 1, 2), nullptr, 16));
-        i += 2;
-      } else {
-        dec += v[i] == '+' ? ' ' : v[i];
-      }
-    }
-    q[k] = dec;
-    if (amp == std::string_view::npos) break;
-    s = s.substr(amp + 1);
-  }
-  return q;
-}
-
-// A whole-number query parameter `name` within [lo, hi] (`fallback` when absent). InputError naming the
-// parameter, its value and the range: never a bare "stoi", never clamped.
-std::uint64_t count_param(const std::map<std::string, std::string>& q, const char* name, std::uint64_t fallback,
-                          std::uint64_t lo, std::uint64_t hi) {
-  const auto it = q.find(name);
-  if (it == q.end()) return fallback;
-  const std::string& v = it->second;
-  std::uint64_t x = 0;
-  const bool digits = !v.empty() && v.size() <= 19 && v.find_first_not_of("0123456789") == std::string::npos;
-  if (digits) x = std::stoull(v);
-  if (!digits || x < lo || x > hi)
-    throw dishmotion::InputError(fmt::format("query parameter {} = '{}' must be a whole number in [{}, {}]", name,
-                                             v, lo, hi));
-  return x;
-}
-
-double parse_time(const std::string& s, const char* what) {
-  return dishmotion::sky::parse_unix_time(s, what);
-}
-
 struct Server {
   ds::Service& service;
   std::string token;
@@ -149,7 +103,7 @@ struct Server {
     res.set(http::field::content_type, "application/json");
     res.set(http::field::cache_control, "no-store");
     res.keep_alive(req.keep_alive());
-    res.body() = body.dump() + "\n";
+    res.body() = ds::json_text(body) + "\n";
     res.prepare_payload();
     return res;
   }
@@ -217,129 +171,20 @@ struct Server {
                                            const std::string& who) {
     const std::string target(req.target());
     const std::string path = target.substr(0, target.find('?'));
-    auto error = [&](http::status st, const std::string& why) { return reply(req, st, {{"error", why}}); };
-    try {
-      const bool read_only = req.method() == http::verb::get;
-      if (read_only || req.method() == http::verb::head)
-        if (const dishmotiond::Asset* a = dishmotiond::find_asset(path)) return asset(req, *a);
-      if (!reads_open && !authorised(req))
-        return error(http::status::unauthorized, "a valid bearer token is needed");
-      if (req.method() == http::verb::post && path == "/api/v1/commands") {
-        if (!authorised(req))
-          return error(http::status::unauthorized,
-                       "commands need 'Authorization: Bearer TOKEN' (the token is in the state directory)");
-        const json body = json::parse(req.body(), nullptr, false);
-        if (body.is_discarded()) return error(http::status::bad_request, "the body is not valid JSON");
-        int status = 200;
-        json answer = service.submit(body, "http", who, status);
-        return reply(req, static_cast<http::status>(status), answer);
-      }
-      if (!read_only)
-        return error(http::status::method_not_allowed,
-                     fmt::format("{} {} is not an API call", std::string(req.method_string()), path));
-      const auto q = query(target);
-      if (path == "/api/v1/status") return reply(req, http::status::ok, service.status());
-      if (path == "/api/v1/axes") return reply(req, http::status::ok, service.axes());
-      if (path == "/api/v1/config") return reply(req, http::status::ok, service.config());
-      if (path == "/api/v1/sky") {
-        const json sky = service.sky();
-        if (sky.is_null())
-          return error(http::status::not_found, "this positioner is not an XY mount: it has no sky map");
-        return reply(req, http::status::ok, sky);
-      }
-      if (path == "/api/v1/position_at") {
-        if (!q.count("time"))
-          return error(http::status::bad_request,
-                       "position_at needs ?time= (ISO 8601 UTC or seconds since 1970)");
-        const json r = service.position_at(parse_time(q.at("time"), "time"));
-        if (r.is_null())
-          return error(http::status::not_found,
-                       fmt::format("the record holds no samples around {}", q.at("time")));
-        return reply(req, http::status::ok, r);
-      }
-      if (path == "/api/v1/loop") {
-        const ds::LoopStats l = service.loop_stats();
-        return reply(req, http::status::ok,
-                     {{"periods", l.periods},
-                      {"overruns", l.overruns},
-                      {"late_p50_us", l.late_p50 * 1e6},
-                      {"late_p99_us", l.late_p99 * 1e6},
-                      {"late_max_us", l.late_max * 1e6},
-                      {"compute_p50_us", l.compute_p50 * 1e6},
-                      {"compute_p99_us", l.compute_p99 * 1e6},
-                      {"compute_max_us", l.compute_max * 1e6},
-                      {"commands", l.commands},
-                      {"command_p50_ms", l.command_p50 * 1e3},
-                      {"command_p99_ms", l.command_p99 * 1e3},
-                      {"command_max_ms", l.command_max * 1e3},
-                      {"window", "the last 65536 periods"}});
-      }
-      if (path == "/api/v1/events") {
-        if (q.count("last"))
-          return reply(req, http::status::ok,
-                       service.last_events(static_cast<int>(count_param(q, "last", 0, 1, 10000))));
-        const std::uint64_t since = count_param(q, "since", 0, 0, std::numeric_limits<std::int64_t>::max());
-        return reply(req, http::status::ok,
-                     service.events(since, static_cast<int>(count_param(q, "limit", 1000, 1, 10000))));
-      }
-      if (path.rfind("/api/v1/commands/", 0) == 0) {
-        const json c = service.command(count_param({{"id", path.substr(17)}}, "id", 0, 1,
-                                                   std::numeric_limits<std::int64_t>::max()));
-        if (c.is_null()) return error(http::status::not_found, fmt::format("no command {}", path.substr(17)));
-        return reply(req, http::status::ok, c);
-      }
-      if (path == "/api/v1/telemetry") {
-        const double to = q.count("to") ? parse_time(q.at("to"), "to") : service.now();
-        const double from = q.count("from") ? parse_time(q.at("from"), "from") : to - 60;
-        std::vector<std::string> axes;
-        if (q.count("axes")) {
-          std::string s = q.at("axes");
-          for (std::size_t p = 0; p <= s.size();) {
-            const std::size_t c = std::min(s.find(',', p), s.size());
-            if (c > p) axes.push_back(s.substr(p, c - p));
-            p = c + 1;
-          }
-        }
-        double interval = 0;
-        if (q.count("interval_s")) {
-          std::size_t used = 0;
-          const std::string& v = q.at("interval_s");
-          try {
-            interval = std::stod(v, &used);
-          } catch (const std::exception&) {
-            used = 0;
-          }
-          if (used == 0 || used != v.size())
-            return error(http::status::bad_request, fmt::format("interval_s = '{}' is not a number", v));
-        }
-        json rows = service.telemetry(from, to, axes, 200000, interval);
-        if (q.count("format") && q.at("format") == "csv") {
-          http::response<http::string_body> res{http::status::ok, req.version()};
-          res.set(http::field::content_type, "text/csv");
-          std::string csv =
-              "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,winding_temperature_c,motion_"
-              "state\n";
-          for (const json& r : rows)
-            csv += fmt::format(
-                "{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.3f},{}\n", r["time"].get<double>(),
-                r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
-                r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
-                r["winding_temperature_c"].get<double>(), r["motion_state"].get<std::string>());
-          res.body() = std::move(csv);
-          res.keep_alive(req.keep_alive());
-          res.prepare_payload();
-          return res;
-        }
-        return reply(req, http::status::ok, rows);
-      }
-      return error(http::status::not_found,
-                   fmt::format("no such resource {} (see / for the operator's page, /api/v1/status, "
-                               "/api/v1/axes, /api/v1/config, /api/v1/sky, /api/v1/events, "
-                               "/api/v1/telemetry, /api/v1/commands, /api/v1/stream)",
-                               path));
-    } catch (const std::exception& e) {
-      return error(http::status::bad_request, e.what());
-    }
+    const bool read_only = req.method() == http::verb::get || req.method() == http::verb::head;
+    if (read_only)
+      if (const dishmotiond::Asset* a = dishmotiond::find_asset(path)) return asset(req, *a);
+    const std::string method(req.method_string());
+    ds::ApiRequest r{method, target, req.body(), authorised(req), reads_open, who};
+    const ds::ApiReply out = ds::route(service, r);
+    http::response<http::string_body> res{static_cast<http::status>(out.status), req.version()};
+    secure(res);
+    res.set(http::field::content_type, out.content_type);
+    res.set(http::field::cache_control, "no-store");
+    res.keep_alive(req.keep_alive());
+    res.body() = out.body;
+    res.prepare_payload();
+    return res;
   }
 
   void stream(tcp::socket socket, http::request<http::string_body> req) {
@@ -376,7 +221,7 @@ struct Server {
     beast::error_code ec;
     ws.text(true);
     {
-      const std::string hello = json{{"type", "status"}, {"status", service.status()}}.dump();
+      const std::string hello = ds::json_text(json{{"type", "status"}, {"status", service.status()}});
       ws.write(boost::asio::buffer(hello), ec);
     }
     while (!ec && !g_stop.load()) {
@@ -430,8 +275,8 @@ struct Server {
         http::request<http::string_body> dummy;
         http::response<http::string_body> res = reply(
             dummy, http::status::payload_too_large,
-            {{"error",
-              fmt::format("the body ({} bytes) is larger than the limit {} bytes", *length, kMaxBody)}});
+            ds::error_json("too_large",
+                           fmt::format("the body ({} bytes) is larger than the limit {} bytes", *length, kMaxBody)));
         res.keep_alive(false);
         beast::error_code ignore;
         http::write(socket, res, ignore);
@@ -442,7 +287,7 @@ struct Server {
         // Malformed: answer once and close (the parser cannot resynchronise).
         http::request<http::string_body> dummy;
         http::response<http::string_body> res = reply(
-            dummy, http::status::bad_request, {{"error", fmt::format("bad request: {}", ec.message())}});
+            dummy, http::status::bad_request, ds::error_json("bad_request", fmt::format("bad request: {}", ec.message())));
         res.keep_alive(false);
         beast::error_code ignore;
         http::write(socket, res, ignore);
@@ -455,7 +300,8 @@ struct Server {
           stream(std::move(socket), std::move(req));
           return;
         }
-        http::response<http::string_body> res = reply(req, no.status, {{"error", no.reason}});
+        http::response<http::string_body> res =
+            reply(req, no.status, ds::error_json(no.status == http::status::forbidden ? "origin" : "token", no.reason));
         res.keep_alive(false);
         http::write(socket, res, ec);
         break;
@@ -478,115 +324,38 @@ struct Options {
   bool require_token = false;  // every request needs the token, on loopback too (a shared machine)
 };
 
-// The service configuration file (docs/service.md): strict like the others, every key known.
-// A ConfigError whose message starts with "<file>:<line>: ", as the library's.
-dishmotion::ConfigError config_error(const std::string& message, const std::string& path, int line) {
-  return dishmotion::ConfigError(fmt::format("{}:{}: {}", path, line, message), path, line);
-}
-
-void read_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
-  toml::table t;
-  try {
-    t = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    throw config_error(std::string(e.description()), path, static_cast<int>(e.source().begin.line));
-  }
-  const std::set<std::string> known = {"preset",
-                                       "positioner_file",
-                                       "subreflector_file",
-                                       "receivers_file",
-                                       "drives_file",
-                                       "drive_backend",
-                                       "loop_rate_hz",
-                                       "telemetry_rate_hz",
-                                       "listen",
-                                       "state_dir",
-                                       "token_file",
-                                       "retention_days",
-                                       "elevation_stale_s",
-                                       "following_error_mm",
-                                       "time_scale",
-                                       "site",
-                                       "rotctld",
-                                       "modbus",
-                                       "allowed_clients",
-                                       "require_token"};
-  for (const auto& [k, v] : t) {
-    const std::string key(k.str());
-    if (!known.count(key))
-      throw config_error(fmt::format("unknown key '{}'", key), path, static_cast<int>(v.source().begin.line));
-  }
-  auto str = [&](const char* k, std::string& out) {
-    if (auto v = t[k].value<std::string>())
-      out = *v;
-    else if (t.contains(k))
-      throw config_error(fmt::format("'{}' must be a string", k), path,
-                         static_cast<int>(t[k].node()->source().begin.line));
+// The service configuration file (docs/service.md; read by config/service_config.hpp) into the options and
+// the service's configuration, units converted here. What the reader cannot check (a site's name: the
+// presets') is a ConfigError at the key's line.
+void apply_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
+  const dishmotion::config::ServiceFile f = dishmotion::config::load_service_config_file(path);
+  auto take = [](const auto& from, auto& to) {
+    if (from) to = *from;
   };
-  auto num = [&](const char* k, double& out, double lo, double hi) {
-    if (!t.contains(k)) return;
-    const auto v = t[k].value<double>();
-    const int line = static_cast<int>(t[k].node()->source().begin.line);
-    if (!v) throw config_error(fmt::format("'{}' must be a number", k), path, line);
-    if (!(*v >= lo && *v <= hi))
-      throw config_error(fmt::format("{} = {} is outside [{}, {}]", k, *v, lo, hi), path, line);
-    out = *v;
-  };
-  str("preset", o.preset);
-  str("positioner_file", c.files.positioner);
-  str("subreflector_file", c.files.subreflector);
-  str("receivers_file", c.files.receivers);
-  str("drives_file", c.files.drives);
-  std::string backend = "simulated";
-  str("drive_backend", backend);
-  if (backend != "simulated")
-    throw config_error(fmt::format("drive_backend = '{}': this build has the simulated drives only", backend),
-                       path, static_cast<int>(t["drive_backend"].node()->source().begin.line));
-  num("loop_rate_hz", o.loop_rate, 10, 1000);
-  num("telemetry_rate_hz", o.telemetry_rate, 0.1, 100);
-  str("listen", o.listen);
-  str("state_dir", o.state_dir);
-  str("token_file", o.token_file);
-  double days = c.retention / 86400;
-  num("retention_days", days, 0.001, 3650);
-  c.retention = days * 86400;
-  num("elevation_stale_s", c.controller.elevation_stale, 0.1, 3600);
-  double fe = dishmotion::units::m_to_mm(c.controller.following_error);
-  num("following_error_mm", fe, 0.01, 100);
-  c.controller.following_error = dishmotion::units::mm_to_m(fe);
-  num("time_scale", o.time_scale, 1, 1000);
-  str("rotctld", o.rotctld);
-  str("modbus", o.modbus);
-  if (t.contains("require_token")) {
-    const auto v = t["require_token"].value<bool>();
-    if (!v)
-      throw config_error("'require_token' must be true or false", path,
-                         static_cast<int>(t["require_token"].node()->source().begin.line));
-    o.require_token = *v;
-  }
-  if (t.contains("allowed_clients")) {
-    const int line = static_cast<int>(t["allowed_clients"].node()->source().begin.line);
-    const toml::array* a = t["allowed_clients"].as_array();
-    if (!a) throw config_error("'allowed_clients' must be an array of IP addresses", path, line);
-    o.allowed_clients.clear();
-    for (const auto& v : *a) {
-      const auto x = v.value<std::string>();
-      if (!x) throw config_error("'allowed_clients' must be an array of IP addresses (strings)", path, line);
-      o.allowed_clients.push_back(*x);
-    }
+  take(f.preset, o.preset);
+  take(f.positioner_file, c.files.positioner);
+  take(f.subreflector_file, c.files.subreflector);
+  take(f.receivers_file, c.files.receivers);
+  take(f.drives_file, c.files.drives);
+  take(f.loop_rate_hz, o.loop_rate);
+  take(f.telemetry_rate_hz, o.telemetry_rate);
+  take(f.listen, o.listen);
+  take(f.state_dir, o.state_dir);
+  take(f.token_file, o.token_file);
+  if (f.retention_days) c.retention = *f.retention_days * 86400;
+  take(f.elevation_stale_s, c.controller.elevation_stale);
+  if (f.following_error_mm) c.controller.following_error = dishmotion::units::mm_to_m(*f.following_error_mm);
+  take(f.time_scale, o.time_scale);
+  take(f.rotctld, o.rotctld);
+  take(f.modbus, o.modbus);
+  take(f.require_token, o.require_token);
+  take(f.allowed_clients, o.allowed_clients);
+  if (f.site) {
     try {
-      dishmotiond::AllowList check(o.allowed_clients);
+      c.controller.site = dishmotion::presets::site(*f.site);
     } catch (const dishmotion::InputError& e) {
-      throw config_error(e.what(), path, line);
-    }
-  }
-  std::string site;
-  str("site", site);
-  if (!site.empty()) {
-    try {
-      c.controller.site = dishmotion::presets::site(site);
-    } catch (const dishmotion::InputError& e) {
-      throw config_error(e.what(), path, static_cast<int>(t["site"].node()->source().begin.line));
+      const int line = f.line.at("site");
+      throw dishmotion::ConfigError(fmt::format("{}:{}: {}", path, line, e.what()), path, line);
     }
   }
 }
@@ -650,7 +419,7 @@ void demo(ds::Service& s) {
   auto send = [&](json cmd, const std::function<bool(const json&)>& until, double seconds) {
     int code = 0;
     const json a = s.submit(cmd, "demo", "demo", code);
-    fmt::print("> {}  ->  {}\n", cmd.dump(), a.dump());
+    fmt::print("> {}  ->  {}\n", ds::json_text(cmd), ds::json_text(a));
     std::fflush(stdout);
     if (a.value("answer", "") == "accepted" && a.contains("id"))
       (void)completed(a["id"].get<std::uint64_t>(), seconds);
@@ -669,7 +438,7 @@ void demo(ds::Service& s) {
     json cmd = {{"command", "track"},
                 {"args", {{"ra_deg", 350.866}, {"dec_deg", 58.812}, {"duration_s", 120}}}};
     json a = s.submit(cmd, "demo", "demo", code);
-    fmt::print("> {}  ->  {}\n", cmd.dump(), a.dump());
+    fmt::print("> {}  ->  {}\n", ds::json_text(cmd), ds::json_text(a));
     if (a["answer"] != "accepted")
       send({{"command", "track"}, {"args", {{"ra_deg", 37.954}, {"dec_deg", 89.264}, {"duration_s", 120}}}},
            nullptr, 0);
@@ -734,7 +503,7 @@ int main(int argc, char** argv) {
     if (!o.config.empty()) {
       // The file, then the flags given on the command line over it.
       Options f = o;
-      read_config(o.config, f, c);
+      apply_config(o.config, f, c);
       if (!app.count("--listen")) o.listen = f.listen;
       if (!app.count("--state-dir")) o.state_dir = f.state_dir;
       if (!app.count("--token-file")) o.token_file = f.token_file;

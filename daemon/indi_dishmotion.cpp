@@ -19,6 +19,7 @@
 #include <memory>
 #include <string>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "api_client.hpp"
@@ -290,7 +291,7 @@ class DishmotionXY : public INDI::Telescope {
       const auto a =
           client_->command(c.value("command", ""), c.contains("args") ? c["args"] : json::object());
       if (a.accepted) return true;
-      why = a.reason;
+      why = a.code.empty() ? a.reason : fmt::format("[{}] {}", a.code, a.reason);
     } catch (const std::exception& e) {
       why = e.what();
     }

@@ -15,6 +15,7 @@
 #include "dishmotion/config/drives_config.hpp"
 #include "dishmotion/config/positioner_config.hpp"
 #include "dishmotion/config/receivers_config.hpp"
+#include "dishmotion/config/service_config.hpp"
 #include "dishmotion/config/subreflector_config.hpp"
 #include "dishmotion/config/xy_config.hpp"
 #include "dishmotion/core/error.hpp"
@@ -48,6 +49,8 @@ void parse(std::string_view text) {
   (void)dm::xy::parse_azel_track(text, source);
 #elif DISHMOTION_FUZZ_PARSER == 10
   (void)dm::drives::parse_friction_csv(std::string(text), source);
+#elif DISHMOTION_FUZZ_PARSER == 11
+  (void)dm::config::parse_service_config(text, source);
 #else
 #error "DISHMOTION_FUZZ_PARSER must name a parser (fuzz/CMakeLists.txt)"
 #endif

@@ -68,6 +68,7 @@ add_library(dishmotion
   config/drives_config.cpp
   config/receivers_config.cpp
   config/positioner_config.cpp
+  config/service_config.cpp
   operations/positioner.cpp
   operations/plans.cpp
   operations/safety.cpp
@@ -88,21 +89,22 @@ set_target_properties(dishmotion PROPERTIES POSITION_INDEPENDENT_CODE ON)
 dishmotion_warnings(dishmotion)
 
 # The positioner service (service.md): the control loop, simulated drives, the command layer and the record.
-# Its own library, so that the kinematics library needs neither SQLite nor threads. Not in the fuzz-only build.
-if(NOT DISHMOTION_FUZZ OR DISHMOTION_BUILD_TESTS OR DISHMOTION_BUILD_CLI)
-  find_package(SQLite3 REQUIRED)
-  find_package(Threads REQUIRED)
-  add_library(dishmotion_service STATIC
-    service/drive.cpp
-    service/hardware.cpp
-    service/controller.cpp
-    service/record.cpp
-    service/service.cpp
-    service/rotctld.cpp
-    service/mscu.cpp)
-  add_library(dishmotion::service ALIAS dishmotion_service)
-  target_link_libraries(dishmotion_service PUBLIC dishmotion Threads::Threads nlohmann_json::nlohmann_json
-                        PRIVATE fmt::fmt SQLite::SQLite3 tomlplusplus::tomlplusplus)
-  set_target_properties(dishmotion_service PROPERTIES POSITION_INDEPENDENT_CODE ON)
-  dishmotion_warnings(dishmotion_service)
-endif()
+# Its own library, so that the kinematics library needs neither SQLite nor threads (the fuzz targets of the
+# service's parsers use it too).
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+add_library(dishmotion_service STATIC
+  service/drive.cpp
+  service/hardware.cpp
+  service/commands.cpp
+  service/controller.cpp
+  service/record.cpp
+  service/service.cpp
+  service/rotctld.cpp
+  service/mscu.cpp
+  service/api.cpp)
+add_library(dishmotion::service ALIAS dishmotion_service)
+target_link_libraries(dishmotion_service PUBLIC dishmotion Threads::Threads nlohmann_json::nlohmann_json
+                      PRIVATE fmt::fmt SQLite::SQLite3 tomlplusplus::tomlplusplus)
+set_target_properties(dishmotion_service PROPERTIES POSITION_INDEPENDENT_CODE ON)
+dishmotion_warnings(dishmotion_service)

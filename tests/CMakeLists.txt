@@ -19,6 +19,9 @@ add_executable(dishmotion_tests
   test_retarget.cpp
   test_retarget_reference.cpp
   test_service.cpp
+  test_commands.cpp
+  test_api.cpp
+  test_safety.cpp
   test_hardware.cpp
   test_text.cpp
   test_protocols.cpp

@@ -45,7 +45,7 @@ class ScriptedHardware final : public service::Hardware {
     ++writes;
     if (!active) ++writes_while_inactive;
     for (std::size_t i = 0; i < x_.size(); ++i) {
-      if (active) x_[i] = sp[i].position, v_[i] = sp[i].velocity;
+      if (active) x_[i] = sp[i].position - lag[i], v_[i] = sp[i].velocity;
       last[i] = sp[i];
     }
   }
@@ -62,6 +62,8 @@ class ScriptedHardware final : public service::Hardware {
     if (on) fault_latched = true;
   }
   double position(int i) const { return x_[static_cast<std::size_t>(i)]; }
+  /// Axis `i` moved to `x` (by hand, or by a drive that did not follow): read there from now on.
+  void place(int i, double x) { x_[static_cast<std::size_t>(i)] = x; }
 
   // What it was told.
   enum Call { kActivate, kDeactivate, kError, kRecover };
@@ -69,6 +71,7 @@ class ScriptedHardware final : public service::Hardware {
   long reads = 0, writes = 0, writes_while_inactive = 0;
   double last_read = 0.0;
   std::array<service::SetPoint, 8> last{};
+  std::array<double, 8> lag{};  ///< each axis reads this far behind its set point [m] (a following error)
   std::array<Call, 64> calls{};
   int ncalls = 0;
   bool active = false;

@@ -179,7 +179,7 @@ TEST(Hardware, WhatNeedsASimulationIsRefusedOnOtherDrives) {
   f.on = true;
   const Answer a = r.send(f);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("simulated"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kArgument) << a.reason;
 }
 
 TEST(Hardware, DrivesForAnotherNumberOfAxesAreRefused) {
@@ -209,4 +209,67 @@ TEST(Hardware, TheServiceTakesABackEndFromItsConfiguration) {
     EXPECT_EQ(built, 2);
   }
   std::filesystem::remove_all(dir);
+}
+
+// The interlock's tolerance (operations/safety.hpp): demands held at the retract boundary with the actual ZP
+// lagging within the tolerance are no fault; the actual positions entering the zone less the tolerance are;
+// and the way out (the receivers up, then the mirror) is taken without a restart, checked like any motion.
+TEST(Hardware, TheInterlockAllowsTheFollowingErrorWatchesTheActualPositionsAndHasAWayOut) {
+  Rig r;
+  const operations::Positioner& p = r.positioner;
+  const int zp = p.axis_index("ZP"), ay = p.axis_index("AY");
+  const operations::FocusChangeRules& fc = p.description().focus_change;
+  ASSERT_GT(fc.interlock_tolerance, 0.0);
+  r.elevation(45);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.5);
+  auto move = [&](int axis, double x) {
+    Command m;
+    m.kind = CommandKind::kMove;
+    m.strokes = {{axis, x}};
+    return r.send(m);
+  };
+  // AY well below its clearance, ZP exactly at the retracted height: the demands on the boundary.
+  ASSERT_TRUE(move(ay, 29.95e-3).accepted);
+  r.run(20);
+  ASSERT_TRUE(move(zp, fc.zp_retracted).accepted);
+  r.run(5);
+  ASSERT_EQ(r.status().summary, SummaryState::kEnabled);
+  ASSERT_NEAR(r.status().axis[static_cast<std::size_t>(zp)].demand, fc.zp_retracted, 1e-12);
+  // A lag of a tenth of the tolerance: the actual ZP inside the heights, outside the zone less the tolerance.
+  r.hw->lag[static_cast<std::size_t>(zp)] = 0.1 * fc.interlock_tolerance;
+  r.run(5);
+  EXPECT_EQ(r.status().summary, SummaryState::kEnabled) << r.status().fault_note[9].text << r.status().fault_note[8].text;
+  EXPECT_LT(r.status().axis[static_cast<std::size_t>(zp)].actual, fc.zp_retracted);
+  // Beyond the tolerance: the actual positions enter the zone: FAULT, interlock.
+  r.hw->lag[static_cast<std::size_t>(zp)] = 1.2 * fc.interlock_tolerance;
+  r.run(1);
+  Status s = r.status();
+  ASSERT_EQ(s.summary, SummaryState::kFault);
+  EXPECT_TRUE(s.faults & kFaultInterlock);
+  EXPECT_EQ(s.guard_refusals, 0U);  // the actual positions' watch, not the set points' guard
+  // Out of it without a restart: reset, enable where the axes are (inside the zone: no new fault).
+  r.hw->lag = {};
+  ASSERT_TRUE(r.send(CommandKind::kReset).accepted);
+  r.run(0.5);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.5);
+  s = r.status();
+  ASSERT_EQ(s.summary, SummaryState::kEnabled) << s.fault_note[9].text << "|" << s.fault_note[8].text;
+  const double zp_in = s.axis[static_cast<std::size_t>(zp)].demand;
+  EXPECT_LT(zp_in, fc.zp_retracted - fc.interlock_tolerance);
+  // Deeper in is refused, so is the mirror while the receivers are down: both by the interlock.
+  Answer a = move(zp, zp_in - 1e-3);
+  EXPECT_EQ(a.code, Refusal::kInterlock) << a.reason;
+  a = move(ay, 75e-3);
+  EXPECT_EQ(a.code, Refusal::kInterlock) << a.reason;
+  // The way out: park (the receivers up first, then the mirror), checked and carried out.
+  a = r.send(CommandKind::kPark);
+  ASSERT_TRUE(a.accepted) << a.reason;
+  r.run(120);
+  s = r.status();
+  EXPECT_EQ(s.summary, SummaryState::kEnabled);
+  EXPECT_EQ(s.motion, MotionState::kParked);
+  EXPECT_EQ(s.guard_refusals, 0U);
+  EXPECT_GE(s.axis[static_cast<std::size_t>(zp)].actual, fc.zp_retracted);
 }

@@ -65,7 +65,7 @@ TEST(PositionerConfig, MalformedFilesNameTheLine) {
       "acceleration_mm_s2 = 50\njerk_mm_s3 = 500\n";
   const std::string fc =
       "[focus_change]\nsubreflector_park_mm = { AY = 75 }\nreceiver_park_mm = { ZP = 0 }\n"
-      "zp_retracted_mm = -5\nay_clear_mm = 70\n";
+      "zp_retracted_mm = -5\nay_clear_mm = 70\ninterlock_tolerance_mm = 0.5\n";
   EXPECT_EQ(line_of(head + axis + fc), -1);
   EXPECT_EQ(line_of("name = \"t\"\nposition_tolerance_mm = -1\n"), 2);  // not > 0
   EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [80, -80]\n"),
@@ -73,7 +73,10 @@ TEST(PositionerConfig, MalformedFilesNameTheLine) {
   EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_in = [-3, 3]\n"),
             9);  // the unit is wrong: the line of the wrong key
   EXPECT_EQ(line_of(head + "[[axis]]\nname = \"AX\"\ndrive = \"X\"\nstroke_mm = [-80, 80]\n"), 6);  // missing
-  EXPECT_EQ(line_of(head + axis + fc + "colour = 3\n"), 18);
+  EXPECT_EQ(line_of(head + axis + fc + "colour = 3\n"), 19);
+  EXPECT_EQ(line_of(head + axis + "[focus_change]\nsubreflector_park_mm = { AY = 75 }\nreceiver_park_mm = { ZP = 0 }\n"
+                    "zp_retracted_mm = -5\nay_clear_mm = 70\ninterlock_tolerance_mm = 0\n"),
+            18);  // the tolerance stated, and > 0
   EXPECT_EQ(line_of(head + axis + "[focus_change\n"), 13);  // the unclosed table header on line 13
 }
 

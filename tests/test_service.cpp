@@ -121,8 +121,8 @@ TEST(Controller, StartsInStandbyAndRefusesMotionUntilEnabled) {
   s.receiver = "KQW";
   const Answer a = l.send(s);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("ENABLED"), std::string::npos) << a.reason;
-  EXPECT_NE(a.reason.find("STANDBY"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kState) << a.reason;
+  EXPECT_TRUE(a.by_state());
 }
 
 TEST(Controller, SetupNeedsAFreshElevationNeverAssumes45Degrees) {
@@ -134,7 +134,7 @@ TEST(Controller, SetupNeedsAFreshElevationNeverAssumes45Degrees) {
   s.receiver = "KQW";
   Answer a = l.send(s);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("set_elevation"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kElevation) << a.reason;
   Command e;
   e.kind = CommandKind::kSetElevation;
   e.elevation = units::deg_to_rad(45);
@@ -142,7 +142,7 @@ TEST(Controller, SetupNeedsAFreshElevationNeverAssumes45Degrees) {
   l.run(l.config.elevation_stale + 1);
   a = l.send(s);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("stale"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kElevation) << a.reason;
   EXPECT_TRUE(l.c.status().warnings & kWarnElevationStale);
 }
 
@@ -163,7 +163,7 @@ TEST(Controller, SetupAndParkAreRefusedWhileStarting) {
   s.receiver = "KQW";
   Answer a = l.send(s);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("DISCOS"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kState) << a.reason;
   // A stop is always taken, and supersedes without a jump: the demands stay continuous.
   EXPECT_TRUE(l.send(CommandKind::kStop).accepted);
   EXPECT_TRUE(l.until([](const Status& st) { return !st.moving && st.motion == MotionState::kReady; }, 60));
@@ -229,7 +229,7 @@ TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
   o.strokes = {{ax, 0.5}};
   const Answer a = l.send(o);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("outside its stroke"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kStroke) << a.reason;
 }
 
 TEST(Controller, OffsetsSentWithinOnePeriodAllApply) {
@@ -327,7 +327,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const int n = static_cast<int>(l.positioner.axes().size());
   const std::vector<std::string> receivers = {"KQW", "KKC0", "CCC", "XXP", "LLP", "NONE"};
-  int accepted = 0, faults = 0, refusals = 0;
+  int accepted = 0, faults = 0, refusals = 0, left = 0, stuck = 0;
   Status before = l.c.status();
   // Speed (issue 23): each axis's demand moves, over every period, at no more than its speed limit, except
   // in the braking that a configure lowering the limit below the axis's speed forces: from the period the
@@ -451,6 +451,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     if (trace.size() > 40) trace.pop_front();
     if (!a.accepted) {
       ASSERT_FALSE(a.reason.empty());
+      ASSERT_NE(a.code, Refusal::kNone) << a.reason;
     }
     const int periods = std::uniform_int_distribution<int>(1, 30)(rng);
     for (int p = 0; p < periods; ++p) {
@@ -509,8 +510,29 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         (void)l.send(off);
       }
       l.run(0.05);
-      (void)l.send(CommandKind::kReset);
-      (void)l.send(CommandKind::kEnable);
+      const Answer reset = l.send(CommandKind::kReset);
+      l.run(0.02);
+      const Answer enable = l.send(CommandKind::kEnable);
+      if (reset.accepted && enable.accepted) {
+        // Every fault can be left without a restart once its cause is gone: enabled again, where the axes are.
+        l.run(0.1);
+        const Status s = l.c.status();
+        ++left;
+        if (s.summary != SummaryState::kEnabled) {
+          ++stuck;
+          std::string why;
+          for (const Note& note : s.fault_note) why += note.text[0] ? std::string(note.text) + "; " : "";
+          std::printf("not left: %s (faults %x) motion %s: %s\n", to_string(s.summary).data(), s.faults,
+                      to_string(s.motion).data(), why.c_str());
+          for (std::size_t e = l.events.size() > 12 ? l.events.size() - 12 : 0; e < l.events.size(); ++e)
+            std::printf("  event %.3f %s\n", l.events[e].time, l.events[e].text);
+          for (int i = 0; i < s.axes; ++i) {
+            const AxisStatus& x = s.axis[static_cast<std::size_t>(i)];
+            std::printf("  %d demand %.4f actual %.4f speed %.4f sim %d drive %d\n", i, x.demand * 1e3, x.actual * 1e3,
+                        x.speed * 1e3, x.simulated, static_cast<int>(x.drive));
+          }
+        }
+      }
     }
   }
   store.add_samples(batch, names);
@@ -520,12 +542,12 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   ASSERT_EQ(sqlite3_open_v2(record.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
   sqlite3_stmt* q = nullptr;
   ASSERT_EQ(
-      sqlite3_prepare_v2(db, "SELECT time, axis, demand FROM telemetry ORDER BY time, axis", -1, &q, nullptr),
+      sqlite3_prepare_v2(db, "SELECT time, axis, demand, actual FROM telemetry ORDER BY time, axis", -1, &q, nullptr),
       SQLITE_OK);
   const auto& fc = l.positioner.description().focus_change;
-  std::map<std::string, double> row;
+  std::map<std::string, double> row, actual;
   double row_time = -1;
-  std::size_t samples = 0;
+  std::size_t samples = 0, actual_in_zone = 0;
   auto check_row = [&] {
     if (row.empty()) return;
     ++samples;
@@ -536,15 +558,20 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     if (row.at("ZP") < fc.zp_retracted) {
       ASSERT_GE(row.at("AY"), fc.ay_clear) << row_time;
     }
+    // The actual positions: never in the zone less the tolerance the preset allows for the following error.
+    actual_in_zone += actual.at("ZP") < fc.zp_retracted - fc.interlock_tolerance &&
+                      actual.at("AY") < fc.ay_clear - fc.interlock_tolerance;
   };
   while (sqlite3_step(q) == SQLITE_ROW) {
     const double t = sqlite3_column_double(q, 0);
     if (t != row_time) {
       ASSERT_NO_FATAL_FAILURE(check_row());
       row.clear();
+      actual.clear();
       row_time = t;
     }
     row[reinterpret_cast<const char*>(sqlite3_column_text(q, 1))] = sqlite3_column_double(q, 2);
+    actual[reinterpret_cast<const char*>(sqlite3_column_text(q, 1))] = sqlite3_column_double(q, 3);
   }
   ASSERT_NO_FATAL_FAILURE(check_row());
   sqlite3_finalize(q);
@@ -562,6 +589,11 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   EXPECT_GT(accepted, cases / 20);
   // Every target is checked on the command side: the loop's own check (the last guard) never has to refuse.
   EXPECT_EQ(refusals, 0);
+  EXPECT_EQ(l.c.status().guard_refusals, 0U);
+  EXPECT_EQ(actual_in_zone, 0U);
+  EXPECT_GT(left, 10);
+  EXPECT_EQ(stuck, 0) << "of " << left << " faults left";
+  RecordProperty("faults_left", left);
   std::filesystem::remove(record);
 }
 
@@ -594,7 +626,8 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     EXPECT_TRUE(event) << to_string(fault.fault);
     const Answer refused = l.send(CommandKind::kReset);
     EXPECT_FALSE(refused.accepted) << to_string(fault.fault);
-    EXPECT_TRUE(refused.by_state) << to_string(fault.fault) << ": refused by the state, not by its values";
+    EXPECT_EQ(refused.code, Refusal::kState) << refused.reason;
+    EXPECT_TRUE(refused.by_state()) << to_string(fault.fault) << ": refused by the state, not by its values";
     fault.on = false;
     ASSERT_TRUE(l.send(fault).accepted);
     l.run(0.1);
@@ -695,7 +728,7 @@ TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
       c.points[0].position[static_cast<std::size_t>(az1)] + 0.01;
   a = l.send(c);
   EXPECT_FALSE(a.accepted);
-  EXPECT_NE(a.reason.find("above its limit"), std::string::npos) << a.reason;
+  EXPECT_EQ(a.code, Refusal::kSpeed) << a.reason;
 }
 
 TEST(Controller, RandomXyMountCommandsNeverLeaveTheStrokes) {
@@ -741,6 +774,7 @@ TEST(Controller, RandomXyMountCommandsNeverLeaveTheStrokes) {
     points += a.accepted && cmd.kind == CommandKind::kPoint;
     if (!a.accepted) {
       ASSERT_FALSE(a.reason.empty());
+      ASSERT_NE(a.code, Refusal::kNone) << a.reason;
     }
     if (cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kBeamSwitch) {
       ASSERT_FALSE(a.accepted);
@@ -833,7 +867,7 @@ TEST(Record, CheckpointsKeepTheLogBounded) {
       Transaction tx(store);
       const std::uint64_t id =
           store.add_command(k, "set_offset", "{\"kind\": \"user\", \"AX_mm\": 0.1}", "test", "me");
-      store.answer_command(id, true, "");
+      store.answer_command(id, true, "", Refusal::kNone);
       tx.commit();
       if (k % 100 == 99) {
         store.checkpoint();
@@ -1264,7 +1298,7 @@ TEST(Controller, EveryPlanIsCheckedByTheSafetyRulesBeforeAnythingMoves) {
     }
     const Answer a = l.send(c);
     EXPECT_FALSE(a.accepted);
-    EXPECT_NE(a.reason.find("interlock"), std::string::npos) << a.reason;
+    EXPECT_EQ(a.code, Refusal::kInterlock) << a.reason;
     l.run(12);
     EXPECT_NE(l.c.status().summary, SummaryState::kFault);
   }
@@ -1288,7 +1322,8 @@ TEST(Controller, EveryPlanIsCheckedByTheSafetyRulesBeforeAnythingMoves) {
     const Answer scan = l.send(sc);
     EXPECT_FALSE(move.accepted);
     EXPECT_FALSE(scan.accepted);
-    EXPECT_NE(scan.reason.find("interlock"), std::string::npos) << scan.reason;
+    EXPECT_EQ(scan.code, Refusal::kInterlock) << scan.reason;
+    EXPECT_EQ(move.code, Refusal::kInterlock) << move.reason;
     sc.axis = zp;
     const Answer zscan = l.send(sc);
     EXPECT_TRUE(zscan.accepted) << zscan.reason;

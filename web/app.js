@@ -74,7 +74,7 @@
         if (await askToken("this service needs its token to be read")) continue;
       }
       const body = await r.json().catch(() => null);
-      if (!r.ok) throw new Error(`${path}: HTTP ${r.status}${body && body.error ? ": " + body.error : ""}`);
+      if (!r.ok) throw new Error(`${path}: HTTP ${r.status}${body && body.reason ? ": " + body.reason : ""}`);
       return body;
     }
     throw new Error(`${path}: no token`);
@@ -118,13 +118,13 @@
     if (r.status === 401) {
       token = null;  // asked for again at the next command
       li.className = "error";
-      li.textContent = `${name}: refused, the token is not valid (${body.error || "401"})`;
+      li.textContent = `${name}: refused, the token is not valid (${body.reason || "401"})`;
       return null;
     }
     if (!r.ok) {
       li.className = "error";
       // A malformed request (400): the service says which argument and why.
-      li.textContent = `${name}${describeArgs(args)}: refused (HTTP ${r.status}): ${body.error || body.reason || ""}`;
+      li.textContent = `${name}${describeArgs(args)}: refused (HTTP ${r.status}): ${body.code ? "[" + body.code + "] " : ""}${body.reason || ""}`;
       return null;
     }
     if (body.answer === "accepted") {
@@ -135,7 +135,7 @@
       setTimeout(() => pollCompletion(body.id), 1000);
     } else {
       li.className = "rejected";
-      li.textContent = `#${body.id} ${name}${describeArgs(args)}: rejected by ${body.refused_by || "?"}: ${body.reason}`;
+      li.textContent = `#${body.id} ${name}${describeArgs(args)}: rejected [${body.code || "?"}]: ${body.reason}`;
     }
     return body;
   }

@@ -77,9 +77,9 @@ class Positioner : public TANGO_BASE_CLASS {
   void read_Warnings(Tango::Attribute& a);
   void read_ServiceTime(Tango::Attribute& a);
 
-  // A command to the service: its answer as JSON text when accepted; DevFailed DISHMOTION_REJECTED with the
-  // service's reason when rejected, DISHMOTION_BAD_REQUEST for a malformed one, DISHMOTION_NO_SERVICE when
-  // it does not answer.
+  // A command to the service: its answer as JSON text when accepted; DevFailed DISHMOTION_<CODE> (the
+  // service's refusal code: STATE, STROKE, ARGUMENT, …) with its reason when refused or malformed,
+  // DISHMOTION_BAD_REQUEST for another HTTP error, DISHMOTION_NO_SERVICE when it does not answer.
   std::string submit(const std::string& origin, const std::string& command, const nlohmann::json& args);
 
  private:

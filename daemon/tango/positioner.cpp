@@ -5,6 +5,7 @@
 // attributes show and push their events; reads copy under the monitor too. Commands go straight to the
 // service over HTTP (the service records and answers each before it returns) and never wait on the stream.
 
+#include <cctype>
 #include <fmt/format.h>
 
 #include <sys/time.h>
@@ -496,16 +497,20 @@ std::string Positioner::submit(const std::string& origin, const std::string& com
     fail("DISHMOTION_NO_SERVICE", e.what(), origin);
   }
   if (a.accepted) return a.body.dump();
-  if (a.http_status == 200)
-    fail("DISHMOTION_REJECTED", a.reason,
-         fmt::format("{} ({}: refused by its {})", origin, url_,
-                     a.refused_by.empty() ? "state" : a.refused_by));
   if (a.http_status == 401 || a.http_status == 403)
     fail("DISHMOTION_TOKEN",
          fmt::format("dishmotiond at {} refused the token{}: {}", url_,
                      token_file_.empty() ? " (no TokenFile property)" : " of " + token_file_,
                      token_error_.empty() ? a.reason : token_error_),
          origin);
+  // The service's refusal code as the error's reason (DISHMOTION_STROKE, DISHMOTION_STATE, …): what a
+  // client matches (docs/tango.md).
+  if (!a.code.empty()) {
+    std::string code = "DISHMOTION_";
+    for (char c : a.code) code += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    fail(code, a.reason,
+         fmt::format("{} ({}: refused by its {})", origin, url_, a.refused_by.empty() ? "values" : a.refused_by));
+  }
   fail("DISHMOTION_BAD_REQUEST", a.reason, fmt::format("{} ({}: HTTP {})", origin, url_, a.http_status));
 }
 

@@ -75,7 +75,9 @@ operations::PositionerDescription parse_positioner(std::string_view text, std::s
     d.focus_change.receiver_park = positions_mm(f, "receiver_park_mm");
     d.focus_change.zp_retracted = units::mm_to_m(f.number("zp_retracted_mm"));
     d.focus_change.ay_clear = units::mm_to_m(f.number("ay_clear_mm"));
-    f.finish({"subreflector_park_mm", "receiver_park_mm", "zp_retracted_mm", "ay_clear_mm"});
+    d.focus_change.interlock_tolerance = units::mm_to_m(positive(f, "interlock_tolerance_mm"));
+    f.finish({"subreflector_park_mm", "receiver_park_mm", "zp_retracted_mm", "ay_clear_mm",
+              "interlock_tolerance_mm"});
   }
   top.finish({"name", "source", "position_tolerance_mm", "settle_s", "control_period_s", "track_interval_s",
               "axis", "focus_change"});

@@ -34,13 +34,34 @@ SafetyVerdict SafetyRules::set_point(const double* x) const {
 }
 
 SafetyVerdict SafetyRules::step(const double* from, const double* to) const {
-  const SafetyVerdict v = set_point(to);
-  if (!v.ok() || zp_ < 0) return v;
-  const double zr = p_->description().focus_change.zp_retracted;
-  if (from[zp_] < zr || to[zp_] < zr)
+  // Strokes: `to` within each, or no farther beyond it than `from` was (the way back from beyond).
+  for (int i = 0; i < n_; ++i) {
+    const Range& r = p_->axes()[static_cast<std::size_t>(i)].stroke;
+    if (to[i] >= r.lower && to[i] <= r.upper) continue;
+    const bool back = to[i] < r.lower ? from[i] <= to[i] : from[i] >= to[i];  // NaN: false
+    if (!back) return {SafetyRule::kStroke, i, to[i], to[i] < r.lower ? r.lower : r.upper};
+  }
+  if (zp_ < 0) return {};
+  const FocusChangeRules& fc = p_->description().focus_change;
+  // The zone: `to` outside it, or `from` inside it and `to` no deeper (neither ZP nor AY lower).
+  if (ay_ >= 0) {
+    auto inside = [&](const double* x) { return x[zp_] < fc.zp_retracted && x[ay_] < fc.ay_clear; };
+    if (inside(to) && !(inside(from) && to[zp_] >= from[zp_] && to[ay_] >= from[ay_]))
+      return {SafetyRule::kInterlockZone, ay_, to[ay_], fc.ay_clear};
+  }
+  // Nothing of the mirror or YP moves while the receivers are down at either end.
+  if (from[zp_] < fc.zp_retracted || to[zp_] < fc.zp_retracted)
     for (int i = 0; i < n_; ++i)
       if ((still_when_down_ >> i) & 1U && std::abs(to[i] - from[i]) > kStill)
         return {SafetyRule::kInterlockMove, i, to[i], from[i]};
+  return {};
+}
+
+SafetyVerdict SafetyRules::actual(const double* x) const {
+  if (zp_ < 0 || ay_ < 0) return {};
+  const FocusChangeRules& fc = p_->description().focus_change;
+  const double zl = fc.zp_retracted - fc.interlock_tolerance, al = fc.ay_clear - fc.interlock_tolerance;
+  if (x[zp_] < zl && x[ay_] < al) return {SafetyRule::kInterlockActual, ay_, x[ay_], al};
   return {};
 }
 
@@ -68,6 +89,13 @@ void SafetyRules::describe(const SafetyVerdict& v, char* out, std::size_t n) con
                            "interlock: ZP below its retracted height {:.3f} mm with AY = {:.3f} mm below its "
                            "clearance {:.3f} mm",
                            mm(fc.zp_retracted), mm(v.value), mm(v.limit));
+      break;
+    case SafetyRule::kInterlockActual:
+      r = fmt::format_to_n(out, n - 1,
+                           "interlock: the actual positions are in the zone: ZP below {:.3f} mm with AY = {:.3f} "
+                           "mm below {:.3f} mm (the heights {:.3f} mm and {:.3f} mm less the tolerance {:.3f} mm)",
+                           mm(fc.zp_retracted - fc.interlock_tolerance), mm(v.value), mm(v.limit),
+                           mm(fc.zp_retracted), mm(fc.ay_clear), mm(fc.interlock_tolerance));
       break;
     case SafetyRule::kInterlockMove:
       r = fmt::format_to_n(out, n - 1,

@@ -19,61 +19,6 @@ namespace dishmotion::service {
 
 // ---- names -----------------------------------------------------------------------------------------------
 
-std::string_view to_string(SummaryState s) {
-  constexpr std::string_view n[] = {"OFFLINE", "STANDBY", "DISABLED", "ENABLED", "FAULT"};
-  return n[static_cast<int>(s)];
-}
-std::string_view to_string(MotionState s) {
-  constexpr std::string_view n[] = {"UNCONFIGURED",
-                                    "STARTING",
-                                    "READY",
-                                    "TRACKING",
-                                    "SCANNING",
-                                    "BEAM_SWITCHING",
-                                    "TRANSFER_TO_PRIMARY",
-                                    "TRANSFER_TO_SECONDARY",
-                                    "PARKING",
-                                    "PARKED",
-                                    "STOPPING"};
-  return n[static_cast<int>(s)];
-}
-std::string_view to_string(CommandKind k) {
-  constexpr std::string_view n[] = {"enable",
-                                    "disable",
-                                    "standby",
-                                    "reset",
-                                    "setup",
-                                    "park",
-                                    "stop",
-                                    "move",
-                                    "set_offset",
-                                    "clear_offset",
-                                    "elevation_tracking",
-                                    "set_elevation",
-                                    "beam_switch",
-                                    "focus_change",
-                                    "scan",
-                                    "configure",
-                                    "simulate_fault",
-                                    "program_track",
-                                    "point",
-                                    "track"};
-  return n[static_cast<int>(k)];
-}
-bool subreflector_only(CommandKind k) {
-  switch (k) {
-    case CommandKind::kSetup:
-    case CommandKind::kElevationTracking:
-    case CommandKind::kSetElevation:
-    case CommandKind::kBeamSwitch:
-    case CommandKind::kFocusChange:
-      return true;
-    default:
-      return false;
-  }
-}
-bool xy_only(CommandKind k) { return k == CommandKind::kPoint || k == CommandKind::kTrack; }
-
 std::string_view to_string(Completion c) {
   constexpr std::string_view n[] = {"", "done", "failed", "superseded"};
   return n[static_cast<int>(c)];
@@ -238,22 +183,20 @@ void Controller::publish() {
 // ---- command side ----------------------------------------------------------------------------------------
 
 namespace {
-bool is_motion(CommandKind k) {
-  switch (k) {
-    case CommandKind::kSetup:
-    case CommandKind::kPark:
-    case CommandKind::kStop:
-    case CommandKind::kMove:
-    case CommandKind::kBeamSwitch:
-    case CommandKind::kFocusChange:
-    case CommandKind::kScan:
-    case CommandKind::kPoint:
-      return true;
-    default:
-      return false;
-  }
-}
 std::string mm(double m) { return fmt::format("{:.3f} mm", units::m_to_mm(m)); }
+// What a library error thrown while planning means for the command: an axis's stroke (a LimitError on an
+// axis's name), another limit or a keyhole (the mechanism cannot reach it), else its arguments.
+Refusal refusal_of(const Error& e, const operations::Positioner& p) {
+  if (const auto* l = dynamic_cast<const LimitError*>(&e)) {
+    for (const operations::Axis& a : p.axes())
+      if (l->quantity() == a.name) return Refusal::kStroke;
+    return Refusal::kReach;
+  }
+  return e.kind() == ErrorKind::kSingularity ? Refusal::kReach : Refusal::kArgument;
+}
+Refusal refusal_of(const operations::SafetyVerdict& v) {
+  return v.rule == operations::SafetyRule::kStroke ? Refusal::kStroke : Refusal::kInterlock;
+}
 // The mirror's pose where the axes are demanded without their offsets (the forward model; virtual-axis
 // offsets and scans start from it).
 subreflector::ForwardSolution demanded_pose(const operations::Positioner& p, const Status& s) {
@@ -267,83 +210,93 @@ subreflector::ForwardSolution demanded_pose(const operations::Positioner& p, con
 }
 }  // namespace
 
+void Controller::braking_envelope(const Status& s, std::array<double, kMaxAxes>& far,
+                                  std::array<double, kMaxAxes>& rest) const {
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    const AxisStatus& a = s.axis[I];
+    far[I] = rest[I] = a.demand;
+    if (a.demand_velocity == 0.0 && a.demand_acceleration == 0.0) continue;
+    const motion::Limits& l = cmd_limits_[I];
+    const motion::State from{a.demand, a.demand_velocity,
+                             std::clamp(a.demand_acceleration, -l.acceleration, l.acceleration)};
+    const motion::StateProfile stop = motion::StateProfile::stop(from, l);
+    rest[I] = stop.at(stop.duration()).position;
+    // The farthest point from the start on the way (a stop that reverses passes beyond its rest), sampled
+    // finely: near its extreme the position is flat (second order in the sampling interval).
+    constexpr int kSamples = 256;
+    for (int k = 1; k <= kSamples; ++k) {
+      const double x = stop.at(stop.duration() * k / kSamples).position;
+      if (std::abs(x - a.demand) > std::abs(far[I] - a.demand)) far[I] = x;
+    }
+  }
+}
+
+operations::SafetyVerdict Controller::check_from_motion(const Status& s, const std::array<double, kMaxAxes>& to,
+                                                        std::array<double, kMaxAxes>& from) const {
+  // A new target supersedes the running motion from the axes' present state: each axis's profile passes no
+  // farther than where braking would take it (motion/retarget.hpp: the time-optimal profile to a point behind
+  // brakes as hard as it may). So the way to `to` is checked through that envelope.
+  std::array<double, kMaxAxes> now{}, far{}, rest{};
+  for (int i = 0; i < n_; ++i) now[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand;
+  braking_envelope(s, far, rest);
+  operations::SafetyVerdict v = safety_.step(now.data(), far.data());
+  if (v.ok()) v = safety_.step(far.data(), rest.data());
+  if (v.ok()) v = safety_.step(rest.data(), to.data());
+  from = rest;
+  return v;
+}
+
 Answer Controller::check_state(const Command& cmd, const Status& s) const {
-  auto no = [&](std::string why) { return Answer{false, std::move(why)}; };
   const std::string_view name = to_string(cmd.kind);
   if (p_.xy_mount() && (subreflector_only(cmd.kind) || (cmd.kind == CommandKind::kMove && cmd.pose)))
-    return no(
+    return Answer::refuse(
+        Refusal::kArgument,
         fmt::format("{}{} is a subreflector positioner's command; '{}' is an XY mount (point, track, "
                     "move by X_mm, Y_mm)",
                     name, cmd.kind == CommandKind::kMove ? " by pose" : "", p_.description().name));
   if (!p_.xy_mount() && xy_only(cmd.kind))
-    return no(fmt::format("{} is an XY mount's command; '{}' is a subreflector positioner", name,
-                          p_.description().name));
-  if (is_motion(cmd.kind) || cmd.kind == CommandKind::kElevationTracking ||
-      cmd.kind == CommandKind::kProgramTrack || cmd.kind == CommandKind::kTrack) {
-    if (s.summary != SummaryState::kEnabled)
-      return no(fmt::format("{} needs the ENABLED state; the service is {}", name, to_string(s.summary)));
-    if ((cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kPark) &&
-        (s.motion == MotionState::kStarting || s.motion == MotionState::kParking ||
-         s.motion == MotionState::kScanning || s.motion == MotionState::kTransferToPrimary ||
-         s.motion == MotionState::kTransferToSecondary))
-      return no(fmt::format("{} is refused while {} (DISCOS's rule: wait for it to end, or stop it)", name,
-                            to_string(s.motion)));
-    if (cmd.kind != CommandKind::kSetup && cmd.kind != CommandKind::kPark && cmd.kind != CommandKind::kStop &&
-        cmd.kind != CommandKind::kMove && cmd.kind != CommandKind::kFocusChange &&
-        cmd.kind != CommandKind::kProgramTrack && cmd.kind != CommandKind::kPoint &&
-        cmd.kind != CommandKind::kTrack && s.motion == MotionState::kUnconfigured)
-      return no(fmt::format("{} needs a setup first; the motion state is UNCONFIGURED", name));
-  }
+    return Answer::refuse(Refusal::kArgument, fmt::format("{} is an XY mount's command; '{}' is a subreflector "
+                                                          "positioner",
+                                                          name, p_.description().name));
+  if (cmd.kind == CommandKind::kSimulateFault && !sim_)
+    return Answer::refuse(Refusal::kArgument, "simulate_fault needs simulated drives: this positioner's are real");
+  // The command × state table (commands.hpp), then what depends on more than the two states.
+  Answer a = service::check_state(cmd.kind, s.summary, s.motion);
+  if (!a.accepted) return a;
+  auto no = [&](std::string why) { return Answer::refuse(Refusal::kState, std::move(why)); };
   switch (cmd.kind) {
     case CommandKind::kEnable:
-      if (s.summary == SummaryState::kFault)
-        return no("the service is in FAULT: reset first, once the cause is gone");
       for (int i = 0; i < n_; ++i) {
         const auto I = static_cast<std::size_t>(i);
         const Range& r = p_.axes()[I].stroke;
         const double x = s.axis[I].actual, tol = p_.description().position_tolerance;
         if (x < r.lower - tol || x > r.upper + tol)
-          return no(
+          return Answer::refuse(
+              Refusal::kStroke,
               fmt::format("{} is at {:.3f} mm, beyond its stroke [{:.3f}, {:.3f}] mm by more than the "
                           "tolerance {:.3f} mm: bring it back in local mode first",
                           p_.axes()[I].name, units::m_to_mm(x), units::m_to_mm(r.lower),
                           units::m_to_mm(r.upper), units::m_to_mm(tol)));
       }
       break;
-    case CommandKind::kDisable:
-      if (s.summary == SummaryState::kFault) return no("the service is in FAULT: reset or standby");
-      if (s.summary == SummaryState::kStandby)
-        return no("the drives are not connected (STANDBY): enable first");
-      break;
-    case CommandKind::kReset:
-      if (s.summary != SummaryState::kFault)
-        return no(fmt::format("nothing to reset: the service is {}", to_string(s.summary)));
-      break;
     case CommandKind::kConfigure:
-      if (s.moving || s.active_command != 0 || s.motion == MotionState::kTracking)
+      if (s.moving || s.active_command != 0)
         return no(fmt::format("configure only when stationary: the positioner is {}{}", to_string(s.motion),
                               s.moving ? " and moving" : ""));
-      break;
-    case CommandKind::kSimulateFault:
-      if (!sim_) return no("simulate_fault needs simulated drives: this positioner's are real");
-      break;
-    case CommandKind::kBeamSwitch:
-    case CommandKind::kScan:
-      if (s.motion == MotionState::kParked || s.motion == MotionState::kParking)
-        return no(fmt::format("{} needs a receiver set up; the positioner is {}", name, to_string(s.motion)));
       break;
     default:
       break;
   }
-  return Answer{true, {}};
+  return Answer::accept();
 }
 
 std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
-                                         std::string& reason, bool& by_state) const {
+                                         Answer& refusal) const {
   auto m = std::make_unique<Motion>();
   m->id = id;
-  auto reject = [&](std::string why) {
-    reason = std::move(why);
+  auto reject = [&](Refusal code, std::string why) {
+    refusal = Answer::refuse(code, std::move(why));
     return std::unique_ptr<Motion>{};
   };
   operations::AxisPositions from(static_cast<std::size_t>(n_));
@@ -355,11 +308,12 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
   const bool el_ok = elevation_time_.load() >= 0 && now - elevation_time_.load() <= c_.elevation_stale;
   auto need_elevation = [&]() {
     if (el_ok) return true;
-    by_state = true;
-    reason = elevation_time_.load() < 0
+    refusal = Answer::refuse(
+        Refusal::kElevation,
+        elevation_time_.load() < 0
                  ? std::string("no elevation: send set_elevation first (the service never assumes 45°)")
                  : fmt::format("the elevation is stale (last set_elevation {:.1f} s ago, limit {} s)",
-                               now - elevation_time_.load(), c_.elevation_stale);
+                               now - elevation_time_.load(), c_.elevation_stale));
     return false;
   };
   auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
@@ -466,11 +420,12 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           // limit, at a keyhole, outside the axes' triangles; the strokes are checked below, with the
           // offsets.
           const xy::XyMount* xmp = p_.xy_mount();
-          if (xmp == nullptr) return reject("point needs an XY mount");
+          if (xmp == nullptr) return reject(Refusal::kArgument, "point needs an XY mount");
           const xy::XyMount& xm = *xmp;
           const double lim = xm.description().elevation_limit;
           if (!(cmd.elevation >= lim && cmd.elevation <= units::kPi / 2))
             return reject(
+                Refusal::kReach,
                 fmt::format("point: elevation {:.4f}° is outside [{:.4f}, 90]° (the mount's "
                             "elevation limit)",
                             units::rad_to_deg(cmd.elevation), units::rad_to_deg(lim)));
@@ -507,24 +462,22 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
       case CommandKind::kBeamSwitch: {
         if (!need_elevation()) return nullptr;
         if (s.receiver[0] == '\0' || s.receiver[0] == '-') {
-          reason = "beam_switch needs a Cassegrain receiver set up";
-          return nullptr;
+          return reject(Refusal::kState, "beam_switch needs a Cassegrain receiver set up");
         }
         const operations::BeamSwitchPlan b = operations::plan_beam_switch(
             p_, s.receiver, el, cmd.throw_angle, cmd.dwell, cmd.cycles, cmd.about, c_.ambient);
         if (!b.converged) {
-          reason = fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°", s.receiver,
-                               units::rad_to_deg(el));
-          return nullptr;
+          return reject(Refusal::kReach, fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°",
+                                                     s.receiver, units::rad_to_deg(el)));
         }
         if (!b.sustainable) {
-          reason = b.min_dwell
+          return reject(Refusal::kSpeed,
+                       b.min_dwell
                        ? fmt::format(
                              "beam_switch: {} fails its S5 check at dwell {} s; the shortest dwell that "
                              "passes is {:.3f} s (cycle {:.3f} s)",
                              b.limiting, cmd.dwell, *b.min_dwell, *b.fastest_cycle)
-                       : fmt::format("beam_switch: {} fails its S5 check at any dwell", b.limiting);
-          return nullptr;
+                       : fmt::format("beam_switch: {} fails its S5 check at any dwell", b.limiting));
         }
         for (int c = 0; c < b.cycles; ++c)
           for (const operations::AxisPositions* q : {&b.plus, &b.minus}) {
@@ -548,7 +501,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
           // scans).
           const subreflector::Subreflector& sr = p_.subreflector();
           const subreflector::ForwardSolution f = demanded_pose(p_, s);
-          if (!f.converged) return reject("scan: the mirror's present pose does not converge");
+          if (!f.converged) return reject(Refusal::kReach, "scan: the mirror's present pose does not converge");
           const std::string_view vname = subreflector::dof_name(virtual_dof(cmd.virtual_axis));
           const bool angle = subreflector::is_angle(virtual_dof(cmd.virtual_axis));
           auto ends = [&](double d) {
@@ -566,6 +519,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
             lo = ends(-cmd.range / 2), hi = ends(cmd.range / 2), mid = ends(0.0);
           } catch (const Error& e) {
             return reject(
+                refusal_of(e, p_),
                 fmt::format("scan of {} over ±{:.4f} {}: {}", vname,
                             angle ? units::rad_to_deg(cmd.range / 2) : units::m_to_mm(cmd.range / 2),
                             angle ? "°" : "mm", e.what()));
@@ -576,7 +530,7 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
             if (!((subreflector_mask_ >> i) & 1U)) continue;
             const double v = std::abs(hi[I] - lo[I]) / cmd.duration;
             if (!(v <= cmd_limits_[I].velocity))
-              return reject(fmt::format(
+              return reject(Refusal::kSpeed, fmt::format(
                   "scan of {}: {} would move at {:.4f} mm/s, above its limit {:.4f} mm/s "
                   "(range over duration)",
                   vname, p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(cmd_limits_[I].velocity)));
@@ -596,11 +550,12 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         const double off = s.axis[I].user_offset + s.axis[I].system_offset;
         const Range& r = p_.axes()[I].stroke;
         if (!(lo + off >= r.lower && hi + off <= r.upper))
-          return reject(fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
+          return reject(Refusal::kStroke, fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
                                     p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
         const double v = cmd.range / cmd.duration;
         if (!(v <= cmd_limits_[I].velocity))
           return reject(
+              Refusal::kSpeed,
               fmt::format("scan speed of {} = {:.4f} mm/s is above its limit {:.4f} mm/s (range over "
                           "duration)",
                           p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(cmd_limits_[I].velocity)));
@@ -622,34 +577,33 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
         break;
     }
   } catch (const Error& e) {
-    reason = e.what();
-    return nullptr;
+    return reject(refusal_of(e, p_), e.what());
   }
   return m;
 }
 
 Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now) const {
   const xy::XyMount* xmp = p_.xy_mount();
-  if (xmp == nullptr) return Answer{false, "track needs an XY mount"};
+  if (xmp == nullptr) return Answer::refuse(Refusal::kArgument, "track needs an XY mount");
   const xy::XyMount& xm = *xmp;
-  if (c_.site.name.empty()) return Answer{false, "track: no site is configured for this mount"};
+  if (c_.site.name.empty()) return Answer::refuse(Refusal::kArgument, "track: no site is configured for this mount");
   if (!(cmd.ra >= 0 && cmd.ra < 2 * units::kPi) || !(std::abs(cmd.dec) <= units::kPi / 2))
-    return Answer{false, fmt::format("track: RA {:.6f}° must be in [0, 360)° and Dec {:.6f}° in [-90, 90]°",
-                                     units::rad_to_deg(cmd.ra), units::rad_to_deg(cmd.dec))};
+    return Answer::refuse(Refusal::kArgument, fmt::format("track: RA {:.6f}° must be in [0, 360)° and Dec {:.6f}° in [-90, 90]°",
+                                                      units::rad_to_deg(cmd.ra), units::rad_to_deg(cmd.dec)));
   // Points every track_interval (5 s for the RPA: the sidereal curvature between two points is below a
   // nanometre of stroke), at most kMaxSkyTrackPoints of them; the track ends before the first point the
   // mount cannot follow (below its elevation limit, outside a stroke or a speed, at a keyhole).
   const double dt = p_.description().track_interval;
   const int most = kMaxTrackPoints / 2;
   if (!(cmd.duration >= 0 && std::isfinite(cmd.duration)))
-    return Answer{false,
-                  fmt::format("track: duration {} s must be >= 0 (0: as long as it can)", cmd.duration)};
+    return Answer::refuse(Refusal::kArgument,
+                          fmt::format("track: duration {} s must be >= 0 (0: as long as it can)", cmd.duration));
   const int n = cmd.duration > 0 ? static_cast<int>(std::ceil(cmd.duration / dt)) + 1 : most;
   if (n > most)
-    return Answer{false,
-                  fmt::format("track: {} s is {} points of {} s, above the {} a track holds ({:.0f} s): "
-                              "send track again to go on",
-                              cmd.duration, n, dt, most, (most - 1) * dt)};
+    return Answer::refuse(Refusal::kArgument,
+                          fmt::format("track: {} s is {} points of {} s, above the {} a track holds ({:.0f} s): "
+                                      "send track again to go on",
+                                      cmd.duration, n, dt, most, (most - 1) * dt));
   sky::Weather w;
   w.pressure = sky::standard_pressure(c_.site.height);
   sky::Observer observer(c_.site, w, sky::EarthOrientation{});
@@ -668,11 +622,11 @@ Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now
     const unsigned bad = q.flags & ~static_cast<unsigned>(xy::kNearKeyhole);
     if (bad != 0 || q.elevation < lim) {
       if (k == 0)
-        return Answer{
-            false, fmt::format("track: the source is at azimuth {:.3f}°, elevation {:.3f}°, which the "
+        return Answer::refuse(Refusal::kReach,
+            fmt::format("track: the source is at azimuth {:.3f}°, elevation {:.3f}°, which the "
                                "mount cannot follow now ({}; elevation limit {:.1f}°)",
                                units::rad_to_deg(q.azimuth), units::rad_to_deg(q.elevation),
-                               bad ? xy::flag_names(bad) : "below_elevation_limit", units::rad_to_deg(lim))};
+                               bad ? xy::flag_names(bad) : "below_elevation_limit", units::rad_to_deg(lim)));
       break;
     }
     TrackPoint p;
@@ -683,8 +637,8 @@ Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now
     track.points.push_back(p);
   }
   if (track.points.size() < 2)
-    return Answer{false, "track: the source leaves the reachable sky within one point's interval"};
-  return Answer{true, {}};
+    return Answer::refuse(Refusal::kReach, "track: the source leaves the reachable sky within one point's interval");
+  return Answer::accept();
 }
 
 Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
@@ -695,16 +649,13 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   const std::string_view what = to_string(cmd.kind);
   std::vector<std::array<double, kMaxAxes>> pending_plan;  // a waypoint motion's steps, kept once it is sent
   Answer a = check_state(cmd, s);
-  if (!a.accepted) {
-    a.by_state = true;
-    return a;
-  }
+  if (!a.accepted) return a;
   if (cmd.kind == CommandKind::kTrack) {
     Command track;
     try {
       a = plan_sky_track(cmd, track, now);
     } catch (const Error& e) {
-      return Answer{false, fmt::format("track: {}", e.what())};
+      return Answer::refuse(Refusal::kArgument, fmt::format("track: {}", e.what()));
     }
     if (!a.accepted) return a;
     return submit_program_track(track, s, id, now, true);
@@ -730,19 +681,16 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       for (int i = 0; i < n_; ++i) {
         for (int k = 0; k < kFaultKinds; ++k)
           if ((s.axis[static_cast<std::size_t>(i)].simulated >> k) & 1U)
-            return Answer{false,
-                          fmt::format("reset refused: {} on {} is still active",
-                                      to_string(static_cast<FaultKind>(k)),
-                                      p_.axes()[static_cast<std::size_t>(i)].name),
-                          false, true};  // the state's: the same reset is taken once the cause is gone
+            return Answer::refuse(Refusal::kState,  // the same reset is taken once the cause is gone
+                                  fmt::format("reset refused: {} on {} is still active",
+                                              to_string(static_cast<FaultKind>(k)),
+                                              p_.axes()[static_cast<std::size_t>(i)].name));
         const AxisStatus& ax = s.axis[static_cast<std::size_t>(i)];
         if (ax.limits.any())
-          return Answer{false,
-                        fmt::format("reset refused: a limit switch of {} is still pressed",
-                                    p_.axes()[static_cast<std::size_t>(i)].name),
-                        false, true};
+          return Answer::refuse(Refusal::kState, fmt::format("reset refused: a limit switch of {} is still pressed",
+                                                          p_.axes()[static_cast<std::size_t>(i)].name));
       }
-      if (estop_.load()) return Answer{false, "reset refused: the emergency stop is still pressed", false, true};
+      if (estop_.load()) return Answer::refuse(Refusal::kState, "reset refused: the emergency stop is still pressed");
       msg.type = Message::Type::kReset;
       break;
     }
@@ -785,11 +733,11 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
           // the axes demand now (without offsets): inverse(pose + v·e_k) − inverse(pose), each coordinate on
           // its own (offsets on several coordinates add: exact to second order in the offsets, which for a
           // few mm or hundredths of a degree on Medicina's mechanism is below a micrometre).
-          if (!p_.has_subreflector()) return Answer{false, "set_offset: an XY mount has no virtual axes"};
+          if (!p_.has_subreflector()) return Answer::refuse(Refusal::kArgument, "set_offset: an XY mount has no virtual axes");
           const subreflector::Subreflector& sr = p_.subreflector();
           try {
             const subreflector::ForwardSolution f = demanded_pose(p_, s);
-            if (!f.converged) return Answer{false, "set_offset: the mirror's present pose does not converge"};
+            if (!f.converged) return Answer::refuse(Refusal::kReach, "set_offset: the mirror's present pose does not converge");
             const subreflector::ActuatorVector at = sr.inverse(f.pose);
             for (const auto& [k, v] : cmd.virtual_offsets) {
               subreflector::Pose q = f.pose;
@@ -805,7 +753,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
               vdst[K] = v;
             }
           } catch (const Error& e) {
-            return Answer{false, fmt::format("set_offset: {}", e.what())};
+            return Answer::refuse(Refusal::kReach, fmt::format("set_offset: {}", e.what()));
           }
         }
       }
@@ -819,7 +767,8 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
           to[I] = s.axis[I].demand - s.axis[I].user_offset - s.axis[I].system_offset + msg.user[I] + msg.system[I];
         }
         operations::SafetyVerdict v = safety_.step(from.data(), to.data());
-        if (!v.ok()) return Answer{false, fmt::format("{}: with the offsets, {}", what, safety_.describe(v))};
+        if (!v.ok())
+          return Answer::refuse(refusal_of(v), fmt::format("{}: with the offsets, {}", what, safety_.describe(v)));
         // And a waypoint motion that may still run goes on with these offsets: the loop merges the offsets'
         // change into whichever of its steps is under way (from where the axes are now to that waypoint with
         // the new offsets), then takes the rest with them. Each is checked (a scan taking ZP down while an
@@ -836,8 +785,8 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
           v = safety_.step(from.data(), next.data());  // merged into step k, from the present demands
           if (v.ok()) v = safety_.step(prev.data(), next.data());  // step k after the previous, with them
           if (!v.ok())
-            return Answer{false, fmt::format("{}: with the offsets, the running motion's step {}: {}", what, k + 1,
-                                             safety_.describe(v))};
+            return Answer::refuse(refusal_of(v), fmt::format("{}: with the offsets, the running motion's step {}: {}",
+                                                             what, k + 1, safety_.describe(v)));
           prev = next;
         }
       }
@@ -849,11 +798,11 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       break;
     case CommandKind::kSetElevation:
       if (!(cmd.elevation >= 0 && cmd.elevation <= units::kPi / 2))
-        return Answer{false,
-                      fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation))};
+        return Answer::refuse(Refusal::kArgument,
+                              fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation)));
       elevation_.store(cmd.elevation);
       elevation_time_.store(now);
-      return Answer{true, {}, true};
+      return Answer::done();
     case CommandKind::kConfigure:
       msg.type = Message::Type::kConfigure;
       for (int i = 0; i < n_; ++i)
@@ -862,14 +811,14 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
         const motion::Limits& h = hard_limits_[static_cast<std::size_t>(i)];
         const std::string& name = p_.axes()[static_cast<std::size_t>(i)].name;
         if (!(l.velocity > 0 && l.velocity <= h.velocity))
-          return Answer{false,
-                        fmt::format("{} speed {:.4f} mm/s is outside (0, {:.4f}] mm/s (the preset's limit)",
-                                    name, units::m_to_mm(l.velocity), units::m_to_mm(h.velocity))};
+          return Answer::refuse(Refusal::kSpeed,
+                                fmt::format("{} speed {:.4f} mm/s is outside (0, {:.4f}] mm/s (the preset's limit)",
+                                            name, units::m_to_mm(l.velocity), units::m_to_mm(h.velocity)));
         if (!(l.acceleration > 0 && l.acceleration <= h.acceleration))
-          return Answer{false,
-                        fmt::format("{} acceleration {:.4f} mm/s² is outside (0, {:.4f}] mm/s² (the "
-                                    "preset's limit)",
-                                    name, units::m_to_mm(l.acceleration), units::m_to_mm(h.acceleration))};
+          return Answer::refuse(Refusal::kSpeed,
+                                fmt::format("{} acceleration {:.4f} mm/s² is outside (0, {:.4f}] mm/s² (the "
+                                            "preset's limit)",
+                                            name, units::m_to_mm(l.acceleration), units::m_to_mm(h.acceleration)));
         msg.limits[static_cast<std::size_t>(i)] = motion::Limits{l.velocity, l.acceleration, h.jerk};
       }
       // The command side keeps its copy for checks (configure is refused while moving, so no race with the
@@ -885,10 +834,9 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       if (cmd.fault == FaultKind::kEmergencyStop) estop_.store(cmd.on);
       break;
     default: {
-      std::string reason;
-      bool by_state = false;
-      std::unique_ptr<Motion> m = plan(cmd, s, id, now, reason, by_state);
-      if (!m) return Answer{false, reason, false, by_state};
+      Answer refusal;
+      std::unique_ptr<Motion> m = plan(cmd, s, id, now, refusal);
+      if (!m) return refusal;
       // Every step of the plan, with the offsets that will be added to it, keeps the safety rules
       // (operations/safety.hpp: strokes, the interlock zone, nothing of the mirror or YP moving while the
       // receivers are down), from the present demands on; the plans check their targets without offsets.
@@ -903,16 +851,18 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
       for (const Waypoint& w : m->waypoints) {
         for (int i = 0; i < n_; ++i) {
           const auto I = static_cast<std::size_t>(i);
-          if ((w.mask >> i) & 1U) at[I] = w.target[I];
+          at[I] = w.target[I];  // every axis, as the loop takes it (advance_motion)
           with[I] = at[I] + s.axis[I].user_offset + s.axis[I].system_offset;
         }
-        const operations::SafetyVerdict v = safety_.step(before.data(), with.data());
+        // The first step from the axes' present motion (through its braking envelope), then step by step.
+        const operations::SafetyVerdict v =
+            steps.empty() ? check_from_motion(s, with, before) : safety_.step(before.data(), with.data());
         if (!v.ok())
-          return Answer{false, fmt::format("{}: {}{}", what, safety_.describe(v),
+          return Answer::refuse(refusal_of(v), fmt::format("{}: {}{}", what, safety_.describe(v),
                                            s.axis[static_cast<std::size_t>(v.axis)].user_offset != 0 ||
                                                    s.axis[static_cast<std::size_t>(v.axis)].system_offset != 0
                                                ? " (its offsets included: clear them first?)"
-                                               : "")};
+                                               : ""));
         before = with;
         steps.push_back(at);
       }
@@ -924,7 +874,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
   }
   if (!to_loop_->push(msg)) {
     delete msg.motion;
-    return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
+    return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
   }
   if (msg.type == Message::Type::kMotion) {
     last_motion_id_ = id;
@@ -937,7 +887,7 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
     queued_offsets_ = {msg.user, msg.system, msg.virtual_user, msg.virtual_system};
   }
-  return Answer{true, {}};
+  return Answer::accept();
 }
 
 Answer Controller::submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
@@ -956,23 +906,23 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
   double last = running ? last_point_time_ : -1e300;
   const std::uint32_t mask = cmd.points.empty() ? 0 : cmd.points.front().mask;
   if (running && mask != track_mask_)
-    return Answer{false, "program_track: the points must name the same axes as the running track's"};
+    return Answer::refuse(Refusal::kArgument, "program_track: the points must name the same axes as the running track's");
   if (cmd.points.size() > static_cast<std::size_t>(kMaxTrackPoints) - points_.size())
-    return Answer{false,
-                  fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
-                              cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints)};
+    return Answer::refuse(cmd.points.size() > static_cast<std::size_t>(kMaxTrackPoints) ? Refusal::kArgument
+                                                                                         : Refusal::kQueueFull,
+                          fmt::format("program_track: {} points, but only {} more fit in the queue ({} at most)",
+                                      cmd.points.size(), kMaxTrackPoints - points_.size(), kMaxTrackPoints));
   const TrackPoint* prev = nullptr;
   std::array<double, kMaxAxes> from{}, at{};
   for (int i = 0; i < n_; ++i) from[static_cast<std::size_t>(i)] = s.axis[static_cast<std::size_t>(i)].demand;
   for (const TrackPoint& q : cmd.points) {
-    if (q.mask != mask) return Answer{false, "program_track: every point must name the same axes"};
+    if (q.mask != mask) return Answer::refuse(Refusal::kArgument, "program_track: every point must name the same axes");
     if (!(q.time > last))
-      return Answer{
-          false,
-          fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})", q.time, last)};
+      return Answer::refuse(Refusal::kArgument,
+          fmt::format("program_track: point at {:.3f} is not after the previous one ({:.3f})", q.time, last));
     if (!running && !prev && q.time < now - c_.period)
-      return Answer{false, fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})",
-                                       q.time, now)};
+      return Answer::refuse(Refusal::kArgument, fmt::format("program_track: the first point ({:.3f}) is in the past (now {:.3f})",
+                                                      q.time, now));
     // The point as the drives get it (the offsets added; the axes it does not name where they are), a step
     // from the previous point (or the present demands), by the safety rules (operations/safety.hpp).
     for (int i = 0; i < n_; ++i) {
@@ -980,10 +930,12 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
       at[I] = (mask >> i) & 1U ? q.position[I] + s.axis[I].user_offset + s.axis[I].system_offset
                                : s.axis[I].demand;
     }
-    const operations::SafetyVerdict safe = safety_.step(from.data(), at.data());
+    // The first point of a new track from the axes' present motion (through its braking envelope).
+    const operations::SafetyVerdict safe = !running && !prev ? check_from_motion(s, at, from)
+                                                             : safety_.step(from.data(), at.data());
     if (!safe.ok())
-      return Answer{false,
-                    fmt::format("program_track: the point at {:.3f}: {}", q.time, safety_.describe(safe))};
+      return Answer::refuse(refusal_of(safe),
+                            fmt::format("program_track: the point at {:.3f}: {}", q.time, safety_.describe(safe)));
     from = at;
     for (int i = 0; i < n_; ++i) {
       if (!((mask >> i) & 1U)) continue;
@@ -991,11 +943,11 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
       if (prev) {
         const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
         if (!(v < cmd_limits_[I].velocity))
-          return Answer{false,
-                        fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
-                                    "above its limit {:.4f} mm/s",
-                                    p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
-                                    units::m_to_mm(cmd_limits_[I].velocity))};
+          return Answer::refuse(Refusal::kSpeed,
+                                fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
+                                            "above its limit {:.4f} mm/s",
+                                            p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
+                                            units::m_to_mm(cmd_limits_[I].velocity)));
       }
     }
     prev = &q;
@@ -1008,7 +960,7 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
   }
   last_point_time_ = last;
   track_mask_ = mask;
-  if (running) return Answer{true, {}, true};
+  if (running) return Answer::done();
   auto m = std::make_unique<Motion>();
   m->id = id;
   m->program = true;
@@ -1019,10 +971,10 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
   msg.motion = m.release();
   if (!to_loop_->push(msg)) {
     delete msg.motion;
-    return Answer{false, "the loop's command queue is full (1024 commands): try again", false, true};
+    return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
   }
   last_motion_id_ = id;
-  return Answer{true, {}};
+  return Answer::accept();
 }
 
 // ---- loop side -------------------------------------------------------------------------------------------
@@ -1185,6 +1137,9 @@ void Controller::apply(const Message& m) {
         const Range& st = p_.axes()[static_cast<std::size_t>(i)].stroke;
         const double x = r.position < st.lower ? st.lower : r.position > st.upper ? st.upper : r.position;
         demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
+        // The guard's last set point, and the following error this period's checks see: where it took over.
+        s_.axis[static_cast<std::size_t>(i)].demand = x;
+        s_.axis[static_cast<std::size_t>(i)].error = x - r.position;
         base_[static_cast<std::size_t>(i)] =
             x - user_[static_cast<std::size_t>(i)] - system_[static_cast<std::size_t>(i)];
       }
@@ -1333,6 +1288,16 @@ void Controller::detect_faults() {
       fault(kFaultFollowingError, i, std::abs(a.error), c_.following_error, t);
     }
   }
+  // The actual positions against the interlock zone less its tolerance (operations/safety.hpp), on entering
+  // it: axes already inside (after a fault, or taken over there) may leave it by the checked way out.
+  std::array<double, kMaxAxes> x{};
+  for (int i = 0; i < n_; ++i) x[static_cast<std::size_t>(i)] = s_.axis[static_cast<std::size_t>(i)].actual;
+  const operations::SafetyVerdict v = safety_.actual(x.data());
+  if (!v.ok() && !actual_in_zone_) {
+    safety_.describe(v, t, sizeof t);
+    fault(kFaultInterlock, v.axis, v.value, v.limit, t);
+  }
+  actual_in_zone_ = !v.ok();
 }
 
 void Controller::goal(int i, double& position, double& velocity) const {
@@ -1348,6 +1313,7 @@ bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
   for (int i = 0; i < n_; ++i) before[static_cast<std::size_t>(i)] = s_.axis[static_cast<std::size_t>(i)].demand;
   const operations::SafetyVerdict v = safety_.step(before.data(), x.data());
   if (v.ok()) return true;
+  ++s_.guard_refusals;
   char why[200], t[240];
   safety_.describe(v, why, sizeof why);
   fmt::format_to_n(t, sizeof t - 1, "set point refused: {}", why).out[0] = '\0';
@@ -1361,9 +1327,10 @@ void Controller::advance_motion() {
   const bool track =
       !motion_ && !braking_ && s_.elevation_tracking && track_table_ && s_.motion == MotionState::kTracking;
   if (motion_ && !motion_->stop && now_ >= motion_->start_time && waypoint_ < motion_->waypoints.size()) {
+    // Every axis to the waypoint's position, those it does not move included: where the plan (and its check
+    // on the command side) has them, not where a superseded motion was taking them.
     const Waypoint& w = motion_->waypoints[waypoint_];
-    for (int i = 0; i < n_; ++i)
-      if ((w.mask >> i) & 1U) base_[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
+    for (int i = 0; i < n_; ++i) base_[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
   }
   if (motion_ && motion_->program) {
     // Program track: the points into the ring, those wholly past dropped; the goal interpolated linearly,
@@ -1663,6 +1630,8 @@ void Controller::step(double now) {
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     s_.axis[I].demand = demand_[I].position;
+    s_.axis[I].demand_velocity = demand_[I].velocity;
+    s_.axis[I].demand_acceleration = demand_[I].acceleration;
     s_.axis[I].user_offset = user_[I];
     s_.axis[I].system_offset = system_[I];
   }

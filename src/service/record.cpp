@@ -39,6 +39,7 @@ nlohmann::json event_json(std::uint64_t id, const Event& e, const std::string& a
   if (e.command) j["command"] = e.command;
   if (e.completion != Completion::kNone) j["completion"] = to_string(e.completion);
   if (!axis_name.empty()) j["axis"] = axis_name;
+  if (e.refusal != Refusal::kNone) j["code"] = to_string(e.refusal);
   if (e.kind == Event::Kind::kFault || e.kind == Event::Kind::kWarning) {
     j["value"] = e.value;
     j["limit"] = e.limit;
@@ -66,16 +67,25 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
   exec(
       "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
       "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
-      "reason TEXT, completion TEXT, completion_reason TEXT)");
+      "reason TEXT, completion TEXT, completion_reason TEXT, code TEXT)");
   exec(
       "CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
       "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
-      "text TEXT NOT NULL)");
+      "text TEXT NOT NULL, code TEXT)");
   exec(
       "CREATE TABLE IF NOT EXISTS telemetry (time REAL NOT NULL, axis TEXT NOT NULL, demand REAL, actual "
       "REAL, error REAL, speed REAL, current REAL, torque REAL, temperature REAL, user_offset REAL, "
       "system_offset REAL, limit_switches INTEGER, drive_status TEXT, summary_state TEXT, motion_state TEXT, "
       "elevation REAL)");
+  // A record written before refusal codes: the column added (empty for its old rows).
+  for (const char* table : {"commands", "events"}) {
+    bool has = false;
+    const std::string info = fmt::format("PRAGMA table_info({})", table);
+    Stmt c(prepare(info.c_str()));
+    while (sqlite3_step(c.get()) == SQLITE_ROW) has = has || text(c.get(), 1) == "code";
+    c.reset();
+    if (!has) exec(fmt::format("ALTER TABLE {} ADD COLUMN code TEXT", table).c_str());
+  }
   exec("CREATE INDEX IF NOT EXISTS telemetry_time ON telemetry(time)");
   exec("CREATE INDEX IF NOT EXISTS events_time ON events(time)");
 }
@@ -186,11 +196,15 @@ std::uint64_t SqliteStore::add_command(double time, const std::string& command, 
   return static_cast<std::uint64_t>(sqlite3_last_insert_rowid(db_));
 }
 
-void SqliteStore::answer_command(std::uint64_t id, bool accepted, const std::string& reason) {
-  Stmt s(prepare("UPDATE commands SET answer = ?, reason = ? WHERE id = ?"));
+void SqliteStore::answer_command(std::uint64_t id, bool accepted, const std::string& reason, Refusal code) {
+  Stmt s(prepare("UPDATE commands SET answer = ?, reason = ?, code = ? WHERE id = ?"));
   bind_text(s.get(), 1, accepted ? "accepted" : "rejected");
   bind_text(s.get(), 2, reason);
-  sqlite3_bind_int64(s.get(), 3, static_cast<sqlite3_int64>(id));
+  if (code == Refusal::kNone)
+    sqlite3_bind_null(s.get(), 3);
+  else
+    bind_text(s.get(), 3, std::string(to_string(code)));
+  sqlite3_bind_int64(s.get(), 4, static_cast<sqlite3_int64>(id));
   if (sqlite3_step(s.get()) != SQLITE_DONE)
     throw InputError(fmt::format("{}: cannot record the answer: {}", path_, sqlite3_errmsg(db_)));
 }
@@ -205,8 +219,8 @@ void SqliteStore::complete_command(std::uint64_t id, Completion c, const std::st
 
 std::uint64_t SqliteStore::add_event(const Event& e, const std::string& axis) {
   Stmt s(
-      prepare("INSERT INTO events (time, kind, command, completion, axis, value, limit_value, text) VALUES "
-              "(?, ?, ?, ?, ?, ?, ?, ?)"));
+      prepare("INSERT INTO events (time, kind, command, completion, axis, value, limit_value, text, code) "
+              "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)"));
   sqlite3_bind_double(s.get(), 1, e.time);
   bind_text(s.get(), 2, std::string(to_string(e.kind)));
   if (e.command)
@@ -218,6 +232,10 @@ std::uint64_t SqliteStore::add_event(const Event& e, const std::string& axis) {
   sqlite3_bind_double(s.get(), 6, e.value);
   sqlite3_bind_double(s.get(), 7, e.limit);
   bind_text(s.get(), 8, e.text);
+  if (e.refusal == Refusal::kNone)
+    sqlite3_bind_null(s.get(), 9);
+  else
+    bind_text(s.get(), 9, std::string(to_string(e.refusal)));
   if (sqlite3_step(s.get()) != SQLITE_DONE)
     throw InputError(fmt::format("{}: cannot record the event: {}", path_, sqlite3_errmsg(db_)));
   return static_cast<std::uint64_t>(sqlite3_last_insert_rowid(db_));
@@ -255,8 +273,8 @@ void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vec
 
 nlohmann::json SqliteStore::command(std::uint64_t id) {
   Stmt s(
-      prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason "
-              "FROM commands WHERE id = ?"));
+      prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason, "
+              "code FROM commands WHERE id = ?"));
   sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
   if (sqlite3_step(s.get()) != SQLITE_ROW) return nullptr;
   nlohmann::json j = {{"id", sqlite3_column_int64(s.get(), 0)},
@@ -270,6 +288,7 @@ nlohmann::json SqliteStore::command(std::uint64_t id) {
   const std::string c = text(s.get(), 8);
   j["completion"] = c.empty() ? nlohmann::json(nullptr) : nlohmann::json(c);
   if (!text(s.get(), 9).empty()) j["completion_reason"] = text(s.get(), 9);
+  if (!text(s.get(), 10).empty()) j["code"] = text(s.get(), 10);
   return j;
 }
 
@@ -281,7 +300,7 @@ std::uint64_t SqliteStore::last_event_id() {
 
 nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
   Stmt s(
-      prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text FROM events "
+      prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text, code FROM events "
               "WHERE id > ? ORDER BY id LIMIT ?"));
   sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
   sqlite3_bind_int(s.get(), 2, limit);
@@ -294,6 +313,7 @@ nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
     if (sqlite3_column_type(s.get(), 3) != SQLITE_NULL) j["command"] = sqlite3_column_int64(s.get(), 3);
     if (!text(s.get(), 4).empty()) j["completion"] = text(s.get(), 4);
     if (!text(s.get(), 5).empty()) j["axis"] = text(s.get(), 5);
+    if (!text(s.get(), 9).empty()) j["code"] = text(s.get(), 9);
     if (j["kind"] == "fault" || j["kind"] == "warning") {
       j["value"] = sqlite3_column_double(s.get(), 6);
       j["limit"] = sqlite3_column_double(s.get(), 7);

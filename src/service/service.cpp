@@ -1,4 +1,5 @@
 #include "dishmotion/service/service.hpp"
+#include "dishmotion/service/json_text.hpp"
 
 #include <fmt/format.h>
 #include <pthread.h>
@@ -46,7 +47,7 @@ class Args {
   double number(const std::string& k) const {
     if (!has(k)) fail(k, "is missing");
     const json& v = j_.at(k);
-    if (!v.is_number()) fail(k, fmt::format("must be a number, not {}", v.dump()));
+    if (!v.is_number()) fail(k, fmt::format("must be a number, not {}", json_text(v)));
     const double x = v.get<double>();
     if (!std::isfinite(x)) fail(k, "must be finite");
     return x;
@@ -59,13 +60,13 @@ class Args {
   std::string string(const std::string& k) const {
     if (!has(k)) fail(k, "is missing");
     const json& v = j_.at(k);
-    if (!v.is_string()) fail(k, fmt::format("must be a string, not {}", v.dump()));
+    if (!v.is_string()) fail(k, fmt::format("must be a string, not {}", json_text(v)));
     return v.get<std::string>();
   }
   bool boolean(const std::string& k) const {
     if (!has(k)) fail(k, "is missing");
     const json& v = j_.at(k);
-    if (!v.is_boolean()) fail(k, fmt::format("must be true or false, not {}", v.dump()));
+    if (!v.is_boolean()) fail(k, fmt::format("must be true or false, not {}", json_text(v)));
     return v.get<bool>();
   }
   void only(std::initializer_list<std::string_view> allowed) const {
@@ -561,7 +562,8 @@ json status_json(const Status& s, const operations::Positioner& p) {
           {"faults", faults},
           {"fault_details", fault_details},
           {"warnings", warnings},
-          {"warning_details", warning_details}};
+          {"warning_details", warning_details},
+          {"guard_refusals", s.guard_refusals}};
 }
 
 json sample_json(const Sample& q, const operations::Positioner& p) {
@@ -713,7 +715,7 @@ void Service::drain() {
         store_->complete_command(e.command, e.completion, e.text);
       json j = event_json(id, e, axis);
       j["type"] = "event";
-      out.push_back(j.dump());
+      out.push_back(json_text(j));
     }
     Sample q;
     while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
@@ -728,7 +730,7 @@ void Service::drain() {
   }
   // A sample's JSON (with its pose: a forward solve) only for a stream that someone reads.
   if (listened)
-    for (const Sample& s : batch) out.push_back(sample_json(s, controller_->positioner()).dump());
+    for (const Sample& s : batch) out.push_back(json_text(sample_json(s, controller_->positioner())));
   std::lock_guard<std::mutex> lock(listeners_mutex_);
   for (const std::string& m : out)
     for (auto& [id, f] : listeners_) f(m);
@@ -805,12 +807,12 @@ json Service::submit(const json& request, const std::string& front, const std::s
     cmd = parse_command(request, controller_->positioner());
   } catch (const Error& e) {
     http_status = 400;
-    return {{"answer", "rejected"}, {"reason", e.what()}};
+    return {{"answer", "rejected"}, {"code", to_string(Refusal::kArgument)}, {"reason", e.what()}};
   }
   http_status = 200;
   const double t = now();
   const std::string name(to_string(cmd.kind));
-  const std::string args = request.contains("args") ? request["args"].dump() : "{}";
+  const std::string args = request.contains("args") ? json_text(request["args"]) : "{}";
   // The command and its answer in one transaction, committed (synchronous=FULL) before the answer goes out.
   // The loop may take the command before the commit; if the process dies in between, the command is lost
   // with the process that would have run it, and its client never saw an answer.
@@ -821,22 +823,24 @@ json Service::submit(const json& request, const std::string& front, const std::s
     Transaction tx(*store_);
     const std::uint64_t id = store_->add_command(t, name, args, front, who);
     const Answer a = controller_->submit(cmd, id, t);
-    store_->answer_command(id, a.accepted, a.reason);
+    store_->answer_command(id, a.accepted, a.reason, a.code);
     // Done at once: set_elevation, and points appended to a running program track.
     if (a.accepted && a.complete) store_->complete_command(id, Completion::kDone, "");
     out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
     if (!a.accepted) {
+      out["code"] = to_string(a.code);
       out["reason"] = a.reason;
-      out["refused_by"] = a.by_state ? "state" : "values";
+      out["refused_by"] = a.by_state() ? "state" : "values";
       // An event as well, so that the operator sees what a client (a protocol front above all) was refused.
       Event e;
       e.kind = Event::Kind::kRejection;
+      e.refusal = a.code;
       e.time = t;
       e.command = id;
       fmt::format_to_n(e.text, sizeof e.text - 1, "{} from {} ({}) rejected: {}", name, front, who, a.reason);
       json j = event_json(store_->add_event(e, ""), e, "");
       j["type"] = "event";
-      rejection = j.dump();
+      rejection = json_text(j);
     }
     tx.commit();
   }

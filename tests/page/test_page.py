@@ -10,6 +10,7 @@ import contextlib
 import json
 import os
 import re
+import threading
 import subprocess
 import sys
 import time
@@ -339,12 +340,24 @@ def test_a_focus_change_from_the_page_shows_the_transfer(tmp_path):
         b.driver.find_element(By.CSS_SELECTOR, "#fc-to option[value='primary']").click()
         b.driver.find_element(By.CSS_SELECTOR, "#fc-receiver option[value='XXP']").click()
         b.click("focus-change")
-        # Fresh (a focus change to a receiver needs it), right before the page sends the command: on a loaded
-        # machine the clicks above can take seconds of the 5× clock.
-        d.command("set_elevation", elevation_deg=45.0)
-        b.give_token(d.token)
-        b.until(lambda _: re.search(r"#\d+ focus_change .*: (accepted|done|rejected)", b.text("answers")),
-                "the answer")
+        # The elevation kept fresh, as the antenna's mount does (a focus change to a receiver needs it): on a
+        # loaded machine the browser's steps can take many seconds of the 5× clock.
+        stop = threading.Event()
+
+        def mount():
+            while not stop.is_set():
+                d.command("set_elevation", elevation_deg=45.0)
+                stop.wait(0.5)
+
+        sender = threading.Thread(target=mount, daemon=True)
+        sender.start()
+        try:
+            b.give_token(d.token)
+            b.until(lambda _: re.search(r"#\d+ focus_change .*: (accepted|done|rejected)", b.text("answers")),
+                    "the answer")
+        finally:
+            stop.set()
+            sender.join(timeout=10)
         assert "rejected" not in b.text("answers"), b.text("answers")
         b.until(lambda _: b.text("motion-state") == "TRANSFER_TO_PRIMARY", "the transfer on the page")
         # Part of the way: the receivers' carriage moving (the screenshot of docs/images/operator-page.png).
@@ -387,7 +400,7 @@ def test_the_xy_mount_page_draws_the_reachable_sky_and_points(tmp_path):
         box.clear()
         box.send_keys("3")
         b.click("point")
-        b.until(lambda _: "point az_deg=200 el_deg=3: rejected by values" in b.text("answers"), "the refusal")
+        b.until(lambda _: "point az_deg=200 el_deg=3: rejected [reach]" in b.text("answers"), "the refusal")
         assert severe(b.console()) == []
 
 
@@ -444,7 +457,9 @@ def test_with_require_token_the_page_and_its_stream_need_the_token(tmp_path):
                                  (f"Origin: http://evil.example\r\nAuthorization: Bearer {d.token}\r\n", 403,
                                   "another origin")):
             status, body = websocket_upgrade(host, int(port), extra)
-            assert status == code and why in json.loads(body)["error"], (status, body)
+            err = json.loads(body)
+            assert status == code and err["code"] == ("origin" if code == 403 else "token"), (status, body)
+            assert why in err["reason"], (status, body)
         # With the token as the page sends it (the subprotocol), from the page's origin: 101.
         status, _ = websocket_upgrade(host, int(port), f"Origin: {d.url}\r\n"
                                       f"Sec-WebSocket-Protocol: dishmotion, bearer.{d.token}\r\n")

@@ -232,9 +232,13 @@ def test_a_move_beyond_a_stroke_is_rejected_with_the_value_and_the_limit(service
     d = service
     ready(d)
     a = d.command("move", expect="rejected", AZ1_mm=500.0)
-    assert "500.000 mm" in a["reason"] and "stroke" in a["reason"], a
+    assert a["code"] == "stroke" and a["refused_by"] == "values", a
+    assert "500.000 mm" in a["reason"] and "125.000 mm" in a["reason"], a  # the value and the limit
     code, a = d.request("POST", "/api/v1/commands", {"command": "move", "args": {"AZ1_mm": "far"}})
-    assert code == 400 and "must be a number" in a["reason"]
+    assert code == 400 and a["code"] == "argument" and "AZ1_mm" in a["reason"], a
+    # The record keeps the code, and the rejection event carries it.
+    rejections = [e for e in d.get("/api/v1/events?last=20") if e["kind"] == "rejection"]
+    assert rejections and rejections[-1]["code"] == "stroke", rejections
 
 
 @pytest.mark.parametrize("kind", [
@@ -257,7 +261,7 @@ def test_every_fault_stops_every_axis_and_latches(tmp_path, kind):
         if kind != "emergency_stop":
             assert any(e.get("axis") == "AZ1" for e in faults), faults
         a = d.command("reset", expect="rejected")
-        assert "still" in a["reason"], a
+        assert a["code"] == "state" and a["refused_by"] == "state", a
         off = d.command("simulate_fault", axis="AZ1", kind=kind, on=False)
         # The loop takes it at its next period: reset once it is done (a reset before would still see the cause).
         t = time.time()
@@ -274,19 +278,19 @@ def test_bad_requests_get_4xx_and_the_service_keeps_running(service):
     assert d.request("POST", "/api/v1/commands", raw=b"{not json")[0] == 400
     assert d.request("POST", "/api/v1/commands", raw=b"x" * (2 << 20))[0] in (400, 413)
     code, a = d.request("POST", "/api/v1/commands", {"command": "fly"})
-    assert code == 400 and "unknown command" in a["reason"]
+    assert code == 400 and a["code"] == "argument" and "fly" in a["reason"], a
     assert d.request("POST", "/api/v1/commands", {"command": "enable"}, token=False)[0] == 401
     code, a = d.request("POST", "/api/v1/commands", {"command": "set_elevation", "args": {"elevation_deg": True}})
-    assert code == 400 and "elevation_deg" in a["reason"]
+    assert code == 400 and a["code"] == "argument" and "elevation_deg" in a["reason"], a
     code, a = d.request("POST", "/api/v1/commands", {"command": "set_elevation", "args": {"elevation_deg": 91}})
-    assert code == 400 and "91" in a["reason"]
+    assert code == 400 and a["code"] == "argument" and "91" in a["reason"], a
     assert d.request("GET", "/api/v1/nothing", token=False)[0] == 404
     # The queries' own arguments: named with their value and limit.
     for bad, why in (("interval_s=abc", "interval_s = 'abc' is not a number"),
                      ("interval_s=nan", "interval_s = nan is outside [0, 86400] s"),
                      ("interval_s=-1", "interval_s = -1 is outside [0, 86400] s")):
         code, a = d.request("GET", f"/api/v1/telemetry?{bad}", token=False)
-        assert code == 400 and why in a["error"], (bad, a)
+        assert code == 400 and a["code"] == "argument" and why in a["reason"], (bad, a)
     assert d.request("GET", "/api/v1/sky", token=False)[0] == 404  # the subreflector has no sky
     assert d.get("/api/v1/status")["summary_state"] == "STANDBY"
     # The last events: the newest, oldest first.
@@ -299,9 +303,14 @@ def test_bad_requests_get_4xx_and_the_service_keeps_running(service):
                       ("limit=20000", "limit"), ("since=1e3", "since"), ("since=99999999999999999999", "since")):
         code, a = d.request("GET", f"/api/v1/events?{bad}", token=False)
         value = bad.split("=")[1]
-        assert code == 400 and f"{name} = '{value}'" in a["error"] and "[" in a["error"], (bad, a)
+        assert code == 400 and a["code"] == "argument" and f"{name} = '{value}'" in a["reason"], (bad, a)
     code, a = d.request("GET", "/api/v1/commands/x1", token=False)
-    assert code == 400 and "id = 'x1'" in a["error"], a
+    assert code == 400 and a["code"] == "argument" and "id = 'x1'" in a["reason"], a
+    # Every error answer has the one shape: a code and a reason.
+    for method, path, want in (("GET", "/api/v1/nothing", (404, "not_found")), ("DELETE", "/api/v1/status", (405, "method")),
+                               ("POST", "/api/v1/commands", (401, "token"))):
+        code, a = d.request(method, path, token=False)
+        assert (code, a["code"]) == want and a["reason"], (method, path, code, a)
 
 
 def test_kill_9_during_tracking_loses_no_acknowledged_command(tmp_path):
@@ -418,7 +427,8 @@ def test_program_track_over_the_api(service):
     assert any("underrun" in e["text"] for e in d.get("/api/v1/events?since=0"))
     # A point in the past, and one too fast, are refused with the value and the limit.
     r = d.command("program_track", expect="rejected", points=[{"utc": 1.0, "AX_mm": 0.0}])
-    assert "in the past" in r["reason"]
+    assert r["code"] == "argument", r
+    assert d.get(f"/api/v1/commands/{r['id']}")["code"] == "argument"
 
 
 def test_position_at_interpolates_the_record(service):
@@ -490,7 +500,7 @@ def test_virtual_axis_offsets_move_the_pose_by_the_offset(service):
     assert "virtual" not in s["offsets"] and s["offsets"] == {}, s["offsets"]
     # Beyond a virtual-axis limit or with the wrong unit: refused with the value.
     code, r = d.request("POST", "/api/v1/commands", {"command": "set_offset", "args": {"kind": "user", "z_deg": 1}})
-    assert code == 400 and "z_deg" in r["reason"]
+    assert code == 400 and r["code"] == "argument" and "z_deg" in r["reason"], r
 
 
 def test_a_focus_scan_on_the_virtual_z_axis(service):
@@ -522,7 +532,7 @@ def test_a_focus_scan_on_the_virtual_z_axis(service):
     p1 = pose_of(axes_mm(s))
     assert abs(p1.z - p0.z) * 1e3 < 0.05
     r = d.command("scan", expect="rejected", axis="theta_x", range_deg=0.5, duration_s=0.1)
-    assert "above its limit" in r["reason"], r
+    assert r["code"] == "speed", r
 
 
 def weak_z_drives(path, torque_nm):
@@ -548,6 +558,7 @@ def test_a_beam_switch_the_z_motors_cannot_sustain_is_refused_with_the_shortest_
         ready(d)
         d.command("set_elevation", elevation_deg=45.0)
         r = d.command("beam_switch", expect="rejected", throw_deg=0.05, about="x", dwell_s=0.1, cycles=3)
+        assert r["code"] == "speed", r
         assert "Z1 rms_torque fails its S5 check at dwell 0.1 s" in r["reason"] and "shortest dwell" in r["reason"], r
         shortest = float(r["reason"].split("shortest dwell that passes is ")[1].split(" s")[0])
         assert shortest > 0.1
@@ -572,7 +583,7 @@ def test_program_track_of_poses(service):
     bad = dict(pts[0], utc=t0 + 100)
     del bad["theta_y_deg"]
     code, r = d.request("POST", "/api/v1/commands", {"command": "program_track", "args": {"points": [bad]}})
-    assert code == 400 and "all of x_mm" in r["reason"], r
+    assert code == 400 and r["code"] == "argument" and "theta_y_deg" in r["reason"], r
 
 
 def test_the_medicina_demo_completes_every_step_and_shows_the_receiver_back(tmp_path):

@@ -84,22 +84,22 @@ def test_unreachable_directions_are_refused_and_nothing_moves(rpa):
     d.command("point", az_deg=180.0, el_deg=60.0)
     before = lengths(d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"]))
     r = d.command("point", expect="rejected", az_deg=0.0, el_deg=EL_LIMIT - 5)
-    assert "elevation limit" in r["reason"] and f"{EL_LIMIT - 5:.4f}" in r["reason"], r
+    assert r["code"] == "reach" and f"{EL_LIMIT - 5:.4f}" in r["reason"], r  # the value
     # A direction above the elevation limit whose y length is beyond its stroke (found here from Bock's
     # equations): refused with the value and the limit.
     lo, hi = stroke_mm("y_axis")
     bad = next((az, el) for el in range(int(EL_LIMIT) + 1, 90) for az in (90.0, 270.0)
                if not lo <= bock_lengths_mm(az, el)[1] <= hi)
     r = d.command("point", expect="rejected", az_deg=bad[0], el_deg=bad[1])
-    assert "Y = " in r["reason"] and "outside its stroke" in r["reason"], r
+    assert r["code"] == "stroke" and "Y = " in r["reason"], r
     # A subreflector's command is not an XY mount's.
     code, r = d.request("POST", "/api/v1/commands", {"command": "setup", "args": {"receiver": "KQW"}})
-    assert code == 400 and "XY mount" in r["reason"], r
+    assert code == 400 and r["code"] == "argument", r
     time.sleep(0.2)
     after = lengths(d.get("/api/v1/status"))
     assert all(abs(after[k] - before[k]) < 1e-3 for k in before), (before, after)
     code, body = d.request("POST", "/api/v1/commands", {"command": "point", "args": {"az_deg": "north"}})
-    assert code == 400 and "az_deg" in body["reason"]
+    assert code == 400 and body["code"] == "argument" and "az_deg" in body["reason"], body
 
 
 def local_sidereal_deg(unix, lon_deg):
@@ -141,7 +141,7 @@ def test_track_follows_a_source(rpa):
     assert s["motion_state"] == "TRACKING" and s["active_command"] == a["id"]
     # A source below the horizon is refused with where it is.
     r = d.command("track", expect="rejected", ra_deg=(ra + 180) % 360, dec_deg=-60.0)
-    assert "cannot follow" in r["reason"] and "elevation" in r["reason"], r
+    assert r["code"] == "reach", r
     # Stop ends it.
     d.command("stop")
     d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"], what="stopped")

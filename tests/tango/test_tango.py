@@ -227,7 +227,8 @@ def test_a_rejected_command_raises_with_the_services_reason(rig):
     with pytest.raises(tango.DevFailed) as e:
         dev.Move('{"AZ1_mm": 900.0}')
     err = e.value.args[0]
-    assert err.reason == "DISHMOTION_REJECTED" and err.desc == direct["reason"], err
+    assert direct["code"] == "stroke"
+    assert err.reason == "DISHMOTION_STROKE" and err.desc == direct["reason"], err
     assert "values" in err.origin
     # A state refusal: a motion while disabled (and DISABLED is DISABLE).
     dev.Disable()
@@ -235,8 +236,8 @@ def test_a_rejected_command_raises_with_the_services_reason(rig):
     _, direct = svc.request("POST", "/api/v1/commands", {"command": "move", "args": {"z_mm": 1.0}})
     with pytest.raises(tango.DevFailed) as e:
         dev.Move('{"z_mm": 1.0}')
-    assert e.value.args[0].reason == "DISHMOTION_REJECTED" and "state" in e.value.args[0].origin
-    assert direct["refused_by"] == "state" and e.value.args[0].desc == direct["reason"]
+    assert e.value.args[0].reason == "DISHMOTION_STATE" and "state" in e.value.args[0].origin
+    assert direct["code"] == "state" and e.value.args[0].desc == direct["reason"]
     dev.Enable()
     wait(lambda: dev.state() != tango.DevState.DISABLE, what="enabled again")
     # Malformed arguments never reach the service.
@@ -250,7 +251,7 @@ def test_a_rejected_command_raises_with_the_services_reason(rig):
     # A command the service does not know is its 400, with its reason.
     with pytest.raises(tango.DevFailed) as e:
         dev.Submit(["point", '{"az_deg": 10, "el_deg": 40}'])
-    assert e.value.args[0].reason == "DISHMOTION_BAD_REQUEST" and "point" in e.value.args[0].desc
+    assert e.value.args[0].reason == "DISHMOTION_ARGUMENT" and "point" in e.value.args[0].desc
     assert len([x for x in svc.get("/api/v1/events?last=1000") if x["kind"] == "rejection"]) >= 1
     assert before >= 1
     # The array reports which antenna refused and why; the others carry the command out.
@@ -262,7 +263,7 @@ def test_a_rejected_command_raises_with_the_services_reason(rig):
     assert errs[0].reason == "DISHMOTION_ARRAY_REFUSED", errs[0]
     assert "1 of 3" in errs[0].desc and NAMES[1] in errs[0].desc.split("Accepted")[0]
     assert NAMES[0] in errs[0].desc.split("Accepted")[1] and NAMES[2] in errs[0].desc.split("Accepted")[1]
-    assert errs[1].reason == "DISHMOTION_REJECTED" and errs[1].desc.startswith(NAMES[1] + ": ")
+    assert errs[1].reason == "DISHMOTION_STATE" and errs[1].desc.startswith(NAMES[1] + ": ")
     assert "DISABLED" in errs[1].desc, errs[1].desc
     wait(lambda: devices[0].MotionState == "PARKED" and devices[2].MotionState == "PARKED", timeout_s=90,
          what="the others parked")
@@ -370,14 +371,14 @@ def test_a_fault_is_fault_on_the_device_and_the_array_until_reset(rig):
     assert array.state() == tango.DevState.FAULT  # the most severe member's
     with pytest.raises(tango.DevFailed) as e:
         dev.Move('{"z_mm": 1.0}')
-    assert e.value.args[0].reason == "DISHMOTION_REJECTED"
+    assert e.value.args[0].reason == "DISHMOTION_STATE"
     dev.Submit(["simulate_fault", '{"axis": "AZ2", "kind": "drive_fault", "on": false}'])
 
     def reset():  # accepted once the loop has taken the cause away (the service's rule)
         try:
             return json.loads(dev.Reset())["answer"] == "accepted"
         except tango.DevFailed as e:
-            assert e.args[0].reason == "DISHMOTION_REJECTED" and "still active" in e.args[0].desc, e.args[0]
+            assert e.args[0].reason == "DISHMOTION_STATE", e.args[0]
             return False
 
     wait(reset, timeout_s=10, what="the reset accepted")

@@ -38,6 +38,11 @@ struct FocusChangeRules {
   std::vector<std::pair<std::string, double>> receiver_park;  ///< YP, ZP while the Cassegrain focus is used
   double zp_retracted = 0.0;  ///< ZP at or above: the receivers clear the subreflector; YP may move [m]
   double ay_clear = 0.0;      ///< AY at or above: the subreflector clears the receivers' descent [m]
+  /// How far the actual positions may lag the demands at the two heights above [m]: the demands keep to
+  /// the heights themselves; the actual positions are a fault only inside the zone less this tolerance
+  /// (ZP below zp_retracted − tolerance with AY below ay_clear − tolerance). The mechanism must clear
+  /// there (the preset states the two together).
+  double interlock_tolerance = 0.0;
 };
 
 struct PositionerDescription {

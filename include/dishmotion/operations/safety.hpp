@@ -12,8 +12,17 @@
 ///
 /// Together they make a step safe whatever path the axes take between its ends, as long as the axes that do
 /// not move hold still: in a step that has ZP down at one end AY holds, so AY is clear all along it. Positions
-/// are the ones the drives are given, the offsets included [m]. No call allocates: the loop calls them every
-/// period; describe() into a buffer formats a verdict without allocating.
+/// are the ones the drives are given, the offsets included [m].
+///
+/// **From an unsafe state** (after a fault, or axes taken over from the drives where they are): a step is
+/// allowed when it goes no deeper, so that the way out is itself checked: an axis beyond its stroke moves
+/// only back towards it, and from inside the interlock zone only ZP moves, up (the receivers up, then the
+/// mirror: `park` or a focus change to the secondary focus plan exactly that).
+///
+/// **Actual positions** are watched against the interlock zone less the preset's `interlock_tolerance`
+/// (the drives' following error): the demands keep to the heights, the actual positions may lag them by the
+/// tolerance. No call allocates: the loop calls them every period; describe() into a buffer formats a
+/// verdict without allocating.
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -25,7 +34,7 @@ namespace dishmotion::operations {
 /// "Does not move" [m], the plans' threshold.
 inline constexpr double kStill = 1e-9;
 
-enum class SafetyRule : std::uint8_t { kNone, kStroke, kInterlockZone, kInterlockMove };
+enum class SafetyRule : std::uint8_t { kNone, kStroke, kInterlockZone, kInterlockMove, kInterlockActual };
 
 /// What broke a rule: the axis, its value and the limit [m] (for a move: its position before and after).
 struct [[nodiscard]] SafetyVerdict {
@@ -41,9 +50,12 @@ class SafetyRules {
   explicit SafetyRules(const Positioner& p);
   /// Set point `x` (every axis, in the positioner's order): the strokes, then the interlock zone.
   SafetyVerdict set_point(const double* x) const;
-  /// The step from set point `from` to `to`: `to` as set_point(), then the interlock on moving while the
-  /// receivers are down.
+  /// The step from set point `from` to `to`: `to` as set_point() (or, from an unsafe `from`, no deeper
+  /// into what it breaks), then the interlock on moving while the receivers are down.
   SafetyVerdict step(const double* from, const double* to) const;
+  /// Actual positions `x`: inside the interlock zone less its tolerance (kInterlockActual, the axis ZP or
+  /// AY that is deepest in, with its value and the limit).
+  SafetyVerdict actual(const double* x) const;
   /// The verdict in words, with the axis's name and mm ("AZ1 = 12.000 mm is outside its stroke …").
   std::string describe(const SafetyVerdict& v) const;
   /// The same into `out` (n bytes, NUL-terminated, truncated if longer), without allocating.

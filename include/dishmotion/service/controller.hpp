@@ -25,6 +25,7 @@
 #include "dishmotion/motion/retarget.hpp"
 #include "dishmotion/operations/plans.hpp"
 #include "dishmotion/operations/safety.hpp"
+#include "dishmotion/service/commands.hpp"
 #include "dishmotion/service/drive.hpp"
 #include "dishmotion/service/hardware.hpp"
 #include "dishmotion/service/spsc.hpp"
@@ -34,103 +35,11 @@ namespace dishmotion::service {
 
 inline constexpr int kMaxAxes = motion::kMaxAxes;
 
-enum class SummaryState : std::uint8_t { kOffline, kStandby, kDisabled, kEnabled, kFault };
-enum class MotionState : std::uint8_t {
-  kUnconfigured,
-  kStarting,
-  kReady,
-  kTracking,
-  kScanning,
-  kBeamSwitching,
-  kTransferToPrimary,
-  kTransferToSecondary,
-  kParking,
-  kParked,
-  kStopping,
-};
-std::string_view to_string(SummaryState s);
-std::string_view to_string(MotionState s);
-
-enum class CommandKind : std::uint8_t {
-  kEnable,
-  kDisable,
-  kStandby,
-  kReset,
-  kSetup,
-  kPark,
-  kStop,
-  kMove,
-  kSetOffset,
-  kClearOffset,
-  kElevationTracking,
-  kSetElevation,
-  kBeamSwitch,
-  kFocusChange,
-  kScan,
-  kConfigure,
-  kSimulateFault,
-  kProgramTrack,
-  kPoint,  ///< an XY mount: slew to a direction (azimuth, elevation)
-  kTrack,  ///< an XY mount: follow an ICRS source (a program track of the mount's lengths)
-};
-std::string_view to_string(CommandKind k);
-/// Commands only a subreflector positioner has (a move by pose too), and those only an XY mount has.
-bool subreflector_only(CommandKind k);
-bool xy_only(CommandKind k);
-
-/// A program-track point: where the named axes are at time `time` [s since 1970, m].
-struct TrackPoint {
-  std::uint64_t track = 0;  ///< the program_track command that started the track (set by the controller)
-  double time = 0.0;
-  std::uint32_t mask = 0;  ///< the axes it names
-  std::array<double, motion::kMaxAxes> position{};
-};
-/// The most points queued ahead (at DISCOS's 0.2 s, 13 minutes).
-inline constexpr int kMaxTrackPoints = 4096;
-
-/// A command with its arguments in SI units (JSON requests are converted by service.hpp's parse_command).
-struct Command {
-  CommandKind kind = CommandKind::kStop;
-  std::string receiver;                         ///< setup, focus_change
-  std::vector<std::pair<int, double>> strokes;  ///< move, set_offset: (axis index, value [m])
-  std::optional<subreflector::Pose> pose;       ///< move by pose (m, rad)
-  double elevation = 0.0;                       ///< set_elevation [rad]
-  bool on = false;                              ///< elevation_tracking, simulate_fault
-  double throw_angle = 0.0, dwell = 0.0;        ///< beam_switch [rad, s]
-  char about = 'x';
-  int cycles = 1;
-  operations::Focus focus = operations::Focus::kSecondary;
-  int axis = -1;            ///< clear_offset (−1: all), scan, simulate_fault (−1: every axis)
-  bool system = false;      ///< offsets: system (true) or user
-  double range = 0.0;       ///< scan [m]
-  double duration = 0.0;    ///< scan [s]
-  double start_time = 0.0;  ///< scan, move: when to start (0: at once) [s since 1970]
-  FaultKind fault = FaultKind::kDriveFault;
-  std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
-  std::vector<TrackPoint> points;                      ///< program_track, in time order
-  /// set_offset on the subreflector's virtual axes (subreflector::Dof kX…kThetaY as int, value [m or rad])
-  std::vector<std::pair<int, double>> virtual_offsets;
-  int virtual_axis = -1;       ///< clear_offset, scan: a virtual axis instead of `axis` (range in m or rad)
-  double azimuth = 0.0;        ///< point [rad] (with `elevation`)
-  double ra = 0.0, dec = 0.0;  ///< track: ICRS [rad] (with `duration`, 0: longest)
-};
-
 /// The subreflector's virtual axes: its pose coordinates subreflector::Dof kX … kThetaY (x, y, z [m], θx, θy
 /// [rad]), named by subreflector::dof_name; a five-axis mechanism has no θz.
 inline constexpr int kVirtualAxes = 5;
 /// The pose coordinate a virtual axis index names.
 inline subreflector::Dof virtual_dof(int k) { return static_cast<subreflector::Dof>(k); }
-
-/// The answer to a command, at once.
-struct [[nodiscard]] Answer {
-  bool accepted = false;
-  std::string reason;     ///< when rejected: the value and the limit, or the state
-  bool complete = false;  ///< accepted and already done (set_elevation, points appended to a running track)
-  /// When rejected: by the present state (not enabled, busy, a fault, a full queue: the same command may be
-  /// accepted later), not by its values (a target outside the strokes, below the elevation limit, at a
-  /// keyhole, …). The protocols' fronts map the two to their own codes (rotctld: −9 and −1).
-  bool by_state = false;
-};
 
 /// How a command ended (an event).
 enum class Completion : std::uint8_t { kNone, kDone, kFailed, kSuperseded };
@@ -143,6 +52,7 @@ struct Event {
   double time = 0.0;
   std::uint64_t command = 0;  ///< the command it completes (kCompletion)
   Completion completion = Completion::kNone;
+  Refusal refusal = Refusal::kNone;  ///< why (kRejection)
   std::int8_t axis = -1;
   double value = 0.0, limit = 0.0;  ///< SI
   char text[200] = {};
@@ -151,6 +61,7 @@ std::string_view to_string(Event::Kind k);
 
 struct AxisStatus {
   double demand = 0.0, actual = 0.0, error = 0.0, speed = 0.0;  ///< m, m/s
+  double demand_velocity = 0.0, demand_acceleration = 0.0;      ///< of the demand [m/s, m/s²]
   double current = 0.0, torque = 0.0, temperature = 0.0;        ///< A, N·m, K
   double user_offset = 0.0, system_offset = 0.0;                ///< m
   LimitSwitches limits;
@@ -186,6 +97,8 @@ struct Status {
   std::array<Note, kWarningBits> warning_note{};  ///< per warning bit, while it is set
   std::uint64_t active_command = 0;
   std::uint64_t periods = 0, overruns = 0;
+  /// Set points the loop's last guard refused (each a FAULT): a defect of the command side, 0 in a sound run.
+  std::uint64_t guard_refusals = 0;
   double compute_time = 0.0;  ///< of the last period [s]
 };
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
@@ -260,12 +173,20 @@ class Controller {
  private:
   struct Message;
   Answer check_state(const Command& cmd, const Status& s) const;
+  /// Where the demands of `s` go if every axis brakes now as hard as its limits allow: `far`, each axis's
+  /// farthest position on the way (a supersede's profile passes no farther), and `rest`, where it stops
+  /// [m, offsets included]. Equal to the demands for axes at rest.
+  void braking_envelope(const Status& s, std::array<double, kMaxAxes>& far, std::array<double, kMaxAxes>& rest) const;
+  /// The safety rules on the way from the demands of `s` through the braking envelope to `to`: a verdict,
+  /// and `from` set to where the next step starts (the braked rest).
+  operations::SafetyVerdict check_from_motion(const Status& s, const std::array<double, kMaxAxes>& to,
+                                              std::array<double, kMaxAxes>& from) const;
   Answer submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
                               bool restart);
   Answer plan_sky_track(const Command& cmd, Command& track, double now) const;
-  /// `by_state`: set when the refusal is the state's (no fresh elevation), not the command's values.
+  /// Null when refused: then `refusal` says why.
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
-                               std::string& reason, bool& by_state) const;
+                               Answer& refusal) const;
   /// Sets warning `bit` and, when it was clear, notes why (Status::warning_note).
   void warn(std::uint32_t bit, int axis, const char* text);
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
@@ -345,6 +266,7 @@ class Controller {
   double profile_start_ = 0.0, demand_time_ = 0.0;  ///< the profile's t = 0; when demand_ was written
   std::array<double, kMaxAxes> profile_goal_{}, profile_goal_v_{};
   bool profile_valid_ = false, braking_ = false;
+  bool actual_in_zone_ = false;  ///< the actual positions were in the interlock zone last period
   const double* track_table_ = nullptr;  ///< positions every 0.1° of elevation, owned by table_motion_
   Motion* table_motion_ = nullptr;
   double now_ = 0.0, last_sample_ = -1e300, last_time_ = 0.0;

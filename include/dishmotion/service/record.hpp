@@ -35,7 +35,8 @@ class Store {
   /// A command as it arrives, before it is answered; its id.
   virtual std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
                                     const std::string& front, const std::string& who) = 0;
-  virtual void answer_command(std::uint64_t id, bool accepted, const std::string& reason) = 0;
+  /// `code`: why it was refused (kNone when accepted).
+  virtual void answer_command(std::uint64_t id, bool accepted, const std::string& reason, Refusal code) = 0;
   virtual void complete_command(std::uint64_t id, Completion c, const std::string& reason) = 0;
   /// The event's id.
   virtual std::uint64_t add_event(const Event& e, const std::string& axis_name) = 0;
@@ -97,7 +98,7 @@ class SqliteStore final : public Store {
   void rollback() override;
   std::uint64_t add_command(double time, const std::string& command, const std::string& args_json,
                             const std::string& front, const std::string& who) override;
-  void answer_command(std::uint64_t id, bool accepted, const std::string& reason) override;
+  void answer_command(std::uint64_t id, bool accepted, const std::string& reason, Refusal code) override;
   void complete_command(std::uint64_t id, Completion c, const std::string& reason) override;
   std::uint64_t add_event(const Event& e, const std::string& axis_name) override;
   void add_samples(const std::vector<Sample>& samples, const std::vector<std::string>& axis_names) override;

@@ -1,0 +1,212 @@
+// The service's HTTP API as a plain function (service/api.hpp): the router's answers and their one error
+// shape, the query strings (against an independent percent-encoder), the whole-number parameters on and
+// beyond their limits, and the service configuration file's reader (config/service_config.hpp).
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <random>
+#include <string>
+
+#include "dishmotion/config/service_config.hpp"
+#include "dishmotion/core/error.hpp"
+#include "dishmotion/service/api.hpp"
+#include "dishmotion/service/service.hpp"
+
+using namespace dishmotion;
+using namespace dishmotion::service;
+using nlohmann::json;
+
+namespace {
+
+struct Api {
+  std::string dir;
+  std::unique_ptr<Service> s;
+  Api() {
+    dir = (std::filesystem::temp_directory_path() / fmt::format("dm-api-{}", ::getpid())).string();
+    std::filesystem::remove_all(dir);
+    ServiceConfig c;
+    c.state_dir = dir;
+    c.time_scale = 20.0;
+    s = std::make_unique<Service>(c);
+    s->start();
+  }
+  ~Api() {
+    s->stop();
+    s.reset();
+    std::filesystem::remove_all(dir);
+  }
+  std::pair<int, json> call(std::string_view method, std::string_view target, std::string_view body = "",
+                            bool authorised = true, bool reads_open = true) {
+    const ApiReply r = route(*s, ApiRequest{method, target, body, authorised, reads_open, "gtest"});
+    EXPECT_EQ(r.content_type, "application/json") << target;
+    return {r.status, json::parse(r.body)};
+  }
+};
+
+// Percent-encodes every byte but the unreserved ones (RFC 3986 §2.3): written here on its own.
+std::string encode(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) {
+    if (std::isalnum(c) || c == '-' || c == '.' || c == '_' || c == '~')
+      out += static_cast<char>(c);
+    else
+      out += fmt::format("%{:02X}", c);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(Api, EveryErrorHasTheOneShape) {
+  Api a;
+  struct Case {
+    const char* method;
+    const char* target;
+    const char* body;
+    bool authorised, reads_open;
+    int status;
+    const char* code;
+  };
+  const Case cases[] = {
+      {"GET", "/api/v1/nothing", "", true, true, 404, "not_found"},
+      {"GET", "/api/v1/sky", "", true, true, 404, "not_found"},  // a subreflector has no sky map
+      {"DELETE", "/api/v1/status", "", true, true, 405, "method"},
+      {"GET", "/api/v1/status", "", false, false, 401, "token"},
+      {"POST", "/api/v1/commands", "{\"command\":\"enable\"}", false, true, 401, "token"},
+      {"POST", "/api/v1/commands", "{not json", true, true, 400, "argument"},
+      {"POST", "/api/v1/commands", "{\"command\":\"fly\"}", true, true, 400, "argument"},
+      {"GET", "/api/v1/events?limit=0", "", true, true, 400, "argument"},
+      {"GET", "/api/v1/events?last=x", "", true, true, 400, "argument"},
+      // Bytes that are not UTF-8, quoted in the reason: replaced (U+FFFD), the answer still JSON.
+      {"GET", "/api/v1/events?last=%FF%FE", "", true, true, 400, "argument"},
+      {"GET", "/api/v1/telemetry?from=%32%30GPO%FFnow+", "", true, true, 400, "argument"},
+      {"GET", "/api/v1/commands/12x", "", true, true, 400, "argument"},
+      {"GET", "/api/v1/commands/999999", "", true, true, 404, "not_found"},
+      {"GET", "/api/v1/telemetry?interval_s=abc", "", true, true, 400, "argument"},
+      {"GET", "/api/v1/telemetry?from=yesterday", "", true, true, 400, "argument"},
+      {"GET", "/api/v1/position_at", "", true, true, 400, "argument"},
+  };
+  for (const Case& c : cases) {
+    const auto [status, body] = a.call(c.method, c.target, c.body, c.authorised, c.reads_open);
+    EXPECT_EQ(status, c.status) << c.method << " " << c.target << ": " << body.dump();
+    ASSERT_TRUE(body.is_object());
+    EXPECT_EQ(body.value("code", ""), c.code) << c.target << ": " << body.dump();
+    EXPECT_FALSE(body.value("reason", "").empty()) << c.target;
+    EXPECT_FALSE(body.contains("error")) << c.target;
+  }
+  // A command's refusal has the same two keys, with its answer and id.
+  const auto [status, body] = a.call("POST", "/api/v1/commands", R"({"command":"move","args":{"AZ1_mm":1}})");
+  EXPECT_EQ(status, 200);
+  EXPECT_EQ(body["answer"], "rejected");
+  EXPECT_EQ(body["code"], "state");  // STANDBY
+  EXPECT_TRUE(body["id"].is_number_integer());
+  EXPECT_EQ(a.call("GET", fmt::format("/api/v1/commands/{}", body["id"].get<int>())).second["code"], "state");
+}
+
+TEST(Api, ReadsAnswerTheServicesViews) {
+  Api a;
+  EXPECT_EQ(a.call("GET", "/api/v1/status").second["summary_state"], "STANDBY");
+  EXPECT_EQ(a.call("GET", "/api/v1/axes").second.size(), 7U);
+  const auto [code, last] = a.call("GET", "/api/v1/events?last=10000");  // the maximum itself is taken
+  EXPECT_EQ(code, 200);
+  EXPECT_TRUE(last.is_array());
+  const ApiReply csv = route(*a.s, ApiRequest{"GET", "/api/v1/telemetry?format=csv", "", false, true, "gtest"});
+  EXPECT_EQ(csv.status, 200);
+  EXPECT_EQ(csv.content_type, "text/csv");
+  EXPECT_TRUE(csv.body.starts_with("time,axis,demand_mm"));
+}
+
+TEST(Api, QueryStringsDecodeWhatAnEncoderWrote) {
+  std::mt19937 rng(20261217);
+  std::uniform_int_distribution<int> byte(0, 255), len(0, 12);
+  for (int n = 0; n < 20000; ++n) {
+    std::map<std::string, std::string> want;
+    std::string target = "/api/v1/x?";
+    const int keys = 1 + n % 4;
+    for (int k = 0; k < keys; ++k) {
+      std::string key = fmt::format("k{}", k), value;
+      const int l = len(rng);
+      for (int i = 0; i < l; ++i) value += static_cast<char>(byte(rng));
+      want[key] = value;
+      target += fmt::format("{}{}={}", k ? "&" : "", key, encode(value));
+    }
+    ASSERT_EQ(parse_query(target), want) << target;
+  }
+  // '+' is a space; a '%' without two hex digits after it stays as it is; no '?' is no query.
+  EXPECT_EQ(parse_query("/a?x=1+2&y=%zz&z=%4"), (std::map<std::string, std::string>{{"x", "1 2"}, {"y", "%zz"}, {"z", "%4"}}));
+  EXPECT_TRUE(parse_query("/a").empty());
+  EXPECT_EQ(parse_query("/a?flag").at("flag"), "");
+}
+
+TEST(Api, CountParametersAreTakenOnTheirLimitsAndRefusedBeyond) {
+  std::mt19937_64 rng(7);
+  for (int n = 0; n < 5000; ++n) {
+    const std::uint64_t lo = rng() % 1000, hi = lo + rng() % 100000;
+    for (std::uint64_t v : {lo, hi, lo + (hi - lo) / 2})
+      EXPECT_EQ(count_param({{"p", std::to_string(v)}}, "p", 0, lo, hi), v);
+    if (lo > 0) {
+      EXPECT_THROW((void)count_param({{"p", std::to_string(lo - 1)}}, "p", 0, lo, hi), InputError);
+    }
+    EXPECT_THROW((void)count_param({{"p", std::to_string(hi + 1)}}, "p", 0, lo, hi), InputError);
+  }
+  EXPECT_EQ(count_param({}, "p", 42, 1, 10), 42U);  // absent: the fallback
+  for (const char* bad : {"", "-1", "1e3", " 1", "0x10", "1.0", "99999999999999999999"}) {
+    try {
+      (void)count_param({{"limit", bad}}, "limit", 0, 0, 1000);
+      ADD_FAILURE() << bad;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(fmt::format("limit = '{}'", bad)), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("[0, 1000]"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(ServiceConfigFile, EveryKeyIsReadWithItsUnit) {
+  const config::ServiceFile f = config::parse_service_config(
+      "preset = \"rpa\"\nloop_rate_hz = 200\nfollowing_error_mm = 2.5\nallowed_clients = [\"10.0.0.1\", \"::1\"]\n"
+      "require_token = true\nsite = \"rpa\"\n",
+      "svc.toml");
+  EXPECT_EQ(f.preset, "rpa");
+  EXPECT_EQ(f.loop_rate_hz, 200.0);
+  EXPECT_EQ(f.following_error_mm, 2.5);
+  EXPECT_EQ(f.allowed_clients->size(), 2U);
+  EXPECT_EQ(f.require_token, true);
+  EXPECT_EQ(f.line.at("site"), 6);
+  EXPECT_FALSE(f.telemetry_rate_hz);  // absent stays absent: the flags and defaults fill it
+  EXPECT_FALSE(f.listen);
+}
+
+TEST(ServiceConfigFile, ErrorsNameTheFileTheLineTheValueAndTheLimit) {
+  struct Case {
+    const char* text;
+    int line;
+    const char* says;
+  };
+  const Case cases[] = {
+      {"loop_rate_hz = 100\nloop_rate = 5\n", 2, "unknown key 'loop_rate'"},
+      {"\n\nloop_rate_hz = 5000\n", 3, "loop_rate_hz = 5000 is outside [10, 1000]"},
+      {"following_error_mm = nan\n", 1, "following_error_mm"},
+      {"following_error_mm = \"big\"\n", 1, "must be a number"},
+      {"require_token = 1\n", 1, "true or false"},
+      {"allowed_clients = [\"10.0.0.1\", \"example.org\"]\n", 1, "'example.org' is not an IP address"},
+      {"drive_backend = \"ethercat\"\n", 1, "drive_backend = 'ethercat'"},
+      {"preset = \"effelsberg\"\n", 1, "the presets are medicina and rpa"},
+      {"listen = 8470\n", 1, "must be a string"},
+      {"time_scale = [1]\n", 1, "must be a number"},
+      {"a = = 1\n", 1, ""},
+  };
+  for (const Case& c : cases) {
+    try {
+      (void)config::parse_service_config(c.text, "svc.toml");
+      ADD_FAILURE() << c.text;
+    } catch (const ConfigError& e) {
+      EXPECT_EQ(e.source(), "svc.toml");
+      EXPECT_EQ(e.line(), c.line) << c.text << ": " << e.what();
+      EXPECT_NE(std::string(e.what()).find(fmt::format("svc.toml:{}:", c.line)), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(c.says), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW((void)config::load_service_config_file("/nonexistent/svc.toml"), Error);
+}
