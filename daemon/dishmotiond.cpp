@@ -360,8 +360,36 @@ void apply_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   }
 }
 
-// The demonstration (README's first command): a short scripted observation through the same command layer.
+// The demonstration (README's first command): a short scripted observation through the typed command layer,
+// as every in-process front (Service::submit(Command), Service::snapshot()).
+namespace demo_steps {
+
+ds::Command command(ds::CommandKind kind) {
+  ds::Command c;
+  c.kind = kind;
+  return c;
+}
+ds::Command with_receiver(ds::CommandKind kind, const char* receiver) {
+  ds::Command c = command(kind);
+  c.receiver = receiver;
+  return c;
+}
+ds::Command focus_change(dishmotion::operations::Focus to, const char* receiver) {
+  ds::Command c = with_receiver(ds::CommandKind::kFocusChange, receiver);
+  c.focus = to;
+  return c;
+}
+std::string describe(const ds::Command& c, const ds::Submitted& a, const dishmotion::operations::Positioner& p) {
+  return fmt::format("> {} {}  ->  #{} {}{}", ds::to_string(c.kind), ds::json_text(ds::args_json(c, p)), a.id,
+                     a.answer.accepted ? "accepted" : "rejected",
+                     a.answer.accepted ? "" : fmt::format(" [{}]: {}", ds::to_string(a.answer.code), a.answer.reason));
+}
+
+}  // namespace demo_steps
+
 void demo(ds::Service& s) {
+  using namespace demo_steps;
+  namespace units = dishmotion::units;
   // The demo plays the antenna's mount too: it sends the elevation every simulated second, as DISCOS does
   // (without it the elevation goes stale and the service holds, as it must).
   double elevation = 45.0, sent = -1e300;
@@ -369,28 +397,27 @@ void demo(ds::Service& s) {
   auto mount = [&] {
     if (xy || s.now() - sent < 1.0) return;
     sent = s.now();
-    int code = 0;
-    (void)s.submit({{"command", "set_elevation"}, {"args", {{"elevation_deg", elevation}}}}, "demo", "mount",
-                   code);
+    ds::Command e = command(ds::CommandKind::kSetElevation);
+    e.elevation = units::deg_to_rad(elevation);
+    (void)s.submit(e, "demo", "mount");
   };
   std::string last;  // the state last shown
   auto show = [&] {
-    const json st = s.status();
-    const std::string now = fmt::format(
-        "{}/{}{}", st["summary_state"].get<std::string>(), st["motion_state"].get<std::string>(),
-        st["receiver"].is_string() ? ", receiver " + st["receiver"].get<std::string>() : std::string());
+    const ds::Status st = s.snapshot();
+    const bool receiver = st.receiver[0] != '\0' && st.receiver[0] != '-';
+    const std::string now = fmt::format("{}/{}{}", ds::to_string(st.summary), ds::to_string(st.motion),
+                                        receiver ? fmt::format(", receiver {}", st.receiver) : std::string());
     if (now != last) {
       fmt::print("    state {}\n", now);
       last = now;
     }
     return st;
   };
-  auto wait = [&](const std::function<bool(const json&)>& until, double seconds) {
+  auto wait = [&](const std::function<bool(const ds::Status&)>& until, double seconds) {
     const double t0 = s.now();
     while (!g_stop.load() && s.now() - t0 < seconds) {
       mount();
-      const json st = show();
-      if (until(st)) return true;
+      if (until(show())) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));  // 1 s of a 200× clock: the elevation fresh
     }
     return false;
@@ -416,56 +443,61 @@ void demo(ds::Service& s) {
     }
     return false;
   };
-  auto send = [&](json cmd, const std::function<bool(const json&)>& until, double seconds) {
-    int code = 0;
-    const json a = s.submit(cmd, "demo", "demo", code);
-    fmt::print("> {}  ->  {}\n", ds::json_text(cmd), ds::json_text(a));
+  auto send = [&](const ds::Command& cmd, const std::function<bool(const ds::Status&)>& until, double seconds) {
+    const ds::Submitted a = s.submit(cmd, "demo", "demo");
+    fmt::print("{}\n", describe(cmd, a, s.positioner()));
     std::fflush(stdout);
-    if (a.value("answer", "") == "accepted" && a.contains("id"))
-      (void)completed(a["id"].get<std::uint64_t>(), seconds);
+    if (a.answer.accepted) (void)completed(a.id, seconds);
     if (until) wait(until, seconds);
+    return a.answer.accepted;
   };
-  auto motion_is = [](const char* m) { return [m](const json& st) { return st["motion_state"] == m; }; };
+  auto motion_is = [](ds::MotionState m) { return [m](const ds::Status& st) { return st.motion == m; }; };
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   mount();
-  send(
-      {{"command", "enable"}}, [](const json& st) { return st["summary_state"] == "ENABLED"; }, 10);
+  send(command(ds::CommandKind::kEnable),
+       [](const ds::Status& st) { return st.summary == ds::SummaryState::kEnabled; }, 10);
   if (xy) {
     // An XY mount: slew to a direction, track a source (Cas A when it is up, else Polaris, which always is
     // at the RPA's site), stow.
-    send({{"command", "point"}, {"args", {{"az_deg", 180.0}, {"el_deg", 45.0}}}}, motion_is("READY"), 600);
-    int code = 0;
-    json cmd = {{"command", "track"},
-                {"args", {{"ra_deg", 350.866}, {"dec_deg", 58.812}, {"duration_s", 120}}}};
-    json a = s.submit(cmd, "demo", "demo", code);
-    fmt::print("> {}  ->  {}\n", ds::json_text(cmd), ds::json_text(a));
-    if (a["answer"] != "accepted")
-      send({{"command", "track"}, {"args", {{"ra_deg", 37.954}, {"dec_deg", 89.264}, {"duration_s", 120}}}},
-           nullptr, 0);
-    wait(motion_is("TRACKING"), 600);
+    ds::Command point = command(ds::CommandKind::kPoint);
+    point.azimuth = units::deg_to_rad(180.0), point.elevation = units::deg_to_rad(45.0);
+    send(point, motion_is(ds::MotionState::kReady), 600);
+    auto track = [](double ra_deg, double dec_deg) {
+      ds::Command t = command(ds::CommandKind::kTrack);
+      t.ra = units::deg_to_rad(ra_deg), t.dec = units::deg_to_rad(dec_deg), t.duration = 120;
+      return t;
+    };
+    const ds::Command cas_a = track(350.866, 58.812);
+    const ds::Submitted a = s.submit(cas_a, "demo", "demo");
+    fmt::print("{}\n", describe(cas_a, a, s.positioner()));
+    if (!a.answer.accepted) send(track(37.954, 89.264), nullptr, 0);
+    wait(motion_is(ds::MotionState::kTracking), 600);
     fmt::print("  (tracking: the actuators follow the source through the mount's kinematics)\n");
-    wait([](const json&) { return false; }, 60);
-    send({{"command", "park"}}, motion_is("PARKED"), 900);
+    wait([](const ds::Status&) { return false; }, 60);
+    send(command(ds::CommandKind::kPark), motion_is(ds::MotionState::kParked), 900);
     fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
     std::fflush(stdout);
     return;
   }
-  send({{"command", "setup"}, {"args", {{"receiver", "KQW"}}}}, motion_is("READY"), 600);
-  send({{"command", "elevation_tracking"}, {"args", {{"on", true}}}}, motion_is("TRACKING"), 10);
+  send(with_receiver(ds::CommandKind::kSetup, "KQW"), motion_is(ds::MotionState::kReady), 600);
+  ds::Command tracking = command(ds::CommandKind::kElevationTracking);
+  tracking.on = true;
+  send(tracking, motion_is(ds::MotionState::kTracking), 10);
   for (double el : {50.0, 55.0, 60.0}) {
     elevation = el;
     fmt::print("  (the mount moves to {}°: the axes follow the receiver's elevation polynomials)\n", el);
-    wait([](const json&) { return false; }, 10);
+    wait([](const ds::Status&) { return false; }, 10);
   }
-  send({{"command", "beam_switch"},
-        {"args", {{"throw_deg", 0.05}, {"about", "x"}, {"dwell_s", 2.0}, {"cycles", 3}}}},
-       motion_is("TRACKING"), 600);
-  send({{"command", "focus_change"}, {"args", {{"to", "primary"}, {"receiver", "XXP"}}}}, motion_is("READY"),
+  ds::Command beam = command(ds::CommandKind::kBeamSwitch);
+  beam.throw_angle = units::deg_to_rad(0.05), beam.about = 'x', beam.dwell = 2.0, beam.cycles = 3;
+  send(beam, motion_is(ds::MotionState::kTracking), 600);
+  send(focus_change(dishmotion::operations::Focus::kPrimary, "XXP"), motion_is(ds::MotionState::kReady), 900);
+  send(focus_change(dishmotion::operations::Focus::kSecondary, "KQW"),
+       [](const ds::Status& st) {
+         return st.motion == ds::MotionState::kReady || st.motion == ds::MotionState::kTracking;
+       },
        900);
-  send(
-      {{"command", "focus_change"}, {"args", {{"to", "secondary"}, {"receiver", "KQW"}}}},
-      [](const json& st) { return st["motion_state"] == "READY" || st["motion_state"] == "TRACKING"; }, 900);
-  send({{"command", "park"}}, motion_is("PARKED"), 900);
+  send(command(ds::CommandKind::kPark), motion_is(ds::MotionState::kParked), 900);
   fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
   std::fflush(stdout);
 }

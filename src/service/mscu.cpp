@@ -11,7 +11,6 @@
 
 namespace dishmotion::service {
 
-using nlohmann::json;
 
 namespace {
 
@@ -19,6 +18,7 @@ namespace {
 constexpr double kEpochOffset = 11644473600.0;
 
 constexpr const char* kAxisNames[7] = {"AX", "AY", "AZ1", "AZ2", "AZ3", "YP", "ZP"};
+constexpr double kMoving = 1e-6;  // [m/s]: an axis faster than 1 µm/s is moving (the frame's state)
 
 // Little-endian fields at byte offsets of DISCOS's structs (x86-64, natural alignment).
 template <std::size_t N>
@@ -85,16 +85,20 @@ Mscu::Mscu(Service& service, std::string who) : s_(service), who_(std::move(who)
                                    p.description().name));
   }
   // Already enabled (through the API): the unit is operational; otherwise blocked until DISCOS's reset.
-  phase_ = s_.status()["summary_state"] == "ENABLED" ? Phase::kOperational : Phase::kBlocked;
+  phase_ = s_.snapshot().summary == SummaryState::kEnabled ? Phase::kOperational : Phase::kBlocked;
   refresh();
 }
 
-int Mscu::submit(const json& request) {
-  int http = 200;
-  const json a = s_.submit(request, "modbus", who_, http);
-  if (http != 200) return static_cast<int>(kErrorValue);
-  if (a.value("answer", "") == "accepted") return 0;
-  return static_cast<int>(a.value("refused_by", "") == "state" ? kErrorState : kErrorValue);
+int Mscu::submit(const Command& cmd) {
+  const Submitted s = s_.submit(cmd, "modbus", who_);
+  if (s.answer.accepted) return 0;
+  return static_cast<int>(s.answer.by_state() ? kErrorState : kErrorValue);
+}
+
+int Mscu::submit(CommandKind kind) {
+  Command cmd;
+  cmd.kind = kind;
+  return submit(cmd);
 }
 
 int Mscu::read(int address, int count, std::uint16_t* out) {
@@ -133,22 +137,21 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
   const double time = mscu_ticks_to_unix(get(b, 0, 8));
   const std::uint8_t enable = b[65], ack = b[66];
   std::uint32_t error = 0;
-  const json st = s_.status();
-  const std::string summary = st["summary_state"];
+  const Status st = s_.snapshot();
   // DISCOS's reset: enable 0, then 1, then a rising edge of acknowledge.
   if (enable == 0) {
     phase_ = Phase::kBlocked;
-    if (summary == "ENABLED") error = static_cast<std::uint32_t>(submit({{"command", "disable"}}));
+    if (st.summary == SummaryState::kEnabled) error = static_cast<std::uint32_t>(submit(CommandKind::kDisable));
   } else if (phase_ == Phase::kBlocked) {
     phase_ = Phase::kInterlock;
   } else if (phase_ == Phase::kInterlock && ack == 1 && last_ack_ == 0) {
-    if (summary == "FAULT") error = static_cast<std::uint32_t>(submit({{"command", "reset"}}));
-    if (error == 0 && summary != "ENABLED")
-      error = static_cast<std::uint32_t>(submit({{"command", "enable"}}));
+    if (st.summary == SummaryState::kFault) error = static_cast<std::uint32_t>(submit(CommandKind::kReset));
+    if (error == 0 && st.summary != SummaryState::kEnabled)
+      error = static_cast<std::uint32_t>(submit(CommandKind::kEnable));
     if (error == 0) phase_ = Phase::kOperational;
   } else if (phase_ == Phase::kOperational) {
-    // The positions of the focus `mode` names, in mm.
-    json args = json::object();
+    // The positions of the focus `mode` names (mm in the frame, SI here).
+    std::vector<std::pair<int, double>> target;
     if (mode > 1) {
       error = kErrorValue;
     } else {
@@ -156,30 +159,39 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
       for (int k = 0; k < n; ++k) {
         const double x = get_f64(b, 24 + 8 * static_cast<std::size_t>(k));
         if (!std::isfinite(x)) error = kErrorValue;
-        args[std::string(kAxisNames[first + k]) + "_mm"] = x;
+        target.emplace_back(axis_[static_cast<std::size_t>(first + k)], units::mm_to_m(x));
       }
     }
     if (error == 0) {
-      const std::string motion = st["motion_state"];
-      const bool transfer = motion == "TRANSFER_TO_PRIMARY" || motion == "TRANSFER_TO_SECONDARY";
+      const bool transfer =
+          st.motion == MotionState::kTransferToPrimary || st.motion == MotionState::kTransferToSecondary;
       operations::AxisPositions actual;
-      for (const json& a : st["axes"]) actual.push_back(units::mm_to_m(a["actual_mm"].get<double>()));
+      for (int i = 0; i < st.axes; ++i) actual.push_back(st.axis[static_cast<std::size_t>(i)].actual);
       const bool primary = s_.positioner().at_primary(actual);
+      Command cmd;
       if (transfer) {
         error = kErrorState;  // a focus change under way: its end is the next command's start
       } else if ((mode == 0) != primary) {
         // The other focus: the focus change in its safe order, ending on this command's positions.
-        json fc = args;
-        fc["to"] = mode == 0 ? "primary" : "secondary";
-        error = static_cast<std::uint32_t>(submit({{"command", "focus_change"}, {"args", fc}}));
+        cmd.kind = CommandKind::kFocusChange;
+        cmd.focus = mode == 0 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+        cmd.strokes = target;
+        error = static_cast<std::uint32_t>(submit(cmd));
       } else if (time > s_.now() + 0.05) {
         // Time-tagged: a program-track point at that time (appended to the running track, or starting one).
-        json point = args;
-        point["utc"] = time;
-        error = static_cast<std::uint32_t>(
-            submit({{"command", "program_track"}, {"args", {{"points", json::array({point})}}}}));
+        TrackPoint q;
+        q.time = time;
+        for (const auto& [i, x] : target) {
+          q.mask |= 1U << i;
+          q.position[static_cast<std::size_t>(i)] = x;
+        }
+        cmd.kind = CommandKind::kProgramTrack;
+        cmd.points = {q};
+        error = static_cast<std::uint32_t>(submit(cmd));
       } else {
-        error = static_cast<std::uint32_t>(submit({{"command", "move"}, {"args", args}}));
+        cmd.kind = CommandKind::kMove;
+        cmd.strokes = target;
+        error = static_cast<std::uint32_t>(submit(cmd));
       }
     }
   } else {
@@ -198,20 +210,21 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
 }
 
 void Mscu::refresh() {
-  const json st = s_.status();
-  const std::string summary = st["summary_state"], motion = st["motion_state"];
+  const Status st = s_.snapshot();
+  const SummaryState summary = st.summary;
   operations::AxisPositions actual;
-  for (const json& a : st["axes"]) actual.push_back(units::mm_to_m(a["actual_mm"].get<double>()));
+  for (int i = 0; i < st.axes; ++i) actual.push_back(st.axis[static_cast<std::size_t>(i)].actual);
   const bool primary = s_.positioner().at_primary(actual);
-  const bool to_primary = motion == "TRANSFER_TO_PRIMARY", to_secondary = motion == "TRANSFER_TO_SECONDARY";
+  const bool to_primary = st.motion == MotionState::kTransferToPrimary,
+             to_secondary = st.motion == MotionState::kTransferToSecondary;
   using namespace mscu_status;
   std::uint8_t code = kSystemBlock;
   if (phase_ == Phase::kInterlock)
     code = kInterlock;
   else if (phase_ == Phase::kOperational) {
-    if (summary == "FAULT")
+    if (summary == SummaryState::kFault)
       code = kInterlock;  // a fault: DISCOS's reset clears it
-    else if (summary != "ENABLED")
+    else if (summary != SummaryState::kEnabled)
       code = kSystemBlock;
     else if (to_primary)
       code = kTransferToPrimary;
@@ -226,14 +239,14 @@ void Mscu::refresh() {
   put(b, 0, unix_to_mscu_ticks(s_.now()), 8);
   put(b, 8, status_id_, 8);
   b[16] = code;
-  b[17] = st["warnings"].empty() ? 0 : 1;
+  b[17] = st.warnings == 0 ? 0 : 1;
   // pfr_status, sr_status (ASSUMPTION: DISCOS does not read them): 0 at rest, 1 moving, 2 a fault.
   auto part = [&](int from, int to) {
     std::uint8_t v = 0;
     for (int k = from; k < to; ++k) {
-      const json& a = st["axes"][static_cast<std::size_t>(axis_[static_cast<std::size_t>(k)])];
-      if (a["drive_status"] == "fault") return std::uint8_t{2};
-      if (std::abs(a["speed_mm_s"].get<double>()) > 1e-3) v = 1;
+      const AxisStatus& a = st.axis[static_cast<std::size_t>(axis_[static_cast<std::size_t>(k)])];
+      if (a.drive == DriveStatus::kFault) return std::uint8_t{2};
+      if (std::abs(a.speed) > kMoving) v = 1;
     }
     return v;
   };
@@ -241,8 +254,8 @@ void Mscu::refresh() {
   b[19] = part(0, 5);
   // status (ASSUMPTION, DISCOS does not read it): bit 0 enabled, bit 1 moving, bit 2 a fault.
   put(b, 20,
-      (summary == "ENABLED" ? 1U : 0U) | (st["moving"].get<bool>() ? 2U : 0U) |
-          (summary == "FAULT" ? 4U : 0U),
+      (summary == SummaryState::kEnabled ? 1U : 0U) | (st.moving ? 2U : 0U) |
+          (summary == SummaryState::kFault ? 4U : 0U),
       4);
   put(b, 24, show_primary ? 0 : 1, 4);
   // conf, escs, enable, acknowledge, speed_enable: as last commanded.
@@ -257,12 +270,11 @@ void Mscu::refresh() {
     const int which = show_primary ? (k < 2 ? 5 + k : -1) : k;
     const std::size_t at = 40 + 16 * static_cast<std::size_t>(k);
     if (which < 0) continue;
-    const json& a = st["axes"][static_cast<std::size_t>(axis_[static_cast<std::size_t>(which)])];
-    const std::string drive = a["drive_status"];
-    put(b, at, drive == "enabled" ? 1 : 0, 4);
+    const AxisStatus& a = st.axis[static_cast<std::size_t>(axis_[static_cast<std::size_t>(which)])];
+    put(b, at, a.drive == DriveStatus::kEnabled ? 1 : 0, 4);
     // state (ASSUMPTION): 0 at rest, 1 moving, 2 a fault.
-    put(b, at + 4, drive == "fault" ? 2 : std::abs(a["speed_mm_s"].get<double>()) > 1e-3 ? 1 : 0, 4);
-    put_f64(b, at + 8, a["actual_mm"].get<double>());
+    put(b, at + 4, a.drive == DriveStatus::kFault ? 2 : std::abs(a.speed) > kMoving ? 1 : 0, 4);
+    put_f64(b, at + 8, units::m_to_mm(a.actual));
   }
   for (int k = 0; k < kStatusCount; ++k)
     reg_[static_cast<std::size_t>(kStatus - kFirst + k)] = static_cast<std::uint16_t>(

@@ -174,12 +174,21 @@ std::string RotctldSession::command(std::string_view line, bool& close) {
     }
     int code = 0;
     bool values = false;  // a getter: its values are the reply (no RPRT 0 outside the extended replies)
+    // A direction in degrees goes through the API's request (parse_command: its ranges and units, in one
+    // place); the commands without arguments go typed.
     auto submit = [&](const json& request) {
       int http = 200;
       const json a = s_.submit(request, "rotctld", who_, http);
       if (http != 200) return -hamlib::kInvalid;
       if (a.value("answer", "") == "accepted") return 0;
       return a.value("refused_by", "") == "state" ? -hamlib::kRejected : -hamlib::kInvalid;
+    };
+    auto send = [&](CommandKind kind) {
+      Command cmd;
+      cmd.kind = kind;
+      const Submitted s = s_.submit(cmd, "rotctld", who_);
+      if (s.answer.accepted) return 0;
+      return s.answer.by_state() ? -hamlib::kRejected : -hamlib::kInvalid;
     };
     if (static_cast<int>(args.size()) < e->args) {
       code = -hamlib::kInvalid;  // rotctld would wait for the missing words on the next line
@@ -211,18 +220,18 @@ std::string RotctldSession::command(std::string_view line, bool& close) {
         }
         case 'S':
           // Nothing moves unless the drives are enabled: then there is nothing to stop.
-          if (s_.status()["summary_state"] != "ENABLED")
+          if (s_.snapshot().summary != SummaryState::kEnabled)
             code = 0;
           else
-            code = submit({{"command", "stop"}});
+            code = send(CommandKind::kStop);
           break;
         case 'K': {
           // Parked or on the way: done already (the service refuses a second park while one runs).
-          const json st = s_.status();
-          if (st["motion_state"] == "PARKING" || st["motion_state"] == "PARKED")
+          const MotionState m = s_.snapshot().motion;
+          if (m == MotionState::kParking || m == MotionState::kParked)
             code = 0;
           else
-            code = submit({{"command", "park"}});
+            code = send(CommandKind::kPark);
           break;
         }
         case 'M': {

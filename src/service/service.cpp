@@ -429,6 +429,102 @@ Command parse_command(const json& request, const operations::Positioner& p) {
   return c;
 }
 
+json args_json(const Command& c, const operations::Positioner& p) {
+  json a = json::object();
+  auto axis = [&](int i) { return p.axes()[static_cast<std::size_t>(i)].name; };
+  auto virtual_name = [](int k) { return std::string(subreflector::dof_name(virtual_dof(k))); };
+  // A virtual axis's key with its unit and its value in that unit (the inverse of virtual_key).
+  auto virtual_value = [&](json& out, int k, double si) {
+    const bool angle = subreflector::is_angle(virtual_dof(k));
+    out[virtual_name(k) + (angle ? "_deg" : "_mm")] = angle ? units::rad_to_deg(si) : units::m_to_mm(si);
+  };
+  auto strokes = [&](json& out) {
+    for (const auto& [i, v] : c.strokes) out[axis(i) + "_mm"] = units::m_to_mm(v);
+  };
+  switch (c.kind) {
+    case CommandKind::kEnable:
+    case CommandKind::kDisable:
+    case CommandKind::kStandby:
+    case CommandKind::kReset:
+    case CommandKind::kPark:
+    case CommandKind::kStop:
+      break;
+    case CommandKind::kSetup:
+      a["receiver"] = c.receiver;
+      break;
+    case CommandKind::kSetElevation:
+      a["elevation_deg"] = units::rad_to_deg(c.elevation);
+      break;
+    case CommandKind::kElevationTracking:
+      a["on"] = c.on;
+      break;
+    case CommandKind::kMove:
+      strokes(a);
+      if (c.pose)
+        for (int k = 0; k < kVirtualAxes; ++k) virtual_value(a, k, (*c.pose)[virtual_dof(k)]);
+      if (c.start_time != 0.0) a["start_utc"] = c.start_time;
+      break;
+    case CommandKind::kSetOffset:
+    case CommandKind::kClearOffset:
+      a["kind"] = c.system ? "system" : "user";
+      if (c.kind == CommandKind::kClearOffset) {
+        a["axis"] = c.virtual_axis >= 0 ? virtual_name(c.virtual_axis) : c.axis < 0 ? "ALL" : axis(c.axis);
+        break;
+      }
+      strokes(a);
+      for (const auto& [k, v] : c.virtual_offsets) virtual_value(a, k, v);
+      break;
+    case CommandKind::kBeamSwitch:
+      a = {{"throw_deg", units::rad_to_deg(c.throw_angle)},
+           {"about", std::string(1, c.about)},
+           {"dwell_s", c.dwell},
+           {"cycles", c.cycles}};
+      break;
+    case CommandKind::kFocusChange:
+      a["to"] = c.focus == operations::Focus::kPrimary ? "primary" : "secondary";
+      if (!c.receiver.empty()) a["receiver"] = c.receiver;
+      strokes(a);
+      break;
+    case CommandKind::kScan: {
+      const bool angle = c.virtual_axis >= 0 && subreflector::is_angle(virtual_dof(c.virtual_axis));
+      a["axis"] = c.virtual_axis >= 0 ? virtual_name(c.virtual_axis) : axis(c.axis);
+      a[angle ? "range_deg" : "range_mm"] = angle ? units::rad_to_deg(c.range) : units::m_to_mm(c.range);
+      a["duration_s"] = c.duration;
+      if (c.start_time != 0.0) a["start_utc"] = c.start_time;
+      break;
+    }
+    case CommandKind::kConfigure:
+      for (const auto& [i, l] : c.limits)
+        a[axis(i)] = {{"speed_mm_s", units::m_to_mm(l.velocity)},
+                      {"acceleration_mm_s2", units::m_to_mm(l.acceleration)}};
+      break;
+    case CommandKind::kSimulateFault:
+      a = {{"axis", c.axis < 0 ? std::string("ALL") : axis(c.axis)},
+           {"kind", std::string(to_string(c.fault))},
+           {"on", c.on}};
+      break;
+    case CommandKind::kProgramTrack: {
+      json points = json::array();
+      for (const TrackPoint& q : c.points) {
+        json j = {{"utc", q.time}};
+        for (int i = 0; i < static_cast<int>(p.axes().size()); ++i)
+          if ((q.mask >> i) & 1U) j[axis(i) + "_mm"] = units::m_to_mm(q.position[static_cast<std::size_t>(i)]);
+        points.push_back(std::move(j));
+      }
+      a["points"] = std::move(points);
+      break;
+    }
+    case CommandKind::kPoint:
+      a = {{"az_deg", units::rad_to_deg(c.azimuth)}, {"el_deg", units::rad_to_deg(c.elevation)}};
+      break;
+    case CommandKind::kTrack:
+      a = {{"ra_deg", units::rad_to_deg(c.ra)}, {"dec_deg", units::rad_to_deg(c.dec)}};
+      if (c.duration > 0) a["duration_s"] = c.duration;
+      break;
+  }
+  return a;
+}
+
 json limit_switches_json(const LimitSwitches& l) {
   json ls = json::array();
   if (l.prelimit_negative) ls.push_back("prelimit_negative");
@@ -759,8 +855,9 @@ void Service::recorder() {
 void Service::stop() {
   if (!running_.load() || stopping_.exchange(true)) return;
   // Every axis to rest: a stop command, then wait (on the service's clock) until nothing moves.
-  int status_code = 0;
-  (void)submit({{"command", "stop"}}, "service", "shutdown", status_code);
+  Command halt;
+  halt.kind = CommandKind::kStop;
+  (void)submit(halt, "service", "shutdown");
   // Until the demands are at rest and the axes have followed them, for 0.2 s of the service's clock (one
   // reading is not enough: a drive settling onto its set point passes through zero speed, where friction
   // holds it for a period), 10 s of real time at most.
@@ -791,6 +888,31 @@ void Service::stop() {
 
 json Service::submit(const json& request, const std::string& front, const std::string& who,
                      int& http_status) {
+  Command cmd;
+  try {
+    cmd = parse_command(request, controller_->positioner());
+  } catch (const Error& e) {
+    http_status = 400;
+    return {{"answer", "rejected"}, {"code", to_string(Refusal::kArgument)}, {"reason", e.what()}};
+  }
+  http_status = 200;
+  const Submitted s =
+      record_and_submit(cmd, request.contains("args") ? json_text(request["args"]) : "{}", front, who);
+  json out = {{"id", s.id}, {"answer", s.answer.accepted ? "accepted" : "rejected"}};
+  if (!s.answer.accepted) {
+    out["code"] = to_string(s.answer.code);
+    out["reason"] = s.answer.reason;
+    out["refused_by"] = s.answer.by_state() ? "state" : "values";
+  }
+  return out;
+}
+
+Submitted Service::submit(const Command& cmd, const std::string& front, const std::string& who) {
+  return record_and_submit(cmd, json_text(args_json(cmd, controller_->positioner())), front, who);
+}
+
+Submitted Service::record_and_submit(const Command& cmd, const std::string& args, const std::string& front,
+                                     const std::string& who) {
   const auto t0 = std::chrono::steady_clock::now();
   std::lock_guard<std::mutex> command_lock(command_mutex_);
   // The time from the call to the durable answer (the lock wait included), for loop_stats().
@@ -802,41 +924,29 @@ json Service::submit(const json& request, const std::string& front, const std::s
           std::chrono::duration<float>(std::chrono::steady_clock::now() - t0).count();
     }
   } timed{*this, t0};
-  Command cmd;
-  try {
-    cmd = parse_command(request, controller_->positioner());
-  } catch (const Error& e) {
-    http_status = 400;
-    return {{"answer", "rejected"}, {"code", to_string(Refusal::kArgument)}, {"reason", e.what()}};
-  }
-  http_status = 200;
   const double t = now();
   const std::string name(to_string(cmd.kind));
-  const std::string args = request.contains("args") ? json_text(request["args"]) : "{}";
   // The command and its answer in one transaction, committed (synchronous=FULL) before the answer goes out.
   // The loop may take the command before the commit; if the process dies in between, the command is lost
   // with the process that would have run it, and its client never saw an answer.
   std::string rejection;  // the event of a rejected command, published once committed
-  json out;
+  Submitted out;
   {
     std::lock_guard<std::mutex> lock(store_mutex_);
     Transaction tx(*store_);
-    const std::uint64_t id = store_->add_command(t, name, args, front, who);
-    const Answer a = controller_->submit(cmd, id, t);
-    store_->answer_command(id, a.accepted, a.reason, a.code);
+    out.id = store_->add_command(t, name, args, front, who);
+    out.answer = controller_->submit(cmd, out.id, t);
+    const Answer& a = out.answer;
+    store_->answer_command(out.id, a.accepted, a.reason, a.code);
     // Done at once: set_elevation, and points appended to a running program track.
-    if (a.accepted && a.complete) store_->complete_command(id, Completion::kDone, "");
-    out = {{"id", id}, {"answer", a.accepted ? "accepted" : "rejected"}};
+    if (a.accepted && a.complete) store_->complete_command(out.id, Completion::kDone, "");
     if (!a.accepted) {
-      out["code"] = to_string(a.code);
-      out["reason"] = a.reason;
-      out["refused_by"] = a.by_state() ? "state" : "values";
       // An event as well, so that the operator sees what a client (a protocol front above all) was refused.
       Event e;
       e.kind = Event::Kind::kRejection;
       e.refusal = a.code;
       e.time = t;
-      e.command = id;
+      e.command = out.id;
       fmt::format_to_n(e.text, sizeof e.text - 1, "{} from {} ({}) rejected: {}", name, front, who, a.reason);
       json j = event_json(store_->add_event(e, ""), e, "");
       j["type"] = "event";
@@ -850,6 +960,8 @@ json Service::submit(const json& request, const std::string& front, const std::s
   }
   return out;
 }
+
+Status Service::snapshot() const { return controller_->status(); }
 
 json Service::status() { return status_json(controller_->status(), controller_->positioner()); }
 

@@ -602,7 +602,7 @@ def test_the_medicina_demo_completes_every_step_and_shows_the_receiver_back(tmp_
         assert "demo done" in text, text
         completions = [l.split(":")[0].strip() for l in lines if l.startswith("    ") and not l.startswith("    state")]
         assert len(completions) == 7 and set(completions) == {"done"}, text  # enable … park: none superseded
-        back = text.split('"to":"secondary"')[-1].split('"command":"park"')[0]
+        back = text.split('"to":"secondary"')[-1].split("> park")[0]
         assert "TRANSFER_TO_SECONDARY" in back and "receiver KQW" in back.split("TRANSFER_TO_SECONDARY")[-1], text
         assert "state ENABLED/PARKED" in text, text
     finally:

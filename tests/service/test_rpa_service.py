@@ -159,8 +159,8 @@ def test_the_rpa_demo_runs_to_the_end(tmp_path):
                 break
         text = "".join(lines)
         assert "demo done" in text, text
-        assert '"command":"point"' in text and '"command":"track"' in text and "PARKED" in text, text
-        assert "rejected" not in text.split('"command":"track"')[-1], text
+        assert "> point " in text and "> track " in text and "PARKED" in text, text
+        assert "rejected" not in text.split("> track ")[-1], text
     finally:
         d.stop()
 

@@ -30,7 +30,7 @@
 #include <cstdint>
 #include <string>
 
-#include <nlohmann/json.hpp>
+#include "dishmotion/service/commands.hpp"
 
 namespace dishmotion::service {
 
@@ -73,7 +73,8 @@ class Mscu {
   enum class Phase { kBlocked, kInterlock, kOperational };
   void set_position(const std::array<std::uint8_t, 112>& b);
   void refresh();
-  int submit(const nlohmann::json& request);  // 0 accepted, else kErrorValue / kErrorState
+  int submit(const Command& cmd);  // 0 accepted, else kErrorValue / kErrorState
+  int submit(CommandKind kind);
   Service& s_;
   std::string who_;
   std::array<int, 7> axis_{};  // service axis index of AX, AY, AZ1, AZ2, AZ3, YP, ZP

@@ -41,6 +41,16 @@ struct ServiceConfig {
 /// its value and what it must be.
 Command parse_command(const nlohmann::json& request, const operations::Positioner& p);
 
+/// Command → its request's `args` in the API's keys and units (what parse_command reads back: the record of
+/// a command an in-process front sent typed).
+nlohmann::json args_json(const Command& c, const operations::Positioner& p);
+
+/// A command's answer with its id in the record.
+struct [[nodiscard]] Submitted {
+  std::uint64_t id = 0;
+  Answer answer;
+};
+
 /// Status → JSON (spec: summary_state, motion_state, receiver, elevation_deg, axes[], pose, offsets, faults,
 /// warnings).
 nlohmann::json status_json(const Status& s, const operations::Positioner& p);
@@ -74,6 +84,11 @@ class Service {
   /// for an answer (accepted or rejected), 400 for a malformed request.
   nlohmann::json submit(const nlohmann::json& request, const std::string& front, const std::string& who,
                         int& http_status);
+  /// The same, typed (the in-process fronts: rotctld, the MSCU, the demo): recorded with its arguments as
+  /// the API would have them (args_json), answered, queued when accepted.
+  Submitted submit(const Command& cmd, const std::string& front, const std::string& who);
+  /// The loop's last status, typed (no JSON, no forward kinematics).
+  Status snapshot() const;
   nlohmann::json status();
   nlohmann::json axes();
   nlohmann::json config();
@@ -100,6 +115,8 @@ class Service {
   const operations::Positioner& positioner() const { return controller_->positioner(); }
 
  private:
+  Submitted record_and_submit(const Command& cmd, const std::string& args, const std::string& front,
+                              const std::string& who);
   void loop();
   void recorder();
   void drain();
