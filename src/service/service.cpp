@@ -147,6 +147,233 @@ const BitNames& warning_names() {
 
 }  // namespace
 
+namespace {
+
+// Reads one command's arguments into its Command: one function per family of commands (the cases of
+// parse_command's switch), each with the argument reader, the positioner and the command being built.
+struct Reader {
+  const Args& a;
+  const json& aj;
+  const operations::Positioner& p;
+  Command& c;
+  const std::string& name;
+
+  int axis_named(const std::string& key) const {
+    const std::string n = a.string(key);
+    const int i = p.find_axis(n);
+    if (i < 0) {
+      std::string list;
+      for (const auto& ax : p.axes()) list += (list.empty() ? "" : ", ") + ax.name;
+      a.fail(key, fmt::format("= '{}' is not an axis (axes: {})", n, list));
+    }
+    return i;
+  }
+  std::string receiver_named(const std::string& key) const {
+    const std::string code = a.string(key);
+    try {
+      return p.receiver(code).code;
+    } catch (const InputError& e) {
+      a.fail(key, e.what());
+    }
+  }
+  void move() {
+    subreflector::Pose pose;
+    bool any_pose = false;
+    for (const auto& [k, v] : aj.items()) {
+      if (k == "start_utc") {
+        c.start_time = a.number("start_utc");
+        continue;
+      }
+      const int i = axis_key(k, p);
+      if (i >= 0) {
+        c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
+      } else if (k == "x_mm" || k == "y_mm" || k == "z_mm") {
+        const double m = units::mm_to_m(a.number(k));
+        (k == "x_mm" ? pose.x : k == "y_mm" ? pose.y : pose.z) = m;
+        any_pose = true;
+      } else if (k == "theta_x_deg" || k == "theta_y_deg") {
+        (k == "theta_x_deg" ? pose.theta_x : pose.theta_y) = units::deg_to_rad(a.number(k));
+        any_pose = true;
+      } else {
+        a.fail(k,
+               "is neither an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, y_mm, z_mm, "
+               "theta_x_deg, theta_y_deg)");
+      }
+    }
+    if (any_pose) c.pose = pose;
+    if (c.strokes.empty() && !any_pose)
+      a.fail("", "move needs axis positions (AX_mm, …) or a pose (x_mm, …)");
+  }
+
+  void offsets() {
+    const std::string kind = a.string("kind");
+    if (kind != "user" && kind != "system")
+      a.fail("kind", fmt::format("= '{}' must be user or system", kind));
+    c.system = kind == "system";
+    if (c.kind == CommandKind::kClearOffset) {
+      a.only({"kind", "axis"});
+      const std::string ax = a.has("axis") ? a.string("axis") : "ALL";
+      if (p.has_subreflector() && (c.virtual_axis = virtual_named(ax)) >= 0) return;
+      c.axis = ax == "ALL" ? -1 : axis_named("axis");
+      return;
+    }
+    for (const auto& [k, v] : aj.items()) {
+      if (k == "kind") continue;
+      double to_si = 1.0;
+      const int i = axis_key(k, p);
+      const int vk = p.has_subreflector() ? virtual_key(k, to_si) : -1;
+      if (i >= 0) {
+        c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
+      } else if (vk >= 0) {
+        const double lim = subreflector::is_angle(virtual_dof(vk)) ? 5.0 : 100.0;  // [deg], [mm]
+        c.virtual_offsets.emplace_back(vk, to_si * a.number_in(k, -lim, lim));
+      } else {
+        a.fail(k, p.has_subreflector()
+                      ? "is neither an axis with its unit (AX_mm, …) nor a virtual axis (x_mm, y_mm, z_mm, "
+                        "theta_x_deg, theta_y_deg)"
+                      : "is not an axis with its unit (X_mm, Y_mm)");
+      }
+    }
+    if (c.strokes.empty() && c.virtual_offsets.empty())
+      a.fail("", "set_offset needs at least one <axis>_mm or virtual axis (x_mm, …, theta_y_deg)");
+  }
+
+  void beam_switch() {
+    a.only({"throw_deg", "about", "dwell_s", "cycles"});
+    c.throw_angle = units::deg_to_rad(a.number_in("throw_deg", 1e-6, 5.0));
+    c.dwell = a.number_in("dwell_s", 0.0, 3600.0);
+    c.cycles = static_cast<int>(a.number_in("cycles", 1, 10000));
+    if (a.number("cycles") != c.cycles) a.fail("cycles", "must be a whole number");
+    const std::string about = a.has("about") ? a.string("about") : "x";
+    if (about != "x" && about != "y") a.fail("about", fmt::format("= '{}' must be x or y", about));
+    c.about = about[0];
+  }
+
+  void focus_change() {
+    // To a receiver (at the elevation), or to positions of the focus's own axes (`<axis>_mm`: the MSCU's
+    // set positions; no elevation needed).
+    for (const auto& [k, v] : aj.items()) {
+      if (k == "to" || k == "receiver") continue;
+      const int i = axis_key(k, p);
+      if (i < 0) a.fail(k, "is not an argument of focus_change (it takes: to, receiver, or <axis>_mm)");
+      c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
+    }
+    const std::string to = a.string("to");
+    if (to != "primary" && to != "secondary")
+      a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
+    c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+    if (a.has("receiver")) c.receiver = receiver_named("receiver");
+    if (a.has("receiver") && !c.strokes.empty())
+      a.fail("receiver", "and axis positions exclude each other: a receiver's positions are its own");
+  }
+
+  void scan() {
+    a.only({"axis", "range_mm", "range_deg", "duration_s", "start_utc"});
+    const int vk = p.has_subreflector() && a.has("axis") ? virtual_named(a.string("axis")) : -1;
+    if (vk >= 0) {  // a virtual axis: a pose coordinate, in mm (x, y, z) or degrees (theta_x, theta_y)
+      c.virtual_axis = vk;
+      const bool angle = subreflector::is_angle(virtual_dof(vk));
+      if (a.has(angle ? "range_mm" : "range_deg"))
+        a.fail(angle ? "range_mm" : "range_deg",
+               fmt::format("does not go with the virtual axis {}: give {}",
+                           subreflector::dof_name(virtual_dof(vk)), angle ? "range_deg" : "range_mm"));
+      c.range = angle ? units::deg_to_rad(a.number_in("range_deg", 1e-6, 5.0))
+                      : units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
+    } else {
+      c.axis = axis_named("axis");
+      if (a.has("range_deg"))
+        a.fail("range_deg", "is for a virtual rotation (theta_x, theta_y): give range_mm");
+      c.range = units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
+    }
+    c.duration = a.number_in("duration_s", 0.1, 3600.0);
+    if (a.has("start_utc")) c.start_time = a.number("start_utc");
+  }
+
+  void configure() {
+    for (const auto& [k, v] : aj.items()) {
+      const int i = p.find_axis(k);
+      if (i < 0) a.fail(k, "is not an axis");
+      const Args b(v, name + " " + k);
+      b.only({"speed_mm_s", "acceleration_mm_s2"});
+      const motion::Limits& cur = p.axes()[static_cast<std::size_t>(i)].limits;
+      motion::Limits l = cur;
+      if (b.has("speed_mm_s")) l.velocity = units::mm_to_m(b.number("speed_mm_s"));
+      if (b.has("acceleration_mm_s2")) l.acceleration = units::mm_to_m(b.number("acceleration_mm_s2"));
+      c.limits.emplace_back(i, l);
+    }
+    if (c.limits.empty())
+      a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
+  }
+
+  void program_track() {
+    a.only({"points"});
+    if (!aj.contains("points") || !aj["points"].is_array() || aj["points"].empty())
+      a.fail("points", "must be a non-empty array of {\"utc\": seconds since 1970, \"<axis>_mm\": …}");
+    if (aj["points"].size() > static_cast<std::size_t>(kMaxTrackPoints))
+      a.fail("points",
+             fmt::format("has {} points, at most {} a request", aj["points"].size(), kMaxTrackPoints));
+    for (std::size_t k = 0; k < aj["points"].size(); ++k) {
+      const Args q(aj["points"][k], fmt::format("{} point {}", name, k));
+      TrackPoint t;
+      t.time = q.number("utc");
+      // A point gives axis positions (AX_mm, …) or the mirror's pose (x_mm, y_mm, z_mm, theta_x_deg,
+      // theta_y_deg: all five), which the subreflector's exact inverse turns into its actuators' positions.
+      subreflector::Pose po;
+      int pose_keys = 0;
+      for (const auto& [key, v] : aj["points"][k].items()) {
+        if (key == "utc") continue;
+        double to_si = 1.0;
+        const int vk = p.has_subreflector() ? virtual_key(key, to_si) : -1;
+        if (vk >= 0) {
+          po[virtual_dof(vk)] = to_si * q.number(key);
+          ++pose_keys;
+          continue;
+        }
+        const int i = axis_key(key, p);
+        if (i < 0) q.fail(key, "is not an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, …)");
+        t.position[static_cast<std::size_t>(i)] = units::mm_to_m(q.number(key));
+        t.mask |= 1U << i;
+      }
+      if (pose_keys > 0) {
+        if (pose_keys != kVirtualAxes)
+          q.fail("", "a pose point needs all of x_mm, y_mm, z_mm, theta_x_deg and theta_y_deg");
+        const subreflector::Subreflector& sr = p.subreflector();
+        subreflector::ActuatorVector r;
+        try {
+          r = sr.inverse(po);
+        } catch (const Error& e) {
+          q.fail("", fmt::format("its pose is out of reach: {}", e.what()));
+        }
+        for (int j = 0; j < sr.axis_count(); ++j) {
+          const int i = p.subreflector_axis(j);
+          if ((t.mask >> i) & 1U)
+            q.fail(p.axes()[static_cast<std::size_t>(i)].name + "_mm",
+                   "is set by the point's pose as well");
+          t.position[static_cast<std::size_t>(i)] = r[j];
+          t.mask |= 1U << i;
+        }
+      }
+      if (!t.mask) q.fail("", "names no axis");
+      c.points.push_back(t);
+    }
+  }
+
+  void simulate_fault() {
+    a.only({"axis", "kind", "on"});
+    const std::string kind = a.string("kind");
+    if (!parse_fault_kind(kind, c.fault))
+      a.fail("kind",
+             fmt::format("= '{}' is not a fault (drive_fault, encoder_freeze, overtemperature, stuck, "
+                         "prelimit, emergency_stop, link_loss)",
+                         kind));
+    c.on = a.has("on") ? a.boolean("on") : true;
+    c.axis = a.has("axis") ? (a.string("axis") == "ALL" ? -1 : axis_named("axis")) : -1;
+    if (c.fault != FaultKind::kEmergencyStop && c.axis < 0 && !a.has("axis")) a.fail("axis", "is missing");
+  }
+};
+
+}  // namespace
+
 Command parse_command(const json& request, const operations::Positioner& p) {
   if (!request.is_object())
     throw InputError("the request must be a JSON object {\"command\": …, \"args\": {…}}");
@@ -178,24 +405,8 @@ Command parse_command(const json& request, const operations::Positioner& p) {
   if (!xy && xy_only(c.kind))
     throw InputError(fmt::format("{} is an XY mount's command; '{}' is a subreflector positioner", name,
                                  p.description().name));
-  auto axis_named = [&](const std::string& key) {
-    const std::string n = a.string(key);
-    const int i = p.find_axis(n);
-    if (i < 0) {
-      std::string list;
-      for (const auto& ax : p.axes()) list += (list.empty() ? "" : ", ") + ax.name;
-      a.fail(key, fmt::format("= '{}' is not an axis (axes: {})", n, list));
-    }
-    return i;
-  };
-  auto receiver_named = [&](const std::string& key) {
-    const std::string code = a.string(key);
-    try {
-      return p.receiver(code).code;
-    } catch (const InputError& e) {
-      a.fail(key, e.what());
-    }
-  };
+  Reader read{a, aj, p, c, name};
+  auto receiver_named = [&](const std::string& key) { return read.receiver_named(key); };
   switch (c.kind) {
     case CommandKind::kEnable:
     case CommandKind::kDisable:
@@ -217,134 +428,24 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       a.only({"on"});
       c.on = a.boolean("on");
       break;
-    case CommandKind::kMove: {
-      subreflector::Pose pose;
-      bool any_pose = false;
-      for (const auto& [k, v] : aj.items()) {
-        if (k == "start_utc") {
-          c.start_time = a.number("start_utc");
-          continue;
-        }
-        const int i = axis_key(k, p);
-        if (i >= 0) {
-          c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
-        } else if (k == "x_mm" || k == "y_mm" || k == "z_mm") {
-          const double m = units::mm_to_m(a.number(k));
-          (k == "x_mm" ? pose.x : k == "y_mm" ? pose.y : pose.z) = m;
-          any_pose = true;
-        } else if (k == "theta_x_deg" || k == "theta_y_deg") {
-          (k == "theta_x_deg" ? pose.theta_x : pose.theta_y) = units::deg_to_rad(a.number(k));
-          any_pose = true;
-        } else {
-          a.fail(k,
-                 "is neither an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, y_mm, z_mm, "
-                 "theta_x_deg, theta_y_deg)");
-        }
-      }
-      if (any_pose) c.pose = pose;
-      if (c.strokes.empty() && !any_pose)
-        a.fail("", "move needs axis positions (AX_mm, …) or a pose (x_mm, …)");
+    case CommandKind::kMove:
+      read.move();
       break;
-    }
     case CommandKind::kSetOffset:
-    case CommandKind::kClearOffset: {
-      const std::string kind = a.string("kind");
-      if (kind != "user" && kind != "system")
-        a.fail("kind", fmt::format("= '{}' must be user or system", kind));
-      c.system = kind == "system";
-      if (c.kind == CommandKind::kClearOffset) {
-        a.only({"kind", "axis"});
-        const std::string ax = a.has("axis") ? a.string("axis") : "ALL";
-        if (p.has_subreflector() && (c.virtual_axis = virtual_named(ax)) >= 0) break;
-        c.axis = ax == "ALL" ? -1 : axis_named("axis");
-        break;
-      }
-      for (const auto& [k, v] : aj.items()) {
-        if (k == "kind") continue;
-        double to_si = 1.0;
-        const int i = axis_key(k, p);
-        const int vk = p.has_subreflector() ? virtual_key(k, to_si) : -1;
-        if (i >= 0) {
-          c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
-        } else if (vk >= 0) {
-          const double lim = subreflector::is_angle(virtual_dof(vk)) ? 5.0 : 100.0;  // [deg], [mm]
-          c.virtual_offsets.emplace_back(vk, to_si * a.number_in(k, -lim, lim));
-        } else {
-          a.fail(k, p.has_subreflector()
-                        ? "is neither an axis with its unit (AX_mm, …) nor a virtual axis (x_mm, y_mm, z_mm, "
-                          "theta_x_deg, theta_y_deg)"
-                        : "is not an axis with its unit (X_mm, Y_mm)");
-        }
-      }
-      if (c.strokes.empty() && c.virtual_offsets.empty())
-        a.fail("", "set_offset needs at least one <axis>_mm or virtual axis (x_mm, …, theta_y_deg)");
+    case CommandKind::kClearOffset:
+      read.offsets();
       break;
-    }
-    case CommandKind::kBeamSwitch: {
-      a.only({"throw_deg", "about", "dwell_s", "cycles"});
-      c.throw_angle = units::deg_to_rad(a.number_in("throw_deg", 1e-6, 5.0));
-      c.dwell = a.number_in("dwell_s", 0.0, 3600.0);
-      c.cycles = static_cast<int>(a.number_in("cycles", 1, 10000));
-      if (a.number("cycles") != c.cycles) a.fail("cycles", "must be a whole number");
-      const std::string about = a.has("about") ? a.string("about") : "x";
-      if (about != "x" && about != "y") a.fail("about", fmt::format("= '{}' must be x or y", about));
-      c.about = about[0];
+    case CommandKind::kBeamSwitch:
+      read.beam_switch();
       break;
-    }
-    case CommandKind::kFocusChange: {
-      // To a receiver (at the elevation), or to positions of the focus's own axes (`<axis>_mm`: the MSCU's
-      // set positions; no elevation needed).
-      for (const auto& [k, v] : aj.items()) {
-        if (k == "to" || k == "receiver") continue;
-        const int i = axis_key(k, p);
-        if (i < 0) a.fail(k, "is not an argument of focus_change (it takes: to, receiver, or <axis>_mm)");
-        c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
-      }
-      const std::string to = a.string("to");
-      if (to != "primary" && to != "secondary")
-        a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
-      c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
-      if (a.has("receiver")) c.receiver = receiver_named("receiver");
-      if (a.has("receiver") && !c.strokes.empty())
-        a.fail("receiver", "and axis positions exclude each other: a receiver's positions are its own");
+    case CommandKind::kFocusChange:
+      read.focus_change();
       break;
-    }
-    case CommandKind::kScan: {
-      a.only({"axis", "range_mm", "range_deg", "duration_s", "start_utc"});
-      const int vk = p.has_subreflector() && a.has("axis") ? virtual_named(a.string("axis")) : -1;
-      if (vk >= 0) {  // a virtual axis: a pose coordinate, in mm (x, y, z) or degrees (theta_x, theta_y)
-        c.virtual_axis = vk;
-        const bool angle = subreflector::is_angle(virtual_dof(vk));
-        if (a.has(angle ? "range_mm" : "range_deg"))
-          a.fail(angle ? "range_mm" : "range_deg",
-                 fmt::format("does not go with the virtual axis {}: give {}",
-                             subreflector::dof_name(virtual_dof(vk)), angle ? "range_deg" : "range_mm"));
-        c.range = angle ? units::deg_to_rad(a.number_in("range_deg", 1e-6, 5.0))
-                        : units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
-      } else {
-        c.axis = axis_named("axis");
-        if (a.has("range_deg"))
-          a.fail("range_deg", "is for a virtual rotation (theta_x, theta_y): give range_mm");
-        c.range = units::mm_to_m(a.number_in("range_mm", 1e-3, 1000.0));
-      }
-      c.duration = a.number_in("duration_s", 0.1, 3600.0);
-      if (a.has("start_utc")) c.start_time = a.number("start_utc");
+    case CommandKind::kScan:
+      read.scan();
       break;
-    }
     case CommandKind::kConfigure:
-      for (const auto& [k, v] : aj.items()) {
-        const int i = p.find_axis(k);
-        if (i < 0) a.fail(k, "is not an axis");
-        const Args b(v, name + " " + k);
-        b.only({"speed_mm_s", "acceleration_mm_s2"});
-        const motion::Limits& cur = p.axes()[static_cast<std::size_t>(i)].limits;
-        motion::Limits l = cur;
-        if (b.has("speed_mm_s")) l.velocity = units::mm_to_m(b.number("speed_mm_s"));
-        if (b.has("acceleration_mm_s2")) l.acceleration = units::mm_to_m(b.number("acceleration_mm_s2"));
-        c.limits.emplace_back(i, l);
-      }
-      if (c.limits.empty())
-        a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
+      read.configure();
       break;
     case CommandKind::kPoint:
       a.only({"az_deg", "el_deg"});
@@ -359,72 +460,12 @@ Command parse_command(const json& request, const operations::Positioner& p) {
       c.dec = units::deg_to_rad(a.number_in("dec_deg", -90.0, 90.0));
       if (a.has("duration_s")) c.duration = a.number_in("duration_s", 1.0, 86400.0);
       break;
-    case CommandKind::kProgramTrack: {
-      a.only({"points"});
-      if (!aj.contains("points") || !aj["points"].is_array() || aj["points"].empty())
-        a.fail("points", "must be a non-empty array of {\"utc\": seconds since 1970, \"<axis>_mm\": …}");
-      if (aj["points"].size() > static_cast<std::size_t>(kMaxTrackPoints))
-        a.fail("points",
-               fmt::format("has {} points, at most {} a request", aj["points"].size(), kMaxTrackPoints));
-      for (std::size_t k = 0; k < aj["points"].size(); ++k) {
-        const Args q(aj["points"][k], fmt::format("{} point {}", name, k));
-        TrackPoint t;
-        t.time = q.number("utc");
-        // A point gives axis positions (AX_mm, …) or the mirror's pose (x_mm, y_mm, z_mm, theta_x_deg,
-        // theta_y_deg: all five), which the subreflector's exact inverse turns into its actuators' positions.
-        subreflector::Pose po;
-        int pose_keys = 0;
-        for (const auto& [key, v] : aj["points"][k].items()) {
-          if (key == "utc") continue;
-          double to_si = 1.0;
-          const int vk = p.has_subreflector() ? virtual_key(key, to_si) : -1;
-          if (vk >= 0) {
-            po[virtual_dof(vk)] = to_si * q.number(key);
-            ++pose_keys;
-            continue;
-          }
-          const int i = axis_key(key, p);
-          if (i < 0) q.fail(key, "is not an axis with its unit (AX_mm, …) nor a pose coordinate (x_mm, …)");
-          t.position[static_cast<std::size_t>(i)] = units::mm_to_m(q.number(key));
-          t.mask |= 1U << i;
-        }
-        if (pose_keys > 0) {
-          if (pose_keys != kVirtualAxes)
-            q.fail("", "a pose point needs all of x_mm, y_mm, z_mm, theta_x_deg and theta_y_deg");
-          const subreflector::Subreflector& sr = p.subreflector();
-          subreflector::ActuatorVector r;
-          try {
-            r = sr.inverse(po);
-          } catch (const Error& e) {
-            q.fail("", fmt::format("its pose is out of reach: {}", e.what()));
-          }
-          for (int j = 0; j < sr.axis_count(); ++j) {
-            const int i = p.subreflector_axis(j);
-            if ((t.mask >> i) & 1U)
-              q.fail(p.axes()[static_cast<std::size_t>(i)].name + "_mm",
-                     "is set by the point's pose as well");
-            t.position[static_cast<std::size_t>(i)] = r[j];
-            t.mask |= 1U << i;
-          }
-        }
-        if (!t.mask) q.fail("", "names no axis");
-        c.points.push_back(t);
-      }
+    case CommandKind::kProgramTrack:
+      read.program_track();
       break;
-    }
-    case CommandKind::kSimulateFault: {
-      a.only({"axis", "kind", "on"});
-      const std::string kind = a.string("kind");
-      if (!parse_fault_kind(kind, c.fault))
-        a.fail("kind",
-               fmt::format("= '{}' is not a fault (drive_fault, encoder_freeze, overtemperature, stuck, "
-                           "prelimit, emergency_stop, link_loss)",
-                           kind));
-      c.on = a.has("on") ? a.boolean("on") : true;
-      c.axis = a.has("axis") ? (a.string("axis") == "ALL" ? -1 : axis_named("axis")) : -1;
-      if (c.fault != FaultKind::kEmergencyStop && c.axis < 0 && !a.has("axis")) a.fail("axis", "is missing");
+    case CommandKind::kSimulateFault:
+      read.simulate_fault();
       break;
-    }
   }
   return c;
 }
