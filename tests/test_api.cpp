@@ -230,7 +230,8 @@ TEST(CommandJson, EveryKindRoundTripsThroughTheApisArguments) {
     const int axis = static_cast<int>(u(rng) * axes);
     switch (c.kind) {
       case CommandKind::kSetup:
-        c.receiver = p.receivers()[static_cast<std::size_t>(u(rng) * p.receivers().size())].code;
+        c.receiver =
+            p.receivers()[static_cast<std::size_t>(u(rng) * static_cast<double>(p.receivers().size()))].code;
         break;
       case CommandKind::kSetElevation:
         c.elevation = u(rng) * units::kPi / 2;
@@ -325,9 +326,10 @@ TEST(CommandJson, EveryKindRoundTripsThroughTheApisArguments) {
       EXPECT_TRUE(near(r.strokes[k].second, c.strokes[k].second)) << request.dump();
     }
     EXPECT_EQ(r.pose.has_value(), c.pose.has_value()) << request.dump();
-    if (c.pose)
+    if (c.pose) {
       for (int k = 0; k < kVirtualAxes; ++k)
         EXPECT_TRUE(near((*r.pose)[virtual_dof(k)], (*c.pose)[virtual_dof(k)])) << request.dump();
+    }
     EXPECT_TRUE(near(r.elevation, c.elevation) && near(r.azimuth, c.azimuth)) << request.dump();
     EXPECT_TRUE(near(r.ra, c.ra) && near(r.dec, c.dec)) << request.dump();
     EXPECT_EQ(r.on, c.on);

@@ -524,8 +524,8 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
           for (const Note& note : s.fault_note) why += note.text[0] ? std::string(note.text) + "; " : "";
           std::printf("not left: %s (faults %x) motion %s: %s\n", to_string(s.summary).data(), s.faults,
                       to_string(s.motion).data(), why.c_str());
-          for (std::size_t e = l.events.size() > 12 ? l.events.size() - 12 : 0; e < l.events.size(); ++e)
-            std::printf("  event %.3f %s\n", l.events[e].time, l.events[e].text);
+          for (std::size_t j = l.events.size() > 12 ? l.events.size() - 12 : 0; j < l.events.size(); ++j)
+            std::printf("  event %.3f %s\n", l.events[j].time, l.events[j].text);
           for (int i = 0; i < s.axes; ++i) {
             const AxisStatus& x = s.axis[static_cast<std::size_t>(i)];
             std::printf("  %d demand %.4f actual %.4f speed %.4f sim %d drive %d\n", i, x.demand * 1e3, x.actual * 1e3,

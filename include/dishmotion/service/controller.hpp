@@ -181,12 +181,29 @@ class Controller {
   /// and `from` set to where the next step starts (the braked rest).
   operations::SafetyVerdict check_from_motion(const Status& s, const std::array<double, kMaxAxes>& to,
                                               std::array<double, kMaxAxes>& from) const;
+  // The command side's handlers, one per family (submit dispatches): each checks its command and fills the
+  // loop's message; nothing is queued until submit has them all.
+  using Contribution = std::array<std::array<double, kMaxAxes>, kVirtualAxes>;
+  Answer check_reset(const Status& s) const;
+  Answer prepare_offsets(const Command& cmd, const Status& s, double now, Message& msg,
+                         Contribution& pending_contribution);
+  Answer prepare_configure(const Command& cmd, Message& msg);
+  Answer prepare_motion(const Command& cmd, const Status& s, std::uint64_t id, double now, Message& msg,
+                        std::vector<std::array<double, kMaxAxes>>& pending_plan) const;
   Answer submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
                               bool restart);
   Answer plan_sky_track(const Command& cmd, Command& track, double now) const;
   /// Null when refused: then `refusal` says why.
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
                                Answer& refusal) const;
+  // One planner per family of motion (plan dispatches): false when refused (the plan's refusal says why).
+  struct Plan;
+  bool plan_setup_motion(Plan& x) const;
+  bool plan_focus_change_motion(Plan& x) const;
+  bool plan_park_motion(Plan& x) const;
+  bool plan_move_motion(Plan& x) const;  // move and point
+  bool plan_beam_switch_motion(Plan& x) const;
+  bool plan_scan_motion(Plan& x) const;
   /// Sets warning `bit` and, when it was clear, notes why (Status::warning_note).
   void warn(std::uint32_t bit, int axis, const char* text);
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
