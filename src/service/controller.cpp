@@ -1476,171 +1476,138 @@ bool Controller::check_set_points(const std::array<double, kMaxAxes>& x) {
   return false;
 }
 
-void Controller::advance_motion() {
-  // The goal of every axis, and whether the present profile still leads to it.
-  std::array<double, kMaxAxes> gp{}, gv{};
-  const bool track =
-      !motion_ && !braking_ && s_.elevation_tracking && track_table_ && s_.motion == MotionState::kTracking;
-  if (motion_ && !motion_->stop && now_ >= motion_->start_time && waypoint_ < motion_->waypoints.size()) {
-    // Every axis to the waypoint's position, those it does not move included: where the plan (and its check
-    // on the command side) has them, not where a superseded motion was taking them.
-    const Waypoint& w = motion_->waypoints[waypoint_];
-    for (int i = 0; i < n_; ++i) base_[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
+void Controller::program_track_goal() {
+  // Program track: the points into the ring, those wholly past dropped; the goal interpolated linearly,
+  // moving at the segment's speed; before the first point, its position at rest; after the last (an
+  // underrun), the last point at rest, with a warning: the profile decelerates to it.
+  TrackPoint q;
+  while (ring_size_ < kMaxTrackPoints && points_.pop(q)) {
+    if (q.track != motion_->id) continue;  // left over from a track that was superseded
+    ring_[static_cast<std::size_t>((ring_head_ + ring_size_) % kMaxTrackPoints)] = q;
+    ++ring_size_;
   }
-  if (motion_ && motion_->program) {
-    // Program track: the points into the ring, those wholly past dropped; the goal interpolated linearly,
-    // moving at the segment's speed; before the first point, its position at rest; after the last (an
-    // underrun), the last point at rest, with a warning: the profile decelerates to it.
-    TrackPoint q;
-    while (ring_size_ < kMaxTrackPoints && points_.pop(q)) {
-      if (q.track != motion_->id) continue;  // left over from a track that was superseded
-      ring_[static_cast<std::size_t>((ring_head_ + ring_size_) % kMaxTrackPoints)] = q;
-      ++ring_size_;
-    }
-    auto at = [&](int k) -> const TrackPoint& {
-      return ring_[static_cast<std::size_t>((ring_head_ + k) % kMaxTrackPoints)];
-    };
-    while (ring_size_ >= 2 && at(1).time <= now_) {
-      ring_head_ = (ring_head_ + 1) % kMaxTrackPoints;
-      --ring_size_;
-    }
-    if (ring_size_ > 0) {
-      const TrackPoint& a = at(0);
-      const bool between = ring_size_ >= 2 && a.time <= now_;
-      for (int i = 0; i < n_; ++i) {
-        if (!((a.mask >> i) & 1U)) continue;
-        const auto I = static_cast<std::size_t>(i);
-        if (between) {
-          const TrackPoint& b = at(1);
-          const double f = (now_ - a.time) / (b.time - a.time);
-          base_[I] = a.position[I] + f * (b.position[I] - a.position[I]);
-          track_v_[I] = (b.position[I] - a.position[I]) / (b.time - a.time);
-        } else {
-          base_[I] = a.position[I];
-          track_v_[I] = 0.0;
-        }
-      }
-      if (!between && a.time <= now_ && !underrun_) {
-        underrun_ = true;
-        const char* t = "program track underrun: no point after the last; decelerating to it";
-        warn(kWarnTrackUnderrun, -1, t);
-        emit(Event::Kind::kWarning, t, 0, Completion::kNone, -1, now_, a.time);
-      }
+  auto at = [&](int k) -> const TrackPoint& {
+    return ring_[static_cast<std::size_t>((ring_head_ + k) % kMaxTrackPoints)];
+  };
+  while (ring_size_ >= 2 && at(1).time <= now_) {
+    ring_head_ = (ring_head_ + 1) % kMaxTrackPoints;
+    --ring_size_;
+  }
+  if (ring_size_ > 0) {
+    const TrackPoint& a = at(0);
+    const bool between = ring_size_ >= 2 && a.time <= now_;
+    for (int i = 0; i < n_; ++i) {
+      if (!((a.mask >> i) & 1U)) continue;
+      const auto I = static_cast<std::size_t>(i);
       if (between) {
-        underrun_ = false;
-        s_.warnings &= ~kWarnTrackUnderrun;
+        const TrackPoint& b = at(1);
+        const double f = (now_ - a.time) / (b.time - a.time);
+        base_[I] = a.position[I] + f * (b.position[I] - a.position[I]);
+        track_v_[I] = (b.position[I] - a.position[I]) / (b.time - a.time);
+      } else {
+        base_[I] = a.position[I];
+        track_v_[I] = 0.0;
       }
     }
+    if (!between && a.time <= now_ && !underrun_) {
+      underrun_ = true;
+      const char* t = "program track underrun: no point after the last; decelerating to it";
+      warn(kWarnTrackUnderrun, -1, t);
+      emit(Event::Kind::kWarning, t, 0, Completion::kNone, -1, now_, a.time);
+    }
+    if (between) {
+      underrun_ = false;
+      s_.warnings &= ~kWarnTrackUnderrun;
+    }
   }
+}
+
+void Controller::tracking_goal() {
   bool hold_track = false;
-  if (track) {
-    // Elevation tracking: the receiver's positions at the elevation, linear in the 0.1° table (the
-    // polynomials' curvature over 0.1° is far below a nanometre), moving at the table's slope times the
-    // elevation rate (the elevation source gives none: zero).
-    const double el = s_.elevation;
-    const double k = std::clamp(el / kTableStep, 0.0, static_cast<double>(kTableSteps));
-    const int k0 = std::min(static_cast<int>(k), kTableSteps - 1);
-    const double f = k - k0;
+  // Elevation tracking: the receiver's positions at the elevation, linear in the 0.1° table (the
+  // polynomials' curvature over 0.1° is far below a nanometre), moving at the table's slope times the
+  // elevation rate (the elevation source gives none: zero).
+  const double el = s_.elevation;
+  const double k = std::clamp(el / kTableStep, 0.0, static_cast<double>(kTableSteps));
+  const int k0 = std::min(static_cast<int>(k), kTableSteps - 1);
+  const double f = k - k0;
+  for (int i = 0; i < n_; ++i) {
+    const double a = track_table_[k0 * n_ + i], b = track_table_[(k0 + 1) * n_ + i];
+    if (std::isnan(a) || std::isnan(b)) {
+      hold_track = true;
+      break;
+    }
+  }
+  if (!hold_track && !s_.elevation_stale) {
+    std::array<double, kMaxAxes> next{};
     for (int i = 0; i < n_; ++i) {
       const double a = track_table_[k0 * n_ + i], b = track_table_[(k0 + 1) * n_ + i];
-      if (std::isnan(a) || std::isnan(b)) {
-        hold_track = true;
-        break;
-      }
+      next[static_cast<std::size_t>(i)] = a + f * (b - a);
     }
-    if (!hold_track && !s_.elevation_stale) {
-      std::array<double, kMaxAxes> next{};
-      for (int i = 0; i < n_; ++i) {
-        const double a = track_table_[k0 * n_ + i], b = track_table_[(k0 + 1) * n_ + i];
-        next[static_cast<std::size_t>(i)] = a + f * (b - a);
-      }
-      // The receiver's positions with the offsets added must stay within the strokes: otherwise hold where
-      // the axes are and warn (the target, not the hardware, is at fault; nothing outside is ever written).
-      int bad = -1;
-      for (int i = 0; i < n_ && bad < 0; ++i) {
-        const auto I = static_cast<std::size_t>(i);
-        const double x = next[I] + user_[I] + system_[I];
-        if (!(x >= p_.axes()[I].stroke.lower && x <= p_.axes()[I].stroke.upper)) bad = i;
-      }
-      if (bad < 0) {
-        base_ = next;
-        s_.warnings &= ~kWarnTrackOutOfStroke;
-      } else if (!(s_.warnings & kWarnTrackOutOfStroke)) {
-        const auto B = static_cast<std::size_t>(bad);
-        const double x = next[B] + user_[B] + system_[B];
-        const Range& r = p_.axes()[B].stroke;
-        char t[200];
-        fmt::format_to_n(
-            t, sizeof t - 1,
-            "tracking holds: {} would be at {:.3f} mm with its offsets at {:.2f}°, outside its stroke "
-            "[{:.3f}, {:.3f}] mm",
-            p_.axes()[B].name, units::m_to_mm(x), units::rad_to_deg(el), units::m_to_mm(r.lower),
-            units::m_to_mm(r.upper))
-            .out[0] = 0;
-        warn(kWarnTrackOutOfStroke, bad, t);
-        emit(Event::Kind::kWarning, t, 0, Completion::kNone, bad, x, x < r.lower ? r.lower : r.upper);
-      }
+    // The receiver's positions with the offsets added must stay within the strokes: otherwise hold where
+    // the axes are and warn (the target, not the hardware, is at fault; nothing outside is ever written).
+    int bad = -1;
+    for (int i = 0; i < n_ && bad < 0; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      const double x = next[I] + user_[I] + system_[I];
+      if (!(x >= p_.axes()[I].stroke.lower && x <= p_.axes()[I].stroke.upper)) bad = i;
+    }
+    if (bad < 0) {
+      base_ = next;
+      s_.warnings &= ~kWarnTrackOutOfStroke;
+    } else if (!(s_.warnings & kWarnTrackOutOfStroke)) {
+      const auto B = static_cast<std::size_t>(bad);
+      const double x = next[B] + user_[B] + system_[B];
+      const Range& r = p_.axes()[B].stroke;
+      char t[200];
+      fmt::format_to_n(
+          t, sizeof t - 1,
+          "tracking holds: {} would be at {:.3f} mm with its offsets at {:.2f}°, outside its stroke "
+          "[{:.3f}, {:.3f}] mm",
+          p_.axes()[B].name, units::m_to_mm(x), units::rad_to_deg(el), units::m_to_mm(r.lower),
+          units::m_to_mm(r.upper))
+          .out[0] = 0;
+      warn(kWarnTrackOutOfStroke, bad, t);
+      emit(Event::Kind::kWarning, t, 0, Completion::kNone, bad, x, x < r.lower ? r.lower : r.upper);
     }
   }
-  for (int i = 0; i < n_; ++i) goal(i, gp[static_cast<std::size_t>(i)], gv[static_cast<std::size_t>(i)]);
-  if (!braking_) {
-    bool same = profile_valid_;
-    for (int i = 0; i < n_ && same; ++i)
-      same = gp[static_cast<std::size_t>(i)] == profile_goal_[static_cast<std::size_t>(i)] &&
-             gv[static_cast<std::size_t>(i)] == profile_goal_v_[static_cast<std::size_t>(i)];
-    if (!same) {
-      std::array<motion::Limits, kMaxAxes> l{};
-      const Waypoint* w = motion_ && !motion_->stop && waypoint_ < motion_->waypoints.size()
-                              ? &motion_->waypoints[waypoint_]
-                              : nullptr;
-      for (int i = 0; i < n_; ++i) {
-        const auto I = static_cast<std::size_t>(i);
-        l[I] = limits_[I];
-        if (w && w->trapezoid) l[I].jerk = std::numeric_limits<double>::infinity();
-        if (w && w->velocity[I] > 0) l[I].velocity = w->velocity[I];
-        // A state beyond the (re)configured limits is brought within them by the profile's first segment.
-        demand_[I].acceleration = std::clamp(demand_[I].acceleration, -l[I].acceleration, l[I].acceleration);
-      }
-      // From the last set point written (one period ago): this period's set point continues it.
-      const bool following = track || (motion_ && motion_->program);
-      // The goal is where the target is now, moving at gv; the profile starts at the last set point's time.
-      std::array<double, kMaxAxes> g0{};
-      for (int i = 0; i < n_; ++i)
-        g0[static_cast<std::size_t>(i)] =
-            gp[static_cast<std::size_t>(i)] - gv[static_cast<std::size_t>(i)] * (now_ - demand_time_);
-      profile_ = motion::Retarget(n_, demand_.data(), g0.data(), gv.data(), l.data(), !following);
-      profile_start_ = demand_time_;
-      profile_goal_ = gp;
-      profile_goal_v_ = gv;
-      profile_valid_ = true;
-    }
-  }
-  // The set points of this period.
-  std::array<double, kMaxAxes> x{}, v{}, a{};
-  profile_.sample(now_ - profile_start_, x.data(), v.data(), a.data());
-  const bool arrived = now_ - profile_start_ >= profile_.duration();
-  if (!check_set_points(x)) {
-    // Refused: hold the last accepted set points (fault() has latched FAULT and braked what can brake).
+}
+
+void Controller::retarget(const std::array<double, kMaxAxes>& gp, const std::array<double, kMaxAxes>& gv,
+                          bool track) {
+  bool same = profile_valid_;
+  for (int i = 0; i < n_ && same; ++i)
+    same = gp[static_cast<std::size_t>(i)] == profile_goal_[static_cast<std::size_t>(i)] &&
+           gv[static_cast<std::size_t>(i)] == profile_goal_v_[static_cast<std::size_t>(i)];
+  if (!same) {
+    std::array<motion::Limits, kMaxAxes> l{};
+    const Waypoint* w = motion_ && !motion_->stop && waypoint_ < motion_->waypoints.size()
+                            ? &motion_->waypoints[waypoint_]
+                            : nullptr;
     for (int i = 0; i < n_; ++i) {
       const auto I = static_cast<std::size_t>(i);
-      demand_[I] = motion::State{s_.axis[I].demand, 0.0, 0.0};
-      base_[I] = s_.axis[I].demand - user_[I] - system_[I];
+      l[I] = limits_[I];
+      if (w && w->trapezoid) l[I].jerk = std::numeric_limits<double>::infinity();
+      if (w && w->velocity[I] > 0) l[I].velocity = w->velocity[I];
+      // A state beyond the (re)configured limits is brought within them by the profile's first segment.
+      demand_[I].acceleration = std::clamp(demand_[I].acceleration, -l[I].acceleration, l[I].acceleration);
     }
-    profile_valid_ = false;
-    braking_ = false;
-    // No set point can be trusted now: the brakes, at once (as for an emergency stop).
-    hw_->error();
-    demand_time_ = now_;
-    return;
+    // From the last set point written (one period ago): this period's set point continues it.
+    const bool following = track || (motion_ && motion_->program);
+    // The goal is where the target is now, moving at gv; the profile starts at the last set point's time.
+    std::array<double, kMaxAxes> g0{};
+    for (int i = 0; i < n_; ++i)
+      g0[static_cast<std::size_t>(i)] =
+          gp[static_cast<std::size_t>(i)] - gv[static_cast<std::size_t>(i)] * (now_ - demand_time_);
+    profile_ = motion::Retarget(n_, demand_.data(), g0.data(), gv.data(), l.data(), !following);
+    profile_start_ = demand_time_;
+    profile_goal_ = gp;
+    profile_goal_v_ = gv;
+    profile_valid_ = true;
   }
-  for (int i = 0; i < n_; ++i) {
-    const auto I = static_cast<std::size_t>(i);
-    demand_[I] = motion::State{x[I], v[I], a[I]};
-    set_point_[I] = SetPoint{x[I], v[I], a[I]};
-  }
-  hw_->write(set_point_.data());
-  demand_time_ = now_;
-  s_.moving = !arrived;
+}
+
+void Controller::progress(bool arrived, const std::array<double, kMaxAxes>& x) {
   if (braking_ && arrived) {
     braking_ = false;
     if (s_.summary == SummaryState::kFault) {
@@ -1676,6 +1643,50 @@ void Controller::advance_motion() {
   if (end == MotionState::kReady && s_.elevation_tracking && track_table_) end = MotionState::kTracking;
   set_motion(end);
   end_motion(Completion::kDone, "done");
+}
+
+void Controller::advance_motion() {
+  // The goal of every axis, and whether the present profile still leads to it.
+  std::array<double, kMaxAxes> gp{}, gv{};
+  const bool track =
+      !motion_ && !braking_ && s_.elevation_tracking && track_table_ && s_.motion == MotionState::kTracking;
+  if (motion_ && !motion_->stop && now_ >= motion_->start_time && waypoint_ < motion_->waypoints.size()) {
+    // Every axis to the waypoint's position, those it does not move included: where the plan (and its check
+    // on the command side) has them, not where a superseded motion was taking them.
+    const Waypoint& w = motion_->waypoints[waypoint_];
+    for (int i = 0; i < n_; ++i) base_[static_cast<std::size_t>(i)] = w.target[static_cast<std::size_t>(i)];
+  }
+  if (motion_ && motion_->program) program_track_goal();
+  if (track) tracking_goal();
+  for (int i = 0; i < n_; ++i) goal(i, gp[static_cast<std::size_t>(i)], gv[static_cast<std::size_t>(i)]);
+  if (!braking_) retarget(gp, gv, track);
+  // The set points of this period.
+  std::array<double, kMaxAxes> x{}, v{}, a{};
+  profile_.sample(now_ - profile_start_, x.data(), v.data(), a.data());
+  const bool arrived = now_ - profile_start_ >= profile_.duration();
+  if (!check_set_points(x)) {
+    // Refused: hold the last accepted set points (fault() has latched FAULT and braked what can brake).
+    for (int i = 0; i < n_; ++i) {
+      const auto I = static_cast<std::size_t>(i);
+      demand_[I] = motion::State{s_.axis[I].demand, 0.0, 0.0};
+      base_[I] = s_.axis[I].demand - user_[I] - system_[I];
+    }
+    profile_valid_ = false;
+    braking_ = false;
+    // No set point can be trusted now: the brakes, at once (as for an emergency stop).
+    hw_->error();
+    demand_time_ = now_;
+    return;
+  }
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    demand_[I] = motion::State{x[I], v[I], a[I]};
+    set_point_[I] = SetPoint{x[I], v[I], a[I]};
+  }
+  hw_->write(set_point_.data());
+  demand_time_ = now_;
+  s_.moving = !arrived;
+  progress(arrived, x);
 }
 
 namespace {

@@ -220,6 +220,12 @@ class Controller {
   void brake_all();
   void detect_faults();
   void advance_motion();
+  // advance_motion's parts: the goals of a program track and of elevation tracking, a new profile when the
+  // goal moved, and the motion's progress once this period's set points are written.
+  void program_track_goal();
+  void tracking_goal();
+  void retarget(const std::array<double, kMaxAxes>& gp, const std::array<double, kMaxAxes>& gv, bool track);
+  void progress(bool arrived, const std::array<double, kMaxAxes>& x);
   void goal(int i, double& position, double& velocity) const;
   bool check_set_points(const std::array<double, kMaxAxes>& x);
   void publish();
