@@ -1273,36 +1273,76 @@ void Controller::fault(std::uint32_t bit, int axis, double value, double limit, 
   }
 }
 
+void Controller::enable(std::uint64_t id) {
+  if (s_.summary == SummaryState::kFault) return;
+  if (s_.summary == SummaryState::kEnabled) {
+    // Already enabled: the motion goes on (taking over from the drives' positions here would step the
+    // demands by the following error and stop them dead, beyond every limit).
+    emit(Event::Kind::kCompletion, "already enabled", id, Completion::kDone);
+    return;
+  }
+  hw_->activate();
+  for (int i = 0; i < n_; ++i) {
+    // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less
+    // than the position tolerance (a following error at the end of a move, then a fault) is taken over at
+    // the limit, a step within the tolerance; further out, enable was refused (submit).
+    const DriveReading& r = reading_[static_cast<std::size_t>(i)];
+    const Range& st = p_.axes()[static_cast<std::size_t>(i)].stroke;
+    const double x = r.position < st.lower ? st.lower : r.position > st.upper ? st.upper : r.position;
+    demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
+    // The guard's last set point, and the following error this period's checks see: where it took over.
+    s_.axis[static_cast<std::size_t>(i)].demand = x;
+    s_.axis[static_cast<std::size_t>(i)].error = x - r.position;
+    base_[static_cast<std::size_t>(i)] =
+        x - user_[static_cast<std::size_t>(i)] - system_[static_cast<std::size_t>(i)];
+  }
+  demand_time_ = now_;
+  profile_valid_ = false;
+  if (s_.summary == SummaryState::kStandby) set_summary(SummaryState::kDisabled);
+  set_summary(SummaryState::kEnabled);
+  emit(Event::Kind::kCompletion, "enabled", id, Completion::kDone);
+}
+
+void Controller::start(Motion* motion) {
+  if (s_.summary != SummaryState::kEnabled) {
+    emit(Event::Kind::kCompletion, "not run: the service left ENABLED before it started", motion->id,
+         Completion::kFailed);
+    retire(motion);
+    return;
+  }
+  if (motion->states_from_loop) {
+    const bool unconfigured = s_.motion == MotionState::kUnconfigured ||
+                              (motion_ && motion_->end_state == MotionState::kUnconfigured);
+    MotionState st = s_.motion;
+    if (st == MotionState::kUnconfigured || st == MotionState::kTracking || st == MotionState::kParked)
+      st = MotionState::kStarting;
+    motion->state = st;
+    motion->end_state = unconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+  }
+  end_motion(Completion::kSuperseded, "superseded by a new command");
+  if (motion->program) {
+    ring_head_ = ring_size_ = 0;  // a new program track: the points queued with it follow
+    underrun_ = false;
+    track_v_.fill(0.0);  // axes it does not name stay at rest
+  }
+  motion_ = motion;
+  if (!motion_->table.empty())
+    set_table(motion_);
+  else if (motion_->clear_table)
+    set_table(nullptr);
+  s_.active_command = motion_->id;
+  waypoint_ = 0;
+  waypoint_since_ = -1;
+  braking_ = motion_->stop;
+  if (motion_->stop) brake_all();
+  profile_valid_ = false;
+  set_motion(motion_->state);
+}
+
 void Controller::apply(const Message& m) {
   switch (m.type) {
     case Message::Type::kEnable:
-      if (s_.summary == SummaryState::kFault) break;
-      if (s_.summary == SummaryState::kEnabled) {
-        // Already enabled: the motion goes on (taking over from the drives' positions here would step the
-        // demands by the following error and stop them dead, beyond every limit).
-        emit(Event::Kind::kCompletion, "already enabled", m.id, Completion::kDone);
-        break;
-      }
-      hw_->activate();
-      for (int i = 0; i < n_; ++i) {
-        // Take over from where the axes are (no jump on enable). An axis that overshot its stroke by less
-        // than the position tolerance (a following error at the end of a move, then a fault) is taken over at
-        // the limit, a step within the tolerance; further out, enable was refused (submit).
-        const DriveReading& r = reading_[static_cast<std::size_t>(i)];
-        const Range& st = p_.axes()[static_cast<std::size_t>(i)].stroke;
-        const double x = r.position < st.lower ? st.lower : r.position > st.upper ? st.upper : r.position;
-        demand_[static_cast<std::size_t>(i)] = motion::State{x, 0.0, 0.0};
-        // The guard's last set point, and the following error this period's checks see: where it took over.
-        s_.axis[static_cast<std::size_t>(i)].demand = x;
-        s_.axis[static_cast<std::size_t>(i)].error = x - r.position;
-        base_[static_cast<std::size_t>(i)] =
-            x - user_[static_cast<std::size_t>(i)] - system_[static_cast<std::size_t>(i)];
-      }
-      demand_time_ = now_;
-      profile_valid_ = false;
-      if (s_.summary == SummaryState::kStandby) set_summary(SummaryState::kDisabled);
-      set_summary(SummaryState::kEnabled);
-      emit(Event::Kind::kCompletion, "enabled", m.id, Completion::kDone);
+      enable(m.id);
       break;
     case Message::Type::kDisable:
     case Message::Type::kStandby:
@@ -1368,39 +1408,7 @@ void Controller::apply(const Message& m) {
       emit(Event::Kind::kCompletion, "limits configured", m.id, Completion::kDone);
       break;
     case Message::Type::kMotion:
-      if (s_.summary != SummaryState::kEnabled) {
-        emit(Event::Kind::kCompletion, "not run: the service left ENABLED before it started", m.motion->id,
-             Completion::kFailed);
-        retire(m.motion);
-        break;
-      }
-      if (m.motion->states_from_loop) {
-        const bool unconfigured = s_.motion == MotionState::kUnconfigured ||
-                                  (motion_ && motion_->end_state == MotionState::kUnconfigured);
-        MotionState st = s_.motion;
-        if (st == MotionState::kUnconfigured || st == MotionState::kTracking || st == MotionState::kParked)
-          st = MotionState::kStarting;
-        m.motion->state = st;
-        m.motion->end_state = unconfigured ? MotionState::kUnconfigured : MotionState::kReady;
-      }
-      end_motion(Completion::kSuperseded, "superseded by a new command");
-      if (m.motion->program) {
-        ring_head_ = ring_size_ = 0;  // a new program track: the points queued with it follow
-        underrun_ = false;
-        track_v_.fill(0.0);  // axes it does not name stay at rest
-      }
-      motion_ = m.motion;
-      if (!motion_->table.empty())
-        set_table(motion_);
-      else if (motion_->clear_table)
-        set_table(nullptr);
-      s_.active_command = motion_->id;
-      waypoint_ = 0;
-      waypoint_since_ = -1;
-      braking_ = motion_->stop;
-      if (motion_->stop) brake_all();
-      profile_valid_ = false;
-      set_motion(motion_->state);
+      start(m.motion);
       break;
   }
 }

@@ -209,6 +209,9 @@ class Controller {
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
             int axis = -1, double value = 0.0, double limit = 0.0);
   void apply(const Message& m);
+  /// apply's largest parts: enabling (the axes taken over where they are), and a motion's start.
+  void enable(std::uint64_t id);
+  void start(Motion* motion);
   void set_summary(SummaryState s);
   void set_motion(MotionState s);
   void end_motion(Completion c, const char* why);
