@@ -120,6 +120,141 @@ std::string RotctldSession::handle(std::string_view line, bool& close) {
   return command(line, close);
 }
 
+int RotctldSession::request(const json& request) {
+  int http = 200;
+  const json a = s_.submit(request, "rotctld", who_, http);
+  if (http != 200) return -hamlib::kInvalid;
+  if (a.value("answer", "") == "accepted") return 0;
+  return a.value("refused_by", "") == "state" ? -hamlib::kRejected : -hamlib::kInvalid;
+}
+
+int RotctldSession::send(CommandKind kind) {
+  Command cmd;
+  cmd.kind = kind;
+  const Submitted s = s_.submit(cmd, "rotctld", who_);
+  if (s.answer.accepted) return 0;
+  return s.answer.by_state() ? -hamlib::kRejected : -hamlib::kInvalid;
+}
+
+// One command with its arguments: its values appended to `out` (with `sep`, in the extended form when `ext`),
+// `values` set for a getter; the Hamlib code. A direction in degrees goes through the API's request
+// (parse_command: its ranges and units, in one place); the commands without arguments go typed.
+int RotctldSession::execute(int letter, const std::vector<std::string>& args, bool ext, char sep, std::string& out,
+                            bool& values) {
+  int code = 0;
+  auto submit = [&](const json& r) { return request(r); };
+  switch (letter) {
+    case 'P': {
+      double az = 0, el = 0;
+      if (!parse_number(args[0], az) || !parse_number(args[1], el))
+        code = -hamlib::kInvalid;
+      else
+        code = submit({{"command", "point"}, {"args", {{"az_deg", az}, {"el_deg", el}}}});
+      break;
+    }
+    case 'p': {
+      values = true;
+      const json st = s_.status();
+      const json& pose = st["pose"];
+      if (!pose.is_object()) {
+        code = -hamlib::kNotAvailable;  // the lengths give no direction (a simulated fault)
+        break;
+      }
+      const double az = wrap360(pose["azimuth_deg"].get<double>());
+      const double el = pose["elevation_deg"].get<double>();
+      out += fmt::format("{}{:.2f}{}{}{:.2f}{}", ext ? "Azimuth: " : "", az, sep,
+                         ext ? "Elevation: " : "", el, sep);
+      break;
+    }
+    case 'S':
+      // Nothing moves unless the drives are enabled: then there is nothing to stop.
+      if (s_.snapshot().summary != SummaryState::kEnabled)
+        code = 0;
+      else
+        code = send(CommandKind::kStop);
+      break;
+    case 'K': {
+      // Parked or on the way: done already (the service refuses a second park while one runs).
+      const MotionState m = s_.snapshot().motion;
+      if (m == MotionState::kParking || m == MotionState::kParked)
+        code = 0;
+      else
+        code = send(CommandKind::kPark);
+      break;
+    }
+    case 'M': {
+      // As Hamlib's own backends do (dummy, ts7400, …): a move is a set_pos to the end of the range in
+      // that direction, from where the mount is going; S stops it. An XY mount's azimuth has no end: a
+      // quarter turn. The speed is checked (1 … 100, or −1 for "unchanged") but the mount slews at its
+      // axes' limits, as the dummy rotator does.
+      const int dir = direction_of(args[0]);
+      long speed = 0;
+      if (dir == 0 || !parse_int(args[1], speed) || !(speed == -1 || (speed >= 1 && speed <= 100))) {
+        code = -hamlib::kInvalid;
+        break;
+      }
+      const json pose = s_.status()["pose"];
+      if (!pose.is_object() || !pose.contains("demand_azimuth_deg")) {
+        code = -hamlib::kNotAvailable;
+        break;
+      }
+      double az = pose["demand_azimuth_deg"].get<double>(),
+             el = pose["demand_elevation_deg"].get<double>();
+      if (dir & (2 | 32 | 64)) el = 90.0;
+      if (dir & (4 | 128 | 256)) el = min_el_deg_ + 1e-9;  // the limit itself, not a rounding below it
+      if (dir & (8 | 32 | 128)) az -= 90.0;
+      if (dir & (16 | 64 | 256)) az += 90.0;
+      code = submit({{"command", "point"}, {"args", {{"az_deg", wrap360(az)}, {"el_deg", el}}}});
+      break;
+    }
+    case '_':
+      values = true;
+      out += fmt::format("{}dishmotion {} {} (XY mount){}", ext ? "Info: " : "", kVersion,
+                         s_.positioner().description().name, sep);
+      break;
+    case 's': {
+      values = true;
+      // Hamlib's ROT_STATUS_* names, in the order of their bits, each followed by a space.
+      const json st = s_.status();
+      std::string flags;
+      const json& pose = st["pose"];
+      if (st["moving"].get<bool>() && pose.is_object() && pose.contains("demand_azimuth_deg")) {
+        flags += "MOVING ";
+        const double daz =
+            wrap180(pose["demand_azimuth_deg"].get<double>() - pose["azimuth_deg"].get<double>());
+        const double del =
+            pose["demand_elevation_deg"].get<double>() - pose["elevation_deg"].get<double>();
+        if (std::abs(daz) > 0.005)
+          flags += daz < 0 ? "MOVING_AZ MOVING_LEFT " : "MOVING_AZ MOVING_RIGHT ";
+        if (std::abs(del) > 0.005) flags += del > 0 ? "MOVING_EL MOVING_UP " : "MOVING_EL MOVING_DOWN ";
+      }
+      out += fmt::format("{}{}{}", ext ? "Status flags: " : "", flags, sep);
+      break;
+    }
+    case kDumpState: {
+      values = true;
+      // The mount's real limits (Hamlib issue #1034: not ±180): every azimuth, from its elevation limit
+      // to the zenith. Model 2 is Hamlib's network rotator: what is behind this server is not a backend.
+      constexpr double min_az = 0.0, max_az = 360.0, max_el = 90.0;
+      if (ext)
+        out += fmt::format(
+            "rotctld Protocol Ver: 1{0}Rotor Model: 2{0}Minimum Azimuth: {1:.6f}{0}Maximum Azimuth: "
+            "{2:.6f}{0}Minimum Elevation: {3:.6f}{0}Maximum Elevation: {4:.6f}{0}South Zero: 0{0}"
+            "rot_type=AzEl{0}done{0}",
+            sep, min_az, max_az, min_el_deg_, max_el);
+      else
+        out += fmt::format(
+            "1\n2\nmin_az={:.6f}\nmax_az={:.6f}\nmin_el={:.6f}\nmax_el={:.6f}\nsouth_zero=0\n"
+            "rot_type=AzEl\ndone\n",
+            min_az, max_az, min_el_deg_, max_el);
+      break;
+    }
+    default:
+      code = -hamlib::kNotImplemented;
+  }
+  return code;
+}
+
 std::string RotctldSession::command(std::string_view line, bool& close) {
   std::string out;
   std::size_t i = 0;
@@ -174,136 +309,12 @@ std::string RotctldSession::command(std::string_view line, bool& close) {
     }
     int code = 0;
     bool values = false;  // a getter: its values are the reply (no RPRT 0 outside the extended replies)
-    // A direction in degrees goes through the API's request (parse_command: its ranges and units, in one
-    // place); the commands without arguments go typed.
-    auto submit = [&](const json& request) {
-      int http = 200;
-      const json a = s_.submit(request, "rotctld", who_, http);
-      if (http != 200) return -hamlib::kInvalid;
-      if (a.value("answer", "") == "accepted") return 0;
-      return a.value("refused_by", "") == "state" ? -hamlib::kRejected : -hamlib::kInvalid;
-    };
-    auto send = [&](CommandKind kind) {
-      Command cmd;
-      cmd.kind = kind;
-      const Submitted s = s_.submit(cmd, "rotctld", who_);
-      if (s.answer.accepted) return 0;
-      return s.answer.by_state() ? -hamlib::kRejected : -hamlib::kInvalid;
-    };
     if (static_cast<int>(args.size()) < e->args) {
       code = -hamlib::kInvalid;  // rotctld would wait for the missing words on the next line
     } else if (!e->provided) {
       code = -hamlib::kNotAvailable;
     } else {
-      switch (e->letter) {
-        case 'P': {
-          double az = 0, el = 0;
-          if (!parse_number(args[0], az) || !parse_number(args[1], el))
-            code = -hamlib::kInvalid;
-          else
-            code = submit({{"command", "point"}, {"args", {{"az_deg", az}, {"el_deg", el}}}});
-          break;
-        }
-        case 'p': {
-          values = true;
-          const json st = s_.status();
-          const json& pose = st["pose"];
-          if (!pose.is_object()) {
-            code = -hamlib::kNotAvailable;  // the lengths give no direction (a simulated fault)
-            break;
-          }
-          const double az = wrap360(pose["azimuth_deg"].get<double>());
-          const double el = pose["elevation_deg"].get<double>();
-          out += fmt::format("{}{:.2f}{}{}{:.2f}{}", ext ? "Azimuth: " : "", az, sep,
-                             ext ? "Elevation: " : "", el, sep);
-          break;
-        }
-        case 'S':
-          // Nothing moves unless the drives are enabled: then there is nothing to stop.
-          if (s_.snapshot().summary != SummaryState::kEnabled)
-            code = 0;
-          else
-            code = send(CommandKind::kStop);
-          break;
-        case 'K': {
-          // Parked or on the way: done already (the service refuses a second park while one runs).
-          const MotionState m = s_.snapshot().motion;
-          if (m == MotionState::kParking || m == MotionState::kParked)
-            code = 0;
-          else
-            code = send(CommandKind::kPark);
-          break;
-        }
-        case 'M': {
-          // As Hamlib's own backends do (dummy, ts7400, …): a move is a set_pos to the end of the range in
-          // that direction, from where the mount is going; S stops it. An XY mount's azimuth has no end: a
-          // quarter turn. The speed is checked (1 … 100, or −1 for "unchanged") but the mount slews at its
-          // axes' limits, as the dummy rotator does.
-          const int dir = direction_of(args[0]);
-          long speed = 0;
-          if (dir == 0 || !parse_int(args[1], speed) || !(speed == -1 || (speed >= 1 && speed <= 100))) {
-            code = -hamlib::kInvalid;
-            break;
-          }
-          const json pose = s_.status()["pose"];
-          if (!pose.is_object() || !pose.contains("demand_azimuth_deg")) {
-            code = -hamlib::kNotAvailable;
-            break;
-          }
-          double az = pose["demand_azimuth_deg"].get<double>(),
-                 el = pose["demand_elevation_deg"].get<double>();
-          if (dir & (2 | 32 | 64)) el = 90.0;
-          if (dir & (4 | 128 | 256)) el = min_el_deg_ + 1e-9;  // the limit itself, not a rounding below it
-          if (dir & (8 | 32 | 128)) az -= 90.0;
-          if (dir & (16 | 64 | 256)) az += 90.0;
-          code = submit({{"command", "point"}, {"args", {{"az_deg", wrap360(az)}, {"el_deg", el}}}});
-          break;
-        }
-        case '_':
-          values = true;
-          out += fmt::format("{}dishmotion {} {} (XY mount){}", ext ? "Info: " : "", kVersion,
-                             s_.positioner().description().name, sep);
-          break;
-        case 's': {
-          values = true;
-          // Hamlib's ROT_STATUS_* names, in the order of their bits, each followed by a space.
-          const json st = s_.status();
-          std::string flags;
-          const json& pose = st["pose"];
-          if (st["moving"].get<bool>() && pose.is_object() && pose.contains("demand_azimuth_deg")) {
-            flags += "MOVING ";
-            const double daz =
-                wrap180(pose["demand_azimuth_deg"].get<double>() - pose["azimuth_deg"].get<double>());
-            const double del =
-                pose["demand_elevation_deg"].get<double>() - pose["elevation_deg"].get<double>();
-            if (std::abs(daz) > 0.005)
-              flags += daz < 0 ? "MOVING_AZ MOVING_LEFT " : "MOVING_AZ MOVING_RIGHT ";
-            if (std::abs(del) > 0.005) flags += del > 0 ? "MOVING_EL MOVING_UP " : "MOVING_EL MOVING_DOWN ";
-          }
-          out += fmt::format("{}{}{}", ext ? "Status flags: " : "", flags, sep);
-          break;
-        }
-        case kDumpState: {
-          values = true;
-          // The mount's real limits (Hamlib issue #1034: not ±180): every azimuth, from its elevation limit
-          // to the zenith. Model 2 is Hamlib's network rotator: what is behind this server is not a backend.
-          constexpr double min_az = 0.0, max_az = 360.0, max_el = 90.0;
-          if (ext)
-            out += fmt::format(
-                "rotctld Protocol Ver: 1{0}Rotor Model: 2{0}Minimum Azimuth: {1:.6f}{0}Maximum Azimuth: "
-                "{2:.6f}{0}Minimum Elevation: {3:.6f}{0}Maximum Elevation: {4:.6f}{0}South Zero: 0{0}"
-                "rot_type=AzEl{0}done{0}",
-                sep, min_az, max_az, min_el_deg_, max_el);
-          else
-            out += fmt::format(
-                "1\n2\nmin_az={:.6f}\nmax_az={:.6f}\nmin_el={:.6f}\nmax_el={:.6f}\nsouth_zero=0\n"
-                "rot_type=AzEl\ndone\n",
-                min_az, max_az, min_el_deg_, max_el);
-          break;
-        }
-        default:
-          code = -hamlib::kNotImplemented;
-      }
+      code = execute(e->letter, args, ext, sep, out, values);
     }
     // rotctl_parse.c: an error is RPRT -N; success is RPRT 0 after a setter, or after anything in the
     // extended replies; a getter's values are its whole reply otherwise.

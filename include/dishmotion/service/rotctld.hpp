@@ -18,6 +18,11 @@
 /// timeout); NaN and infinities are refused (`RPRT -1`); `s` names each flag once (4.5.4 repeats the list).
 #include <string>
 #include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "dishmotion/service/commands.hpp"
 
 namespace dishmotion::service {
 
@@ -50,6 +55,10 @@ class RotctldSession {
 
  private:
   std::string command(std::string_view line, bool& close);
+  int execute(int letter, const std::vector<std::string>& args, bool ext, char sep, std::string& out,
+              bool& values);
+  int request(const nlohmann::json& request);  // through the API's request (parse_command)
+  int send(CommandKind kind);                   // typed
   Service& s_;
   std::string who_;
   double min_el_deg_ = 0.0;
