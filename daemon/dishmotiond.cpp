@@ -502,6 +502,96 @@ void demo(ds::Service& s) {
   std::fflush(stdout);
 }
 
+// The service's configuration from the options: the file's (--config) under the flags given on the command
+// line, each checked.
+ds::ServiceConfig service_config(Options& o, const CLI::App& app) {
+  ds::ServiceConfig c;
+  if (!o.config.empty()) {
+    // The file, then the flags given on the command line over it.
+    Options f = o;
+    apply_config(o.config, f, c);
+    if (!app.count("--listen")) o.listen = f.listen;
+    if (!app.count("--state-dir")) o.state_dir = f.state_dir;
+    if (!app.count("--token-file")) o.token_file = f.token_file;
+    if (!app.count("--preset")) o.preset = f.preset;
+    if (!app.count("--time-scale")) o.time_scale = f.time_scale;
+    if (!app.count("--loop-rate-hz")) o.loop_rate = f.loop_rate;
+    if (!app.count("--telemetry-rate-hz")) o.telemetry_rate = f.telemetry_rate;
+    if (!app.count("--rotctld")) o.rotctld = f.rotctld;
+    if (!app.count("--modbus")) o.modbus = f.modbus;
+    if (!app.count("--allow-client")) o.allowed_clients = f.allowed_clients;
+  }
+  if (o.preset != "medicina" && o.preset != "rpa")
+    throw dishmotion::InputError(fmt::format("--preset {}: the presets are medicina and rpa", o.preset));
+  c.preset = o.preset;
+  if (!(o.loop_rate >= 10 && o.loop_rate <= 1000))
+    throw dishmotion::InputError(fmt::format("--loop-rate-hz {} is outside [10, 1000]", o.loop_rate));
+  if (!(o.telemetry_rate >= 0.1 && o.telemetry_rate <= o.loop_rate))
+    throw dishmotion::InputError(fmt::format("--telemetry-rate-hz {} is outside [0.1, the loop rate {}]",
+                                             o.telemetry_rate, o.loop_rate));
+  c.controller.period = 1.0 / o.loop_rate;
+  c.controller.telemetry_interval = 1.0 / o.telemetry_rate;
+  c.state_dir = o.state_dir;
+  c.time_scale = o.time_scale > 0 ? o.time_scale : (o.demo ? 5.0 : 1.0);
+  return c;
+}
+
+// The API's address from --listen: loopback unless --allow-remote says otherwise.
+tcp::endpoint listen_endpoint(const Options& o) {
+  const auto colon = o.listen.rfind(':');
+  if (colon == std::string::npos)
+    throw dishmotion::InputError(fmt::format("--listen {}: must be ADDRESS:PORT", o.listen));
+  const auto address = boost::asio::ip::make_address(o.listen.substr(0, colon));
+  const int port = std::stoi(o.listen.substr(colon + 1));
+  if (port < 0 || port > 65535)
+    throw dishmotion::InputError(fmt::format("--listen port {} is outside [0, 65535]", port));
+  if (!address.is_loopback() && !o.allow_remote)
+    throw dishmotion::InputError(
+        fmt::format("--listen {}: not a loopback address; add --allow-remote to mean it", o.listen));
+  return {address, static_cast<unsigned short>(port)};
+}
+
+// The protocol fronts (off unless asked for), started before the loop: a line for each.
+std::vector<std::string> start_fronts(ds::Service& service, const Options& o) {
+  const dishmotiond::AllowList allow(o.allowed_clients);
+  std::vector<std::string> fronts;
+  if (!o.rotctld.empty()) {
+    const auto e = dishmotiond::start_rotctld(
+        service, dishmotiond::parse_endpoint(o.rotctld, "--rotctld", o.allow_remote), allow);
+    fronts.push_back(fmt::format("  rotctld on {}:{} (clients: {})", e.address().to_string(), e.port(),
+                                 allow.describe()));
+  }
+  if (!o.modbus.empty()) {
+    const auto e = dishmotiond::start_modbus(
+        service, dishmotiond::parse_endpoint(o.modbus, "--modbus", o.allow_remote), allow);
+    fronts.push_back(fmt::format("  modbus (Medicina MSCU) on {}:{} (clients: {})", e.address().to_string(),
+                                 e.port(), allow.describe()));
+  }
+  return fronts;
+}
+
+// Each connection on a thread of its own, at most kMaxConnections (then closed: the client retries), until
+// g_stop.
+void accept_connections(tcp::acceptor& acceptor, boost::asio::io_context& io, Server& server) {
+  for (;;) {
+    beast::error_code ec;
+    tcp::socket socket(io);
+    acceptor.accept(socket, ec);
+    if (g_stop.load()) break;
+    if (ec) continue;
+    if (g_connections.load() >= kMaxConnections) {
+      socket.close(ec);  // bounded: the client retries
+      continue;
+    }
+    std::thread([&server, s = std::move(socket)]() mutable {
+      try {
+        server.session(std::move(s));
+      } catch (const std::exception&) {
+      }
+    }).detach();
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -531,45 +621,8 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", dishmotion::kVersion);
   CLI11_PARSE(app, argc, argv);
   try {
-    ds::ServiceConfig c;
-    if (!o.config.empty()) {
-      // The file, then the flags given on the command line over it.
-      Options f = o;
-      apply_config(o.config, f, c);
-      if (!app.count("--listen")) o.listen = f.listen;
-      if (!app.count("--state-dir")) o.state_dir = f.state_dir;
-      if (!app.count("--token-file")) o.token_file = f.token_file;
-      if (!app.count("--preset")) o.preset = f.preset;
-      if (!app.count("--time-scale")) o.time_scale = f.time_scale;
-      if (!app.count("--loop-rate-hz")) o.loop_rate = f.loop_rate;
-      if (!app.count("--telemetry-rate-hz")) o.telemetry_rate = f.telemetry_rate;
-      if (!app.count("--rotctld")) o.rotctld = f.rotctld;
-      if (!app.count("--modbus")) o.modbus = f.modbus;
-      if (!app.count("--allow-client")) o.allowed_clients = f.allowed_clients;
-    }
-    if (o.preset != "medicina" && o.preset != "rpa")
-      throw dishmotion::InputError(fmt::format("--preset {}: the presets are medicina and rpa", o.preset));
-    c.preset = o.preset;
-    if (!(o.loop_rate >= 10 && o.loop_rate <= 1000))
-      throw dishmotion::InputError(fmt::format("--loop-rate-hz {} is outside [10, 1000]", o.loop_rate));
-    if (!(o.telemetry_rate >= 0.1 && o.telemetry_rate <= o.loop_rate))
-      throw dishmotion::InputError(fmt::format("--telemetry-rate-hz {} is outside [0.1, the loop rate {}]",
-                                               o.telemetry_rate, o.loop_rate));
-    c.controller.period = 1.0 / o.loop_rate;
-    c.controller.telemetry_interval = 1.0 / o.telemetry_rate;
-    c.state_dir = o.state_dir;
-    c.time_scale = o.time_scale > 0 ? o.time_scale : (o.demo ? 5.0 : 1.0);
-    const auto colon = o.listen.rfind(':');
-    if (colon == std::string::npos)
-      throw dishmotion::InputError(fmt::format("--listen {}: must be ADDRESS:PORT", o.listen));
-    const auto address = boost::asio::ip::make_address(o.listen.substr(0, colon));
-    const int port = std::stoi(o.listen.substr(colon + 1));
-    if (port < 0 || port > 65535)
-      throw dishmotion::InputError(fmt::format("--listen port {} is outside [0, 65535]", port));
-    if (!address.is_loopback() && !o.allow_remote)
-      throw dishmotion::InputError(
-          fmt::format("--listen {}: not a loopback address; add --allow-remote to mean it", o.listen));
-
+    ds::ServiceConfig c = service_config(o, app);
+    const tcp::endpoint listen = listen_endpoint(o);
     // Signals go to one thread (sigwait), not to whichever thread runs.
     sigset_t set;
     sigemptyset(&set);
@@ -582,10 +635,10 @@ int main(int argc, char** argv) {
     const std::string token_path =
         o.token_file.empty() ? (std::filesystem::path(o.state_dir) / "token").string() : o.token_file;
     Server server{service, read_or_create_token(token_path, o.token_file.empty()),
-                  address.is_loopback() && !o.require_token};
+                  listen.address().is_loopback() && !o.require_token};
 
     boost::asio::io_context io;
-    tcp::acceptor acceptor(io, tcp::endpoint(address, static_cast<unsigned short>(port)));
+    tcp::acceptor acceptor(io, listen);
     const auto ep = acceptor.local_endpoint();
     fmt::print("dishmotiond listening on {}:{}\n", ep.address().to_string(), ep.port());
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
@@ -595,43 +648,12 @@ int main(int argc, char** argv) {
                service.positioner().description().name, service.positioner().axes().size(), o.loop_rate,
                c.time_scale);
     // The protocol fronts (off unless asked for), checked before the loop starts.
-    const dishmotiond::AllowList allow(o.allowed_clients);
-    std::vector<std::string> fronts;
-    if (!o.rotctld.empty()) {
-      const auto e = dishmotiond::start_rotctld(
-          service, dishmotiond::parse_endpoint(o.rotctld, "--rotctld", o.allow_remote), allow);
-      fronts.push_back(fmt::format("  rotctld on {}:{} (clients: {})", e.address().to_string(), e.port(),
-                                   allow.describe()));
-    }
-    if (!o.modbus.empty()) {
-      const auto e = dishmotiond::start_modbus(
-          service, dishmotiond::parse_endpoint(o.modbus, "--modbus", o.allow_remote), allow);
-      fronts.push_back(fmt::format("  modbus (Medicina MSCU) on {}:{} (clients: {})", e.address().to_string(),
-                                   e.port(), allow.describe()));
-    }
+    const std::vector<std::string> fronts = start_fronts(service, o);
     for (const std::string& f : fronts) fmt::print("{}\n", f);
     std::fflush(stdout);
     service.start();
 
-    std::thread acceptor_thread([&] {
-      for (;;) {
-        beast::error_code ec;
-        tcp::socket socket(io);
-        acceptor.accept(socket, ec);
-        if (g_stop.load()) break;
-        if (ec) continue;
-        if (g_connections.load() >= kMaxConnections) {
-          socket.close(ec);  // bounded: the client retries
-          continue;
-        }
-        std::thread([&server, s = std::move(socket)]() mutable {
-          try {
-            server.session(std::move(s));
-          } catch (const std::exception&) {
-          }
-        }).detach();
-      }
-    });
+    std::thread acceptor_thread([&] { accept_connections(acceptor, io, server); });
     std::thread demo_thread;
     if (o.demo) demo_thread = std::thread([&] { demo(service); });
 
