@@ -98,6 +98,8 @@ add_library(dishmotion_service STATIC
   service/hardware.cpp
   service/commands.cpp
   service/controller.cpp
+  service/controller_commands.cpp
+  service/controller_plans.cpp
   service/record.cpp
   service/service.cpp
   service/rotctld.cpp
