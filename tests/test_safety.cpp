@@ -115,3 +115,27 @@ TEST(Safety, TheActualPositionsAreWatchedAgainstTheZoneLessItsTolerance) {
   x[ay] = fc.ay_clear - 0.99 * fc.interlock_tolerance;
   EXPECT_TRUE(rules.actual(x.data()).ok());
 }
+
+TEST(Safety, ASpeedIsTheLimitAtMostWhenCruisingAndBelowItWhenFollowing) {
+  const double lim = 8e-3;  // [m/s]
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 2.0);
+  for (int k = 0; k < 100000; ++k) {
+    const double t = 0.1 + u(rng), d = (u(rng) - 1.0) * lim * t * 1.5;  // up to 1.5× the limit, either way
+    const double v = std::abs(d) / t;
+    EXPECT_EQ(SafetyRules::cruise(2, d, t, lim).ok(), v <= lim);
+    EXPECT_EQ(SafetyRules::follow(2, d, t, lim).ok(), v < lim);
+  }
+  // On the limit itself: a cruise may, a target moving at it may not be followed.
+  EXPECT_TRUE(SafetyRules::cruise(0, lim * 2, 2.0, lim).ok());
+  EXPECT_FALSE(SafetyRules::follow(0, lim * 2, 2.0, lim).ok());
+  const SafetyVerdict v = SafetyRules::cruise(1, 1.0, 10.0, lim);
+  EXPECT_EQ(v.rule, SafetyRule::kSpeed);
+  EXPECT_EQ(v.axis, 1);
+  EXPECT_DOUBLE_EQ(v.value, 0.1);
+  EXPECT_DOUBLE_EQ(v.limit, lim);
+  EXPECT_NE(SafetyRules(presets::medicina_positioner()).describe(v).find("AY would move at 100.0000 mm/s, above its limit 8.0000 mm/s"),
+            std::string::npos);
+  EXPECT_FALSE(SafetyRules::cruise(0, std::nan(""), 1.0, lim).ok());
+  EXPECT_FALSE(SafetyRules::follow(0, 1e-3, std::nan(""), lim).ok());
+}

@@ -57,6 +57,18 @@ SafetyVerdict SafetyRules::step(const double* from, const double* to) const {
   return {};
 }
 
+SafetyVerdict SafetyRules::cruise(int axis, double distance, double duration, double limit) {
+  const double v = std::abs(distance) / duration;
+  if (v <= limit) return {};  // NaN fails
+  return {SafetyRule::kSpeed, axis, v, limit};
+}
+
+SafetyVerdict SafetyRules::follow(int axis, double distance, double duration, double limit) {
+  const double v = std::abs(distance) / duration;
+  if (v < limit) return {};  // NaN fails
+  return {SafetyRule::kSpeed, axis, v, limit};
+}
+
 SafetyVerdict SafetyRules::actual(const double* x) const {
   if (zp_ < 0 || ay_ < 0) return {};
   const FocusChangeRules& fc = p_->description().focus_change;
@@ -96,6 +108,10 @@ void SafetyRules::describe(const SafetyVerdict& v, char* out, std::size_t n) con
                            "mm below {:.3f} mm (the heights {:.3f} mm and {:.3f} mm less the tolerance {:.3f} mm)",
                            mm(fc.zp_retracted - fc.interlock_tolerance), mm(v.value), mm(v.limit),
                            mm(fc.zp_retracted), mm(fc.ay_clear), mm(fc.interlock_tolerance));
+      break;
+    case SafetyRule::kSpeed:
+      r = fmt::format_to_n(out, n - 1, "{} would move at {:.4f} mm/s, above its limit {:.4f} mm/s", name,
+                           mm(v.value), mm(v.limit));
       break;
     case SafetyRule::kInterlockMove:
       r = fmt::format_to_n(out, n - 1,

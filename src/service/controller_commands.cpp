@@ -471,13 +471,11 @@ Answer Controller::submit_program_track(const Command& cmd, const Status& s, std
       if (!((mask >> i) & 1U)) continue;
       const auto I = static_cast<std::size_t>(i);
       if (prev) {
-        const double v = std::abs(q.position[I] - prev->position[I]) / (q.time - prev->time);
-        if (!(v < cmd_limits_[I].velocity))
-          return Answer::refuse(Refusal::kSpeed,
-                                fmt::format("program_track: {} would move at {:.4f} mm/s between {:.3f} and {:.3f}, "
-                                            "above its limit {:.4f} mm/s",
-                                            p_.axes()[I].name, units::m_to_mm(v), prev->time, q.time,
-                                            units::m_to_mm(cmd_limits_[I].velocity)));
+        const operations::SafetyVerdict sv = operations::SafetyRules::follow(
+            i, q.position[I] - prev->position[I], q.time - prev->time, cmd_limits_[I].velocity);
+        if (!sv.ok())
+          return Answer::refuse(Refusal::kSpeed, fmt::format("program_track: between {:.3f} and {:.3f}, {}",
+                                                             prev->time, q.time, safety_.describe(sv)));
       }
     }
     prev = &q;

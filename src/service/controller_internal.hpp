@@ -102,7 +102,9 @@ inline Refusal refusal_of(const Error& e, const operations::Positioner& p) {
   return e.kind() == ErrorKind::kSingularity ? Refusal::kReach : Refusal::kArgument;
 }
 inline Refusal refusal_of(const operations::SafetyVerdict& v) {
-  return v.rule == operations::SafetyRule::kStroke ? Refusal::kStroke : Refusal::kInterlock;
+  return v.rule == operations::SafetyRule::kStroke  ? Refusal::kStroke
+         : v.rule == operations::SafetyRule::kSpeed ? Refusal::kSpeed
+                                                    : Refusal::kInterlock;
 }
 // The mirror's pose where the axes are demanded without their offsets (the forward model; virtual-axis
 // offsets and scans start from it).

@@ -324,12 +324,12 @@ bool Controller::plan_scan_motion(Plan& x) const {
     for (int i = 0; i < n_; ++i) {
       const auto I = static_cast<std::size_t>(i);
       if (!((subreflector_mask_ >> i) & 1U)) continue;
+      const operations::SafetyVerdict sv =
+          operations::SafetyRules::cruise(i, hi[I] - lo[I], cmd.duration, cmd_limits_[I].velocity);
+      if (!sv.ok())
+        return reject(Refusal::kSpeed,
+                      fmt::format("scan of {}: {} (range over duration)", vname, safety_.describe(sv)));
       const double v = std::abs(hi[I] - lo[I]) / cmd.duration;
-      if (!(v <= cmd_limits_[I].velocity))
-        return reject(Refusal::kSpeed, fmt::format(
-            "scan of {}: {} would move at {:.4f} mm/s, above its limit {:.4f} mm/s "
-            "(range over duration)",
-            vname, p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(cmd_limits_[I].velocity)));
       w.velocity[I] = v > 0 ? v : 0.0;
     }
     m->waypoints.push_back(full(lo, subreflector_mask_, settle));
@@ -349,12 +349,10 @@ bool Controller::plan_scan_motion(Plan& x) const {
     return reject(Refusal::kStroke, fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
                               p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
   const double v = cmd.range / cmd.duration;
-  if (!(v <= cmd_limits_[I].velocity))
-    return reject(
-        Refusal::kSpeed,
-        fmt::format("scan speed of {} = {:.4f} mm/s is above its limit {:.4f} mm/s (range over "
-                    "duration)",
-                    p_.axes()[I].name, units::m_to_mm(v), units::m_to_mm(cmd_limits_[I].velocity)));
+  const operations::SafetyVerdict sv =
+      operations::SafetyRules::cruise(i, cmd.range, cmd.duration, cmd_limits_[I].velocity);
+  if (!sv.ok())
+    return reject(Refusal::kSpeed, fmt::format("scan: {} (range over duration)", safety_.describe(sv)));
   operations::AxisPositions q = from;
   q[I] = lo;
   m->waypoints.push_back(full(q, 1U << i, settle));

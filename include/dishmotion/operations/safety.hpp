@@ -34,7 +34,7 @@ namespace dishmotion::operations {
 /// "Does not move" [m], the plans' threshold.
 inline constexpr double kStill = 1e-9;
 
-enum class SafetyRule : std::uint8_t { kNone, kStroke, kInterlockZone, kInterlockMove, kInterlockActual };
+enum class SafetyRule : std::uint8_t { kNone, kStroke, kInterlockZone, kInterlockMove, kInterlockActual, kSpeed };
 
 /// What broke a rule: the axis, its value and the limit [m] (for a move: its position before and after).
 struct [[nodiscard]] SafetyVerdict {
@@ -56,6 +56,12 @@ class SafetyRules {
   /// Actual positions `x`: inside the interlock zone less its tolerance (kInterlockActual, the axis ZP or
   /// AY that is deepest in, with its value and the limit).
   SafetyVerdict actual(const double* x) const;
+  /// The speed rules of a motion at constant speed on axis `axis`: `distance` [m] in `duration` [s] against
+  /// the axis's speed limit `limit` [m/s]. cruise(): the axis moves at that speed (a scan), so it may be the
+  /// limit itself; follow(): the axis follows a target moving at it (a program track's segment), which needs
+  /// speed to spare to catch up, so it must be below the limit. kSpeed with the speed and the limit.
+  static SafetyVerdict cruise(int axis, double distance, double duration, double limit);
+  static SafetyVerdict follow(int axis, double distance, double duration, double limit);
   /// The verdict in words, with the axis's name and mm ("AZ1 = 12.000 mm is outside its stroke …").
   std::string describe(const SafetyVerdict& v) const;
   /// The same into `out` (n bytes, NUL-terminated, truncated if longer), without allocating.
