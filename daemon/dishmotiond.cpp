@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 #include <signal.h>
+#include <cstring>
 #include <sys/stat.h>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
@@ -53,8 +54,11 @@ std::atomic<bool> g_stop{false};
 std::string read_or_create_token(const std::string& path, bool create) {
   if (std::filesystem::exists(path)) {
     std::ifstream in(path);
+    if (!in)
+      throw dishmotion::InputError(fmt::format("{}: cannot read the token file: {}", path, std::strerror(errno)));
     std::string t;
     std::getline(in, t);
+    if (!t.empty() && t.back() == '\r') t.pop_back();  // a file written with CRLF line endings
     if (t.size() < 16)
       throw dishmotion::InputError(fmt::format("{}:1: the token is shorter than 16 characters", path));
     return t;
@@ -626,8 +630,15 @@ int main(int argc, char** argv) {
     // Signals go to one thread (sigwait), not to whichever thread runs.
     sigset_t set;
     sigemptyset(&set);
+    // SIGTERM, SIGINT and SIGQUIT stop the service safely (every axis to rest, the record flushed); SIGHUP,
+    // SIGUSR1 and SIGUSR2 are ignored with a line (a daemon's reload and user signals: there is nothing to
+    // reload, and their default action would kill the process mid-move).
     sigaddset(&set, SIGTERM);
     sigaddset(&set, SIGINT);
+    sigaddset(&set, SIGQUIT);
+    sigaddset(&set, SIGHUP);
+    sigaddset(&set, SIGUSR1);
+    sigaddset(&set, SIGUSR2);
     pthread_sigmask(SIG_BLOCK, &set, nullptr);
     signal(SIGPIPE, SIG_IGN);
 
@@ -658,7 +669,11 @@ int main(int argc, char** argv) {
     if (o.demo) demo_thread = std::thread([&] { demo(service); });
 
     int sig = 0;
-    sigwait(&set, &sig);
+    while (sigwait(&set, &sig) == 0 && (sig == SIGHUP || sig == SIGUSR1 || sig == SIGUSR2)) {
+      fmt::print("dishmotiond: signal {} ({}) ignored: SIGTERM, SIGINT or SIGQUIT stop the service\n", sig,
+                 strsignal(sig));
+      std::fflush(stdout);
+    }
     g_stop = true;
     fmt::print("dishmotiond: signal {}: every axis to rest, record flushed\n", sig);
     std::fflush(stdout);

@@ -5,12 +5,17 @@
 #include <pthread.h>
 #include <sched.h>
 #include <sys/prctl.h>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 
 #include "dishmotion/core/error.hpp"
@@ -765,13 +770,39 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
   if (c_.time_scale != 1.0 && !controller_->simulated())
     throw InputError("a time scale other than 1 needs simulated drives");
   std::filesystem::create_directories(c_.state_dir);
+  lock_state_dir();
   store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
   for (const auto& a : controller_->positioner().axes()) axis_names_.push_back(a.name);
   late_.reset(new float[kTimingRing]);
   compute_.reset(new float[kTimingRing]);
 }
 
-Service::~Service() { stop(); }
+Service::~Service() {
+  stop();
+  if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
+}
+
+void Service::lock_state_dir() {
+  // One service per state directory: an exclusive lock on <state dir>/lock (flock: released by the kernel
+  // when the process dies, so a kill -9 leaves no stale lock), the holder's pid written in it.
+  const std::string path = (std::filesystem::path(c_.state_dir) / "lock").string();
+  lock_fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
+  if (lock_fd_ < 0) throw InputError(fmt::format("{}: cannot open the lock: {}", path, std::strerror(errno)));
+  if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    char pid[32] = {};
+    const ssize_t n = ::pread(lock_fd_, pid, sizeof pid - 1, 0);
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    std::string holder(pid, n > 0 ? static_cast<std::size_t>(n) : 0);
+    while (!holder.empty() && (holder.back() == '\n' || holder.back() == ' ')) holder.pop_back();
+    throw InputError(fmt::format("state directory {} is in use by another dishmotiond (pid {}): one service "
+                                 "per state directory",
+                                 c_.state_dir, holder.empty() ? "unknown" : holder));
+  }
+  const std::string me = fmt::format("{}\n", ::getpid());
+  if (::ftruncate(lock_fd_, 0) != 0 || ::pwrite(lock_fd_, me.data(), me.size(), 0) != static_cast<ssize_t>(me.size()))
+    throw InputError(fmt::format("{}: cannot write the lock: {}", path, std::strerror(errno)));
+}
 
 double Service::now() const { return sim_now_.load(); }
 

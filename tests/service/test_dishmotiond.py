@@ -42,9 +42,11 @@ class Daemon:
         line = self.proc.stdout.readline()
         assert line.startswith("dishmotiond listening on 127.0.0.1:"), line + self.proc.stderr.read()
         self.url = "http://" + line.split()[-1]
-        with open(os.path.join(self.state, "token")) as f:
+        extra = list(extra)
+        token = extra[extra.index("--token-file") + 1] if "--token-file" in extra else os.path.join(self.state, "token")
+        with open(token) as f:
             self.token = f.read().strip()
-        assert os.stat(os.path.join(self.state, "token")).st_mode & 0o777 == 0o600
+        assert os.stat(token).st_mode & 0o777 == 0o600
 
     def request(self, method, path, body=None, token=True, raw=None):
         data = raw if raw is not None else (json.dumps(body).encode() if body is not None else None)
@@ -335,6 +337,71 @@ def test_sigterm_brings_the_axes_to_rest_and_exits_0(tmp_path):
     assert d.proc.wait(timeout=30) == 0
     last = d.db().execute("SELECT speed FROM telemetry WHERE axis = 'AZ1' ORDER BY time DESC LIMIT 1").fetchone()
     assert abs(last[0]) < 1e-6
+
+
+def test_hup_and_usr_signals_are_ignored_and_quit_stops_safely(tmp_path):
+    """SIGHUP, SIGUSR1 and SIGUSR2 leave the service running and its move under way (their default action
+    killed it mid-move); SIGQUIT stops it as SIGTERM does: the axes at rest, exit 0."""
+    d = Daemon(tmp_path, scale=10)
+    try:
+        ready(d)
+        start = axes_mm(d.get("/api/v1/status"))["AZ1"]
+        a = d.command("move", AZ1_mm=start + 20.0)
+        d.wait(lambda s: s["moving"])
+        for sig in (signal.SIGHUP, signal.SIGUSR1, signal.SIGUSR2):
+            os.kill(d.proc.pid, sig)
+        time.sleep(0.3)
+        assert d.proc.poll() is None
+        d.wait(lambda s: d.get(f"/api/v1/commands/{a['id']}")["completion"] == "done", timeout_s=60,
+               what="the move carried out")
+        d.command("move", AZ1_mm=start)
+        d.wait(lambda s: s["moving"])
+        os.kill(d.proc.pid, signal.SIGQUIT)
+        assert d.proc.wait(timeout=30) == 0
+        out = d.proc.stdout.read()
+        assert out.count("ignored") == 3 and "every axis to rest" in out, out
+        last = d.db().execute("SELECT speed FROM telemetry WHERE axis = 'AZ1' ORDER BY time DESC LIMIT 1").fetchone()
+        assert abs(last[0]) < 1e-6
+    finally:
+        d.stop()
+
+
+def test_one_service_per_state_directory(tmp_path):
+    d = Daemon(tmp_path)
+    try:
+        r = subprocess.run([DAEMON, "--listen", "127.0.0.1:0", "--state-dir", d.state], capture_output=True,
+                           text=True, timeout=30)
+        assert r.returncode == 2, r
+        assert f"in use by another dishmotiond (pid {d.proc.pid})" in r.stderr, r.stderr
+        assert d.get("/api/v1/status")["summary_state"] == "STANDBY"  # the first one goes on
+    finally:
+        d.stop()
+    # Once it is gone (even by kill -9: the kernel drops the lock), a new one starts on the directory.
+    d2 = Daemon(tmp_path)
+    os.kill(d2.proc.pid, signal.SIGKILL)
+    d2.proc.wait(timeout=10)
+    d3 = Daemon(tmp_path)
+    d3.stop()
+    assert d3.proc.returncode == 0
+
+
+def test_a_token_file_with_crlf_line_endings_is_read_without_its_cr(tmp_path):
+    token = tmp_path / "token.txt"
+    token.write_bytes(b"0123456789abcdef0123456789abcdef\r\n")
+    token.chmod(0o600)
+    d = Daemon(tmp_path, extra=("--token-file", str(token)))
+    try:
+        d.token = "0123456789abcdef0123456789abcdef"
+        code, a = d.request("POST", "/api/v1/commands", {"command": "set_elevation", "args": {"elevation_deg": 45}})
+        assert code == 200 and a["answer"] == "accepted", a
+    finally:
+        d.stop()
+    # An unreadable token file says so (not "shorter than 16 characters").
+    token.chmod(0o000)
+    if os.geteuid() != 0:  # root reads any file
+        r = subprocess.run([DAEMON, "--listen", "127.0.0.1:0", "--state-dir", str(tmp_path / "s2"), "--token-file",
+                            str(token)], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 2 and "cannot read the token file" in r.stderr, r
 
 
 def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):

@@ -115,6 +115,8 @@ class Service {
   const operations::Positioner& positioner() const { return controller_->positioner(); }
 
  private:
+  void lock_state_dir();
+  int lock_fd_ = -1;  ///< <state dir>/lock, held (flock) for the service's life
   Submitted record_and_submit(const Command& cmd, const std::string& args, const std::string& front,
                               const std::string& who);
   void loop();
