@@ -72,25 +72,15 @@ bool Controller::plan_setup_motion(Plan& x) const {
   [[maybe_unused]] const Status& s = x.s;
   [[maybe_unused]] Motion* const m = x.m.get();
   [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  [[maybe_unused]] const double el = x.el;
-  [[maybe_unused]] const double settle = x.settle;
-  [[maybe_unused]] const std::uint32_t all = x.all;
-  [[maybe_unused]] auto reject = [&](Refusal code, std::string why) { return x.reject(code, std::move(why)); };
-  [[maybe_unused]] auto need_elevation = [&] { return x.need_elevation(); };
-  [[maybe_unused]] auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
-    return x.full(to, mask, hold);
-  };
-  [[maybe_unused]] auto from_plan = [&](const operations::MovePlan& plan) { x.from_plan(plan); };
-  [[maybe_unused]] auto table_for = [&](const subreflector::ReceiverTrack& r) { x.table_for(r); };
-  if (!need_elevation()) return false;
+  if (!x.need_elevation()) return false;
   const subreflector::ReceiverTrack& r = p_.receiver(cmd.receiver);
-  const operations::MovePlan plan = operations::plan_setup(p_, from, cmd.receiver, el);
-  from_plan(plan);
+  const operations::MovePlan plan = operations::plan_setup(p_, from, cmd.receiver, x.el);
+  x.from_plan(plan);
   m->state = plan.state == "transfer to primary"     ? MotionState::kTransferToPrimary
              : plan.state == "transfer to secondary" ? MotionState::kTransferToSecondary
                                                      : MotionState::kStarting;
   m->receiver = r.code;
-  table_for(r);
+  x.table_for(r);
   m->clear_table = m->table.empty();
   return true;
 }
@@ -100,16 +90,6 @@ bool Controller::plan_focus_change_motion(Plan& x) const {
   [[maybe_unused]] const Status& s = x.s;
   [[maybe_unused]] Motion* const m = x.m.get();
   [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  [[maybe_unused]] const double el = x.el;
-  [[maybe_unused]] const double settle = x.settle;
-  [[maybe_unused]] const std::uint32_t all = x.all;
-  [[maybe_unused]] auto reject = [&](Refusal code, std::string why) { return x.reject(code, std::move(why)); };
-  [[maybe_unused]] auto need_elevation = [&] { return x.need_elevation(); };
-  [[maybe_unused]] auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
-    return x.full(to, mask, hold);
-  };
-  [[maybe_unused]] auto from_plan = [&](const operations::MovePlan& plan) { x.from_plan(plan); };
-  [[maybe_unused]] auto table_for = [&](const subreflector::ReceiverTrack& r) { x.table_for(r); };
   operations::MovePlan plan;
   if (!cmd.strokes.empty()) {
     // To the positions given (the MSCU's set position in the other focus): no receiver, no elevation.
@@ -118,14 +98,14 @@ bool Controller::plan_focus_change_motion(Plan& x) const {
       target.emplace_back(p_.axes()[static_cast<std::size_t>(i)].name, v);
     plan = operations::plan_focus_change_to(p_, from, cmd.focus, target);
   } else {
-    if (!need_elevation()) return false;
-    plan = operations::plan_focus_change(p_, from, cmd.focus, el, cmd.receiver);
+    if (!x.need_elevation()) return false;
+    plan = operations::plan_focus_change(p_, from, cmd.focus, x.el, cmd.receiver);
   }
-  from_plan(plan);
+  x.from_plan(plan);
   m->state = cmd.focus == operations::Focus::kPrimary ? MotionState::kTransferToPrimary
                                                       : MotionState::kTransferToSecondary;
   m->receiver = plan.receiver;
-  if (plan.receiver != "-") table_for(p_.receiver(plan.receiver));  // given positions: no receiver
+  if (plan.receiver != "-") x.table_for(p_.receiver(plan.receiver));  // given positions: no receiver
   m->clear_table = m->table.empty();
   return true;
 }
@@ -135,16 +115,6 @@ bool Controller::plan_park_motion(Plan& x) const {
   [[maybe_unused]] const Status& s = x.s;
   [[maybe_unused]] Motion* const m = x.m.get();
   [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  [[maybe_unused]] const double el = x.el;
-  [[maybe_unused]] const double settle = x.settle;
-  [[maybe_unused]] const std::uint32_t all = x.all;
-  [[maybe_unused]] auto reject = [&](Refusal code, std::string why) { return x.reject(code, std::move(why)); };
-  [[maybe_unused]] auto need_elevation = [&] { return x.need_elevation(); };
-  [[maybe_unused]] auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
-    return x.full(to, mask, hold);
-  };
-  [[maybe_unused]] auto from_plan = [&](const operations::MovePlan& plan) { x.from_plan(plan); };
-  [[maybe_unused]] auto table_for = [&](const subreflector::ReceiverTrack& r) { x.table_for(r); };
   // Receivers up first when they are down, then everything to its park together (the safe order).
   operations::AxisPositions to = p_.rest_at_secondary();
   for (const auto& [n, v] : p_.description().focus_change.subreflector_park)
@@ -154,9 +124,9 @@ bool Controller::plan_park_motion(Plan& x) const {
   if (zp_ >= 0 && p_.at_primary(from)) {
     operations::AxisPositions up = from;
     up[static_cast<std::size_t>(zp_)] = to[static_cast<std::size_t>(zp_)];
-    m->waypoints.push_back(full(up, 1U << zp_, settle));
+    m->waypoints.push_back(x.full(up, 1U << zp_, x.settle));
   }
-  m->waypoints.push_back(full(to, all, settle));
+  m->waypoints.push_back(x.full(to, x.all, x.settle));
   m->state = MotionState::kParking;
   m->end_state = MotionState::kParked;
   m->receiver = "-";
@@ -169,16 +139,6 @@ bool Controller::plan_move_motion(Plan& x) const {
   [[maybe_unused]] const Status& s = x.s;
   [[maybe_unused]] Motion* const m = x.m.get();
   [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  [[maybe_unused]] const double el = x.el;
-  [[maybe_unused]] const double settle = x.settle;
-  [[maybe_unused]] const std::uint32_t all = x.all;
-  [[maybe_unused]] auto reject = [&](Refusal code, std::string why) { return x.reject(code, std::move(why)); };
-  [[maybe_unused]] auto need_elevation = [&] { return x.need_elevation(); };
-  [[maybe_unused]] auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
-    return x.full(to, mask, hold);
-  };
-  [[maybe_unused]] auto from_plan = [&](const operations::MovePlan& plan) { x.from_plan(plan); };
-  [[maybe_unused]] auto table_for = [&](const subreflector::ReceiverTrack& r) { x.table_for(r); };
   operations::AxisPositions to = from;
   std::uint32_t mask = 0;
   if (cmd.kind == CommandKind::kPoint) {
@@ -186,11 +146,11 @@ bool Controller::plan_move_motion(Plan& x) const {
     // limit, at a keyhole, outside the axes' triangles; the strokes are checked below, with the
     // offsets.
     const xy::XyMount* xmp = p_.xy_mount();
-    if (xmp == nullptr) return reject(Refusal::kArgument, "point needs an XY mount");
+    if (xmp == nullptr) return x.reject(Refusal::kArgument, "point needs an XY mount");
     const xy::XyMount& xm = *xmp;
     const double lim = xm.description().elevation_limit;
     if (!(cmd.elevation >= lim && cmd.elevation <= units::kPi / 2))
-      return reject(
+      return x.reject(
           Refusal::kReach,
           fmt::format("point: elevation {:.4f}° is outside [{:.4f}, 90]° (the mount's "
                       "elevation limit)",
@@ -212,7 +172,7 @@ bool Controller::plan_move_motion(Plan& x) const {
     mask |= 1U << i;
   }
   // Its target and the step to it are checked with every plan's (submit: operations/safety.hpp).
-  m->waypoints.push_back(full(to, mask, settle));
+  m->waypoints.push_back(x.full(to, mask, x.settle));
   if (cmd.kind == CommandKind::kPoint) {  // a slew: then on source, READY
     m->state = MotionState::kStarting;
     m->end_state = MotionState::kReady;
@@ -231,28 +191,18 @@ bool Controller::plan_beam_switch_motion(Plan& x) const {
   [[maybe_unused]] const Status& s = x.s;
   [[maybe_unused]] Motion* const m = x.m.get();
   [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  [[maybe_unused]] const double el = x.el;
-  [[maybe_unused]] const double settle = x.settle;
-  [[maybe_unused]] const std::uint32_t all = x.all;
-  [[maybe_unused]] auto reject = [&](Refusal code, std::string why) { return x.reject(code, std::move(why)); };
-  [[maybe_unused]] auto need_elevation = [&] { return x.need_elevation(); };
-  [[maybe_unused]] auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
-    return x.full(to, mask, hold);
-  };
-  [[maybe_unused]] auto from_plan = [&](const operations::MovePlan& plan) { x.from_plan(plan); };
-  [[maybe_unused]] auto table_for = [&](const subreflector::ReceiverTrack& r) { x.table_for(r); };
-  if (!need_elevation()) return false;
+  if (!x.need_elevation()) return false;
   if (s.receiver[0] == '\0' || s.receiver[0] == '-') {
-    return reject(Refusal::kState, "beam_switch needs a Cassegrain receiver set up");
+    return x.reject(Refusal::kState, "beam_switch needs a Cassegrain receiver set up");
   }
   const operations::BeamSwitchPlan b = operations::plan_beam_switch(
-      p_, s.receiver, el, cmd.throw_angle, cmd.dwell, cmd.cycles, cmd.about, c_.ambient);
+      p_, s.receiver, x.el, cmd.throw_angle, cmd.dwell, cmd.cycles, cmd.about, c_.ambient);
   if (!b.converged) {
-    return reject(Refusal::kReach, fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°",
-                                               s.receiver, units::rad_to_deg(el)));
+    return x.reject(Refusal::kReach, fmt::format("beam_switch: no pose for {}'s readings at {:.2f}°",
+                                               s.receiver, units::rad_to_deg(x.el)));
   }
   if (!b.sustainable) {
-    return reject(Refusal::kSpeed,
+    return x.reject(Refusal::kSpeed,
                  b.min_dwell
                  ? fmt::format(
                        "beam_switch: {} fails its S5 check at dwell {} s; the shortest dwell that "
@@ -262,11 +212,11 @@ bool Controller::plan_beam_switch_motion(Plan& x) const {
   }
   for (int c = 0; c < b.cycles; ++c)
     for (const operations::AxisPositions* q : {&b.plus, &b.minus}) {
-      Waypoint w = full(*q, subreflector_mask_, b.settle_time + b.dwell);
+      Waypoint w = x.full(*q, subreflector_mask_, b.settle_time + b.dwell);
       w.trapezoid = true;
       m->waypoints.push_back(w);
     }
-  Waypoint back = full(from, subreflector_mask_, 0.0);
+  Waypoint back = x.full(from, subreflector_mask_, 0.0);
   back.trapezoid = true;
   m->waypoints.push_back(back);
   m->state = MotionState::kBeamSwitching;
@@ -279,16 +229,6 @@ bool Controller::plan_scan_motion(Plan& x) const {
   [[maybe_unused]] const Status& s = x.s;
   [[maybe_unused]] Motion* const m = x.m.get();
   [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  [[maybe_unused]] const double el = x.el;
-  [[maybe_unused]] const double settle = x.settle;
-  [[maybe_unused]] const std::uint32_t all = x.all;
-  [[maybe_unused]] auto reject = [&](Refusal code, std::string why) { return x.reject(code, std::move(why)); };
-  [[maybe_unused]] auto need_elevation = [&] { return x.need_elevation(); };
-  [[maybe_unused]] auto full = [&](const operations::AxisPositions& to, std::uint32_t mask, double hold) {
-    return x.full(to, mask, hold);
-  };
-  [[maybe_unused]] auto from_plan = [&](const operations::MovePlan& plan) { x.from_plan(plan); };
-  [[maybe_unused]] auto table_for = [&](const subreflector::ReceiverTrack& r) { x.table_for(r); };
   if (cmd.virtual_axis >= 0) {
     // A virtual axis: the mirror's pose coordinate from −range/2 to +range/2 about the present pose,
     // the actuators at constant speeds on the straight line between the two ends' readings (each at its
@@ -297,7 +237,7 @@ bool Controller::plan_scan_motion(Plan& x) const {
     // scans).
     const subreflector::Subreflector& sr = p_.subreflector();
     const subreflector::ForwardSolution f = demanded_pose(p_, s);
-    if (!f.converged) return reject(Refusal::kReach, "scan: the mirror's present pose does not converge");
+    if (!f.converged) return x.reject(Refusal::kReach, "scan: the mirror's present pose does not converge");
     const std::string_view vname = subreflector::dof_name(virtual_dof(cmd.virtual_axis));
     const bool angle = subreflector::is_angle(virtual_dof(cmd.virtual_axis));
     auto ends = [&](double d) {
@@ -314,27 +254,27 @@ bool Controller::plan_scan_motion(Plan& x) const {
     try {
       lo = ends(-cmd.range / 2), hi = ends(cmd.range / 2), mid = ends(0.0);
     } catch (const Error& e) {
-      return reject(
+      return x.reject(
           refusal_of(e, p_),
           fmt::format("scan of {} over ±{:.4f} {}: {}", vname,
                       angle ? units::rad_to_deg(cmd.range / 2) : units::m_to_mm(cmd.range / 2),
                       angle ? "°" : "mm", e.what()));
     }
-    Waypoint w = full(hi, subreflector_mask_, 0.0);
+    Waypoint w = x.full(hi, subreflector_mask_, 0.0);
     for (int i = 0; i < n_; ++i) {
       const auto I = static_cast<std::size_t>(i);
       if (!((subreflector_mask_ >> i) & 1U)) continue;
       const operations::SafetyVerdict sv =
           operations::SafetyRules::cruise(i, hi[I] - lo[I], cmd.duration, cmd_limits_[I].velocity);
       if (!sv.ok())
-        return reject(Refusal::kSpeed,
+        return x.reject(Refusal::kSpeed,
                       fmt::format("scan of {}: {} (range over duration)", vname, safety_.describe(sv)));
       const double v = std::abs(hi[I] - lo[I]) / cmd.duration;
       w.velocity[I] = v > 0 ? v : 0.0;
     }
-    m->waypoints.push_back(full(lo, subreflector_mask_, settle));
+    m->waypoints.push_back(x.full(lo, subreflector_mask_, x.settle));
     m->waypoints.push_back(w);
-    m->waypoints.push_back(full(mid, subreflector_mask_, settle));
+    m->waypoints.push_back(x.full(mid, subreflector_mask_, x.settle));
     m->state = MotionState::kScanning;
     m->end_state = MotionState::kReady;
     m->start_time = cmd.start_time;
@@ -346,22 +286,22 @@ bool Controller::plan_scan_motion(Plan& x) const {
   const double off = s.axis[I].user_offset + s.axis[I].system_offset;
   const Range& r = p_.axes()[I].stroke;
   if (!(lo + off >= r.lower && hi + off <= r.upper))
-    return reject(Refusal::kStroke, fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
+    return x.reject(Refusal::kStroke, fmt::format("scan of {} over [{}, {}] (with its offsets) leaves its stroke [{}, {}]",
                               p_.axes()[I].name, mm(lo + off), mm(hi + off), mm(r.lower), mm(r.upper)));
   const double v = cmd.range / cmd.duration;
   const operations::SafetyVerdict sv =
       operations::SafetyRules::cruise(i, cmd.range, cmd.duration, cmd_limits_[I].velocity);
   if (!sv.ok())
-    return reject(Refusal::kSpeed, fmt::format("scan: {} (range over duration)", safety_.describe(sv)));
+    return x.reject(Refusal::kSpeed, fmt::format("scan: {} (range over duration)", safety_.describe(sv)));
   operations::AxisPositions q = from;
   q[I] = lo;
-  m->waypoints.push_back(full(q, 1U << i, settle));
+  m->waypoints.push_back(x.full(q, 1U << i, x.settle));
   q[I] = hi;
-  Waypoint w = full(q, 1U << i, 0.0);
+  Waypoint w = x.full(q, 1U << i, 0.0);
   w.velocity[I] = v;
   m->waypoints.push_back(w);
   q[I] = c;
-  m->waypoints.push_back(full(q, 1U << i, settle));
+  m->waypoints.push_back(x.full(q, 1U << i, x.settle));
   m->state = MotionState::kScanning;
   m->end_state = MotionState::kReady;
   m->start_time = cmd.start_time;
