@@ -5,7 +5,8 @@
 #      record included; the daemon's HTTP front and the CLI's client are left out, to keep CI within its time);
 #   3. an install, a small program built against the installed package with find_package(dishmotion), and the
 #      installed Python module imported from the install prefix;
-#   4. every parser under libFuzzer with ASan and UBSan, a short bounded run each (scripts/fuzz.sh), from the
+#   4. every parser and every service input (command bodies, the API router, the MSCU, rotctld) under
+#      libFuzzer with ASan and UBSan, a short bounded run each (scripts/fuzz.sh), from the
 #      build of step 2.
 # The layer order of the includes is checked by ctest (test `layers`, scripts/check_layers.py).
 # The Python tests (pytest) run in step 1 as the ctest test python_tests.
@@ -49,6 +50,6 @@ build/ci-consumer/point_feed
 PYTHONPATH="$prefix/lib/python3/dist-packages" /usr/bin/python3 -c \
   'import dishmotion as dm; print("python module", dm.__version__, "from", dm.__file__); dm.medicina_subreflector()'
 
-echo "== 4/4 fuzzing: each parser for 4 s (the long runs: scripts/fuzz.sh --runs 10000000) [$(date -u +%H:%M:%S)]"
-FUZZ_BUILD_DIR=build/ci-sanitize scripts/fuzz.sh --seconds 4
+echo "== 4/4 fuzzing: each of the 16 targets for 3 s (the long runs: scripts/fuzz.sh --runs 10000000) [$(date -u +%H:%M:%S)]"
+FUZZ_BUILD_DIR=build/ci-sanitize scripts/fuzz.sh --seconds 3
 echo "all tests passed"
