@@ -36,12 +36,12 @@ namespace ds = dishmotion::service;
 
 namespace {
 
-[[noreturn]] void finding(const std::string& what) {
+[[noreturn, maybe_unused]] void finding(const std::string& what) {
   std::fprintf(stderr, "finding: %s\n", what.c_str());
   std::abort();
 }
 
-std::string state_dir(const char* name) {
+[[maybe_unused]] std::string state_dir(const char* name) {
   const std::filesystem::path base =
       std::filesystem::exists("/dev/shm") ? std::filesystem::path("/dev/shm") : std::filesystem::temp_directory_path();
   const std::filesystem::path d = base / ("dishmotion-fuzz-" + std::string(name) + "-" + std::to_string(::getpid()));
@@ -50,7 +50,7 @@ std::string state_dir(const char* name) {
 }
 
 // A started service on `preset`, enabled, for the process's life (its directory removed at exit).
-ds::Service& service(const char* preset) {
+[[maybe_unused]] ds::Service& service(const char* preset) {
   struct Held {
     std::string dir;
     std::unique_ptr<ds::Service> s;
