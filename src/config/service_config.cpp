@@ -11,40 +11,35 @@ using detail::TableReader;
 
 namespace {
 
-constexpr std::string_view kStrings[] = {"preset",    "positioner_file", "subreflector_file", "receivers_file",
-                                         "drives_file", "drive_backend", "listen",            "state_dir",
-                                         "token_file",  "site",          "rotctld",           "modbus"};
+// Each key beside the field it fills (one list: a key cannot be read into another's field).
+struct StringKey {
+  std::string_view key;
+  std::optional<std::string> ServiceFile::*field;
+};
+constexpr StringKey kStrings[] = {{"preset", &ServiceFile::preset},
+                                  {"positioner_file", &ServiceFile::positioner_file},
+                                  {"subreflector_file", &ServiceFile::subreflector_file},
+                                  {"receivers_file", &ServiceFile::receivers_file},
+                                  {"drives_file", &ServiceFile::drives_file},
+                                  {"drive_backend", &ServiceFile::drive_backend},
+                                  {"listen", &ServiceFile::listen},
+                                  {"state_dir", &ServiceFile::state_dir},
+                                  {"token_file", &ServiceFile::token_file},
+                                  {"site", &ServiceFile::site},
+                                  {"rotctld", &ServiceFile::rotctld},
+                                  {"modbus", &ServiceFile::modbus}};
 struct NumberKey {
   std::string_view key;
-  double lower, upper;
+  std::optional<double> ServiceFile::*field;
+  double lower, upper;  // in the key's unit
 };
-constexpr NumberKey kNumbers[] = {{"loop_rate_hz", 10, 1000},         {"telemetry_rate_hz", 0.1, 100},
-                                  {"retention_days", 0.001, 3650},    {"elevation_stale_s", 0.1, 3600},
-                                  {"following_error_mm", 0.01, 100},  {"time_scale", 1, 1000}};
+constexpr NumberKey kNumbers[] = {{"loop_rate_hz", &ServiceFile::loop_rate_hz, 10, 1000},
+                                  {"telemetry_rate_hz", &ServiceFile::telemetry_rate_hz, 0.1, 100},
+                                  {"retention_days", &ServiceFile::retention_days, 0.001, 3650},
+                                  {"elevation_stale_s", &ServiceFile::elevation_stale_s, 0.1, 3600},
+                                  {"following_error_mm", &ServiceFile::following_error_mm, 0.01, 100},
+                                  {"time_scale", &ServiceFile::time_scale, 1, 1000}};
 constexpr std::string_view kBackends[] = {"simulated"};
-
-std::optional<std::string>* string_field(ServiceFile& f, std::string_view k) {
-  if (k == "preset") return &f.preset;
-  if (k == "positioner_file") return &f.positioner_file;
-  if (k == "subreflector_file") return &f.subreflector_file;
-  if (k == "receivers_file") return &f.receivers_file;
-  if (k == "drives_file") return &f.drives_file;
-  if (k == "drive_backend") return &f.drive_backend;
-  if (k == "listen") return &f.listen;
-  if (k == "state_dir") return &f.state_dir;
-  if (k == "token_file") return &f.token_file;
-  if (k == "site") return &f.site;
-  if (k == "rotctld") return &f.rotctld;
-  return &f.modbus;
-}
-std::optional<double>* number_field(ServiceFile& f, std::string_view k) {
-  if (k == "loop_rate_hz") return &f.loop_rate_hz;
-  if (k == "telemetry_rate_hz") return &f.telemetry_rate_hz;
-  if (k == "retention_days") return &f.retention_days;
-  if (k == "elevation_stale_s") return &f.elevation_stale_s;
-  if (k == "following_error_mm") return &f.following_error_mm;
-  return &f.time_scale;
-}
 
 bool ip_address(const std::string& a) {
   unsigned char buf[16];
@@ -64,11 +59,11 @@ ServiceFile parse_service_config(std::string_view text, std::string_view source)
     const toml::node* n = root.get(k);
     return n ? detail::line_of(*n) : 0;
   };
-  for (std::string_view k : kStrings) {
-    expected.push_back(k);
-    if (auto v = top.optional_string(k)) {
-      *string_field(f, k) = *v;
-      f.line[std::string(k)] = line_of(k);
+  for (const StringKey& k : kStrings) {
+    expected.push_back(k.key);
+    if (auto v = top.optional_string(k.key)) {
+      f.*k.field = *v;
+      f.line[std::string(k.key)] = line_of(k.key);
     }
   }
   for (const NumberKey& k : kNumbers) {
@@ -76,7 +71,7 @@ ServiceFile parse_service_config(std::string_view text, std::string_view source)
     if (auto v = top.optional_number(k.key)) {
       if (!(*v >= k.lower && *v <= k.upper))
         top.fail(line_of(k.key), fmt::format("{} = {} is outside [{}, {}]", k.key, *v, k.lower, k.upper));
-      *number_field(f, k.key) = *v;
+      f.*k.field = *v;
       f.line[std::string(k.key)] = line_of(k.key);
     }
   }
