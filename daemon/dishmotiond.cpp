@@ -366,78 +366,113 @@ void apply_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
 
 // The demonstration (README's first command): a short scripted observation through the typed command layer,
 // as every in-process front (Service::submit(Command), Service::snapshot()).
-namespace demo_steps {
+class Demo {
+ public:
+  explicit Demo(ds::Service& s) : s_(s) {}
 
-ds::Command command(ds::CommandKind kind) {
-  ds::Command c;
-  c.kind = kind;
-  return c;
-}
-ds::Command with_receiver(ds::CommandKind kind, const char* receiver) {
-  ds::Command c = command(kind);
-  c.receiver = receiver;
-  return c;
-}
-ds::Command focus_change(dishmotion::operations::Focus to, const char* receiver) {
-  ds::Command c = with_receiver(ds::CommandKind::kFocusChange, receiver);
-  c.focus = to;
-  return c;
-}
-std::string describe(const ds::Command& c, const ds::Submitted& a, const dishmotion::operations::Positioner& p) {
-  return fmt::format("> {} {}  ->  #{} {}{}", ds::to_string(c.kind), ds::json_text(ds::args_json(c, p)), a.id,
-                     a.answer.accepted ? "accepted" : "rejected",
-                     a.answer.accepted ? "" : fmt::format(" [{}]: {}", ds::to_string(a.answer.code), a.answer.reason));
-}
+  void run() {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    mount();
+    send(ds::cmd::Enable{}, [](const ds::Status& st) { return st.summary == ds::SummaryState::kEnabled; }, 10);
+    if (s_.positioner().xy_mount() != nullptr)
+      xy_mount();
+    else
+      subreflector();
+    fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
+    std::fflush(stdout);
+  }
 
-}  // namespace demo_steps
+ private:
+  using Until = std::function<bool(const ds::Status&)>;
+  static Until motion_is(ds::MotionState m) {
+    return [m](const ds::Status& st) { return st.motion == m; };
+  }
+  static Until never() {
+    return [](const ds::Status&) { return false; };
+  }
 
-void demo(ds::Service& s) {
-  using namespace demo_steps;
-  namespace units = dishmotion::units;
+  // An XY mount: slew to a direction, track a source (Cas A when it is up, else Polaris, which always is at
+  // the RPA's site), stow.
+  void xy_mount() {
+    namespace units = dishmotion::units;
+    send(ds::cmd::Point{units::deg_to_rad(180.0), units::deg_to_rad(45.0)}, motion_is(ds::MotionState::kReady),
+         600);
+    auto track = [](double ra_deg, double dec_deg) {
+      return ds::Command(ds::cmd::Track{units::deg_to_rad(ra_deg), units::deg_to_rad(dec_deg), 120.0});
+    };
+    const ds::Command cas_a = track(350.866, 58.812);
+    const ds::Submitted a = s_.submit(cas_a, "demo", "demo");
+    fmt::print("{}\n", describe(cas_a, a));
+    if (!a.answer.accepted) send(track(37.954, 89.264), nullptr, 0);
+    wait(motion_is(ds::MotionState::kTracking), 600);
+    fmt::print("  (tracking: the actuators follow the source through the mount's kinematics)\n");
+    wait(never(), 60);
+    send(ds::cmd::Park{}, motion_is(ds::MotionState::kParked), 900);
+  }
+
+  // The subreflector: a receiver set up and tracked with the elevation, a beam switch, the focus change to the
+  // primary focus and back, park.
+  void subreflector() {
+    namespace units = dishmotion::units;
+    using dishmotion::operations::Focus;
+    send(ds::cmd::Setup{"KQW"}, motion_is(ds::MotionState::kReady), 600);
+    send(ds::cmd::ElevationTracking{true}, motion_is(ds::MotionState::kTracking), 10);
+    for (double el : {50.0, 55.0, 60.0}) {
+      elevation_ = el;
+      fmt::print("  (the mount moves to {}°: the axes follow the receiver's elevation polynomials)\n", el);
+      wait(never(), 10);
+    }
+    ds::cmd::BeamSwitch beam;
+    beam.throw_angle = units::deg_to_rad(0.05), beam.about = 'x', beam.dwell = 2.0, beam.cycles = 3;
+    send(beam, motion_is(ds::MotionState::kTracking), 600);
+    send(ds::cmd::FocusChange{Focus::kPrimary, "XXP", {}}, motion_is(ds::MotionState::kReady), 900);
+    send(ds::cmd::FocusChange{Focus::kSecondary, "KQW", {}},
+         [](const ds::Status& st) {
+           return st.motion == ds::MotionState::kReady || st.motion == ds::MotionState::kTracking;
+         },
+         900);
+    send(ds::cmd::Park{}, motion_is(ds::MotionState::kParked), 900);
+  }
+
   // The demo plays the antenna's mount too: it sends the elevation every simulated second, as DISCOS does
   // (without it the elevation goes stale and the service holds, as it must).
-  double elevation = 45.0, sent = -1e300;
-  const bool xy = s.positioner().xy_mount() != nullptr;
-  auto mount = [&] {
-    if (xy || s.now() - sent < 1.0) return;
-    sent = s.now();
-    ds::Command e = command(ds::CommandKind::kSetElevation);
-    e.elevation = units::deg_to_rad(elevation);
-    (void)s.submit(e, "demo", "mount");
-  };
-  std::string last;  // the state last shown
-  auto show = [&] {
-    const ds::Status st = s.snapshot();
+  void mount() {
+    if (s_.positioner().xy_mount() != nullptr || s_.now() - sent_ < 1.0) return;
+    sent_ = s_.now();
+    (void)s_.submit(ds::cmd::SetElevation{dishmotion::units::deg_to_rad(elevation_)}, "demo", "mount");
+  }
+  // The state, printed when it changes.
+  ds::Status show() {
+    const ds::Status st = s_.snapshot();
     const bool receiver = st.receiver[0] != '\0' && st.receiver[0] != '-';
     const std::string now = fmt::format("{}/{}{}", ds::to_string(st.summary), ds::to_string(st.motion),
                                         receiver ? fmt::format(", receiver {}", st.receiver) : std::string());
-    if (now != last) {
+    if (now != last_) {
       fmt::print("    state {}\n", now);
-      last = now;
+      last_ = now;
     }
     return st;
-  };
-  auto wait = [&](const std::function<bool(const ds::Status&)>& until, double seconds) {
-    const double t0 = s.now();
-    while (!g_stop.load() && s.now() - t0 < seconds) {
+  }
+  bool wait(const Until& until, double seconds) {
+    const double t0 = s_.now();
+    while (!g_stop.load() && s_.now() - t0 < seconds) {
       mount();
       if (until(show())) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));  // 1 s of a 200× clock: the elevation fresh
     }
     return false;
-  };
+  }
   // Each command's completion (its event in the record), then the state `until` asks for: the next step
   // starts only once this one has ended, never superseding it.
-  std::uint64_t seen = 0;
-  auto completed = [&](std::uint64_t id, double seconds) {
-    const double t0 = s.now();
+  bool completed(std::uint64_t id, double seconds) {
+    const double t0 = s_.now();
     const auto real0 = std::chrono::steady_clock::now();  // the record's own delay is in real time
     while (!g_stop.load() &&
-           (s.now() - t0 < seconds || std::chrono::steady_clock::now() - real0 < std::chrono::seconds(2))) {
+           (s_.now() - t0 < seconds || std::chrono::steady_clock::now() - real0 < std::chrono::seconds(2))) {
       mount();
       (void)show();
-      for (const json& e : s.events(seen, 1000)) {
-        seen = std::max(seen, e["id"].get<std::uint64_t>());
+      for (const json& e : s_.events(seen_, 1000)) {
+        seen_ = std::max(seen_, e["id"].get<std::uint64_t>());
         if (e["kind"] == "completion" && e.value("command", std::uint64_t{0}) == id) {
           fmt::print("    {}: {}\n", e["completion"].get<std::string>(), e["text"].get<std::string>());
           return e["completion"] == "done";
@@ -446,65 +481,28 @@ void demo(ds::Service& s) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     return false;
-  };
-  auto send = [&](const ds::Command& cmd, const std::function<bool(const ds::Status&)>& until, double seconds) {
-    const ds::Submitted a = s.submit(cmd, "demo", "demo");
-    fmt::print("{}\n", describe(cmd, a, s.positioner()));
+  }
+  bool send(const ds::Command& cmd, const Until& until, double seconds) {
+    const ds::Submitted a = s_.submit(cmd, "demo", "demo");
+    fmt::print("{}\n", describe(cmd, a));
     std::fflush(stdout);
     if (a.answer.accepted) (void)completed(a.id, seconds);
     if (until) wait(until, seconds);
     return a.answer.accepted;
-  };
-  auto motion_is = [](ds::MotionState m) { return [m](const ds::Status& st) { return st.motion == m; }; };
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  mount();
-  send(command(ds::CommandKind::kEnable),
-       [](const ds::Status& st) { return st.summary == ds::SummaryState::kEnabled; }, 10);
-  if (xy) {
-    // An XY mount: slew to a direction, track a source (Cas A when it is up, else Polaris, which always is
-    // at the RPA's site), stow.
-    ds::Command point = command(ds::CommandKind::kPoint);
-    point.azimuth = units::deg_to_rad(180.0), point.elevation = units::deg_to_rad(45.0);
-    send(point, motion_is(ds::MotionState::kReady), 600);
-    auto track = [](double ra_deg, double dec_deg) {
-      ds::Command t = command(ds::CommandKind::kTrack);
-      t.ra = units::deg_to_rad(ra_deg), t.dec = units::deg_to_rad(dec_deg), t.duration = 120;
-      return t;
-    };
-    const ds::Command cas_a = track(350.866, 58.812);
-    const ds::Submitted a = s.submit(cas_a, "demo", "demo");
-    fmt::print("{}\n", describe(cas_a, a, s.positioner()));
-    if (!a.answer.accepted) send(track(37.954, 89.264), nullptr, 0);
-    wait(motion_is(ds::MotionState::kTracking), 600);
-    fmt::print("  (tracking: the actuators follow the source through the mount's kinematics)\n");
-    wait([](const ds::Status&) { return false; }, 60);
-    send(command(ds::CommandKind::kPark), motion_is(ds::MotionState::kParked), 900);
-    fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
-    std::fflush(stdout);
-    return;
   }
-  send(with_receiver(ds::CommandKind::kSetup, "KQW"), motion_is(ds::MotionState::kReady), 600);
-  ds::Command tracking = command(ds::CommandKind::kElevationTracking);
-  tracking.on = true;
-  send(tracking, motion_is(ds::MotionState::kTracking), 10);
-  for (double el : {50.0, 55.0, 60.0}) {
-    elevation = el;
-    fmt::print("  (the mount moves to {}°: the axes follow the receiver's elevation polynomials)\n", el);
-    wait([](const ds::Status&) { return false; }, 10);
+  std::string describe(const ds::Command& c, const ds::Submitted& a) const {
+    return fmt::format("> {} {}  ->  #{} {}{}", ds::to_string(c.kind()),
+                       ds::json_text(ds::args_json(c, s_.positioner())), a.id,
+                       a.answer.accepted ? "accepted" : "rejected",
+                       a.answer.accepted ? "" : fmt::format(" [{}]: {}", ds::to_string(a.answer.code), a.answer.reason));
   }
-  ds::Command beam = command(ds::CommandKind::kBeamSwitch);
-  beam.throw_angle = units::deg_to_rad(0.05), beam.about = 'x', beam.dwell = 2.0, beam.cycles = 3;
-  send(beam, motion_is(ds::MotionState::kTracking), 600);
-  send(focus_change(dishmotion::operations::Focus::kPrimary, "XXP"), motion_is(ds::MotionState::kReady), 900);
-  send(focus_change(dishmotion::operations::Focus::kSecondary, "KQW"),
-       [](const ds::Status& st) {
-         return st.motion == ds::MotionState::kReady || st.motion == ds::MotionState::kTracking;
-       },
-       900);
-  send(command(ds::CommandKind::kPark), motion_is(ds::MotionState::kParked), 900);
-  fmt::print("demo done: the service keeps running (Ctrl-C to stop)\n");
-  std::fflush(stdout);
-}
+
+  ds::Service& s_;
+  double elevation_ = 45.0;  // [deg], the mount's
+  double sent_ = -1e300;     // when the elevation was last sent [s of the service's clock]
+  std::string last_;         // the state last shown
+  std::uint64_t seen_ = 0;   // the last event read
+};
 
 // The service's configuration from the options: the file's (--config) under the flags given on the command
 // line, each checked.
@@ -666,7 +664,7 @@ int main(int argc, char** argv) {
 
     std::thread acceptor_thread([&] { accept_connections(acceptor, io, server); });
     std::thread demo_thread;
-    if (o.demo) demo_thread = std::thread([&] { demo(service); });
+    if (o.demo) demo_thread = std::thread([&] { Demo(service).run(); });
 
     int sig = 0;
     while (sigwait(&set, &sig) == 0 && (sig == SIGHUP || sig == SIGUSR1 || sig == SIGUSR2)) {

@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -84,11 +85,7 @@ struct Loop {
   double t = 1.7e9;
   std::uint64_t id = 1;
   explicit Loop(dm::operations::Positioner q) : c(std::move(q), ds::ControllerConfig{}, 1.7e9) {}
-  void send(ds::CommandKind k) {
-    ds::Command cmd;
-    cmd.kind = k;
-    (void)c.submit(cmd, id++, t);
-  }
+  void send(ds::CommandKind k) { (void)c.submit(ds::Command::of(k), id++, t); }
   void step(int n) {
     for (int k = 0; k < n; ++k) c.step(t += 0.01);
     ds::Event e;
@@ -102,8 +99,7 @@ struct Loop {
     }
   }
   void keep_enabled() {
-    ds::Command el;
-    el.kind = ds::CommandKind::kSetElevation;
+    ds::cmd::SetElevation el;
     el.elevation = 0.8;
     (void)c.submit(el, id++, t);
     const ds::Status s = c.status();
@@ -113,15 +109,15 @@ struct Loop {
 };
 
 void one(Loop& l, const nlohmann::json& body) {
-  ds::Command cmd;
+  std::optional<ds::Command> cmd;
   try {
     cmd = ds::parse_command(body, l.c.positioner());
   } catch (const dm::Error&) {
     return;  // refused by the parser, with its reason: expected
   }
-  if (cmd.kind == ds::CommandKind::kSimulateFault) return;  // faults on purpose are not the parser's
+  if (cmd->kind() == ds::CommandKind::kSimulateFault) return;  // faults on purpose are not the parser's
   l.keep_enabled();
-  const ds::Answer a = l.c.submit(cmd, l.id++, l.t);
+  const ds::Answer a = l.c.submit(*cmd, l.id++, l.t);
   if (!a.accepted && (a.code == ds::Refusal::kNone || a.reason.empty()))
     finding("a refusal without its code or reason: " + body.dump());
   if (a.accepted && a.code != ds::Refusal::kNone) finding("accepted with a refusal code: " + body.dump());

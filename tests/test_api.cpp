@@ -214,151 +214,204 @@ TEST(ServiceConfigFile, ErrorsNameTheFileTheLineTheValueAndTheLimit) {
 
 // args_json is parse_command's inverse: random commands of every kind, written as the API's arguments and
 // read back, are the same commands (to the rounding of mm and degrees).
+namespace round_trip {
+
+bool near(double a, double b) { return std::abs(a - b) <= 1e-12 * std::max(1.0, std::abs(a)); }
+bool near(const cmd::AxisValues& a, const cmd::AxisValues& b) {
+  if (a.size() != b.size()) return false;
+  for (std::size_t k = 0; k < a.size(); ++k)
+    if (a[k].first != b[k].first || !near(a[k].second, b[k].second)) return false;
+  return true;
+}
+// One comparison per command's struct, field by field (those without arguments: equal by kind).
+template <class T>
+bool same(const T&, const T&) {
+  return true;
+}
+bool same(const cmd::Setup& a, const cmd::Setup& b) { return a.receiver == b.receiver; }
+bool same(const cmd::SetElevation& a, const cmd::SetElevation& b) { return near(a.elevation, b.elevation); }
+bool same(const cmd::ElevationTracking& a, const cmd::ElevationTracking& b) { return a.on == b.on; }
+bool same(const cmd::Move& a, const cmd::Move& b) {
+  if (!near(a.targets, b.targets) || a.pose.has_value() != b.pose.has_value() || a.start_time != b.start_time)
+    return false;
+  for (int k = 0; a.pose && k < kVirtualAxes; ++k)
+    if (!near((*a.pose)[virtual_dof(k)], (*b.pose)[virtual_dof(k)])) return false;
+  return true;
+}
+bool same(const cmd::SetOffset& a, const cmd::SetOffset& b) {
+  return a.system == b.system && near(a.axes, b.axes) && near(a.virtual_axes, b.virtual_axes);
+}
+bool same(const cmd::ClearOffset& a, const cmd::ClearOffset& b) {
+  return a.system == b.system && a.axis == b.axis && a.virtual_axis == b.virtual_axis;
+}
+bool same(const cmd::BeamSwitch& a, const cmd::BeamSwitch& b) {
+  return near(a.throw_angle, b.throw_angle) && near(a.dwell, b.dwell) && a.about == b.about && a.cycles == b.cycles;
+}
+bool same(const cmd::FocusChange& a, const cmd::FocusChange& b) {
+  return a.to == b.to && a.receiver == b.receiver && near(a.positions, b.positions);
+}
+bool same(const cmd::Scan& a, const cmd::Scan& b) {
+  return a.axis == b.axis && a.virtual_axis == b.virtual_axis && near(a.range, b.range) &&
+         near(a.duration, b.duration) && a.start_time == b.start_time;
+}
+bool same(const cmd::Configure& a, const cmd::Configure& b) {
+  if (a.limits.size() != b.limits.size()) return false;
+  for (std::size_t k = 0; k < a.limits.size(); ++k)
+    if (a.limits[k].first != b.limits[k].first || !near(a.limits[k].second.velocity, b.limits[k].second.velocity) ||
+        !near(a.limits[k].second.acceleration, b.limits[k].second.acceleration))
+      return false;
+  return true;
+}
+bool same(const cmd::SimulateFault& a, const cmd::SimulateFault& b) {
+  return a.axis == b.axis && a.fault == b.fault && a.on == b.on;
+}
+bool same(const cmd::ProgramTrack& a, const cmd::ProgramTrack& b) {
+  if (a.points.size() != b.points.size()) return false;
+  for (std::size_t k = 0; k < a.points.size(); ++k) {
+    if (a.points[k].mask != b.points[k].mask || a.points[k].time != b.points[k].time) return false;
+    for (std::size_t i = 0; i < static_cast<std::size_t>(kMaxAxes); ++i)
+      if (!near(a.points[k].position[i], b.points[k].position[i])) return false;
+  }
+  return true;
+}
+bool same(const cmd::Point& a, const cmd::Point& b) { return near(a.azimuth, b.azimuth) && near(a.elevation, b.elevation); }
+bool same(const cmd::Track& a, const cmd::Track& b) {
+  return near(a.ra, b.ra) && near(a.dec, b.dec) && near(a.duration, b.duration);
+}
+bool same(const Command& a, const Command& b) {
+  return a.kind() == b.kind() &&
+         std::visit([&](const auto& x) { return same(x, *b.get<std::remove_cvref_t<decltype(x)>>()); }, a.args());
+}
+
+// A random command of kind `k` on `p` (its arguments within what the API takes).
+Command random_command(CommandKind k, const operations::Positioner& p, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const bool xy = p.xy_mount() != nullptr;
+  const int axis = static_cast<int>(u(rng) * static_cast<double>(p.axes().size()));
+  switch (k) {
+    case CommandKind::kSetup:
+      return cmd::Setup{p.receivers()[static_cast<std::size_t>(u(rng) * static_cast<double>(p.receivers().size()))].code};
+    case CommandKind::kSetElevation:
+      return cmd::SetElevation{u(rng) * units::kPi / 2};
+    case CommandKind::kElevationTracking:
+      return cmd::ElevationTracking{u(rng) < 0.5};
+    case CommandKind::kMove: {
+      cmd::Move c;
+      c.targets = {{axis, (u(rng) - 0.5) * 0.1}};
+      if (!xy && u(rng) < 0.5) {
+        subreflector::Pose q;
+        for (int j = 0; j < kVirtualAxes; ++j) q[virtual_dof(j)] = (u(rng) - 0.5) * 1e-2;
+        c.pose = q;
+      }
+      if (u(rng) < 0.5) c.start_time = 1.8e9 + u(rng);
+      return c;
+    }
+    case CommandKind::kSetOffset: {
+      cmd::SetOffset c;
+      c.system = u(rng) < 0.5;
+      c.axes = {{axis, (u(rng) - 0.5) * 0.1}};
+      if (!xy) c.virtual_axes = {{static_cast<int>(u(rng) * kVirtualAxes), (u(rng) - 0.5) * 1e-3}};
+      return c;
+    }
+    case CommandKind::kClearOffset: {
+      cmd::ClearOffset c;
+      c.system = u(rng) < 0.5;
+      if (!xy && u(rng) < 0.3)
+        c.virtual_axis = static_cast<int>(u(rng) * kVirtualAxes);
+      else
+        c.axis = u(rng) < 0.3 ? -1 : axis;
+      return c;
+    }
+    case CommandKind::kBeamSwitch: {
+      cmd::BeamSwitch c;
+      c.throw_angle = units::deg_to_rad(0.01 + u(rng));
+      c.about = u(rng) < 0.5 ? 'x' : 'y';
+      c.dwell = u(rng) * 10;
+      c.cycles = 1 + static_cast<int>(u(rng) * 10);
+      return c;
+    }
+    case CommandKind::kFocusChange: {
+      cmd::FocusChange c;
+      c.to = u(rng) < 0.5 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+      if (u(rng) < 0.5)
+        c.receiver = "XXP";
+      else
+        c.positions = {{axis, (u(rng) - 0.5) * 0.1}};
+      return c;
+    }
+    case CommandKind::kScan: {
+      cmd::Scan c;
+      if (!xy && u(rng) < 0.5) {
+        c.virtual_axis = static_cast<int>(u(rng) * kVirtualAxes);
+        c.range = subreflector::is_angle(virtual_dof(c.virtual_axis)) ? units::deg_to_rad(0.01 + u(rng))
+                                                                      : 1e-3 + u(rng) * 0.01;
+      } else {
+        c.axis = axis;
+        c.range = 1e-3 + u(rng) * 0.01;
+      }
+      c.duration = 1 + u(rng) * 100;
+      return c;
+    }
+    case CommandKind::kConfigure: {
+      motion::Limits l = p.axes()[static_cast<std::size_t>(axis)].limits;
+      l.velocity *= u(rng), l.acceleration *= u(rng);
+      return cmd::Configure{{{axis, l}}};
+    }
+    case CommandKind::kSimulateFault: {
+      cmd::SimulateFault c;
+      c.axis = u(rng) < 0.2 ? -1 : axis;
+      c.fault = static_cast<FaultKind>(static_cast<int>(u(rng) * kFaultKinds));
+      c.on = u(rng) < 0.5;
+      return c;
+    }
+    case CommandKind::kProgramTrack: {
+      cmd::ProgramTrack c;
+      for (int j = 0; j < 1 + static_cast<int>(u(rng) * 5); ++j) {
+        TrackPoint q;
+        q.time = 1.8e9 + j * 0.2;
+        q.mask = 1U << axis;
+        q.position[static_cast<std::size_t>(axis)] = (u(rng) - 0.5) * 0.1;
+        c.points.push_back(q);
+      }
+      return c;
+    }
+    case CommandKind::kPoint:
+      return cmd::Point{u(rng) * 2 * units::kPi * 0.999, u(rng) * units::kPi / 2};
+    case CommandKind::kTrack:
+      return cmd::Track{u(rng) * 2 * units::kPi * 0.999, (u(rng) - 0.5) * units::kPi,
+                        u(rng) < 0.5 ? 0.0 : 1 + u(rng) * 1000};
+    default:
+      return Command::of(k);
+  }
+}
+
+}  // namespace round_trip
+
 TEST(CommandJson, EveryKindRoundTripsThroughTheApisArguments) {
   const operations::Positioner medicina = presets::medicina_positioner(), rpa = presets::rpa_positioner();
   std::mt19937_64 rng(17);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  auto near = [](double a, double b) { return std::abs(a - b) <= 1e-12 * std::max(1.0, std::abs(a)); };
   int checked = 0;
   for (int n = 0; n < 20000; ++n) {
     const bool xy = n % 4 == 3;
     const operations::Positioner& p = xy ? rpa : medicina;
-    const int axes = static_cast<int>(p.axes().size());
-    Command c;
-    c.kind = static_cast<CommandKind>(n % kCommandKinds);
-    if ((xy && subreflector_only(c.kind)) || (!xy && xy_only(c.kind))) continue;
-    const int axis = static_cast<int>(u(rng) * axes);
-    switch (c.kind) {
-      case CommandKind::kSetup:
-        c.receiver =
-            p.receivers()[static_cast<std::size_t>(u(rng) * static_cast<double>(p.receivers().size()))].code;
-        break;
-      case CommandKind::kSetElevation:
-        c.elevation = u(rng) * units::kPi / 2;
-        break;
-      case CommandKind::kElevationTracking:
-        c.on = u(rng) < 0.5;
-        break;
-      case CommandKind::kMove:
-        c.strokes = {{axis, (u(rng) - 0.5) * 0.1}};
-        if (!xy && u(rng) < 0.5) {
-          subreflector::Pose q;
-          for (int k = 0; k < kVirtualAxes; ++k) q[virtual_dof(k)] = (u(rng) - 0.5) * 1e-2;
-          c.pose = q;
-        }
-        if (u(rng) < 0.5) c.start_time = 1.8e9 + u(rng);
-        break;
-      case CommandKind::kSetOffset:
-        c.system = u(rng) < 0.5;
-        c.strokes = {{axis, (u(rng) - 0.5) * 0.1}};
-        if (!xy) c.virtual_offsets = {{static_cast<int>(u(rng) * kVirtualAxes), (u(rng) - 0.5) * 1e-3}};
-        break;
-      case CommandKind::kClearOffset:
-        c.system = u(rng) < 0.5;
-        if (!xy && u(rng) < 0.3)
-          c.virtual_axis = static_cast<int>(u(rng) * kVirtualAxes);
-        else
-          c.axis = u(rng) < 0.3 ? -1 : axis;
-        break;
-      case CommandKind::kBeamSwitch:
-        c.throw_angle = units::deg_to_rad(0.01 + u(rng));
-        c.about = u(rng) < 0.5 ? 'x' : 'y';
-        c.dwell = u(rng) * 10;
-        c.cycles = 1 + static_cast<int>(u(rng) * 10);
-        break;
-      case CommandKind::kFocusChange:
-        c.focus = u(rng) < 0.5 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
-        if (u(rng) < 0.5)
-          c.receiver = "XXP";
-        else
-          c.strokes = {{axis, (u(rng) - 0.5) * 0.1}};
-        break;
-      case CommandKind::kScan:
-        if (!xy && u(rng) < 0.5) {
-          c.virtual_axis = static_cast<int>(u(rng) * kVirtualAxes);
-          c.range = subreflector::is_angle(virtual_dof(c.virtual_axis)) ? units::deg_to_rad(0.01 + u(rng))
-                                                                        : 1e-3 + u(rng) * 0.01;
-        } else {
-          c.axis = axis;
-          c.range = 1e-3 + u(rng) * 0.01;
-        }
-        c.duration = 1 + u(rng) * 100;
-        break;
-      case CommandKind::kConfigure: {
-        motion::Limits l = p.axes()[static_cast<std::size_t>(axis)].limits;
-        l.velocity *= u(rng), l.acceleration *= u(rng);
-        c.limits = {{axis, l}};
-        break;
-      }
-      case CommandKind::kSimulateFault:
-        c.axis = u(rng) < 0.2 ? -1 : axis;
-        c.fault = static_cast<FaultKind>(static_cast<int>(u(rng) * kFaultKinds));
-        c.on = u(rng) < 0.5;
-        break;
-      case CommandKind::kProgramTrack:
-        for (int k = 0; k < 1 + static_cast<int>(u(rng) * 5); ++k) {
-          TrackPoint q;
-          q.time = 1.8e9 + k * 0.2;
-          q.mask = 1U << axis;
-          q.position[static_cast<std::size_t>(axis)] = (u(rng) - 0.5) * 0.1;
-          c.points.push_back(q);
-        }
-        break;
-      case CommandKind::kPoint:
-        c.azimuth = u(rng) * 2 * units::kPi * 0.999;
-        c.elevation = u(rng) * units::kPi / 2;
-        break;
-      case CommandKind::kTrack:
-        c.ra = u(rng) * 2 * units::kPi * 0.999;
-        c.dec = (u(rng) - 0.5) * units::kPi;
-        c.duration = u(rng) < 0.5 ? 0.0 : 1 + u(rng) * 1000;
-        break;
-      default:
-        break;
-    }
-    const json request = {{"command", std::string(to_string(c.kind))}, {"args", args_json(c, p)}};
+    const auto kind = static_cast<CommandKind>(n % kCommandKinds);
+    if ((xy && subreflector_only(kind)) || (!xy && xy_only(kind))) continue;
+    const Command c = round_trip::random_command(kind, p, rng);
+    ASSERT_EQ(c.kind(), kind);
+    const json request = {{"command", std::string(to_string(c.kind()))}, {"args", args_json(c, p)}};
     const Command r = parse_command(request, p);
-    ASSERT_EQ(r.kind, c.kind) << request.dump();
-    ASSERT_EQ(r.receiver, c.receiver) << request.dump();
-    ASSERT_EQ(r.strokes.size(), c.strokes.size()) << request.dump();
-    for (std::size_t k = 0; k < c.strokes.size(); ++k) {
-      EXPECT_EQ(r.strokes[k].first, c.strokes[k].first);
-      EXPECT_TRUE(near(r.strokes[k].second, c.strokes[k].second)) << request.dump();
-    }
-    EXPECT_EQ(r.pose.has_value(), c.pose.has_value()) << request.dump();
-    if (c.pose) {
-      for (int k = 0; k < kVirtualAxes; ++k)
-        EXPECT_TRUE(near((*r.pose)[virtual_dof(k)], (*c.pose)[virtual_dof(k)])) << request.dump();
-    }
-    EXPECT_TRUE(near(r.elevation, c.elevation) && near(r.azimuth, c.azimuth)) << request.dump();
-    EXPECT_TRUE(near(r.ra, c.ra) && near(r.dec, c.dec)) << request.dump();
-    EXPECT_EQ(r.on, c.on);
-    EXPECT_TRUE(near(r.throw_angle, c.throw_angle) && near(r.dwell, c.dwell)) << request.dump();
-    EXPECT_EQ(r.about, c.about);
-    EXPECT_EQ(r.cycles, c.cycles);
-    EXPECT_EQ(r.focus, c.focus);
-    EXPECT_EQ(r.axis, c.axis) << request.dump();
-    EXPECT_EQ(r.virtual_axis, c.virtual_axis) << request.dump();
-    EXPECT_EQ(r.system, c.system);
-    EXPECT_TRUE(near(r.range, c.range) && near(r.duration, c.duration)) << request.dump();
-    EXPECT_EQ(r.start_time, c.start_time);
-    EXPECT_EQ(r.fault, c.fault);
-    ASSERT_EQ(r.limits.size(), c.limits.size());
-    for (std::size_t k = 0; k < c.limits.size(); ++k)
-      EXPECT_TRUE(near(r.limits[k].second.velocity, c.limits[k].second.velocity) &&
-                  near(r.limits[k].second.acceleration, c.limits[k].second.acceleration));
-    ASSERT_EQ(r.points.size(), c.points.size());
-    for (std::size_t k = 0; k < c.points.size(); ++k) {
-      EXPECT_EQ(r.points[k].mask, c.points[k].mask);
-      EXPECT_EQ(r.points[k].time, c.points[k].time);
-      for (int i = 0; i < kMaxAxes; ++i)
-        EXPECT_TRUE(near(r.points[k].position[static_cast<std::size_t>(i)], c.points[k].position[static_cast<std::size_t>(i)]));
-    }
-    ASSERT_EQ(r.virtual_offsets.size(), c.virtual_offsets.size());
-    for (std::size_t k = 0; k < c.virtual_offsets.size(); ++k)
-      EXPECT_TRUE(r.virtual_offsets[k].first == c.virtual_offsets[k].first &&
-                  near(r.virtual_offsets[k].second, c.virtual_offsets[k].second));
+    ASSERT_TRUE(round_trip::same(r, c)) << request.dump();
     ++checked;
   }
   EXPECT_GT(checked, 15000);
+}
+
+TEST(CommandJson, EachStructHoldsItsKind) {
+  // The variant's alternatives in CommandKind's order (commands.cpp checks it at compile time); of() gives
+  // the command of each kind.
+  for (int k = 0; k < kCommandKinds; ++k)
+    EXPECT_EQ(Command::of(static_cast<CommandKind>(k)).kind(), static_cast<CommandKind>(k)) << k;
+  EXPECT_EQ(Command(cmd::Scan{}).kind(), CommandKind::kScan);
+  EXPECT_NE(Command(cmd::Move{}).get<cmd::Move>(), nullptr);
+  EXPECT_EQ(Command(cmd::Move{}).get<cmd::Scan>(), nullptr);
 }

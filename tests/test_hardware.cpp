@@ -41,11 +41,7 @@ struct Rig {
     c = std::make_unique<Controller>(positioner, config, t, std::move(h));
   }
   Answer send(const Command& cmd) { return c->submit(cmd, id++, t); }
-  Answer send(CommandKind k) {
-    Command cmd;
-    cmd.kind = k;
-    return send(cmd);
-  }
+  Answer send(CommandKind k) { return send(Command::of(k)); }
   void run(double seconds) {
     Event e;
     Sample s;
@@ -59,8 +55,7 @@ struct Rig {
   }
   Status status() const { return c->status(); }
   void elevation(double deg) {
-    Command e;
-    e.kind = CommandKind::kSetElevation;
+    cmd::SetElevation e;
     e.elevation = units::deg_to_rad(deg);
     ASSERT_TRUE(send(e).accepted);
   }
@@ -96,8 +91,7 @@ TEST(Hardware, EnableSetupAndDisableGoThroughTheLifecycle) {
   ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
   r.run(0.05);
   EXPECT_EQ(r.hw->activations, 1);
-  Command s;
-  s.kind = CommandKind::kSetup;
+  cmd::Setup s;
   s.receiver = "KQW";
   ASSERT_TRUE(r.send(s).accepted);
   for (int k = 0; k < 6000 && r.status().motion != MotionState::kReady; ++k) r.run(0.01);
@@ -126,9 +120,8 @@ TEST(Hardware, ADrivesOwnFaultLatchesAndIsResetOnlyOnceItsCauseIsGone) {
   r.elevation(45);
   ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
   r.run(0.05);
-  Command m;
-  m.kind = CommandKind::kMove;
-  m.strokes = {{0, r.status().axis[0].demand + 5e-3}};
+  cmd::Move m;
+  m.targets = {{0, r.status().axis[0].demand + 5e-3}};
   ASSERT_TRUE(r.send(m).accepted);
   r.run(0.3);
   ASSERT_TRUE(r.status().moving);
@@ -172,8 +165,7 @@ TEST(Hardware, APrelimitSwitchFromTheDrivesIsAFault) {
 
 TEST(Hardware, WhatNeedsASimulationIsRefusedOnOtherDrives) {
   Rig r;
-  Command f;
-  f.kind = CommandKind::kSimulateFault;
+  cmd::SimulateFault f;
   f.fault = FaultKind::kDriveFault;
   f.axis = 1;
   f.on = true;
@@ -224,9 +216,8 @@ TEST(Hardware, TheInterlockAllowsTheFollowingErrorWatchesTheActualPositionsAndHa
   ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
   r.run(0.5);
   auto move = [&](int axis, double x) {
-    Command m;
-    m.kind = CommandKind::kMove;
-    m.strokes = {{axis, x}};
+    cmd::Move m;
+    m.targets = {{axis, x}};
     return r.send(m);
   };
   // AY well below its clearance, ZP exactly at the retracted height: the demands on the boundary.

@@ -98,22 +98,18 @@ long loop_periods(dishmotion::service::Controller& c, const dishmotion::service:
       }
     }
   };
-  auto send = [&](Command cmd) { EXPECT_TRUE(c.submit(cmd, id++, t).accepted) << to_string(cmd.kind); };
-  Command el;
-  el.kind = CommandKind::kSetElevation;
+  auto send = [&](Command cmd) { EXPECT_TRUE(c.submit(cmd, id++, t).accepted) << to_string(cmd.kind()); };
+  cmd::SetElevation el;
   el.elevation = 0.8;
   send(el);
-  Command en;
-  en.kind = CommandKind::kEnable;
+  cmd::Enable en;
   send(en);
   periods(10);
-  Command setup;
-  setup.kind = CommandKind::kSetup;
+  cmd::Setup setup;
   setup.receiver = "KQW";
   send(setup);
   periods(500);
-  Command tr;
-  tr.kind = CommandKind::kElevationTracking;
+  cmd::ElevationTracking tr;
   tr.on = true;
   send(tr);
   for (int k = 0; k < 20; ++k) {
@@ -121,8 +117,7 @@ long loop_periods(dishmotion::service::Controller& c, const dishmotion::service:
     send(el);
     periods(10);
   }
-  Command bs;
-  bs.kind = CommandKind::kBeamSwitch;
+  cmd::BeamSwitch bs;
   bs.throw_angle = 0.001;
   bs.dwell = 0.5;
   bs.cycles = 2;
@@ -143,8 +138,7 @@ TEST(NoAllocation, ServiceControlLoopPeriods) {
   ControllerConfig cfg;
   Controller c(dishmotion::presets::medicina_positioner(), cfg, 1.8e9);
   const long counted = loop_periods(c, cfg, [](auto& send) {
-    Command f;
-    f.kind = CommandKind::kSimulateFault;
+    cmd::SimulateFault f;
     f.fault = FaultKind::kDriveFault;
     f.axis = 2;
     f.on = true;

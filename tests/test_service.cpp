@@ -33,11 +33,7 @@ struct Loop {
   std::vector<Sample> samples;
 
   Answer send(const Command& cmd) { return c.submit(cmd, id++, t); }
-  Answer send(CommandKind k) {
-    Command cmd;
-    cmd.kind = k;
-    return send(cmd);
-  }
+  Answer send(CommandKind k) { return send(Command::of(k)); }
   void run(double seconds) {
     for (const double end = t + seconds; t < end; t += config.period) {
       c.step(t);
@@ -60,21 +56,18 @@ struct Loop {
   }
   /// Sends the focus change to the primary-focus receiver `receiver`; its answer.
   Answer to_primary(const std::string& receiver = "XXP") {
-    Command f;
-    f.kind = CommandKind::kFocusChange;
-    f.focus = operations::Focus::kPrimary;
+    cmd::FocusChange f;
+    f.to = operations::Focus::kPrimary;
     f.receiver = receiver;
     return send(f);
   }
   Status ready(const std::string& receiver = "KQW", double el_deg = 45.0) {
-    Command e;
-    e.kind = CommandKind::kSetElevation;
+    cmd::SetElevation e;
     e.elevation = units::deg_to_rad(el_deg);
     EXPECT_TRUE(send(e).accepted);
     EXPECT_TRUE(send(CommandKind::kEnable).accepted);
     run(0.05);
-    Command s;
-    s.kind = CommandKind::kSetup;
+    cmd::Setup s;
     s.receiver = receiver;
     const Answer a = send(s);
     EXPECT_TRUE(a.accepted) << a.reason;
@@ -116,8 +109,7 @@ TEST(Controller, StartsInStandbyAndRefusesMotionUntilEnabled) {
   Loop l;
   l.run(0.1);
   EXPECT_EQ(l.c.status().summary, SummaryState::kStandby);
-  Command s;
-  s.kind = CommandKind::kSetup;
+  cmd::Setup s;
   s.receiver = "KQW";
   const Answer a = l.send(s);
   EXPECT_FALSE(a.accepted);
@@ -129,14 +121,12 @@ TEST(Controller, SetupNeedsAFreshElevationNeverAssumes45Degrees) {
   Loop l;
   EXPECT_TRUE(l.send(CommandKind::kEnable).accepted);
   l.run(0.1);
-  Command s;
-  s.kind = CommandKind::kSetup;
+  cmd::Setup s;
   s.receiver = "KQW";
   Answer a = l.send(s);
   EXPECT_FALSE(a.accepted);
   EXPECT_EQ(a.code, Refusal::kElevation) << a.reason;
-  Command e;
-  e.kind = CommandKind::kSetElevation;
+  cmd::SetElevation e;
   e.elevation = units::deg_to_rad(45);
   EXPECT_TRUE(l.send(e).accepted);
   l.run(l.config.elevation_stale + 1);
@@ -148,14 +138,12 @@ TEST(Controller, SetupNeedsAFreshElevationNeverAssumes45Degrees) {
 
 TEST(Controller, SetupAndParkAreRefusedWhileStarting) {
   Loop l;
-  Command e;
-  e.kind = CommandKind::kSetElevation;
+  cmd::SetElevation e;
   e.elevation = units::deg_to_rad(45);
   (void)l.send(e);
   (void)l.send(CommandKind::kEnable);
   l.run(0.05);
-  Command s;
-  s.kind = CommandKind::kSetup;
+  cmd::Setup s;
   s.receiver = "XXP";  // a focus change: long enough to be caught while it runs
   ASSERT_TRUE(l.send(s).accepted);
   l.run(0.2);
@@ -178,14 +166,13 @@ TEST(Controller, SupersedingBlendsWithinTheLimits) {
   Status s = l.ready();
   const int az1 = l.positioner.axis_index("AZ1");
   const motion::Limits lim = l.positioner.axes()[static_cast<std::size_t>(az1)].limits;
-  Command m;
-  m.kind = CommandKind::kMove;
-  m.strokes = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.03}};
+  cmd::Move m;
+  m.targets = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.03}};
   ASSERT_TRUE(l.send(m).accepted);
   double v_prev = 0, x_prev = s.axis[static_cast<std::size_t>(az1)].demand;
   for (int k = 0; k < 400; ++k) {
     if (k == 150) {
-      m.strokes = {{az1, s.axis[static_cast<std::size_t>(az1)].demand - 0.02}};
+      m.targets = {{az1, s.axis[static_cast<std::size_t>(az1)].demand - 0.02}};
       ASSERT_TRUE(l.send(m).accepted);
     }
     l.c.step(l.t);
@@ -204,19 +191,16 @@ TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
   Loop l;
   Status s = l.ready();
   const int ax = l.positioner.axis_index("AX");
-  Command o;
-  o.kind = CommandKind::kSetOffset;
-  o.strokes = {{ax, 0.001}};
+  cmd::SetOffset o;
+  o.axes = {{ax, 0.001}};
   ASSERT_TRUE(l.send(o).accepted);
   l.run(5);
   EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand,
               s.axis[static_cast<std::size_t>(ax)].demand + 0.001, 1e-12);
-  Command t;
-  t.kind = CommandKind::kElevationTracking;
+  cmd::ElevationTracking t;
   t.on = true;
   ASSERT_TRUE(l.send(t).accepted);
-  Command e;
-  e.kind = CommandKind::kSetElevation;
+  cmd::SetElevation e;
   e.elevation = units::deg_to_rad(60);
   ASSERT_TRUE(l.send(e).accepted);
   l.run(8);
@@ -226,7 +210,7 @@ TEST(Controller, OffsetsApplyWithAndWithoutTracking) {
   EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(ax)].demand,
               want[static_cast<std::size_t>(ax)] + 0.001, 1e-9);
   // An offset that would leave the stroke is refused with the value and the limit.
-  o.strokes = {{ax, 0.5}};
+  o.axes = {{ax, 0.5}};
   const Answer a = l.send(o);
   EXPECT_FALSE(a.accepted);
   EXPECT_EQ(a.code, Refusal::kStroke) << a.reason;
@@ -238,15 +222,13 @@ TEST(Controller, OffsetsSentWithinOnePeriodAllApply) {
   Loop l;
   Status s = l.ready();
   const int ax = l.positioner.axis_index("AX"), ay = l.positioner.axis_index("AY");
-  Command user;
-  user.kind = CommandKind::kSetOffset;
-  user.strokes = {{ax, 0.001}};
-  Command system = user;
+  cmd::SetOffset user;
+  user.axes = {{ax, 0.001}};
+  cmd::SetOffset system = user;
   system.system = true;
-  system.strokes = {{ay, -0.002}};
-  Command virtual_z;
-  virtual_z.kind = CommandKind::kSetOffset;
-  virtual_z.virtual_offsets = {{2, 0.0005}};  // z
+  system.axes = {{ay, -0.002}};
+  cmd::SetOffset virtual_z;
+  virtual_z.virtual_axes = {{2, 0.0005}};  // z
   ASSERT_TRUE(l.send(user).accepted);
   ASSERT_TRUE(l.send(system).accepted);
   ASSERT_TRUE(l.send(virtual_z).accepted);
@@ -258,8 +240,7 @@ TEST(Controller, OffsetsSentWithinOnePeriodAllApply) {
   EXPECT_NEAR(st.axis[static_cast<std::size_t>(ax)].demand,
               s.axis[static_cast<std::size_t>(ax)].demand + 0.001, 1e-9);
   // And a clear right after a set takes back exactly that set.
-  Command clear;
-  clear.kind = CommandKind::kClearOffset;
+  cmd::ClearOffset clear;
   clear.axis = -1;
   ASSERT_TRUE(l.send(user).accepted);
   ASSERT_TRUE(l.send(clear).accepted);
@@ -278,8 +259,7 @@ TEST(Controller, BeamSwitchOnSourceFractionMatchesThePlan) {
   const operations::BeamSwitchPlan plan =
       operations::plan_beam_switch(l.positioner, "KQW", units::deg_to_rad(45), throw_angle, dwell, cycles);
   ASSERT_TRUE(plan.sustainable);
-  Command b;
-  b.kind = CommandKind::kBeamSwitch;
+  cmd::BeamSwitch b;
   b.throw_angle = throw_angle;
   b.dwell = dwell;
   b.cycles = cycles;
@@ -346,95 +326,111 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   };
   const int cases = DISHMOTION_RANDOM_CASES;
   for (int k = 0; k < cases; ++k) {
-    Command c;
-    c.kind = static_cast<CommandKind>(std::uniform_int_distribution<int>(0, 17)(rng));
+    auto kind = static_cast<CommandKind>(std::uniform_int_distribution<int>(0, 17)(rng));
     const int axis = std::uniform_int_distribution<int>(0, n - 1)(rng);
     const double mm = (u(rng) - 0.5) * 600e-3;  // ±300 mm: often beyond a stroke
-    switch (c.kind) {
-      case CommandKind::kSetup:
-      case CommandKind::kFocusChange:
-        c.receiver = receivers[std::uniform_int_distribution<std::size_t>(0, receivers.size() - 1)(rng)];
-        c.focus = u(rng) < 0.5 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
-        if (c.receiver == "NONE") c.receiver.clear();
-        break;
-      case CommandKind::kMove:
-        c.strokes = {{axis, u(rng) < 0.5 ? mm : mm / 20}};
-        break;
-      case CommandKind::kSetOffset:
-      case CommandKind::kClearOffset:
-        c.strokes = {{axis, mm / 50}};
-        c.system = u(rng) < 0.5;
-        c.axis = u(rng) < 0.3 ? -1 : axis;
-        if (u(rng) < 0.3) {  // a virtual axis: ±6 mm, or ±0.06° (some beyond what the strokes allow)
-          const int v = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
-          c.strokes.clear();
-          c.virtual_offsets = {{v, (u(rng) - 0.5) * (subreflector::is_angle(virtual_dof(v)) ? 2e-3 : 12e-3)}};
-          c.virtual_axis = u(rng) < 0.5 ? v : -1;
+    auto random_command = [&]() -> Command {
+      switch (kind) {
+        case CommandKind::kSetup:
+        case CommandKind::kFocusChange: {
+          std::string r = receivers[std::uniform_int_distribution<std::size_t>(0, receivers.size() - 1)(rng)];
+          const auto to = u(rng) < 0.5 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+          if (r == "NONE") r.clear();
+          if (kind == CommandKind::kSetup) return cmd::Setup{r};
+          return cmd::FocusChange{to, r, {}};
         }
-        break;
-      case CommandKind::kElevationTracking:
-        c.on = u(rng) < 0.7;
-        break;
-      case CommandKind::kSetElevation:
-        c.elevation = (u(rng) * 1.2 - 0.1) * units::kPi / 2;
-        break;
-      case CommandKind::kBeamSwitch:
-        c.throw_angle = units::deg_to_rad(u(rng) * 0.3 + 1e-3);
-        c.dwell = u(rng) * 3;
-        c.cycles = 1 + static_cast<int>(u(rng) * 3);
-        c.about = u(rng) < 0.5 ? 'x' : 'y';
-        break;
-      case CommandKind::kScan:
-        c.axis = axis;
-        c.range = u(rng) * 0.05 + 1e-4;
-        c.duration = u(rng) * 20 + 0.5;
-        if (u(rng) < 0.3) {
-          c.virtual_axis = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
-          if (subreflector::is_angle(virtual_dof(c.virtual_axis))) c.range /= 10;  // [rad]
+        case CommandKind::kMove: {
+          cmd::Move c;
+          c.targets = {{axis, u(rng) < 0.5 ? mm : mm / 20}};
+          return c;
         }
-        break;
-      case CommandKind::kConfigure: {
-        motion::Limits lim = l.positioner.axes()[static_cast<std::size_t>(axis)].limits;
-        lim.velocity *= u(rng) * 1.5;
-        lim.acceleration *= u(rng) * 1.5;
-        c.limits = {{axis, lim}};
-        break;
+        case CommandKind::kSetOffset:
+        case CommandKind::kClearOffset: {
+          cmd::SetOffset set;
+          cmd::ClearOffset clear;
+          set.axes = {{axis, mm / 50}};
+          set.system = clear.system = u(rng) < 0.5;
+          clear.axis = u(rng) < 0.3 ? -1 : axis;
+          if (u(rng) < 0.3) {  // a virtual axis: ±6 mm, or ±0.06° (some beyond what the strokes allow)
+            const int v = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
+            set.axes.clear();
+            set.virtual_axes = {{v, (u(rng) - 0.5) * (subreflector::is_angle(virtual_dof(v)) ? 2e-3 : 12e-3)}};
+            clear.virtual_axis = u(rng) < 0.5 ? v : -1;
+          }
+          if (kind == CommandKind::kSetOffset) return set;
+          return clear;
+        }
+        case CommandKind::kElevationTracking:
+          return cmd::ElevationTracking{u(rng) < 0.7};
+        case CommandKind::kSetElevation:
+          return cmd::SetElevation{(u(rng) * 1.2 - 0.1) * units::kPi / 2};
+        case CommandKind::kBeamSwitch: {
+          cmd::BeamSwitch c;
+          c.throw_angle = units::deg_to_rad(u(rng) * 0.3 + 1e-3);
+          c.dwell = u(rng) * 3;
+          c.cycles = 1 + static_cast<int>(u(rng) * 3);
+          c.about = u(rng) < 0.5 ? 'x' : 'y';
+          return c;
+        }
+        case CommandKind::kScan: {
+          cmd::Scan c;
+          c.axis = axis;
+          c.range = u(rng) * 0.05 + 1e-4;
+          c.duration = u(rng) * 20 + 0.5;
+          if (u(rng) < 0.3) {
+            c.virtual_axis = std::uniform_int_distribution<int>(0, kVirtualAxes - 1)(rng);
+            if (subreflector::is_angle(virtual_dof(c.virtual_axis))) c.range /= 10;  // [rad]
+          }
+          return c;
+        }
+        case CommandKind::kConfigure: {
+          motion::Limits lim = l.positioner.axes()[static_cast<std::size_t>(axis)].limits;
+          lim.velocity *= u(rng) * 1.5;
+          lim.acceleration *= u(rng) * 1.5;
+          return cmd::Configure{{{axis, lim}}};
+        }
+        case CommandKind::kProgramTrack: {
+          // A few points ahead (sometimes in the past, too fast, or beyond a stroke) on one or two axes.
+          cmd::ProgramTrack c;
+          const Status s = l.c.status();
+          const int other = std::uniform_int_distribution<int>(0, n - 1)(rng);
+          double t = l.t + (u(rng) - 0.1) * 2;
+          // Or a smooth track whose velocity keeps changing (a sinusoid of 1–5 mm over 2–10 s, up to about
+          // twice an axis's speed limit): in the frame of such a target the axis must often pass its limit.
+          const bool smooth = u(rng) < 0.4;
+          const double amp = 1e-3 + 4e-3 * u(rng), w = 2 * units::kPi / (2 + 8 * u(rng)), t0 = t;
+          for (int j = 0; j < 1 + static_cast<int>(u(rng) * (smooth ? 40 : 20)); ++j, t += 0.2) {
+            TrackPoint p;
+            p.time = t;
+            p.mask = (1U << axis) | (u(rng) < 0.5 ? 1U << other : 0U);
+            for (int i = 0; i < n; ++i)
+              p.position[static_cast<std::size_t>(i)] =
+                  s.axis[static_cast<std::size_t>(i)].demand +
+                  (smooth ? amp * std::sin(w * (t - t0)) : (u(rng) - 0.5) * (u(rng) < 0.9 ? 2e-3 : 0.3));
+            c.points.push_back(p);
+          }
+          return c;
+        }
+        case CommandKind::kSimulateFault: {
+          // Rare, so that the loop also spends time moving.
+          const bool reset = u(rng) < 0.8;
+          cmd::SimulateFault c;
+          c.axis = axis;
+          c.fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
+          c.on = u(rng) < 0.5;
+          if (reset) return cmd::Reset{};
+          return c;
+        }
+        default:
+          return Command::of(kind);
       }
-      case CommandKind::kProgramTrack: {
-        // A few points ahead (sometimes in the past, too fast, or beyond a stroke) on one or two axes.
-        const Status s = l.c.status();
-        const int other = std::uniform_int_distribution<int>(0, n - 1)(rng);
-        double t = l.t + (u(rng) - 0.1) * 2;
-        // Or a smooth track whose velocity keeps changing (a sinusoid of 1–5 mm over 2–10 s, up to about
-        // twice an axis's speed limit): in the frame of such a target the axis must often pass its limit.
-        const bool smooth = u(rng) < 0.4;
-        const double amp = 1e-3 + 4e-3 * u(rng), w = 2 * units::kPi / (2 + 8 * u(rng)), t0 = t;
-        for (int j = 0; j < 1 + static_cast<int>(u(rng) * (smooth ? 40 : 20)); ++j, t += 0.2) {
-          TrackPoint p;
-          p.time = t;
-          p.mask = (1U << axis) | (u(rng) < 0.5 ? 1U << other : 0U);
-          for (int i = 0; i < n; ++i)
-            p.position[static_cast<std::size_t>(i)] =
-                s.axis[static_cast<std::size_t>(i)].demand +
-                (smooth ? amp * std::sin(w * (t - t0)) : (u(rng) - 0.5) * (u(rng) < 0.9 ? 2e-3 : 0.3));
-          c.points.push_back(p);
-        }
-        break;
-      }
-      case CommandKind::kSimulateFault:
-        // Rare, so that the loop also spends time moving.
-        if (u(rng) < 0.8) c.kind = CommandKind::kReset;
-        c.axis = axis;
-        c.fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
-        c.on = u(rng) < 0.5;
-        break;
-      default:
-        break;
-    }
+    };
+    const Command c = random_command();
+    const cmd::Move* move = c.get<cmd::Move>();
     const Answer a = l.send(c);
     accepted += a.accepted;
-    if (a.accepted && c.kind == CommandKind::kConfigure)
-      for (const auto& [i, lim] : c.limits) {
+    if (a.accepted && c.kind() == CommandKind::kConfigure)
+      for (const auto& [i, lim] : c.get<cmd::Configure>()->limits) {
         const auto I = static_cast<std::size_t>(i);
         const double v = last_speed[I];
         lim_now[I] = lim;
@@ -444,9 +440,8 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         brakings += v > lim.velocity;
       }
     trace.push_back(fmt::format(
-        "{} {} {} [{}] {}", k, to_string(c.kind), a.accepted ? "accepted" : "rejected",
-        c.strokes.empty() ? std::string()
-                          : fmt::format("axis {} {:.4f}", c.strokes[0].first, c.strokes[0].second),
+        "{} {} {} [{}] {}", k, to_string(c.kind()), a.accepted ? "accepted" : "rejected",
+        !move ? std::string() : fmt::format("axis {} {:.4f}", move->targets[0].first, move->targets[0].second),
         a.reason));
     if (trace.size() > 40) trace.pop_front();
     if (!a.accepted) {
@@ -459,7 +454,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
       l.t += l.config.period;
       const Status s = l.c.status();
       const std::string v = violation(l.positioner, s, &before);
-      ASSERT_EQ(v, "") << "after command " << k << " (" << to_string(c.kind) << "), state "
+      ASSERT_EQ(v, "") << "after command " << k << " (" << to_string(c.kind()) << "), state "
                        << to_string(s.summary) << "/" << to_string(s.motion) << "\n"
                        << dump();
       // (The demands are the planner's while ENABLED; otherwise they follow the drives.)
@@ -476,7 +471,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
         }
         ASSERT_LE(speed, lim_now[I].velocity * (1 + 1e-9) + 1e-12)
             << l.positioner.axes()[I].name << " above its speed limit after command " << k << " ("
-            << to_string(c.kind) << "), state " << to_string(s.summary) << "/" << to_string(s.motion) << "\n"
+            << to_string(c.kind()) << "), state " << to_string(s.summary) << "/" << to_string(s.motion) << "\n"
             << dump();
       }
       before = s;
@@ -502,8 +497,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     // Leave a fault now and then, so that the run is not one long FAULT.
     if (l.c.status().summary == SummaryState::kFault && u(rng) < 0.2) {
       for (int f = 0; f < kFaultKinds; ++f) {
-        Command off;
-        off.kind = CommandKind::kSimulateFault;
+        cmd::SimulateFault off;
         off.fault = static_cast<FaultKind>(f);
         off.axis = -1;
         off.on = false;
@@ -602,13 +596,11 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     Loop l;
     Status s = l.ready();
     const int az1 = l.positioner.axis_index("AZ1");
-    Command m;
-    m.kind = CommandKind::kMove;
-    m.strokes = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.02}};
+    cmd::Move m;
+    m.targets = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.02}};
     ASSERT_TRUE(l.send(m).accepted);
     l.run(0.5);
-    Command fault;
-    fault.kind = CommandKind::kSimulateFault;
+    cmd::SimulateFault fault;
     fault.fault = static_cast<FaultKind>(f);
     fault.axis = az1;
     fault.on = true;
@@ -665,8 +657,9 @@ TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {
             std::string::npos);
   EXPECT_EQ(why(R"({"command": "move", "args": {"AX_mm": 1.5, "AZ1_mm": -2}})"), "accepted");
   const Command c = parse_command(nlohmann::json::parse(R"({"command": "move", "args": {"AX_mm": 1.5}})"), p);
-  ASSERT_EQ(c.strokes.size(), 1u);
-  EXPECT_DOUBLE_EQ(c.strokes[0].second, 1.5e-3);  // mm at the edge, m inside
+  ASSERT_NE(c.get<cmd::Move>(), nullptr);
+  ASSERT_EQ(c.get<cmd::Move>()->targets.size(), 1u);
+  EXPECT_DOUBLE_EQ(c.get<cmd::Move>()->targets[0].second, 1.5e-3);  // mm at the edge, m inside
 }
 
 TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
@@ -676,8 +669,7 @@ TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {
   const int az1 = l.positioner.axis_index("AZ1");
   const double x0 = s0.axis[static_cast<std::size_t>(az1)].demand, t0 = l.t + 1.0;
   auto path = [&](double t) { return x0 + 0.002 * std::sin(2 * units::kPi * (t - t0) / 10.0); };
-  Command c;
-  c.kind = CommandKind::kProgramTrack;
+  cmd::ProgramTrack c;
   for (int k = 0; k <= 50; ++k) {
     TrackPoint p;
     p.time = t0 + 0.2 * k;
@@ -751,32 +743,53 @@ TEST(Controller, RandomXyMountCommandsNeverLeaveTheStrokes) {
   int accepted = 0, refusals = 0, tracks = 0, points = 0;
   const int cases = DISHMOTION_RANDOM_CASES / 5;
   for (int k = 0; k < cases; ++k) {
-    Command cmd;
-    cmd.kind = kinds[std::uniform_int_distribution<std::size_t>(0, std::size(kinds) - 1)(rng)];
+    const CommandKind kind = kinds[std::uniform_int_distribution<std::size_t>(0, std::size(kinds) - 1)(rng)];
     const int axis = u(rng) < 0.5 ? 0 : 1;
-    cmd.azimuth = u(rng) * 2 * units::kPi;
-    cmd.elevation = (u(rng) * 1.3 - 0.2) * units::kPi / 2;
-    if (u(rng) < 0.05) cmd.azimuth = units::kPi / 2, cmd.elevation = 0;  // a keyhole
-    cmd.ra = u(rng) * 2 * units::kPi;
-    cmd.dec = (u(rng) - 0.5) * units::kPi;
-    cmd.duration = 10 + u(rng) * 300;
-    cmd.strokes = {{axis, 0.05 + u(rng) * 1.5}};  // often beyond a stroke
-    cmd.axis = axis;
-    cmd.system = u(rng) < 0.5;
-    if (cmd.kind == CommandKind::kSetOffset) cmd.strokes = {{axis, (u(rng) - 0.5) * 0.02}};
-    cmd.range = u(rng) * 0.05;
-    cmd.duration = cmd.kind == CommandKind::kScan ? 1 + u(rng) * 20 : cmd.duration;
-    cmd.fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
-    cmd.on = u(rng) < 0.5;
+    double azimuth = u(rng) * 2 * units::kPi;
+    double elevation = (u(rng) * 1.3 - 0.2) * units::kPi / 2;
+    if (u(rng) < 0.05) azimuth = units::kPi / 2, elevation = 0;  // a keyhole
+    const double ra = u(rng) * 2 * units::kPi, dec = (u(rng) - 0.5) * units::kPi;
+    const double duration = 10 + u(rng) * 300;
+    double stroke = 0.05 + u(rng) * 1.5;  // often beyond a stroke
+    const bool system = u(rng) < 0.5;
+    if (kind == CommandKind::kSetOffset) stroke = (u(rng) - 0.5) * 0.02;
+    const double range = u(rng) * 0.05;
+    const double scan_duration = kind == CommandKind::kScan ? 1 + u(rng) * 20 : duration;
+    const auto fault = static_cast<FaultKind>(std::uniform_int_distribution<int>(0, kFaultKinds - 1)(rng));
+    const bool on = u(rng) < 0.5;
+    const Command cmd = [&]() -> Command {
+      switch (kind) {
+        case CommandKind::kPoint:
+          return cmd::Point{azimuth, elevation};
+        case CommandKind::kTrack:
+          return cmd::Track{ra, dec, duration};
+        case CommandKind::kMove:
+          return cmd::Move{{{axis, stroke}}, std::nullopt, 0.0};
+        case CommandKind::kSetOffset:
+          return cmd::SetOffset{system, {{axis, stroke}}, {}};
+        case CommandKind::kClearOffset:
+          return cmd::ClearOffset{system, axis, -1};
+        case CommandKind::kSimulateFault:
+          return cmd::SimulateFault{axis, fault, on};
+        case CommandKind::kScan:
+          return cmd::Scan{axis, -1, range, scan_duration, 0.0};
+        case CommandKind::kBeamSwitch:
+          return cmd::BeamSwitch{units::deg_to_rad(0.05), 2.0, 'x', 1};
+        case CommandKind::kSetup:
+          return cmd::Setup{"KQW"};
+        default:
+          return Command::of(kind);
+      }
+    }();
     const Answer a = c.submit(cmd, id++, t);
     accepted += a.accepted;
-    tracks += a.accepted && cmd.kind == CommandKind::kTrack;
-    points += a.accepted && cmd.kind == CommandKind::kPoint;
+    tracks += a.accepted && cmd.kind() == CommandKind::kTrack;
+    points += a.accepted && cmd.kind() == CommandKind::kPoint;
     if (!a.accepted) {
       ASSERT_FALSE(a.reason.empty());
       ASSERT_NE(a.code, Refusal::kNone) << a.reason;
     }
-    if (cmd.kind == CommandKind::kSetup || cmd.kind == CommandKind::kBeamSwitch) {
+    if (cmd.kind() == CommandKind::kSetup || cmd.kind() == CommandKind::kBeamSwitch) {
       ASSERT_FALSE(a.accepted);
     }
     const int periods = std::uniform_int_distribution<int>(1, 200)(rng);
@@ -788,7 +801,7 @@ TEST(Controller, RandomXyMountCommandsNeverLeaveTheStrokes) {
         const Range& r = p.axes()[static_cast<std::size_t>(i)].stroke;
         const double x = s.axis[static_cast<std::size_t>(i)].demand;
         ASSERT_TRUE(x >= r.lower && x <= r.upper) << p.axes()[static_cast<std::size_t>(i)].name << " = " << x
-                                                  << " after command " << k << " " << to_string(cmd.kind);
+                                                  << " after command " << k << " " << to_string(cmd.kind());
       }
     }
     Event e;
@@ -800,15 +813,14 @@ TEST(Controller, RandomXyMountCommandsNeverLeaveTheStrokes) {
     }
     if (c.status().summary == SummaryState::kFault && u(rng) < 0.3) {
       for (int f = 0; f < kFaultKinds; ++f) {
-        Command off;
-        off.kind = CommandKind::kSimulateFault;
+        cmd::SimulateFault off;
         off.fault = static_cast<FaultKind>(f);
         off.axis = -1;
+        off.on = false;
         (void)c.submit(off, id++, t);
       }
       for (int q2 = 0; q2 < 5; ++q2, t += config.period) c.step(t);
-      Command r;
-      r.kind = CommandKind::kReset;
+      cmd::Reset r;
       (void)c.submit(r, id++, t);
     }
   }
@@ -825,12 +837,10 @@ TEST(Controller, XyMountPointReachesBocksLengths) {
   config.site = presets::site("hcro");
   Controller c(presets::rpa_positioner(), config, 1.8e9);
   double t = 1.8e9;
-  Command en;
-  en.kind = CommandKind::kEnable;
+  cmd::Enable en;
   ASSERT_TRUE(c.submit(en, 1, t).accepted);
   const double A = units::deg_to_rad(250.0), E = units::deg_to_rad(35.0);
-  Command pt;
-  pt.kind = CommandKind::kPoint;
+  cmd::Point pt;
   pt.azimuth = A;
   pt.elevation = E;
   for (int q = 0; q < 5; ++q, t += config.period) c.step(t);
@@ -887,8 +897,7 @@ TEST(Controller, FaultsAndWarningsKeepTheirAxisAndTheirEventsText) {
   Loop l;
   l.ready();
   const int az2 = l.positioner.axis_index("AZ2");
-  Command f;
-  f.kind = CommandKind::kSimulateFault;
+  cmd::SimulateFault f;
   f.fault = FaultKind::kDriveFault;
   f.axis = az2;
   f.on = true;
@@ -1036,8 +1045,7 @@ TEST(Record, TelemetryDecimatedKeepsOneRowPerAxisPerIntervalAndTheLastEventsAreT
 // as one does; after a setup a move ends READY.
 TEST(Controller, AMovesEndStateIsTheLoopsWhateverTheCommandsBeforeIt) {
   Loop l;
-  Command e;
-  e.kind = CommandKind::kSetElevation;
+  cmd::SetElevation e;
   e.elevation = units::deg_to_rad(45.0);
   ASSERT_TRUE(l.send(e).accepted);
   ASSERT_TRUE(l.send(CommandKind::kEnable).accepted);
@@ -1045,15 +1053,14 @@ TEST(Controller, AMovesEndStateIsTheLoopsWhateverTheCommandsBeforeIt) {
   const int az1 = l.positioner.axis_index("AZ1");
   const double x0 = l.c.status().axis[static_cast<std::size_t>(az1)].actual;
   auto rest = [](const Status& s) { return !s.moving && s.active_command == 0; };
-  Command m;
-  m.kind = CommandKind::kMove;
+  cmd::Move m;
   // One move; two sent together (the loop has applied neither); two a few periods apart (the second
   // supersedes the first under way: the command side then sees STARTING, which is no configuration).
   double x = x0;
   for (const double apart : {-1.0, 0.0, 0.05}) {
     for (int k = 0; k < (apart < 0 ? 1 : 2); ++k) {
       x += 1e-3;
-      m.strokes = {{az1, x}};
+      m.targets = {{az1, x}};
       ASSERT_TRUE(l.send(m).accepted);
       if (apart > 0) l.run(apart);
     }
@@ -1064,9 +1071,9 @@ TEST(Controller, AMovesEndStateIsTheLoopsWhateverTheCommandsBeforeIt) {
     EXPECT_NEAR(s.axis[static_cast<std::size_t>(az1)].actual, x, 5e-5) << "apart " << apart;
   }
   const Status ready = l.ready();
-  m.strokes = {{az1, ready.axis[static_cast<std::size_t>(az1)].demand + 1e-3}};
+  m.targets = {{az1, ready.axis[static_cast<std::size_t>(az1)].demand + 1e-3}};
   ASSERT_TRUE(l.send(m).accepted);
-  m.strokes = {{az1, ready.axis[static_cast<std::size_t>(az1)].demand + 2e-3}};
+  m.targets = {{az1, ready.axis[static_cast<std::size_t>(az1)].demand + 2e-3}};
   ASSERT_TRUE(l.send(m).accepted);
   l.run(0.02);
   ASSERT_TRUE(l.until(rest, 60));
@@ -1081,8 +1088,7 @@ TEST(Controller, PointsSentBeforeTheLoopStartsTheTrackAreAppended) {
   const int az1 = l.positioner.axis_index("AZ1");
   const double x0 = s0.axis[static_cast<std::size_t>(az1)].demand, t0 = l.t + 1.0;
   auto batch = [&](int from, int to) {
-    Command c;
-    c.kind = CommandKind::kProgramTrack;
+    cmd::ProgramTrack c;
     for (int k = from; k < to; ++k) {
       TrackPoint p;
       p.time = t0 + 0.2 * k;
@@ -1122,22 +1128,17 @@ TEST(Controller, WarmingBetweenPeriodsChangesNothing) {
     const Answer x = a.send(c), y = b.send(c);
     EXPECT_EQ(x.accepted, y.accepted);
   };
-  Command e;
-  e.kind = CommandKind::kSetElevation;
+  cmd::SetElevation e;
   e.elevation = units::deg_to_rad(30);
   both(e);
-  Command en;
-  en.kind = CommandKind::kEnable;
+  cmd::Enable en;
   both(en);
-  Command s;
-  s.kind = CommandKind::kSetup;
+  cmd::Setup s;
   s.receiver = "KQW";
-  Command t;
-  t.kind = CommandKind::kElevationTracking;
+  cmd::ElevationTracking t;
   t.on = true;
-  Command o;
-  o.kind = CommandKind::kSetOffset;
-  o.strokes = {{a.positioner.axis_index("AX"), 0.0005}};
+  cmd::SetOffset o;
+  o.axes = {{a.positioner.axis_index("AX"), 0.0005}};
   int compared = 0;
   for (int k = 0; k < 3000; ++k) {
     if (k == 5) both(s);
@@ -1218,8 +1219,7 @@ TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
                         10));
     l.run(1.0);
     auto drive_fault = [&](bool on) {
-      Command e;
-      e.kind = CommandKind::kSimulateFault;
+      cmd::SimulateFault e;
       e.fault = FaultKind::kDriveFault;
       e.axis = 1;
       e.on = on;
@@ -1244,18 +1244,15 @@ TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
     // The next motion is taken: enable, then a move of one axis, and a setup from there.
     ASSERT_TRUE(l.send(CommandKind::kEnable).accepted);
     l.run(0.05);
-    Command m;
-    m.kind = CommandKind::kMove;
-    m.strokes = {{0, l.c.status().axis[0].demand + 1e-3}};
+    cmd::Move m;
+    m.targets = {{0, l.c.status().axis[0].demand + 1e-3}};
     const Answer a = l.send(m);
     EXPECT_TRUE(a.accepted) << how << ": " << a.reason;
     l.run(2.0);
-    Command e;
-    e.kind = CommandKind::kSetElevation;
+    cmd::SetElevation e;
     e.elevation = units::deg_to_rad(45);
     ASSERT_TRUE(l.send(e).accepted);
-    Command s;
-    s.kind = CommandKind::kSetup;
+    cmd::Setup s;
     s.receiver = "KQW";
     const Answer b = l.send(s);
     EXPECT_TRUE(b.accepted) << how << ": " << b.reason;
@@ -1263,8 +1260,7 @@ TEST(Controller, AMotionCutShortLeavesATrueMotionState) {
   // A scan cut short keeps its receiver set up.
   Loop l;
   l.ready("KQW");
-  Command sc;
-  sc.kind = CommandKind::kScan;
+  cmd::Scan sc;
   sc.axis = 0;
   sc.range = 2e-3;
   sc.duration = 10;
@@ -1286,8 +1282,7 @@ TEST(Controller, EveryPlanIsCheckedByTheSafetyRulesBeforeAnythingMoves) {
     l.ready("KQW");
     const Status s = l.c.status();
     const int zp = l.positioner.axis_index("ZP");
-    Command c;
-    c.kind = CommandKind::kProgramTrack;
+    cmd::ProgramTrack c;
     for (int k = 0; k < 20; ++k) {
       TrackPoint p;
       p.time = l.t + 1.0 + 0.5 * k;
@@ -1310,12 +1305,10 @@ TEST(Controller, EveryPlanIsCheckedByTheSafetyRulesBeforeAnythingMoves) {
     ASSERT_TRUE(l.to_primary("XXP").accepted);
     ASSERT_TRUE(l.until([](const Status& s) { return s.motion == MotionState::kReady && !s.moving; }, 600));
     const int az1 = l.positioner.axis_index("AZ1"), zp = l.positioner.axis_index("ZP");
-    Command m;
-    m.kind = CommandKind::kMove;
-    m.strokes = {{az1, l.c.status().axis[static_cast<std::size_t>(az1)].demand + 1e-3}};
+    cmd::Move m;
+    m.targets = {{az1, l.c.status().axis[static_cast<std::size_t>(az1)].demand + 1e-3}};
     const Answer move = l.send(m);
-    Command sc;
-    sc.kind = CommandKind::kScan;
+    cmd::Scan sc;
     sc.axis = az1;
     sc.range = 2e-3;
     sc.duration = 5;

@@ -67,6 +67,31 @@ bool subreflector_only(CommandKind k) {
 }
 bool xy_only(CommandKind k) { return k == CommandKind::kPoint || k == CommandKind::kTrack; }
 
+// ---- the commands ----------------------------------------------------------------------------------------
+
+namespace {
+
+// Command's variant holds the structs in CommandKind's order: kind() is the index.
+template <std::size_t... I>
+constexpr bool in_kind_order(std::index_sequence<I...>) {
+  return ((static_cast<std::size_t>(std::variant_alternative_t<I, Command::Args>::kind) == I) && ...);
+}
+static_assert(std::variant_size_v<Command::Args> == kCommandKinds);
+static_assert(in_kind_order(std::make_index_sequence<kCommandKinds>{}));
+
+template <std::size_t... I>
+Command defaults(std::size_t k, std::index_sequence<I...>) {
+  Command::Args a;
+  ((k == I ? void(a.emplace<I>()) : void()), ...);
+  return std::visit([](auto& x) { return Command(std::move(x)); }, a);
+}
+
+}  // namespace
+
+Command Command::of(CommandKind k) {
+  return defaults(static_cast<std::size_t>(k), std::make_index_sequence<kCommandKinds>{});
+}
+
 // ---- the command × state table ---------------------------------------------------------------------------
 
 namespace {

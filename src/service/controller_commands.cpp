@@ -45,24 +45,26 @@ operations::SafetyVerdict Controller::check_from_motion(const Status& s, const s
 }
 
 Answer Controller::check_state(const Command& cmd, const Status& s) const {
-  const std::string_view name = to_string(cmd.kind);
-  if (p_.xy_mount() && (subreflector_only(cmd.kind) || (cmd.kind == CommandKind::kMove && cmd.pose)))
+  const CommandKind kind = cmd.kind();
+  const std::string_view name = to_string(kind);
+  const cmd::Move* move = cmd.get<cmd::Move>();
+  if (p_.xy_mount() && (subreflector_only(kind) || (move && move->pose)))
     return Answer::refuse(
         Refusal::kArgument,
         fmt::format("{}{} is a subreflector positioner's command; '{}' is an XY mount (point, track, "
                     "move by X_mm, Y_mm)",
-                    name, cmd.kind == CommandKind::kMove ? " by pose" : "", p_.description().name));
-  if (!p_.xy_mount() && xy_only(cmd.kind))
+                    name, move ? " by pose" : "", p_.description().name));
+  if (!p_.xy_mount() && xy_only(kind))
     return Answer::refuse(Refusal::kArgument, fmt::format("{} is an XY mount's command; '{}' is a subreflector "
                                                           "positioner",
                                                           name, p_.description().name));
-  if (cmd.kind == CommandKind::kSimulateFault && !sim_)
+  if (kind == CommandKind::kSimulateFault && !sim_)
     return Answer::refuse(Refusal::kArgument, "simulate_fault needs simulated drives: this positioner's are real");
   // The command × state table (commands.hpp), then what depends on more than the two states.
-  Answer a = service::check_state(cmd.kind, s.summary, s.motion);
+  Answer a = service::check_state(kind, s.summary, s.motion);
   if (!a.accepted) return a;
   auto no = [&](std::string why) { return Answer::refuse(Refusal::kState, std::move(why)); };
-  switch (cmd.kind) {
+  switch (kind) {
     case CommandKind::kEnable:
       for (int i = 0; i < n_; ++i) {
         const auto I = static_cast<std::size_t>(i);
@@ -88,7 +90,7 @@ Answer Controller::check_state(const Command& cmd, const Status& s) const {
   return Answer::accept();
 }
 
-Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now) const {
+Answer Controller::plan_sky_track(const cmd::Track& cmd, cmd::ProgramTrack& track, double now) const {
   const xy::XyMount* xmp = p_.xy_mount();
   if (xmp == nullptr) return Answer::refuse(Refusal::kArgument, "track needs an XY mount");
   const xy::XyMount& xm = *xmp;
@@ -120,8 +122,7 @@ Answer Controller::plan_sky_track(const Command& cmd, Command& track, double now
   const double t0 = now + 2 * c_.period;
   const sky::UtcInstant start = sky::from_unix_seconds(t0);
   const xy::Track t = xy::track_source(xm, observer, source, start, (n - 1) * dt, dt);
-  track = Command{};
-  track.kind = CommandKind::kProgramTrack;
+  track = cmd::ProgramTrack{};
   const double lim = xm.description().elevation_limit;
   for (std::size_t k = 0; k < t.samples.size(); ++k) {
     const xy::TrackSample& q = t.samples[k];
@@ -166,9 +167,7 @@ Answer Controller::check_reset(const Status& s) const {
   return Answer::accept();
 }
 
-Answer Controller::prepare_offsets(const Command& cmd, const Status& s, double now, Message& msg,
-                                   Contribution& pending_contribution) {
-  const std::string_view what = to_string(cmd.kind);
+void Controller::queued_offsets_into(Message& msg) const {
   msg.type = Message::Type::kOffsets;
   // From the offsets this side has queued, not the published status: an offset message the loop has not
   // applied yet (two set_offset in one period) must not be undone by the next (found under load).
@@ -176,60 +175,70 @@ Answer Controller::prepare_offsets(const Command& cmd, const Status& s, double n
   msg.system = queued_offsets_.system;
   msg.virtual_user = queued_offsets_.virtual_user;
   msg.virtual_system = queued_offsets_.virtual_system;
+}
+
+void Controller::clear_offsets(const cmd::ClearOffset& cmd, Message& msg, Contribution& pending) const {
+  queued_offsets_into(msg);
   auto& dst = cmd.system ? msg.system : msg.user;
   auto& vdst = cmd.system ? msg.virtual_system : msg.virtual_user;
-  auto& contribution = virtual_contribution_[cmd.system ? 1 : 0];
-  auto& new_contribution = pending_contribution;
-  new_contribution = contribution;
-  if (cmd.kind == CommandKind::kClearOffset) {
-    if (cmd.virtual_axis >= 0) {  // a virtual axis: take back the axis offsets it was converted to
-      const auto K = static_cast<std::size_t>(cmd.virtual_axis);
-      for (int i = 0; i < n_; ++i)
-        dst[static_cast<std::size_t>(i)] -= contribution[K][static_cast<std::size_t>(i)];
-      new_contribution[K] = {};
-      vdst[K] = 0.0;
-    } else {
-      for (int i = 0; i < n_; ++i)
-        if (cmd.axis < 0 || cmd.axis == i) {
-          dst[static_cast<std::size_t>(i)] = 0.0;
-          for (auto& c : new_contribution) c[static_cast<std::size_t>(i)] = 0.0;
-        }
-      if (cmd.axis < 0) vdst = {};
-    }
-  } else {
-    for (const auto& [i, v] : cmd.strokes) {
-      dst[static_cast<std::size_t>(i)] = v;
-      for (auto& c : new_contribution) c[static_cast<std::size_t>(i)] = 0.0;
-    }
-    if (!cmd.virtual_offsets.empty()) {
-      // A virtual-axis offset becomes the axis offsets that move the mirror's pose by it, from the pose
-      // the axes demand now (without offsets): inverse(pose + v·e_k) − inverse(pose), each coordinate on
-      // its own (offsets on several coordinates add: exact to second order in the offsets, which for a
-      // few mm or hundredths of a degree on Medicina's mechanism is below a micrometre).
-      if (!p_.has_subreflector()) return Answer::refuse(Refusal::kArgument, "set_offset: an XY mount has no virtual axes");
-      const subreflector::Subreflector& sr = p_.subreflector();
-      try {
-        const subreflector::ForwardSolution f = demanded_pose(p_, s);
-        if (!f.converged) return Answer::refuse(Refusal::kReach, "set_offset: the mirror's present pose does not converge");
-        const subreflector::ActuatorVector at = sr.inverse(f.pose);
-        for (const auto& [k, v] : cmd.virtual_offsets) {
-          subreflector::Pose q = f.pose;
-          q[virtual_dof(k)] += v;
-          const subreflector::ActuatorVector with = sr.inverse(q);
-          const auto K = static_cast<std::size_t>(k);
-          for (int j = 0; j < sr.axis_count(); ++j) {
-            const auto I = static_cast<std::size_t>(p_.subreflector_axis(j));
-            const double c = with[j] - at[j];
-            dst[I] += c - new_contribution[K][I];
-            new_contribution[K][I] = c;
-          }
-          vdst[K] = v;
-        }
-      } catch (const Error& e) {
-        return Answer::refuse(Refusal::kReach, fmt::format("set_offset: {}", e.what()));
-      }
-    }
+  const Contribution& contribution = virtual_contribution_[cmd.system ? 1 : 0];
+  pending = contribution;
+  if (cmd.virtual_axis >= 0) {  // a virtual axis: take back the axis offsets it was converted to
+    const auto K = static_cast<std::size_t>(cmd.virtual_axis);
+    for (int i = 0; i < n_; ++i) dst[static_cast<std::size_t>(i)] -= contribution[K][static_cast<std::size_t>(i)];
+    pending[K] = {};
+    vdst[K] = 0.0;
+    return;
   }
+  for (int i = 0; i < n_; ++i)
+    if (cmd.axis < 0 || cmd.axis == i) {
+      dst[static_cast<std::size_t>(i)] = 0.0;
+      for (auto& c : pending) c[static_cast<std::size_t>(i)] = 0.0;
+    }
+  if (cmd.axis < 0) vdst = {};
+}
+
+Answer Controller::set_offsets(const cmd::SetOffset& cmd, const Status& s, Message& msg,
+                               Contribution& pending) const {
+  queued_offsets_into(msg);
+  auto& dst = cmd.system ? msg.system : msg.user;
+  auto& vdst = cmd.system ? msg.virtual_system : msg.virtual_user;
+  pending = virtual_contribution_[cmd.system ? 1 : 0];
+  for (const auto& [i, v] : cmd.axes) {
+    dst[static_cast<std::size_t>(i)] = v;
+    for (auto& c : pending) c[static_cast<std::size_t>(i)] = 0.0;
+  }
+  if (cmd.virtual_axes.empty()) return Answer::accept();
+  // A virtual-axis offset becomes the axis offsets that move the mirror's pose by it, from the pose the axes
+  // demand now (without offsets): inverse(pose + v·e_k) − inverse(pose), each coordinate on its own (offsets
+  // on several coordinates add: exact to second order in the offsets, which for a few mm or hundredths of a
+  // degree on Medicina's mechanism is below a micrometre).
+  if (!p_.has_subreflector()) return Answer::refuse(Refusal::kArgument, "set_offset: an XY mount has no virtual axes");
+  const subreflector::Subreflector& sr = p_.subreflector();
+  try {
+    const subreflector::ForwardSolution f = demanded_pose(p_, s);
+    if (!f.converged) return Answer::refuse(Refusal::kReach, "set_offset: the mirror's present pose does not converge");
+    const subreflector::ActuatorVector at = sr.inverse(f.pose);
+    for (const auto& [k, v] : cmd.virtual_axes) {
+      subreflector::Pose q = f.pose;
+      q[virtual_dof(k)] += v;
+      const subreflector::ActuatorVector with = sr.inverse(q);
+      const auto K = static_cast<std::size_t>(k);
+      for (int j = 0; j < sr.axis_count(); ++j) {
+        const auto I = static_cast<std::size_t>(p_.subreflector_axis(j));
+        const double c = with[j] - at[j];
+        dst[I] += c - pending[K][I];
+        pending[K][I] = c;
+      }
+      vdst[K] = v;
+    }
+  } catch (const Error& e) {
+    return Answer::refuse(Refusal::kReach, fmt::format("set_offset: {}", e.what()));
+  }
+  return Answer::accept();
+}
+
+Answer Controller::check_offsets(std::string_view what, const Status& s, double now, const Message& msg) {
   // The offsets on the present positions must keep the safety rules (operations/safety.hpp; checked now,
   // and in the loop): a step from the present demands to them.
   {
@@ -266,7 +275,7 @@ Answer Controller::prepare_offsets(const Command& cmd, const Status& s, double n
   return Answer::accept();
 }
 
-Answer Controller::prepare_configure(const Command& cmd, Message& msg) {
+Answer Controller::prepare_configure(const cmd::Configure& cmd, Message& msg) {
   msg.type = Message::Type::kConfigure;
   for (int i = 0; i < n_; ++i)
     msg.limits[static_cast<std::size_t>(i)] = cmd_limits_[static_cast<std::size_t>(i)];
@@ -291,9 +300,27 @@ Answer Controller::prepare_configure(const Command& cmd, Message& msg) {
   return Answer::accept();
 }
 
+Answer Controller::prepare_fault(const cmd::SimulateFault& cmd, Message& msg) {
+  msg.type = Message::Type::kFault;
+  msg.axis = cmd.axis;
+  msg.fault = cmd.fault;
+  msg.on = cmd.on;
+  if (cmd.fault == FaultKind::kEmergencyStop) estop_.store(cmd.on);
+  return Answer::accept();
+}
+
+Answer Controller::set_elevation(const cmd::SetElevation& cmd, double now) {
+  if (!(cmd.elevation >= 0 && cmd.elevation <= units::kPi / 2))
+    return Answer::refuse(Refusal::kArgument,
+                          fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation)));
+  elevation_.store(cmd.elevation);
+  elevation_time_.store(now);
+  return Answer::done();
+}
+
 Answer Controller::prepare_motion(const Command& cmd, const Status& s, std::uint64_t id, double now, Message& msg,
                                   std::vector<std::array<double, kMaxAxes>>& pending_plan) const {
-  const std::string_view what = to_string(cmd.kind);
+  const std::string_view what = to_string(cmd.kind());
   Answer refusal;
   std::unique_ptr<Motion> m = plan(cmd, s, id, now, refusal);
   if (!m) return refusal;
@@ -332,76 +359,62 @@ Answer Controller::prepare_motion(const Command& cmd, const Status& s, std::uint
   return Answer::accept();
 }
 
-Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
+Answer Controller::submit(const Command& command, std::uint64_t id, double now) {
   // Free what the loop is done with.
   Motion* old = nullptr;
   while (retired_.pop(old)) delete old;
   const Status s = status();
-  std::vector<std::array<double, kMaxAxes>> pending_plan;  // a waypoint motion's steps, kept once it is sent
-  Answer a = check_state(cmd, s);
+  Answer a = check_state(command, s);
   if (!a.accepted) return a;
-  if (cmd.kind == CommandKind::kTrack) {
-    Command track;
+  // Those that send no message of their own.
+  if (const auto* c = command.get<cmd::Track>()) {
+    cmd::ProgramTrack track;
     try {
-      a = plan_sky_track(cmd, track, now);
+      a = plan_sky_track(*c, track, now);
     } catch (const Error& e) {
       return Answer::refuse(Refusal::kArgument, fmt::format("track: {}", e.what()));
     }
     if (!a.accepted) return a;
     return submit_program_track(track, s, id, now, true);
   }
-  if (cmd.kind == CommandKind::kProgramTrack) return submit_program_track(cmd, s, id, now, false);
-  std::array<std::array<double, kMaxAxes>, kVirtualAxes>
-      pending_contribution{};  // set_offset's, until queued
+  if (const auto* c = command.get<cmd::ProgramTrack>()) return submit_program_track(*c, s, id, now, false);
+  if (const auto* c = command.get<cmd::SetElevation>()) return set_elevation(*c, now);
+  // The others: a message for the loop, filled by the command's handler.
   Message msg;
   msg.id = id;
-  switch (cmd.kind) {
-    case CommandKind::kEnable:
-      msg.type = Message::Type::kEnable;
-      break;
-    case CommandKind::kDisable:
-      msg.type = Message::Type::kDisable;
-      break;
-    case CommandKind::kStandby:
-      msg.type = Message::Type::kStandby;
-      break;
-    case CommandKind::kReset:
-      a = check_reset(s);
-      if (!a.accepted) return a;
-      msg.type = Message::Type::kReset;
-      break;
-    case CommandKind::kSetOffset:
-    case CommandKind::kClearOffset:
-      a = prepare_offsets(cmd, s, now, msg, pending_contribution);
-      if (!a.accepted) return a;
-      break;
-    case CommandKind::kElevationTracking:
-      msg.type = Message::Type::kTracking;
-      msg.on = cmd.on;
-      break;
-    case CommandKind::kSetElevation:
-      if (!(cmd.elevation >= 0 && cmd.elevation <= units::kPi / 2))
-        return Answer::refuse(Refusal::kArgument,
-                              fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation)));
-      elevation_.store(cmd.elevation);
-      elevation_time_.store(now);
-      return Answer::done();
-    case CommandKind::kConfigure:
-      a = prepare_configure(cmd, msg);
-      if (!a.accepted) return a;
-      break;
-    case CommandKind::kSimulateFault:
-      msg.type = Message::Type::kFault;
-      msg.axis = cmd.axis;
-      msg.fault = cmd.fault;
-      msg.on = cmd.on;
-      if (cmd.fault == FaultKind::kEmergencyStop) estop_.store(cmd.on);
-      break;
-    default:
-      a = prepare_motion(cmd, s, id, now, msg, pending_plan);
-      if (!a.accepted) return a;
-      break;
-  }
+  Contribution pending_contribution{};                     // the offsets' virtual contributions, until queued
+  std::vector<std::array<double, kMaxAxes>> pending_plan;  // a waypoint motion's steps, kept once it is sent
+  auto message = [&](Message::Type t) {
+    msg.type = t;
+    return Answer::accept();
+  };
+  a = std::visit(
+      Overloaded{
+          [&](const cmd::Enable&) { return message(Message::Type::kEnable); },
+          [&](const cmd::Disable&) { return message(Message::Type::kDisable); },
+          [&](const cmd::Standby&) { return message(Message::Type::kStandby); },
+          [&](const cmd::Reset&) {
+            const Answer r = check_reset(s);
+            return r.accepted ? message(Message::Type::kReset) : r;
+          },
+          [&](const cmd::SetOffset& c) {
+            const Answer r = set_offsets(c, s, msg, pending_contribution);
+            return r.accepted ? check_offsets("set_offset", s, now, msg) : r;
+          },
+          [&](const cmd::ClearOffset& c) {
+            clear_offsets(c, msg, pending_contribution);
+            return check_offsets("clear_offset", s, now, msg);
+          },
+          [&](const cmd::ElevationTracking& c) {
+            msg.on = c.on;
+            return message(Message::Type::kTracking);
+          },
+          [&](const cmd::Configure& c) { return prepare_configure(c, msg); },
+          [&](const cmd::SimulateFault& c) { return prepare_fault(c, msg); },
+          [&](const auto&) { return prepare_motion(command, s, id, now, msg, pending_plan); },
+      },
+      command.args());
+  if (!a.accepted) return a;
   if (!to_loop_->push(msg)) {
     delete msg.motion;
     return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
@@ -414,13 +427,15 @@ Answer Controller::submit(const Command& cmd, std::uint64_t id, double now) {
     last_plan_seen_ = false;
   }
   if (msg.type == Message::Type::kOffsets) {
-    virtual_contribution_[cmd.system ? 1 : 0] = pending_contribution;
+    const auto* set = command.get<cmd::SetOffset>();
+    const bool system = set ? set->system : command.get<cmd::ClearOffset>()->system;
+    virtual_contribution_[system ? 1 : 0] = pending_contribution;
     queued_offsets_ = {msg.user, msg.system, msg.virtual_user, msg.virtual_system};
   }
   return Answer::accept();
 }
 
-Answer Controller::submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
+Answer Controller::submit_program_track(const cmd::ProgramTrack& cmd, const Status& s, std::uint64_t id, double now,
                                         bool restart) {
   // `restart`: a new track even while one runs (an XY mount's track command supersedes the running one).
   Message msg;

@@ -18,6 +18,7 @@
 #include <string_view>
 
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/core/overloaded.hpp"
 #include "dishmotion/service/controller.hpp"
 #include "dishmotion/xy/track.hpp"
 

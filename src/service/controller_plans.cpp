@@ -4,12 +4,10 @@
 
 namespace dishmotion::service {
 
-// A plan being built (Controller::plan): the command, the state it starts from (the demands without their
-// offsets), the elevation, and the helpers every family of motion uses.
+// A plan being built (Controller::plan): the state it starts from (the demands without their offsets), the
+// elevation, and the helpers every family of motion uses.
 struct Controller::Plan {
-  Plan(const Command& c, const Status& st, Answer& r, const operations::Positioner& pos)
-      : cmd(c), s(st), refusal(r), p(pos) {}
-  const Command& cmd;
+  Plan(const Status& st, Answer& r, const operations::Positioner& pos) : s(st), refusal(r), p(pos) {}
   const Status& s;
   Answer& refusal;
   const operations::Positioner& p;
@@ -67,11 +65,9 @@ struct Controller::Plan {
   }
 };
 
-bool Controller::plan_setup_motion(Plan& x) const {
-  [[maybe_unused]] const Command& cmd = x.cmd;
-  [[maybe_unused]] const Status& s = x.s;
-  [[maybe_unused]] Motion* const m = x.m.get();
-  [[maybe_unused]] const operations::AxisPositions& from = x.from;
+bool Controller::plan_setup_motion(Plan& x, const cmd::Setup& cmd) const {
+  Motion* const m = x.m.get();
+  const operations::AxisPositions& from = x.from;
   if (!x.need_elevation()) return false;
   const subreflector::ReceiverTrack& r = p_.receiver(cmd.receiver);
   const operations::MovePlan plan = operations::plan_setup(p_, from, cmd.receiver, x.el);
@@ -85,24 +81,22 @@ bool Controller::plan_setup_motion(Plan& x) const {
   return true;
 }
 
-bool Controller::plan_focus_change_motion(Plan& x) const {
-  [[maybe_unused]] const Command& cmd = x.cmd;
-  [[maybe_unused]] const Status& s = x.s;
-  [[maybe_unused]] Motion* const m = x.m.get();
-  [[maybe_unused]] const operations::AxisPositions& from = x.from;
+bool Controller::plan_focus_change_motion(Plan& x, const cmd::FocusChange& cmd) const {
+  Motion* const m = x.m.get();
+  const operations::AxisPositions& from = x.from;
   operations::MovePlan plan;
-  if (!cmd.strokes.empty()) {
+  if (!cmd.positions.empty()) {
     // To the positions given (the MSCU's set position in the other focus): no receiver, no elevation.
     std::vector<std::pair<std::string, double>> target;
-    for (const auto& [i, v] : cmd.strokes)
+    for (const auto& [i, v] : cmd.positions)
       target.emplace_back(p_.axes()[static_cast<std::size_t>(i)].name, v);
-    plan = operations::plan_focus_change_to(p_, from, cmd.focus, target);
+    plan = operations::plan_focus_change_to(p_, from, cmd.to, target);
   } else {
     if (!x.need_elevation()) return false;
-    plan = operations::plan_focus_change(p_, from, cmd.focus, x.el, cmd.receiver);
+    plan = operations::plan_focus_change(p_, from, cmd.to, x.el, cmd.receiver);
   }
   x.from_plan(plan);
-  m->state = cmd.focus == operations::Focus::kPrimary ? MotionState::kTransferToPrimary
+  m->state = cmd.to == operations::Focus::kPrimary ? MotionState::kTransferToPrimary
                                                       : MotionState::kTransferToSecondary;
   m->receiver = plan.receiver;
   if (plan.receiver != "-") x.table_for(p_.receiver(plan.receiver));  // given positions: no receiver
@@ -111,10 +105,8 @@ bool Controller::plan_focus_change_motion(Plan& x) const {
 }
 
 bool Controller::plan_park_motion(Plan& x) const {
-  [[maybe_unused]] const Command& cmd = x.cmd;
-  [[maybe_unused]] const Status& s = x.s;
-  [[maybe_unused]] Motion* const m = x.m.get();
-  [[maybe_unused]] const operations::AxisPositions& from = x.from;
+  Motion* const m = x.m.get();
+  const operations::AxisPositions& from = x.from;
   // Receivers up first when they are down, then everything to its park together (the safe order).
   operations::AxisPositions to = p_.rest_at_secondary();
   for (const auto& [n, v] : p_.description().focus_change.subreflector_park)
@@ -134,32 +126,42 @@ bool Controller::plan_park_motion(Plan& x) const {
   return true;
 }
 
-bool Controller::plan_move_motion(Plan& x) const {
-  [[maybe_unused]] const Command& cmd = x.cmd;
-  [[maybe_unused]] const Status& s = x.s;
-  [[maybe_unused]] Motion* const m = x.m.get();
-  [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  operations::AxisPositions to = from;
+bool Controller::plan_stop_motion(Plan& x) const {
+  Motion* const m = x.m.get();
+  m->stop = true;
+  m->state = MotionState::kStopping;
+  m->end_state = x.s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
+  return true;
+}
+
+bool Controller::plan_point_motion(Plan& x, const cmd::Point& cmd) const {
+  // The direction through the mount's kinematics (spec xy-mount.md §2): refused below the elevation limit, at
+  // a keyhole, outside the axes' triangles; the strokes are checked with every plan's (submit:
+  // operations/safety.hpp), with the offsets. A slew: then on source, READY.
+  const xy::XyMount* xmp = p_.xy_mount();
+  if (xmp == nullptr) return x.reject(Refusal::kArgument, "point needs an XY mount");
+  const xy::XyMount& xm = *xmp;
+  const double lim = xm.description().elevation_limit;
+  if (!(cmd.elevation >= lim && cmd.elevation <= units::kPi / 2))
+    return x.reject(Refusal::kReach, fmt::format("point: elevation {:.4f}° is outside [{:.4f}, 90]° (the mount's "
+                                                 "elevation limit)",
+                                                 units::rad_to_deg(cmd.elevation), units::rad_to_deg(lim)));
+  const xy::XyPoint q = xm.inverse(cmd.azimuth, cmd.elevation);
+  operations::AxisPositions to = x.from;
+  to[0] = q.x;
+  to[1] = q.y;
+  Motion* const m = x.m.get();
+  m->waypoints.push_back(x.full(to, 3U, x.settle));
+  m->state = MotionState::kStarting;
+  m->end_state = MotionState::kReady;
+  m->start_time = 0.0;
+  m->clear_table = true;
+  return true;
+}
+
+bool Controller::plan_move_motion(Plan& x, const cmd::Move& cmd) const {
+  operations::AxisPositions to = x.from;
   std::uint32_t mask = 0;
-  if (cmd.kind == CommandKind::kPoint) {
-    // The direction through the mount's kinematics (spec xy-mount.md §2): refused below the elevation
-    // limit, at a keyhole, outside the axes' triangles; the strokes are checked below, with the
-    // offsets.
-    const xy::XyMount* xmp = p_.xy_mount();
-    if (xmp == nullptr) return x.reject(Refusal::kArgument, "point needs an XY mount");
-    const xy::XyMount& xm = *xmp;
-    const double lim = xm.description().elevation_limit;
-    if (!(cmd.elevation >= lim && cmd.elevation <= units::kPi / 2))
-      return x.reject(
-          Refusal::kReach,
-          fmt::format("point: elevation {:.4f}° is outside [{:.4f}, 90]° (the mount's "
-                      "elevation limit)",
-                      units::rad_to_deg(cmd.elevation), units::rad_to_deg(lim)));
-    const xy::XyPoint q = xm.inverse(cmd.azimuth, cmd.elevation);
-    to[0] = q.x;
-    to[1] = q.y;
-    mask = 3U;
-  }
   if (cmd.pose) {
     const subreflector::ActuatorVector a = p_.subreflector().inverse(*cmd.pose);
     for (int k = 0; k < p_.subreflector().axis_count(); ++k) {
@@ -167,30 +169,23 @@ bool Controller::plan_move_motion(Plan& x) const {
       mask |= 1U << p_.subreflector_axis(k);
     }
   }
-  for (const auto& [i, v] : cmd.strokes) {
+  for (const auto& [i, v] : cmd.targets) {
     to[static_cast<std::size_t>(i)] = v;
     mask |= 1U << i;
   }
   // Its target and the step to it are checked with every plan's (submit: operations/safety.hpp).
+  Motion* const m = x.m.get();
   m->waypoints.push_back(x.full(to, mask, x.settle));
-  if (cmd.kind == CommandKind::kPoint) {  // a slew: then on source, READY
-    m->state = MotionState::kStarting;
-    m->end_state = MotionState::kReady;
-    m->start_time = 0.0;
-    m->clear_table = true;
-    return true;
-  }
   m->states_from_loop = true;  // set when it starts (apply)
   m->start_time = cmd.start_time;
   m->clear_table = true;
   return true;
 }
 
-bool Controller::plan_beam_switch_motion(Plan& x) const {
-  [[maybe_unused]] const Command& cmd = x.cmd;
-  [[maybe_unused]] const Status& s = x.s;
-  [[maybe_unused]] Motion* const m = x.m.get();
-  [[maybe_unused]] const operations::AxisPositions& from = x.from;
+bool Controller::plan_beam_switch_motion(Plan& x, const cmd::BeamSwitch& cmd) const {
+  const Status& s = x.s;
+  Motion* const m = x.m.get();
+  const operations::AxisPositions& from = x.from;
   if (!x.need_elevation()) return false;
   if (s.receiver[0] == '\0' || s.receiver[0] == '-') {
     return x.reject(Refusal::kState, "beam_switch needs a Cassegrain receiver set up");
@@ -224,62 +219,65 @@ bool Controller::plan_beam_switch_motion(Plan& x) const {
   return true;
 }
 
-bool Controller::plan_scan_motion(Plan& x) const {
-  [[maybe_unused]] const Command& cmd = x.cmd;
-  [[maybe_unused]] const Status& s = x.s;
-  [[maybe_unused]] Motion* const m = x.m.get();
-  [[maybe_unused]] const operations::AxisPositions& from = x.from;
-  if (cmd.virtual_axis >= 0) {
-    // A virtual axis: the mirror's pose coordinate from −range/2 to +range/2 about the present pose,
-    // the actuators at constant speeds on the straight line between the two ends' readings (each at its
-    // share of the range over the duration; the pose between the ends is off the line by the
-    // mechanism's curvature, second order in the range: below a micrometre over Medicina's focus
-    // scans).
-    const subreflector::Subreflector& sr = p_.subreflector();
-    const subreflector::ForwardSolution f = demanded_pose(p_, s);
-    if (!f.converged) return x.reject(Refusal::kReach, "scan: the mirror's present pose does not converge");
-    const std::string_view vname = subreflector::dof_name(virtual_dof(cmd.virtual_axis));
-    const bool angle = subreflector::is_angle(virtual_dof(cmd.virtual_axis));
-    auto ends = [&](double d) {
-      subreflector::Pose q = f.pose;
-      q[virtual_dof(cmd.virtual_axis)] += d;
-      const subreflector::ActuatorVector a =
-          sr.inverse(q);  // throws past a virtual-axis or stroke limit
-      operations::AxisPositions out = from;
-      for (int k = 0; k < sr.axis_count(); ++k)
-        out[static_cast<std::size_t>(p_.subreflector_axis(k))] = a[k];
-      return out;
-    };
-    operations::AxisPositions lo, hi, mid;
-    try {
-      lo = ends(-cmd.range / 2), hi = ends(cmd.range / 2), mid = ends(0.0);
-    } catch (const Error& e) {
-      return x.reject(
-          refusal_of(e, p_),
-          fmt::format("scan of {} over ±{:.4f} {}: {}", vname,
-                      angle ? units::rad_to_deg(cmd.range / 2) : units::m_to_mm(cmd.range / 2),
-                      angle ? "°" : "mm", e.what()));
-    }
-    Waypoint w = x.full(hi, subreflector_mask_, 0.0);
-    for (int i = 0; i < n_; ++i) {
-      const auto I = static_cast<std::size_t>(i);
-      if (!((subreflector_mask_ >> i) & 1U)) continue;
-      const operations::SafetyVerdict sv =
-          operations::SafetyRules::cruise(i, hi[I] - lo[I], cmd.duration, cmd_limits_[I].velocity);
-      if (!sv.ok())
-        return x.reject(Refusal::kSpeed,
-                      fmt::format("scan of {}: {} (range over duration)", vname, safety_.describe(sv)));
-      const double v = std::abs(hi[I] - lo[I]) / cmd.duration;
-      w.velocity[I] = v > 0 ? v : 0.0;
-    }
-    m->waypoints.push_back(x.full(lo, subreflector_mask_, x.settle));
-    m->waypoints.push_back(w);
-    m->waypoints.push_back(x.full(mid, subreflector_mask_, x.settle));
-    m->state = MotionState::kScanning;
-    m->end_state = MotionState::kReady;
-    m->start_time = cmd.start_time;
-    return true;
+bool Controller::plan_virtual_scan_motion(Plan& x, const cmd::Scan& cmd) const {
+  // A virtual axis: the mirror's pose coordinate from −range/2 to +range/2 about the present pose, the
+  // actuators at constant speeds on the straight line between the two ends' readings (each at its share of
+  // the range over the duration; the pose between the ends is off the line by the mechanism's curvature,
+  // second order in the range: below a micrometre over Medicina's focus scans).
+  const Status& s = x.s;
+  Motion* const m = x.m.get();
+  const operations::AxisPositions& from = x.from;
+  const subreflector::Subreflector& sr = p_.subreflector();
+  const subreflector::ForwardSolution f = demanded_pose(p_, s);
+  if (!f.converged) return x.reject(Refusal::kReach, "scan: the mirror's present pose does not converge");
+  const std::string_view vname = subreflector::dof_name(virtual_dof(cmd.virtual_axis));
+  const bool angle = subreflector::is_angle(virtual_dof(cmd.virtual_axis));
+  auto ends = [&](double d) {
+    subreflector::Pose q = f.pose;
+    q[virtual_dof(cmd.virtual_axis)] += d;
+    const subreflector::ActuatorVector a =
+        sr.inverse(q);  // throws past a virtual-axis or stroke limit
+    operations::AxisPositions out = from;
+    for (int k = 0; k < sr.axis_count(); ++k)
+      out[static_cast<std::size_t>(p_.subreflector_axis(k))] = a[k];
+    return out;
+  };
+  operations::AxisPositions lo, hi, mid;
+  try {
+    lo = ends(-cmd.range / 2), hi = ends(cmd.range / 2), mid = ends(0.0);
+  } catch (const Error& e) {
+    return x.reject(
+        refusal_of(e, p_),
+        fmt::format("scan of {} over ±{:.4f} {}: {}", vname,
+                    angle ? units::rad_to_deg(cmd.range / 2) : units::m_to_mm(cmd.range / 2),
+                    angle ? "°" : "mm", e.what()));
   }
+  Waypoint w = x.full(hi, subreflector_mask_, 0.0);
+  for (int i = 0; i < n_; ++i) {
+    const auto I = static_cast<std::size_t>(i);
+    if (!((subreflector_mask_ >> i) & 1U)) continue;
+    const operations::SafetyVerdict sv =
+        operations::SafetyRules::cruise(i, hi[I] - lo[I], cmd.duration, cmd_limits_[I].velocity);
+    if (!sv.ok())
+      return x.reject(Refusal::kSpeed,
+                    fmt::format("scan of {}: {} (range over duration)", vname, safety_.describe(sv)));
+    const double v = std::abs(hi[I] - lo[I]) / cmd.duration;
+    w.velocity[I] = v > 0 ? v : 0.0;
+  }
+  m->waypoints.push_back(x.full(lo, subreflector_mask_, x.settle));
+  m->waypoints.push_back(w);
+  m->waypoints.push_back(x.full(mid, subreflector_mask_, x.settle));
+  m->state = MotionState::kScanning;
+  m->end_state = MotionState::kReady;
+  m->start_time = cmd.start_time;
+  return true;
+}
+
+bool Controller::plan_scan_motion(Plan& x, const cmd::Scan& cmd) const {
+  if (cmd.virtual_axis >= 0) return plan_virtual_scan_motion(x, cmd);
+  const Status& s = x.s;
+  Motion* const m = x.m.get();
+  const operations::AxisPositions& from = x.from;
   const int i = cmd.axis;
   const auto I = static_cast<std::size_t>(i);
   const double c = from[I], lo = c - cmd.range / 2, hi = c + cmd.range / 2;
@@ -310,7 +308,7 @@ bool Controller::plan_scan_motion(Plan& x) const {
 
 std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
                                          Answer& refusal) const {
-  Plan x(cmd, s, refusal, p_);
+  Plan x(s, refusal, p_);
   x.n = n_;
   x.now = now;
   x.el = elevation_.load();
@@ -325,37 +323,25 @@ std::unique_ptr<Motion> Controller::plan(const Command& cmd, const Status& s, st
     const AxisStatus& a = s.axis[static_cast<std::size_t>(i)];
     x.from[static_cast<std::size_t>(i)] = a.demand - a.user_offset - a.system_offset;
   }
-  Motion* const m = x.m.get();
   try {
-    switch (cmd.kind) {
-      case CommandKind::kSetup:
-        if (!plan_setup_motion(x)) return nullptr;
-        break;
-      case CommandKind::kFocusChange:
-        if (!plan_focus_change_motion(x)) return nullptr;
-        break;
-      case CommandKind::kPark:
-        if (!plan_park_motion(x)) return nullptr;
-        break;
-      case CommandKind::kStop:
-        m->stop = true;
-        m->state = MotionState::kStopping;
-        m->end_state =
-            s.motion == MotionState::kUnconfigured ? MotionState::kUnconfigured : MotionState::kReady;
-        break;
-      case CommandKind::kPoint:
-      case CommandKind::kMove:
-        if (!plan_move_motion(x)) return nullptr;
-        break;
-      case CommandKind::kBeamSwitch:
-        if (!plan_beam_switch_motion(x)) return nullptr;
-        break;
-      case CommandKind::kScan:
-        if (!plan_scan_motion(x)) return nullptr;
-        break;
-      default:
-        break;
-    }
+    const bool planned = std::visit(
+        Overloaded{
+            [&](const cmd::Setup& c) { return plan_setup_motion(x, c); },
+            [&](const cmd::FocusChange& c) { return plan_focus_change_motion(x, c); },
+            [&](const cmd::Park&) { return plan_park_motion(x); },
+            [&](const cmd::Stop&) { return plan_stop_motion(x); },
+            [&](const cmd::Move& c) { return plan_move_motion(x, c); },
+            [&](const cmd::Point& c) { return plan_point_motion(x, c); },
+            [&](const cmd::BeamSwitch& c) { return plan_beam_switch_motion(x, c); },
+            [&](const cmd::Scan& c) { return plan_scan_motion(x, c); },
+            [&](const auto& c) {  // not a motion: submit's other handlers take it
+              return x.reject(Refusal::kArgument,
+                              fmt::format("{} is not a motion command (a defect: submit routes it)",
+                                          to_string(std::remove_cvref_t<decltype(c)>::kind)));
+            },
+        },
+        cmd.args());
+    if (!planned) return nullptr;
   } catch (const Error& e) {
     refusal = Answer::refuse(refusal_of(e, p_), e.what());
     return nullptr;

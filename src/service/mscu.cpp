@@ -95,11 +95,7 @@ int Mscu::submit(const Command& cmd) {
   return static_cast<int>(s.answer.by_state() ? kErrorState : kErrorValue);
 }
 
-int Mscu::submit(CommandKind kind) {
-  Command cmd;
-  cmd.kind = kind;
-  return submit(cmd);
-}
+int Mscu::submit(CommandKind kind) { return submit(Command::of(kind)); }
 
 int Mscu::read(int address, int count, std::uint16_t* out) {
   if (count < 1 || address < kFirst || address + count > kEnd) return kIllegalAddress;
@@ -168,15 +164,14 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
       operations::AxisPositions actual;
       for (int i = 0; i < st.axes; ++i) actual.push_back(st.axis[static_cast<std::size_t>(i)].actual);
       const bool primary = s_.positioner().at_primary(actual);
-      Command cmd;
       if (transfer) {
         error = kErrorState;  // a focus change under way: its end is the next command's start
       } else if ((mode == 0) != primary) {
         // The other focus: the focus change in its safe order, ending on this command's positions.
-        cmd.kind = CommandKind::kFocusChange;
-        cmd.focus = mode == 0 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
-        cmd.strokes = target;
-        error = static_cast<std::uint32_t>(submit(cmd));
+        cmd::FocusChange c;
+        c.to = mode == 0 ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+        c.positions = target;
+        error = static_cast<std::uint32_t>(submit(c));
       } else if (time > s_.now() + 0.05) {
         // Time-tagged: a program-track point at that time (appended to the running track, or starting one).
         TrackPoint q;
@@ -185,13 +180,11 @@ void Mscu::set_position(const std::array<std::uint8_t, 112>& b) {
           q.mask |= 1U << i;
           q.position[static_cast<std::size_t>(i)] = x;
         }
-        cmd.kind = CommandKind::kProgramTrack;
-        cmd.points = {q};
-        error = static_cast<std::uint32_t>(submit(cmd));
+        error = static_cast<std::uint32_t>(submit(cmd::ProgramTrack{{q}}));
       } else {
-        cmd.kind = CommandKind::kMove;
-        cmd.strokes = target;
-        error = static_cast<std::uint32_t>(submit(cmd));
+        cmd::Move c;
+        c.targets = target;
+        error = static_cast<std::uint32_t>(submit(c));
       }
     }
   } else {

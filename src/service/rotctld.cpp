@@ -129,9 +129,7 @@ int RotctldSession::request(const json& request) {
 }
 
 int RotctldSession::send(CommandKind kind) {
-  Command cmd;
-  cmd.kind = kind;
-  const Submitted s = s_.submit(cmd, "rotctld", who_);
+  const Submitted s = s_.submit(Command::of(kind), "rotctld", who_);
   if (s.answer.accepted) return 0;
   return s.answer.by_state() ? -hamlib::kRejected : -hamlib::kInvalid;
 }

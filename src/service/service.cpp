@@ -19,6 +19,7 @@
 #include <filesystem>
 
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/core/overloaded.hpp"
 #include "dishmotion/version.hpp"
 #include "dishmotion/xy/sky_map.hpp"
 
@@ -160,7 +161,6 @@ struct Reader {
   const Args& a;
   const json& aj;
   const operations::Positioner& p;
-  Command& c;
   const std::string& name;
 
   int axis_named(const std::string& key) const {
@@ -181,7 +181,8 @@ struct Reader {
       a.fail(key, e.what());
     }
   }
-  void move() {
+  cmd::Move move() const {
+    cmd::Move c;
     subreflector::Pose pose;
     bool any_pose = false;
     for (const auto& [k, v] : aj.items()) {
@@ -191,7 +192,7 @@ struct Reader {
       }
       const int i = axis_key(k, p);
       if (i >= 0) {
-        c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
+        c.targets.emplace_back(i, units::mm_to_m(a.number(k)));
       } else if (k == "x_mm" || k == "y_mm" || k == "z_mm") {
         const double m = units::mm_to_m(a.number(k));
         (k == "x_mm" ? pose.x : k == "y_mm" ? pose.y : pose.z) = m;
@@ -206,32 +207,39 @@ struct Reader {
       }
     }
     if (any_pose) c.pose = pose;
-    if (c.strokes.empty() && !any_pose)
+    if (c.targets.empty() && !any_pose)
       a.fail("", "move needs axis positions (AX_mm, …) or a pose (x_mm, …)");
+    return c;
   }
 
-  void offsets() {
+  bool system_offsets() const {  // the offsets' kind
     const std::string kind = a.string("kind");
     if (kind != "user" && kind != "system")
       a.fail("kind", fmt::format("= '{}' must be user or system", kind));
-    c.system = kind == "system";
-    if (c.kind == CommandKind::kClearOffset) {
-      a.only({"kind", "axis"});
-      const std::string ax = a.has("axis") ? a.string("axis") : "ALL";
-      if (p.has_subreflector() && (c.virtual_axis = virtual_named(ax)) >= 0) return;
-      c.axis = ax == "ALL" ? -1 : axis_named("axis");
-      return;
-    }
+    return kind == "system";
+  }
+  cmd::ClearOffset clear_offset() const {
+    cmd::ClearOffset c;
+    c.system = system_offsets();
+    a.only({"kind", "axis"});
+    const std::string ax = a.has("axis") ? a.string("axis") : "ALL";
+    if (p.has_subreflector() && (c.virtual_axis = virtual_named(ax)) >= 0) return c;
+    c.axis = ax == "ALL" ? -1 : axis_named("axis");
+    return c;
+  }
+  cmd::SetOffset set_offset() const {
+    cmd::SetOffset c;
+    c.system = system_offsets();
     for (const auto& [k, v] : aj.items()) {
       if (k == "kind") continue;
       double to_si = 1.0;
       const int i = axis_key(k, p);
       const int vk = p.has_subreflector() ? virtual_key(k, to_si) : -1;
       if (i >= 0) {
-        c.strokes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
+        c.axes.emplace_back(i, units::mm_to_m(a.number_in(k, -100.0, 100.0)));
       } else if (vk >= 0) {
         const double lim = subreflector::is_angle(virtual_dof(vk)) ? 5.0 : 100.0;  // [deg], [mm]
-        c.virtual_offsets.emplace_back(vk, to_si * a.number_in(k, -lim, lim));
+        c.virtual_axes.emplace_back(vk, to_si * a.number_in(k, -lim, lim));
       } else {
         a.fail(k, p.has_subreflector()
                       ? "is neither an axis with its unit (AX_mm, …) nor a virtual axis (x_mm, y_mm, z_mm, "
@@ -239,11 +247,13 @@ struct Reader {
                       : "is not an axis with its unit (X_mm, Y_mm)");
       }
     }
-    if (c.strokes.empty() && c.virtual_offsets.empty())
+    if (c.axes.empty() && c.virtual_axes.empty())
       a.fail("", "set_offset needs at least one <axis>_mm or virtual axis (x_mm, …, theta_y_deg)");
+    return c;
   }
 
-  void beam_switch() {
+  cmd::BeamSwitch beam_switch() const {
+    cmd::BeamSwitch c;
     a.only({"throw_deg", "about", "dwell_s", "cycles"});
     c.throw_angle = units::deg_to_rad(a.number_in("throw_deg", 1e-6, 5.0));
     c.dwell = a.number_in("dwell_s", 0.0, 3600.0);
@@ -252,27 +262,31 @@ struct Reader {
     const std::string about = a.has("about") ? a.string("about") : "x";
     if (about != "x" && about != "y") a.fail("about", fmt::format("= '{}' must be x or y", about));
     c.about = about[0];
+    return c;
   }
 
-  void focus_change() {
+  cmd::FocusChange focus_change() const {
+    cmd::FocusChange c;
     // To a receiver (at the elevation), or to positions of the focus's own axes (`<axis>_mm`: the MSCU's
     // set positions; no elevation needed).
     for (const auto& [k, v] : aj.items()) {
       if (k == "to" || k == "receiver") continue;
       const int i = axis_key(k, p);
       if (i < 0) a.fail(k, "is not an argument of focus_change (it takes: to, receiver, or <axis>_mm)");
-      c.strokes.emplace_back(i, units::mm_to_m(a.number(k)));
+      c.positions.emplace_back(i, units::mm_to_m(a.number(k)));
     }
     const std::string to = a.string("to");
     if (to != "primary" && to != "secondary")
       a.fail("to", fmt::format("= '{}' must be primary or secondary", to));
-    c.focus = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
+    c.to = to == "primary" ? operations::Focus::kPrimary : operations::Focus::kSecondary;
     if (a.has("receiver")) c.receiver = receiver_named("receiver");
-    if (a.has("receiver") && !c.strokes.empty())
+    if (a.has("receiver") && !c.positions.empty())
       a.fail("receiver", "and axis positions exclude each other: a receiver's positions are its own");
+    return c;
   }
 
-  void scan() {
+  cmd::Scan scan() const {
+    cmd::Scan c;
     a.only({"axis", "range_mm", "range_deg", "duration_s", "start_utc"});
     const int vk = p.has_subreflector() && a.has("axis") ? virtual_named(a.string("axis")) : -1;
     if (vk >= 0) {  // a virtual axis: a pose coordinate, in mm (x, y, z) or degrees (theta_x, theta_y)
@@ -292,9 +306,11 @@ struct Reader {
     }
     c.duration = a.number_in("duration_s", 0.1, 3600.0);
     if (a.has("start_utc")) c.start_time = a.number("start_utc");
+    return c;
   }
 
-  void configure() {
+  cmd::Configure configure() const {
+    cmd::Configure c;
     for (const auto& [k, v] : aj.items()) {
       const int i = p.find_axis(k);
       if (i < 0) a.fail(k, "is not an axis");
@@ -308,9 +324,11 @@ struct Reader {
     }
     if (c.limits.empty())
       a.fail("", "configure needs {\"<axis>\": {\"speed_mm_s\", \"acceleration_mm_s2\"}}");
+    return c;
   }
 
-  void program_track() {
+  cmd::ProgramTrack program_track() const {
+    cmd::ProgramTrack c;
     a.only({"points"});
     if (!aj.contains("points") || !aj["points"].is_array() || aj["points"].empty())
       a.fail("points", "must be a non-empty array of {\"utc\": seconds since 1970, \"<axis>_mm\": …}");
@@ -361,9 +379,11 @@ struct Reader {
       if (!t.mask) q.fail("", "names no axis");
       c.points.push_back(t);
     }
+    return c;
   }
 
-  void simulate_fault() {
+  cmd::SimulateFault simulate_fault() const {
+    cmd::SimulateFault c;
     a.only({"axis", "kind", "on"});
     const std::string kind = a.string("kind");
     if (!parse_fault_kind(kind, c.fault))
@@ -374,6 +394,72 @@ struct Reader {
     c.on = a.has("on") ? a.boolean("on") : true;
     c.axis = a.has("axis") ? (a.string("axis") == "ALL" ? -1 : axis_named("axis")) : -1;
     if (c.fault != FaultKind::kEmergencyStop && c.axis < 0 && !a.has("axis")) a.fail("axis", "is missing");
+    return c;
+  }
+
+  cmd::Point point() const {
+    a.only({"az_deg", "el_deg"});
+    cmd::Point c;
+    c.azimuth = units::deg_to_rad(a.number_in("az_deg", -360.0, 360.0));
+    if (c.azimuth < 0) c.azimuth += 2 * units::kPi;
+    c.elevation = units::deg_to_rad(a.number_in("el_deg", -90.0, 90.0));
+    return c;
+  }
+
+  cmd::Track track() const {
+    a.only({"ra_deg", "dec_deg", "duration_s"});
+    cmd::Track c;
+    c.ra = units::deg_to_rad(a.number_in("ra_deg", 0.0, 360.0));
+    if (c.ra >= 2 * units::kPi) c.ra -= 2 * units::kPi;
+    c.dec = units::deg_to_rad(a.number_in("dec_deg", -90.0, 90.0));
+    if (a.has("duration_s")) c.duration = a.number_in("duration_s", 1.0, 86400.0);
+    return c;
+  }
+
+  // The command of kind `k`, its arguments read by its own function.
+  Command read(CommandKind k) const {
+    switch (k) {
+      case CommandKind::kEnable:
+      case CommandKind::kDisable:
+      case CommandKind::kStandby:
+      case CommandKind::kReset:
+      case CommandKind::kPark:
+      case CommandKind::kStop:
+        a.only({});
+        return Command::of(k);
+      case CommandKind::kSetup:
+        a.only({"receiver"});
+        return cmd::Setup{receiver_named("receiver")};
+      case CommandKind::kSetElevation:
+        a.only({"elevation_deg"});
+        return cmd::SetElevation{units::deg_to_rad(a.number_in("elevation_deg", 0.0, 90.0))};
+      case CommandKind::kElevationTracking:
+        a.only({"on"});
+        return cmd::ElevationTracking{a.boolean("on")};
+      case CommandKind::kMove:
+        return move();
+      case CommandKind::kSetOffset:
+        return set_offset();
+      case CommandKind::kClearOffset:
+        return clear_offset();
+      case CommandKind::kBeamSwitch:
+        return beam_switch();
+      case CommandKind::kFocusChange:
+        return focus_change();
+      case CommandKind::kScan:
+        return scan();
+      case CommandKind::kConfigure:
+        return configure();
+      case CommandKind::kPoint:
+        return point();
+      case CommandKind::kTrack:
+        return track();
+      case CommandKind::kProgramTrack:
+        return program_track();
+      case CommandKind::kSimulateFault:
+        return simulate_fault();
+    }
+    a.fail("", "is not a command");
   }
 };
 
@@ -397,82 +483,19 @@ Command parse_command(const json& request, const operations::Positioner& p) {
   static const json kEmpty = json::object();
   const json& aj = request.contains("args") ? request["args"] : kEmpty;
   const Args a(aj, name);
-  Command c;
-  c.kind = it->second;
+  const CommandKind kind = it->second;
   // A command the positioner does not have is refused here, as an unknown one (the controller refuses it
   // too).
   const bool xy = p.xy_mount() != nullptr;
-  if (xy && subreflector_only(c.kind))
+  if (xy && subreflector_only(kind))
     throw InputError(
         fmt::format("{} is a subreflector positioner's command; '{}' is an XY mount (its motion "
                     "commands: point, track, move X_mm/Y_mm, scan, program_track, park, stop)",
                     name, p.description().name));
-  if (!xy && xy_only(c.kind))
+  if (!xy && xy_only(kind))
     throw InputError(fmt::format("{} is an XY mount's command; '{}' is a subreflector positioner", name,
                                  p.description().name));
-  Reader read{a, aj, p, c, name};
-  auto receiver_named = [&](const std::string& key) { return read.receiver_named(key); };
-  switch (c.kind) {
-    case CommandKind::kEnable:
-    case CommandKind::kDisable:
-    case CommandKind::kStandby:
-    case CommandKind::kReset:
-    case CommandKind::kPark:
-    case CommandKind::kStop:
-      a.only({});
-      break;
-    case CommandKind::kSetup:
-      a.only({"receiver"});
-      c.receiver = receiver_named("receiver");
-      break;
-    case CommandKind::kSetElevation:
-      a.only({"elevation_deg"});
-      c.elevation = units::deg_to_rad(a.number_in("elevation_deg", 0.0, 90.0));
-      break;
-    case CommandKind::kElevationTracking:
-      a.only({"on"});
-      c.on = a.boolean("on");
-      break;
-    case CommandKind::kMove:
-      read.move();
-      break;
-    case CommandKind::kSetOffset:
-    case CommandKind::kClearOffset:
-      read.offsets();
-      break;
-    case CommandKind::kBeamSwitch:
-      read.beam_switch();
-      break;
-    case CommandKind::kFocusChange:
-      read.focus_change();
-      break;
-    case CommandKind::kScan:
-      read.scan();
-      break;
-    case CommandKind::kConfigure:
-      read.configure();
-      break;
-    case CommandKind::kPoint:
-      a.only({"az_deg", "el_deg"});
-      c.azimuth = units::deg_to_rad(a.number_in("az_deg", -360.0, 360.0));
-      if (c.azimuth < 0) c.azimuth += 2 * units::kPi;
-      c.elevation = units::deg_to_rad(a.number_in("el_deg", -90.0, 90.0));
-      break;
-    case CommandKind::kTrack:
-      a.only({"ra_deg", "dec_deg", "duration_s"});
-      c.ra = units::deg_to_rad(a.number_in("ra_deg", 0.0, 360.0));
-      if (c.ra >= 2 * units::kPi) c.ra -= 2 * units::kPi;
-      c.dec = units::deg_to_rad(a.number_in("dec_deg", -90.0, 90.0));
-      if (a.has("duration_s")) c.duration = a.number_in("duration_s", 1.0, 86400.0);
-      break;
-    case CommandKind::kProgramTrack:
-      read.program_track();
-      break;
-    case CommandKind::kSimulateFault:
-      read.simulate_fault();
-      break;
-  }
-  return c;
+  return Reader{a, aj, p, name}.read(kind);
 }
 
 json args_json(const Command& c, const operations::Positioner& p) {
@@ -484,90 +507,82 @@ json args_json(const Command& c, const operations::Positioner& p) {
     const bool angle = subreflector::is_angle(virtual_dof(k));
     out[virtual_name(k) + (angle ? "_deg" : "_mm")] = angle ? units::rad_to_deg(si) : units::m_to_mm(si);
   };
-  auto strokes = [&](json& out) {
-    for (const auto& [i, v] : c.strokes) out[axis(i) + "_mm"] = units::m_to_mm(v);
+  auto axes_mm = [&](const cmd::AxisValues& v) {
+    for (const auto& [i, x] : v) a[axis(i) + "_mm"] = units::m_to_mm(x);
   };
-  switch (c.kind) {
-    case CommandKind::kEnable:
-    case CommandKind::kDisable:
-    case CommandKind::kStandby:
-    case CommandKind::kReset:
-    case CommandKind::kPark:
-    case CommandKind::kStop:
-      break;
-    case CommandKind::kSetup:
-      a["receiver"] = c.receiver;
-      break;
-    case CommandKind::kSetElevation:
-      a["elevation_deg"] = units::rad_to_deg(c.elevation);
-      break;
-    case CommandKind::kElevationTracking:
-      a["on"] = c.on;
-      break;
-    case CommandKind::kMove:
-      strokes(a);
-      if (c.pose)
-        for (int k = 0; k < kVirtualAxes; ++k) virtual_value(a, k, (*c.pose)[virtual_dof(k)]);
-      if (c.start_time != 0.0) a["start_utc"] = c.start_time;
-      break;
-    case CommandKind::kSetOffset:
-    case CommandKind::kClearOffset:
-      a["kind"] = c.system ? "system" : "user";
-      if (c.kind == CommandKind::kClearOffset) {
-        a["axis"] = c.virtual_axis >= 0 ? virtual_name(c.virtual_axis) : c.axis < 0 ? "ALL" : axis(c.axis);
-        break;
-      }
-      strokes(a);
-      for (const auto& [k, v] : c.virtual_offsets) virtual_value(a, k, v);
-      break;
-    case CommandKind::kBeamSwitch:
-      a = {{"throw_deg", units::rad_to_deg(c.throw_angle)},
-           {"about", std::string(1, c.about)},
-           {"dwell_s", c.dwell},
-           {"cycles", c.cycles}};
-      break;
-    case CommandKind::kFocusChange:
-      a["to"] = c.focus == operations::Focus::kPrimary ? "primary" : "secondary";
-      if (!c.receiver.empty()) a["receiver"] = c.receiver;
-      strokes(a);
-      break;
-    case CommandKind::kScan: {
-      const bool angle = c.virtual_axis >= 0 && subreflector::is_angle(virtual_dof(c.virtual_axis));
-      a["axis"] = c.virtual_axis >= 0 ? virtual_name(c.virtual_axis) : axis(c.axis);
-      a[angle ? "range_deg" : "range_mm"] = angle ? units::rad_to_deg(c.range) : units::m_to_mm(c.range);
-      a["duration_s"] = c.duration;
-      if (c.start_time != 0.0) a["start_utc"] = c.start_time;
-      break;
-    }
-    case CommandKind::kConfigure:
-      for (const auto& [i, l] : c.limits)
-        a[axis(i)] = {{"speed_mm_s", units::m_to_mm(l.velocity)},
-                      {"acceleration_mm_s2", units::m_to_mm(l.acceleration)}};
-      break;
-    case CommandKind::kSimulateFault:
-      a = {{"axis", c.axis < 0 ? std::string("ALL") : axis(c.axis)},
-           {"kind", std::string(to_string(c.fault))},
-           {"on", c.on}};
-      break;
-    case CommandKind::kProgramTrack: {
-      json points = json::array();
-      for (const TrackPoint& q : c.points) {
-        json j = {{"utc", q.time}};
-        for (int i = 0; i < static_cast<int>(p.axes().size()); ++i)
-          if ((q.mask >> i) & 1U) j[axis(i) + "_mm"] = units::m_to_mm(q.position[static_cast<std::size_t>(i)]);
-        points.push_back(std::move(j));
-      }
-      a["points"] = std::move(points);
-      break;
-    }
-    case CommandKind::kPoint:
-      a = {{"az_deg", units::rad_to_deg(c.azimuth)}, {"el_deg", units::rad_to_deg(c.elevation)}};
-      break;
-    case CommandKind::kTrack:
-      a = {{"ra_deg", units::rad_to_deg(c.ra)}, {"dec_deg", units::rad_to_deg(c.dec)}};
-      if (c.duration > 0) a["duration_s"] = c.duration;
-      break;
-  }
+  auto kind = [&](bool system) { a["kind"] = system ? "system" : "user"; };
+  std::visit(Overloaded{
+                 [](const cmd::Enable&) {}, [](const cmd::Disable&) {}, [](const cmd::Standby&) {},
+                 [](const cmd::Reset&) {}, [](const cmd::Park&) {}, [](const cmd::Stop&) {},
+                 [&](const cmd::Setup& x) { a["receiver"] = x.receiver; },
+                 [&](const cmd::SetElevation& x) { a["elevation_deg"] = units::rad_to_deg(x.elevation); },
+                 [&](const cmd::ElevationTracking& x) { a["on"] = x.on; },
+                 [&](const cmd::Move& x) {
+                   axes_mm(x.targets);
+                   if (x.pose)
+                     for (int k = 0; k < kVirtualAxes; ++k) virtual_value(a, k, (*x.pose)[virtual_dof(k)]);
+                   if (x.start_time != 0.0) a["start_utc"] = x.start_time;
+                 },
+                 [&](const cmd::SetOffset& x) {
+                   kind(x.system);
+                   axes_mm(x.axes);
+                   for (const auto& [k, v] : x.virtual_axes) virtual_value(a, k, v);
+                 },
+                 [&](const cmd::ClearOffset& x) {
+                   kind(x.system);
+                   a["axis"] = x.virtual_axis >= 0 ? virtual_name(x.virtual_axis)
+                               : x.axis < 0        ? "ALL"
+                                                   : axis(x.axis);
+                 },
+                 [&](const cmd::BeamSwitch& x) {
+                   a = {{"throw_deg", units::rad_to_deg(x.throw_angle)},
+                        {"about", std::string(1, x.about)},
+                        {"dwell_s", x.dwell},
+                        {"cycles", x.cycles}};
+                 },
+                 [&](const cmd::FocusChange& x) {
+                   a["to"] = x.to == operations::Focus::kPrimary ? "primary" : "secondary";
+                   if (!x.receiver.empty()) a["receiver"] = x.receiver;
+                   axes_mm(x.positions);
+                 },
+                 [&](const cmd::Scan& x) {
+                   const bool angle = x.virtual_axis >= 0 && subreflector::is_angle(virtual_dof(x.virtual_axis));
+                   a["axis"] = x.virtual_axis >= 0 ? virtual_name(x.virtual_axis) : axis(x.axis);
+                   a[angle ? "range_deg" : "range_mm"] =
+                       angle ? units::rad_to_deg(x.range) : units::m_to_mm(x.range);
+                   a["duration_s"] = x.duration;
+                   if (x.start_time != 0.0) a["start_utc"] = x.start_time;
+                 },
+                 [&](const cmd::Configure& x) {
+                   for (const auto& [i, l] : x.limits)
+                     a[axis(i)] = {{"speed_mm_s", units::m_to_mm(l.velocity)},
+                                   {"acceleration_mm_s2", units::m_to_mm(l.acceleration)}};
+                 },
+                 [&](const cmd::SimulateFault& x) {
+                   a = {{"axis", x.axis < 0 ? std::string("ALL") : axis(x.axis)},
+                        {"kind", std::string(to_string(x.fault))},
+                        {"on", x.on}};
+                 },
+                 [&](const cmd::ProgramTrack& x) {
+                   json points = json::array();
+                   for (const TrackPoint& q : x.points) {
+                     json j = {{"utc", q.time}};
+                     for (int i = 0; i < static_cast<int>(p.axes().size()); ++i)
+                       if ((q.mask >> i) & 1U)
+                         j[axis(i) + "_mm"] = units::m_to_mm(q.position[static_cast<std::size_t>(i)]);
+                     points.push_back(std::move(j));
+                   }
+                   a["points"] = std::move(points);
+                 },
+                 [&](const cmd::Point& x) {
+                   a = {{"az_deg", units::rad_to_deg(x.azimuth)}, {"el_deg", units::rad_to_deg(x.elevation)}};
+                 },
+                 [&](const cmd::Track& x) {
+                   a = {{"ra_deg", units::rad_to_deg(x.ra)}, {"dec_deg", units::rad_to_deg(x.dec)}};
+                   if (x.duration > 0) a["duration_s"] = x.duration;
+                 },
+             },
+             c.args());
   return a;
 }
 
@@ -927,9 +942,7 @@ void Service::recorder() {
 void Service::stop() {
   if (!running_.load() || stopping_.exchange(true)) return;
   // Every axis to rest: a stop command, then wait (on the service's clock) until nothing moves.
-  Command halt;
-  halt.kind = CommandKind::kStop;
-  (void)submit(halt, "service", "shutdown");
+  (void)submit(cmd::Stop{}, "service", "shutdown");
   // Until the demands are at rest and the axes have followed them, for 0.2 s of the service's clock (one
   // reading is not enough: a drive settling onto its set point passes through zero speed, where friction
   // holds it for a period), 10 s of real time at most.
@@ -960,7 +973,7 @@ void Service::stop() {
 
 json Service::submit(const json& request, const std::string& front, const std::string& who,
                      int& http_status) {
-  Command cmd;
+  std::optional<Command> cmd;
   try {
     cmd = parse_command(request, controller_->positioner());
   } catch (const Error& e) {
@@ -969,7 +982,7 @@ json Service::submit(const json& request, const std::string& front, const std::s
   }
   http_status = 200;
   const Submitted s =
-      record_and_submit(cmd, request.contains("args") ? json_text(request["args"]) : "{}", front, who);
+      record_and_submit(*cmd, request.contains("args") ? json_text(request["args"]) : "{}", front, who);
   json out = {{"id", s.id}, {"answer", s.answer.accepted ? "accepted" : "rejected"}};
   if (!s.answer.accepted) {
     out["code"] = to_string(s.answer.code);
@@ -997,7 +1010,7 @@ Submitted Service::record_and_submit(const Command& cmd, const std::string& args
     }
   } timed{*this, t0};
   const double t = now();
-  const std::string name(to_string(cmd.kind));
+  const std::string name(to_string(cmd.kind()));
   // The command and its answer in one transaction, committed (synchronous=FULL) before the answer goes out.
   // The loop may take the command before the commit; if the process dies in between, the command is lost
   // with the process that would have run it, and its client never saw an answer.

@@ -3,14 +3,17 @@
 /// The positioner service's commands, their answers and the command × state table (spec service.md §2-§3;
 /// docs/service.md "States" and "Commands", whose table is generated from state_rule()).
 ///
-/// Arguments are SI (m, rad, s; times in seconds since 1970-01-01 UTC). JSON requests are converted into a
-/// Command in one place (service.hpp's parse_command); the in-process fronts build them directly.
+/// Arguments are SI (m, rad, s; times in seconds since 1970-01-01 UTC), one struct per command (cmd::). JSON
+/// requests are converted into a Command in one place (service.hpp's parse_command); the in-process fronts
+/// build them directly.
 #include <array>
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <utility>
+#include <variant>
 #include <vector>
 
 #include "dishmotion/motion/retarget.hpp"
@@ -98,31 +101,145 @@ struct TrackPoint {
 /// The most points queued ahead (at DISCOS's 0.2 s, 13 minutes).
 inline constexpr int kMaxTrackPoints = 4096;
 
-/// A command with its arguments in SI units.
-struct Command {
-  CommandKind kind = CommandKind::kStop;
-  std::string receiver;                         ///< setup, focus_change
-  std::vector<std::pair<int, double>> strokes;  ///< move, set_offset: (axis index, value [m])
-  std::optional<subreflector::Pose> pose;       ///< move by pose (m, rad)
-  double elevation = 0.0;                       ///< set_elevation [rad]
-  bool on = false;                              ///< elevation_tracking, simulate_fault
-  double throw_angle = 0.0, dwell = 0.0;        ///< beam_switch [rad, s]
-  char about = 'x';
+/// The commands' arguments, one struct per command, in SI units (m, rad, s; times in seconds since 1970).
+/// Axes are indices into the positioner's axes; virtual axes are subreflector::Dof values as int. Each struct
+/// names its kind; Command holds one of them.
+namespace cmd {
+
+using AxisValues = std::vector<std::pair<int, double>>;  ///< (axis index, value [m])
+
+struct Enable {
+  static constexpr CommandKind kind = CommandKind::kEnable;
+};
+struct Disable {
+  static constexpr CommandKind kind = CommandKind::kDisable;
+};
+struct Standby {
+  static constexpr CommandKind kind = CommandKind::kStandby;
+};
+struct Reset {
+  static constexpr CommandKind kind = CommandKind::kReset;
+};
+/// Set a receiver up: its positions at the present elevation (then tracked with it).
+struct Setup {
+  static constexpr CommandKind kind = CommandKind::kSetup;
+  std::string receiver;  ///< its code (KQW, …)
+};
+struct Park {
+  static constexpr CommandKind kind = CommandKind::kPark;
+};
+struct Stop {
+  static constexpr CommandKind kind = CommandKind::kStop;
+};
+/// Axes to positions, or the subreflector to a pose (or both: the named axes override the pose's).
+struct Move {
+  static constexpr CommandKind kind = CommandKind::kMove;
+  AxisValues targets;                       ///< [m]
+  std::optional<subreflector::Pose> pose;  ///< m, rad
+  double start_time = 0.0;                  ///< when to start (0: at once) [s since 1970]
+};
+/// Offsets on axes [m] or on the subreflector's virtual axes [m or rad], user or system.
+struct SetOffset {
+  static constexpr CommandKind kind = CommandKind::kSetOffset;
+  bool system = false;
+  AxisValues axes;
+  std::vector<std::pair<int, double>> virtual_axes;  ///< (subreflector::Dof as int, value [m or rad])
+};
+struct ClearOffset {
+  static constexpr CommandKind kind = CommandKind::kClearOffset;
+  bool system = false;
+  int axis = -1;          ///< −1: every axis (unless virtual_axis is given)
+  int virtual_axis = -1;  ///< a virtual axis's offset instead (subreflector::Dof as int)
+};
+struct ElevationTracking {
+  static constexpr CommandKind kind = CommandKind::kElevationTracking;
+  bool on = false;
+};
+struct SetElevation {
+  static constexpr CommandKind kind = CommandKind::kSetElevation;
+  double elevation = 0.0;  ///< [rad]
+};
+struct BeamSwitch {
+  static constexpr CommandKind kind = CommandKind::kBeamSwitch;
+  double throw_angle = 0.0;  ///< [rad]
+  double dwell = 0.0;        ///< [s]
+  char about = 'x';          ///< the mirror's rotation axis, x or y
   int cycles = 1;
-  operations::Focus focus = operations::Focus::kSecondary;
-  int axis = -1;            ///< clear_offset (−1: all), scan, simulate_fault (−1: every axis)
-  bool system = false;      ///< offsets: system (true) or user
-  double range = 0.0;       ///< scan [m]
-  double duration = 0.0;    ///< scan [s]
-  double start_time = 0.0;  ///< scan, move: when to start (0: at once) [s since 1970]
+};
+/// To the other focus: with a receiver (at the elevation), or to positions of that focus's axes (the MSCU).
+struct FocusChange {
+  static constexpr CommandKind kind = CommandKind::kFocusChange;
+  operations::Focus to = operations::Focus::kSecondary;
+  std::string receiver;  ///< empty: the focus's default
+  AxisValues positions;  ///< [m]; excludes `receiver`
+};
+/// An axis (or a virtual axis) over `range` about its position, at constant speed over `duration`.
+struct Scan {
+  static constexpr CommandKind kind = CommandKind::kScan;
+  int axis = -1;
+  int virtual_axis = -1;    ///< a virtual axis instead (range in m or rad)
+  double range = 0.0;       ///< [m or rad]
+  double duration = 0.0;    ///< [s]
+  double start_time = 0.0;  ///< [s since 1970] (0: at once)
+};
+/// New speed and acceleration limits within the preset's (the jerk kept).
+struct Configure {
+  static constexpr CommandKind kind = CommandKind::kConfigure;
+  std::vector<std::pair<int, motion::Limits>> limits;
+};
+struct SimulateFault {
+  static constexpr CommandKind kind = CommandKind::kSimulateFault;
+  int axis = -1;  ///< −1: every axis
   FaultKind fault = FaultKind::kDriveFault;
-  std::vector<std::pair<int, motion::Limits>> limits;  ///< configure (velocity, acceleration; jerk kept)
-  std::vector<TrackPoint> points;                      ///< program_track, in time order
-  /// set_offset on the subreflector's virtual axes (subreflector::Dof kX…kThetaY as int, value [m or rad])
-  std::vector<std::pair<int, double>> virtual_offsets;
-  int virtual_axis = -1;       ///< clear_offset, scan: a virtual axis instead of `axis` (range in m or rad)
-  double azimuth = 0.0;        ///< point [rad] (with `elevation`)
-  double ra = 0.0, dec = 0.0;  ///< track: ICRS [rad] (with `duration`, 0: longest)
+  bool on = true;
+};
+struct ProgramTrack {
+  static constexpr CommandKind kind = CommandKind::kProgramTrack;
+  std::vector<TrackPoint> points;  ///< in time order
+};
+/// An XY mount: slew to a direction.
+struct Point {
+  static constexpr CommandKind kind = CommandKind::kPoint;
+  double azimuth = 0.0, elevation = 0.0;  ///< [rad]
+};
+/// An XY mount: follow an ICRS source.
+struct Track {
+  static constexpr CommandKind kind = CommandKind::kTrack;
+  double ra = 0.0, dec = 0.0;  ///< [rad]
+  double duration = 0.0;       ///< [s] (0: as long as it can)
+};
+
+}  // namespace cmd
+
+/// A command: one of the cmd structs. Its kind is the alternative it holds (the variant's order is
+/// CommandKind's, checked in commands.cpp).
+class Command {
+ public:
+  using Args = std::variant<cmd::Enable, cmd::Disable, cmd::Standby, cmd::Reset, cmd::Setup, cmd::Park,
+                            cmd::Stop, cmd::Move, cmd::SetOffset, cmd::ClearOffset, cmd::ElevationTracking,
+                            cmd::SetElevation, cmd::BeamSwitch, cmd::FocusChange, cmd::Scan, cmd::Configure,
+                            cmd::SimulateFault, cmd::ProgramTrack, cmd::Point, cmd::Track>;
+
+  template <class T>
+    requires std::is_constructible_v<Args, T&&> && (!std::is_same_v<std::remove_cvref_t<T>, Command>)
+  Command(T&& args) : args_(std::forward<T>(args)) {}  // NOLINT: implicit, from any command's struct
+
+  /// The command of kind `k` with its arguments' defaults (those without arguments; tests and fronts).
+  static Command of(CommandKind k);
+
+  CommandKind kind() const { return static_cast<CommandKind>(args_.index()); }
+  const Args& args() const { return args_; }
+  template <class T>
+  const T* get() const {
+    return std::get_if<T>(&args_);
+  }
+  template <class T>
+  T* get() {
+    return std::get_if<T>(&args_);
+  }
+
+ private:
+  Args args_;
 };
 
 /// The answer to a command, at once.

@@ -185,25 +185,34 @@ class Controller {
   // loop's message; nothing is queued until submit has them all.
   using Contribution = std::array<std::array<double, kMaxAxes>, kVirtualAxes>;
   Answer check_reset(const Status& s) const;
-  Answer prepare_offsets(const Command& cmd, const Status& s, double now, Message& msg,
-                         Contribution& pending_contribution);
-  Answer prepare_configure(const Command& cmd, Message& msg);
+  Answer set_elevation(const cmd::SetElevation& c, double now);
+  // The offsets: the message starts from the queued ones; set or clear changes it (and the virtual axes'
+  // contributions); check_offsets applies the safety rules to the result.
+  void queued_offsets_into(Message& msg) const;
+  Answer set_offsets(const cmd::SetOffset& c, const Status& s, Message& msg, Contribution& contribution) const;
+  void clear_offsets(const cmd::ClearOffset& c, Message& msg, Contribution& contribution) const;
+  Answer check_offsets(std::string_view what, const Status& s, double now, const Message& msg);
+  Answer prepare_configure(const cmd::Configure& c, Message& msg);
+  Answer prepare_fault(const cmd::SimulateFault& c, Message& msg);
   Answer prepare_motion(const Command& cmd, const Status& s, std::uint64_t id, double now, Message& msg,
                         std::vector<std::array<double, kMaxAxes>>& pending_plan) const;
-  Answer submit_program_track(const Command& cmd, const Status& s, std::uint64_t id, double now,
+  Answer submit_program_track(const cmd::ProgramTrack& c, const Status& s, std::uint64_t id, double now,
                               bool restart);
-  Answer plan_sky_track(const Command& cmd, Command& track, double now) const;
+  Answer plan_sky_track(const cmd::Track& c, cmd::ProgramTrack& track, double now) const;
   /// Null when refused: then `refusal` says why.
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
                                Answer& refusal) const;
   // One planner per family of motion (plan dispatches): false when refused (the plan's refusal says why).
   struct Plan;
-  bool plan_setup_motion(Plan& x) const;
-  bool plan_focus_change_motion(Plan& x) const;
+  bool plan_setup_motion(Plan& x, const cmd::Setup& c) const;
+  bool plan_focus_change_motion(Plan& x, const cmd::FocusChange& c) const;
   bool plan_park_motion(Plan& x) const;
-  bool plan_move_motion(Plan& x) const;  // move and point
-  bool plan_beam_switch_motion(Plan& x) const;
-  bool plan_scan_motion(Plan& x) const;
+  bool plan_stop_motion(Plan& x) const;
+  bool plan_move_motion(Plan& x, const cmd::Move& c) const;
+  bool plan_point_motion(Plan& x, const cmd::Point& c) const;
+  bool plan_beam_switch_motion(Plan& x, const cmd::BeamSwitch& c) const;
+  bool plan_scan_motion(Plan& x, const cmd::Scan& c) const;
+  bool plan_virtual_scan_motion(Plan& x, const cmd::Scan& c) const;
   /// Sets warning `bit` and, when it was clear, notes why (Status::warning_note).
   void warn(std::uint32_t bit, int axis, const char* text);
   void emit(Event::Kind kind, const char* text, std::uint64_t command = 0, Completion c = Completion::kNone,
