@@ -19,6 +19,7 @@
 #include "dishmotion/service/controller.hpp"
 #include "dishmotion/service/service.hpp"
 #include "scripted_hardware.hpp"
+#include "test_support.hpp"
 
 using namespace dishmotion;
 using namespace dishmotion::service;
@@ -183,8 +184,8 @@ TEST(Hardware, DrivesForAnotherNumberOfAxesAreRefused) {
 TEST(Hardware, TheServiceTakesABackEndFromItsConfiguration) {
   // A back-end plugs in through ServiceConfig::drives, without a change to the controller; a faster clock
   // needs simulated drives.
-  const auto dir = std::filesystem::temp_directory_path() / fmt::format("dm-hardware-{}", ::getpid());
-  std::filesystem::remove_all(dir);
+  const test::TempDir tmp("dm-hardware");
+  const std::filesystem::path dir = tmp.path() / "state";
   ServiceConfig cfg;
   cfg.state_dir = dir.string();
   int built = 0;
@@ -200,7 +201,6 @@ TEST(Hardware, TheServiceTakesABackEndFromItsConfiguration) {
     Service s(cfg);
     EXPECT_EQ(built, 2);
   }
-  std::filesystem::remove_all(dir);
 }
 
 // The interlock's tolerance (operations/safety.hpp): demands held at the retract boundary with the actual ZP

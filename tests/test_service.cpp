@@ -17,6 +17,7 @@
 #include "dishmotion/service/controller.hpp"
 #include "dishmotion/service/record.hpp"
 #include "dishmotion/service/service.hpp"
+#include "test_support.hpp"
 
 using namespace dishmotion;
 using namespace dishmotion::service;
@@ -297,10 +298,8 @@ TEST(Controller, BeamSwitchOnSourceFractionMatchesThePlan) {
 
 TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   Loop l;
-  const std::string record =
-      (std::filesystem::temp_directory_path() / fmt::format("dm-random-{}.sqlite", ::getpid())).string();
-  std::filesystem::remove(record);
-  SqliteStore store(record);
+  const test::TempDir dir("dm-random");
+  SqliteStore store(dir.file("record.sqlite"));
   std::vector<std::string> names;
   for (const auto& a : l.positioner.axes()) names.push_back(a.name);
   std::mt19937_64 rng(20261216);
@@ -533,7 +532,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   // The record, read back with SQL from the file: every sample's demands within the strokes and the
   // interlocks.
   sqlite3* db = nullptr;
-  ASSERT_EQ(sqlite3_open_v2(record.c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_open_v2(dir.file("record.sqlite").c_str(), &db, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
   sqlite3_stmt* q = nullptr;
   ASSERT_EQ(
       sqlite3_prepare_v2(db, "SELECT time, axis, demand, actual FROM telemetry ORDER BY time, axis", -1, &q, nullptr),
@@ -588,7 +587,6 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   EXPECT_GT(left, 10);
   EXPECT_EQ(stuck, 0) << "of " << left << " faults left";
   RecordProperty("faults_left", left);
-  std::filesystem::remove(record);
 }
 
 TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
@@ -867,9 +865,8 @@ TEST(Controller, XyMountPointReachesBocksLengths) {
 
 TEST(Record, CheckpointsKeepTheLogBounded) {
   // Commits never checkpoint (record.hpp): checkpoint() must, or the log grows with every command.
-  const std::string path =
-      (std::filesystem::temp_directory_path() / fmt::format("dm-wal-{}.sqlite", ::getpid())).string();
-  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
+  const test::TempDir tmp("dm-wal");
+  const std::string path = tmp.file("record.sqlite");
   {
     SqliteStore store(path);
     std::uintmax_t most = 0;
@@ -889,7 +886,6 @@ TEST(Record, CheckpointsKeepTheLogBounded) {
     EXPECT_GT(std::filesystem::file_size(path), 64u << 10);  // the commands reached the main file
     EXPECT_EQ(store.command(3000)["command"], "set_offset");
   }
-  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
 }
 
 // What the operator's page shows of a fault or a warning: the axis and the text of the event that set it.
@@ -924,9 +920,8 @@ TEST(Controller, FaultsAndWarningsKeepTheirAxisAndTheirEventsText) {
 // The sky map the page draws for an XY mount, against the mount's checked inverse: a grid direction is
 // reachable exactly when the inverse has a solution within both strokes; the keyholes are where it has none.
 TEST(ServiceViews, TheSkyMapAgreesWithTheMountsInverseAndTheSwitchesLieBeyondTheStrokes) {
-  const std::string dir =
-      (std::filesystem::temp_directory_path() / fmt::format("dm-views-{}", ::getpid())).string();
-  std::filesystem::remove_all(dir);
+  const test::TempDir tmp("dm-views");
+  const std::string dir = tmp.file("state");
   {
     ServiceConfig c;
     c.preset = "rpa";
@@ -985,14 +980,12 @@ TEST(ServiceViews, TheSkyMapAgreesWithTheMountsInverseAndTheSwitchesLieBeyondThe
     EXPECT_TRUE(xxp);
     EXPECT_NEAR(config["focus_change"]["receiver_park_mm"]["ZP"].get<double>(), 0.0, 1e-9);
   }
-  std::filesystem::remove_all(dir);
 }
 
 // The history the page plots over long spans: decimated in the record, one row per axis per interval.
 TEST(Record, TelemetryDecimatedKeepsOneRowPerAxisPerIntervalAndTheLastEventsAreTheLast) {
-  const std::string path =
-      (std::filesystem::temp_directory_path() / fmt::format("dm-decimate-{}.sqlite", ::getpid())).string();
-  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
+  const test::TempDir tmp("dm-decimate");
+  const std::string path = tmp.file("record.sqlite");
   {
     SqliteStore store(path);
     std::vector<Sample> v;
@@ -1037,7 +1030,6 @@ TEST(Record, TelemetryDecimatedKeepsOneRowPerAxisPerIntervalAndTheLastEventsAreT
     EXPECT_EQ(tail[0]["text"], "event 25");
     EXPECT_EQ(tail[4]["text"], "event 29");
   }
-  for (const char* ext : {"", "-wal", "-shm"}) std::filesystem::remove(path + ext);
 }
 
 // A move's states come from the loop when it starts, not from the command side's view (which has not seen the

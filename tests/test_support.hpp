@@ -2,9 +2,14 @@
 // Shared helpers of the tests: the presets as fixtures (parsed once), seeded random poses across the
 // virtual-axis ranges, and an angular separation.
 
+#include <unistd.h>
+
+#include <atomic>
 #include <cmath>
+#include <filesystem>
 #include <random>
 #include <string>
+#include <system_error>
 
 #include "dishmotion/operations/positioner.hpp"
 #include "dishmotion/presets.hpp"
@@ -13,6 +18,31 @@
 #include "dishmotion/xy/xy_mount.hpp"
 
 namespace dishmotion::test {
+
+/// A fresh directory under the system's temporary one, removed with everything in it when it goes out of
+/// scope (also when the test fails): a record's -wal and -shm files go with it.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& stem) {
+    static std::atomic<int> count{0};
+    path_ = std::filesystem::temp_directory_path() /
+            (stem + "-" + std::to_string(::getpid()) + "-" + std::to_string(count++));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  /// The path of `name` inside it.
+  std::string file(const std::string& name) const { return (path_ / name).string(); }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
 
 /// Random cases per seeded test (DISHMOTION_RANDOM_CASES at configure time).
 inline constexpr int kRandomCases = DISHMOTION_RANDOM_CASES;
