@@ -188,6 +188,128 @@ tcp::endpoint start_rotctld(ds::Service& service, const tcp::endpoint& at, const
 // ---- Modbus TCP (libmodbus): one thread, select() over the clients, the MSCU's registers
 // -------------------
 
+namespace {
+
+// The peer's address of accepted socket `c`'s `peer`.
+boost::asio::ip::address peer_address(const sockaddr_storage& peer) {
+  if (peer.ss_family == AF_INET)
+    return boost::asio::ip::address_v4(ntohl(reinterpret_cast<const sockaddr_in*>(&peer)->sin_addr.s_addr));
+  if (peer.ss_family == AF_INET6) {
+    boost::asio::ip::address_v6::bytes_type b;
+    std::memcpy(b.data(), &reinterpret_cast<const sockaddr_in6*>(&peer)->sin6_addr, 16);
+    return boost::asio::ip::address_v6(b);
+  }
+  return {};
+}
+
+// One Modbus request of `rc` bytes in `query` (its header `header` bytes) answered from the MSCU: the
+// exception code, 0 when the registers in `map` are the answer.
+int modbus_answer(ds::Mscu& mscu, const std::uint8_t* query, int rc, int header, modbus_mapping_t* map) {
+  const auto at = [&](int k) { return static_cast<int>(query[static_cast<std::size_t>(header + k)]); };
+  const int function = at(0);
+  const int address = (at(1) << 8) | at(2);
+  const int count = (at(3) << 8) | at(4);
+  if (function == MODBUS_FC_READ_HOLDING_REGISTERS) {
+    if (count < 1 || count > MODBUS_MAX_READ_REGISTERS) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+    std::array<std::uint16_t, MODBUS_MAX_READ_REGISTERS> v{};
+    const int exception = mscu.read(address, count, v.data());
+    if (exception == 0) std::copy_n(v.data(), count, map->tab_registers + (address - ds::Mscu::kFirst));
+    return exception;
+  }
+  if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
+    const int bytes = at(5);
+    if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count || rc < header + 6 + bytes)
+      return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+    std::array<std::uint16_t, MODBUS_MAX_WRITE_REGISTERS> v{};
+    for (int k = 0; k < count; ++k)
+      v[static_cast<std::size_t>(k)] = static_cast<std::uint16_t>((at(6 + 2 * k) << 8) | at(7 + 2 * k));
+    return mscu.write(address, v.data(), count);
+  }
+  return MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
+}
+
+// The Modbus front's thread: select() over the listener and its clients, one request at a time.
+class ModbusServer {
+ public:
+  ModbusServer(modbus_t* ctx, int server, modbus_mapping_t* map, std::shared_ptr<ds::Mscu> mscu, AllowList allow)
+      : ctx_(ctx), server_(server), map_(map), mscu_(std::move(mscu)), allow_(std::move(allow)) {
+    FD_ZERO(&all_);
+    FD_SET(server_, &all_);
+    top_ = server_;
+  }
+  void run() {
+    for (;;) {
+      fd_set ready = all_;
+      if (select(top_ + 1, &ready, nullptr, nullptr, nullptr) < 0) {
+        if (errno == EINTR) continue;
+        return;
+      }
+      for (int fd = 0; fd <= top_; ++fd) {
+        if (!FD_ISSET(fd, &ready)) continue;
+        if (fd == server_)
+          accept_one();
+        else
+          serve(fd);
+      }
+    }
+  }
+
+ private:
+  void accept_one() {
+    sockaddr_storage peer{};
+    socklen_t plen = sizeof peer;
+    const int c = accept(server_, reinterpret_cast<sockaddr*>(&peer), &plen);
+    if (c < 0) return;
+    const boost::asio::ip::address a = peer_address(peer);
+    int open = 0;
+    for (int k = 0; k <= top_; ++k) open += (k != server_ && FD_ISSET(k, &all_)) ? 1 : 0;
+    if (!allow_.allows(a) || open >= kMaxClients || c >= FD_SETSIZE) {
+      if (!allow_.allows(a))
+        fmt::print(stderr, "dishmotiond: modbus: {} is not an allowed client ({}); closed\n", a.to_string(),
+                   allow_.describe());
+      close(c);
+      return;
+    }
+    set_send_timeout(c);
+    // A request must arrive whole once it has begun: 0.5 s between its bytes at most (libmodbus's byte
+    // timeout, in serve), so that a partial frame holds the other clients no longer than that.
+    FD_SET(c, &all_);
+    top_ = std::max(top_, c);
+  }
+  void drop(int fd) {
+    close(fd);
+    FD_CLR(fd, &all_);
+  }
+  void serve(int fd) {
+    modbus_set_socket(ctx_, fd);
+    modbus_set_byte_timeout(ctx_, 0, 500000);
+    const int rc = modbus_receive(ctx_, query_.data());
+    if (rc < 0) {
+      // The client closed, or sent what is not a Modbus TCP frame, or stopped within one (libmodbus cannot
+      // resynchronise): the connection is closed.
+      drop(fd);
+      return;
+    }
+    if (rc == 0) return;  // not for this unit
+    const int exception = modbus_answer(*mscu_, query_.data(), rc, modbus_get_header_length(ctx_), map_);
+    // libmodbus answers from the mapping (a read: the registers just refreshed; a write: echoed).
+    const int sent = exception != 0 ? modbus_reply_exception(ctx_, query_.data(), static_cast<unsigned>(exception))
+                                    : modbus_reply(ctx_, query_.data(), rc, map_);
+    if (sent < 0) drop(fd);
+  }
+
+  modbus_t* ctx_;
+  int server_;
+  modbus_mapping_t* map_;
+  std::shared_ptr<ds::Mscu> mscu_;
+  AllowList allow_;
+  fd_set all_{};
+  int top_ = 0;
+  std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> query_{};
+};
+
+}  // namespace
+
 tcp::endpoint start_modbus(ds::Service& service, const tcp::endpoint& at, const AllowList& allow) {
   auto mscu =
       std::make_shared<ds::Mscu>(service, "modbus");  // throws for a positioner that is not Medicina's
@@ -211,104 +333,8 @@ tcp::endpoint start_modbus(ds::Service& service, const tcp::endpoint& at, const 
   // The registers libmodbus answers from: [512, 768), refreshed by the MSCU before each read.
   modbus_mapping_t* map =
       modbus_mapping_new_start_address(0, 0, 0, 0, ds::Mscu::kFirst, ds::Mscu::kEnd - ds::Mscu::kFirst, 0, 0);
-  std::thread([ctx, server, map, mscu, allow] {
-    fd_set all;
-    FD_ZERO(&all);
-    FD_SET(server, &all);
-    int top = server;
-    std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> query{};
-    const int header = modbus_get_header_length(ctx);
-    for (;;) {
-      fd_set ready = all;
-      if (select(top + 1, &ready, nullptr, nullptr, nullptr) < 0) {
-        if (errno == EINTR) continue;
-        return;
-      }
-      for (int fd = 0; fd <= top; ++fd) {
-        if (!FD_ISSET(fd, &ready)) continue;
-        if (fd == server) {
-          sockaddr_storage peer{};
-          socklen_t plen = sizeof peer;
-          const int c = accept(server, reinterpret_cast<sockaddr*>(&peer), &plen);
-          if (c < 0) continue;
-          char who[64] = "?";
-          boost::asio::ip::address a;
-          if (peer.ss_family == AF_INET) {
-            a = boost::asio::ip::address_v4(ntohl(reinterpret_cast<sockaddr_in*>(&peer)->sin_addr.s_addr));
-          } else if (peer.ss_family == AF_INET6) {
-            boost::asio::ip::address_v6::bytes_type b;
-            std::memcpy(b.data(), &reinterpret_cast<sockaddr_in6*>(&peer)->sin6_addr, 16);
-            a = boost::asio::ip::address_v6(b);
-          }
-          fmt::format_to_n(who, sizeof who - 1, "{}", a.to_string()).out[0] = 0;
-          int open = 0;
-          for (int k = 0; k <= top; ++k) open += (k != server && FD_ISSET(k, &all)) ? 1 : 0;
-          if (!allow.allows(a) || open >= kMaxClients || c >= FD_SETSIZE) {
-            if (!allow.allows(a))
-              fmt::print(stderr, "dishmotiond: modbus: {} is not an allowed client ({}); closed\n", who,
-                         allow.describe());
-            close(c);
-            continue;
-          }
-          set_send_timeout(c);
-          // A request must arrive whole once it has begun: 0.5 s between its bytes at most (libmodbus's byte
-          // timeout, below), so that a partial frame holds the other clients no longer than that.
-          FD_SET(c, &all);
-          top = std::max(top, c);
-          continue;
-        }
-        modbus_set_socket(ctx, fd);
-        modbus_set_byte_timeout(ctx, 0, 500000);
-        const int rc = modbus_receive(ctx, query.data());
-        if (rc < 0) {
-          // The client closed, or sent what is not a Modbus TCP frame, or stopped within one (libmodbus
-          // cannot resynchronise): the connection is closed.
-          close(fd);
-          FD_CLR(fd, &all);
-          continue;
-        }
-        if (rc == 0) continue;  // not for this unit
-        const int function = query[static_cast<std::size_t>(header)];
-        const int address =
-            (query[static_cast<std::size_t>(header + 1)] << 8) | query[static_cast<std::size_t>(header + 2)];
-        const int count =
-            (query[static_cast<std::size_t>(header + 3)] << 8) | query[static_cast<std::size_t>(header + 4)];
-        int exception = 0;
-        if (function == MODBUS_FC_READ_HOLDING_REGISTERS) {
-          if (count < 1 || count > MODBUS_MAX_READ_REGISTERS)
-            exception = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-          else {
-            std::array<std::uint16_t, MODBUS_MAX_READ_REGISTERS> v{};
-            exception = mscu->read(address, count, v.data());
-            if (exception == 0)
-              std::copy_n(v.data(), count, map->tab_registers + (address - ds::Mscu::kFirst));
-          }
-        } else if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
-          const int bytes = query[static_cast<std::size_t>(header + 5)];
-          if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count ||
-              rc < header + 6 + bytes)
-            exception = MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
-          else {
-            std::array<std::uint16_t, MODBUS_MAX_WRITE_REGISTERS> v{};
-            for (int k = 0; k < count; ++k)
-              v[static_cast<std::size_t>(k)] =
-                  static_cast<std::uint16_t>((query[static_cast<std::size_t>(header + 6 + 2 * k)] << 8) |
-                                             query[static_cast<std::size_t>(header + 7 + 2 * k)]);
-            exception = mscu->write(address, v.data(), count);
-          }
-        } else {
-          exception = MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
-        }
-        // libmodbus answers from the mapping (a read: the registers just refreshed; a write: echoed).
-        const int sent = exception != 0
-                             ? modbus_reply_exception(ctx, query.data(), static_cast<unsigned>(exception))
-                             : modbus_reply(ctx, query.data(), rc, map);
-        if (sent < 0) {
-          close(fd);
-          FD_CLR(fd, &all);
-        }
-      }
-    }
+  std::thread([server = std::make_shared<ModbusServer>(ctx, server, map, std::move(mscu), allow)] {
+    server->run();
   }).detach();
   return {at.address(), port};
 }

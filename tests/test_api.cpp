@@ -280,7 +280,8 @@ bool same(const cmd::Track& a, const cmd::Track& b) {
 }
 bool same(const Command& a, const Command& b) {
   return a.kind() == b.kind() &&
-         std::visit([&](const auto& x) { return same(x, *b.get<std::remove_cvref_t<decltype(x)>>()); }, a.args());
+         std::visit([&](const auto& x) { return same(x, std::get<std::remove_cvref_t<decltype(x)>>(b.args())); },
+                    a.args());
 }
 
 // A random command of kind `k` on `p` (its arguments within what the API takes).

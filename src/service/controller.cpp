@@ -44,6 +44,7 @@ Controller::Controller(operations::Positioner p, ControllerConfig c, double now,
   c_.simulated = sim_ != nullptr;
   // The axes taken over where the drives find them.
   hw_->read(now, reading_.data());
+  s_.estop_input = hw_->emergency_stop();
   for (int i = 0; i < n_; ++i) {
     const operations::Axis& a = p_.axes()[static_cast<std::size_t>(i)];
     limits_.push_back(a.limits);
@@ -389,6 +390,7 @@ void Controller::apply(const Message& m) {
 void Controller::detect_faults() {
   if (s_.summary == SummaryState::kStandby || s_.summary == SummaryState::kOffline) return;
   char t[200];
+  if (s_.estop_input) fault(1U << static_cast<int>(FaultKind::kEmergencyStop), -1, 0, 0, "emergency stop (the drives' chain)");
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     const AxisStatus& a = s_.axis[I];
@@ -719,6 +721,7 @@ void Controller::step(double now) {
   // Read the drives.
   if (sim_) sim_->set_elevation(s_.elevation_known ? s_.elevation : units::kReferenceElevation);
   hw_->read(now, reading_.data());
+  s_.estop_input = hw_->emergency_stop();
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
     const DriveReading& r = reading_[I];

@@ -163,7 +163,8 @@ Answer Controller::check_reset(const Status& s) const {
       return Answer::refuse(Refusal::kState, fmt::format("reset refused: a limit switch of {} is still pressed",
                                                       p_.axes()[static_cast<std::size_t>(i)].name));
   }
-  if (estop_.load()) return Answer::refuse(Refusal::kState, "reset refused: the emergency stop is still pressed");
+  if (estop_.load() || s.estop_input)
+    return Answer::refuse(Refusal::kState, "reset refused: the emergency stop is still pressed");
   return Answer::accept();
 }
 
@@ -383,6 +384,7 @@ Answer Controller::submit(const Command& command, std::uint64_t id, double now) 
   Message msg;
   msg.id = id;
   Contribution pending_contribution{};                     // the offsets' virtual contributions, until queued
+  bool offsets_system = false;                             // whose they are: system (true) or user
   std::vector<std::array<double, kMaxAxes>> pending_plan;  // a waypoint motion's steps, kept once it is sent
   auto message = [&](Message::Type t) {
     msg.type = t;
@@ -398,10 +400,12 @@ Answer Controller::submit(const Command& command, std::uint64_t id, double now) 
             return r.accepted ? message(Message::Type::kReset) : r;
           },
           [&](const cmd::SetOffset& c) {
+            offsets_system = c.system;
             const Answer r = set_offsets(c, s, msg, pending_contribution);
             return r.accepted ? check_offsets("set_offset", s, now, msg) : r;
           },
           [&](const cmd::ClearOffset& c) {
+            offsets_system = c.system;
             clear_offsets(c, msg, pending_contribution);
             return check_offsets("clear_offset", s, now, msg);
           },
@@ -427,9 +431,7 @@ Answer Controller::submit(const Command& command, std::uint64_t id, double now) 
     last_plan_seen_ = false;
   }
   if (msg.type == Message::Type::kOffsets) {
-    const auto* set = command.get<cmd::SetOffset>();
-    const bool system = set ? set->system : command.get<cmd::ClearOffset>()->system;
-    virtual_contribution_[system ? 1 : 0] = pending_contribution;
+    virtual_contribution_[offsets_system ? 1 : 0] = pending_contribution;
     queued_offsets_ = {msg.user, msg.system, msg.virtual_user, msg.virtual_system};
   }
   return Answer::accept();

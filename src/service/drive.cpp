@@ -52,9 +52,12 @@ SimulatedDrive::SimulatedDrive(const operations::Axis& axis, const drives::Actua
   eta_r_ = a_.screw.efficiency * a_.reducer.reverse_efficiency;
   friction_ = drives::at_temperature(a_.friction, a_.friction_model, ambient);
   set_elevation(units::kReferenceElevation);
-  const double pre = kPrelimitMargin, fin = pre + a_.limits.gap;
-  sw_ = {axis_.stroke.lower - pre, axis_.stroke.upper + pre, axis_.stroke.lower - fin,
-         axis_.stroke.upper + fin};
+  sw_ = switch_positions(axis_, a_);
+}
+
+SwitchPositions switch_positions(const operations::Axis& axis, const drives::Actuator& actuator) {
+  const double pre = kPrelimitMargin, fin = pre + actuator.limits.gap;
+  return {axis.stroke.lower - pre, axis.stroke.upper + pre, axis.stroke.lower - fin, axis.stroke.upper + fin};
 }
 
 void SimulatedDrive::set_elevation(double e) { force_ = drives::load_force(a_.load, e); }

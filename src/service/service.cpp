@@ -720,7 +720,8 @@ json status_json(const Status& s, const operations::Positioner& p) {
           {"fault_details", fault_details},
           {"warnings", warnings},
           {"warning_details", warning_details},
-          {"guard_refusals", s.guard_refusals}};
+          {"guard_refusals", s.guard_refusals},
+          {"estop_input", s.estop_input}};
 }
 
 json sample_json(const Sample& q, const operations::Positioner& p) {

@@ -100,6 +100,7 @@ struct Status {
   /// Set points the loop's last guard refused (each a FAULT): a defect of the command side, 0 in a sound run.
   std::uint64_t guard_refusals = 0;
   double compute_time = 0.0;  ///< of the last period [s]
+  bool estop_input = false;   ///< the drives' external emergency-stop chain is open (Hardware::emergency_stop)
 };
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
                                kFaultLimitSwitch = 1U << 10;

@@ -64,6 +64,12 @@ struct SwitchPositions {
   double final_lower = 0.0, final_upper = 0.0;
 };
 
+/// Where an axis's switches are mounted: the pre-limits kPrelimitMargin beyond the software stroke, the final
+/// limits the actuator's gap beyond them. ASSUMPTION (the report places the switches but gives no offsets).
+/// The simulated drives have them there, and the simulated HAL plant (packaging/hal/).
+inline constexpr double kPrelimitMargin = 2e-3;  ///< [m]
+SwitchPositions switch_positions(const operations::Axis& axis, const drives::Actuator& actuator);
+
 /// One axis's drive (the simulated one below). The control loop does not call it: it drives a set of axes
 /// through hardware.hpp's Hardware, whose simulated back-end holds one SimulatedDrive per axis.
 class Drive {
@@ -103,9 +109,6 @@ class SimulatedDrive final : public Drive {
   /// Sets or clears a simulated fault (emergency stop is the service's, not a drive's).
   void simulate(FaultKind kind, bool on);
   bool fault_active(FaultKind kind) const { return (faults_ >> static_cast<int>(kind)) & 1U; }
-  /// Where the switches are: the pre-limits kPrelimitMargin beyond the software stroke, the final limits
-  /// the actuator's gap beyond them. ASSUMPTION (the report places the switches but gives no offsets).
-  static constexpr double kPrelimitMargin = 2e-3;  ///< [m]
 
  private:
   struct Motion {  // what a sub-step changes

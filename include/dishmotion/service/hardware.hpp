@@ -55,6 +55,10 @@ class Hardware {
   virtual void read(double now, DriveReading* out) = 0;
   /// Last: every axis's set point (written only while active).
   virtual void write(const SetPoint* set_points) = 0;
+  /// The external emergency-stop chain, as read by the last read(): true while it is open (pressed). The
+  /// loop latches the emergency_stop fault on it, and a reset is refused while it stays open. Simulated
+  /// drives have none (their emergency stop is simulate_fault's).
+  virtual bool emergency_stop() const { return false; }
   /// Where `axis`'s limit switches are [m] (constant; any thread).
   virtual SwitchPositions switches(int axis) const = 0;
   /// While the loop waits for its next period (`period` [s] ahead): reads what read() and write() will use,
