@@ -54,6 +54,7 @@ class ScriptedHardware final : public service::Hardware {
     return {r.lower - 2e-3, r.upper + 2e-3, r.lower - 4e-3, r.upper + 4e-3};
   }
   double warm(double) const override { return x_[0]; }
+  bool emergency_stop() const override { return estop; }
 
   // The script.
   void drive_fault(int axis, bool on) {
@@ -64,6 +65,8 @@ class ScriptedHardware final : public service::Hardware {
   double position(int i) const { return x_[static_cast<std::size_t>(i)]; }
   /// Axis `i` moved to `x` (by hand, or by a drive that did not follow): read there from now on.
   void place(int i, double x) { x_[static_cast<std::size_t>(i)] = x; }
+
+  bool estop = false;  ///< the e-stop chain open (pressed)
 
   // What it was told.
   enum Call { kActivate, kDeactivate, kError, kRecover };

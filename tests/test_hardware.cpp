@@ -164,6 +164,35 @@ TEST(Hardware, APrelimitSwitchFromTheDrivesIsAFault) {
   EXPECT_TRUE(r.status().axis[4].limits.prelimit_positive);
 }
 
+TEST(Hardware, TheDrivesEmergencyStopChainLatchesAndHoldsOffTheReset) {
+  // The e-stop chain of real drives (HAL's estop-in): open → emergency_stop fault, the amplifiers off in the
+  // same period (Hardware::error); a reset is refused with code state while it stays open, taken once closed.
+  Rig r;
+  r.elevation(45);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.05);
+  ASSERT_TRUE(r.hw->active);
+  r.hw->estop = true;
+  r.run(0.01);
+  EXPECT_EQ(r.status().summary, SummaryState::kFault);
+  EXPECT_TRUE(r.status().faults & (1U << static_cast<int>(FaultKind::kEmergencyStop)));
+  EXPECT_TRUE(r.status().estop_input);
+  EXPECT_FALSE(r.hw->active);
+  EXPECT_GE(r.hw->errors, 1);
+  const Answer a = r.send(CommandKind::kReset);
+  EXPECT_FALSE(a.accepted);
+  EXPECT_EQ(a.code, Refusal::kState) << a.reason;
+  r.hw->estop = false;
+  r.run(0.02);
+  EXPECT_FALSE(r.status().estop_input);
+  ASSERT_TRUE(r.send(CommandKind::kReset).accepted);
+  r.run(0.02);
+  EXPECT_NE(r.status().summary, SummaryState::kFault);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.02);
+  EXPECT_EQ(r.status().summary, SummaryState::kEnabled);
+}
+
 TEST(Hardware, WhatNeedsASimulationIsRefusedOnOtherDrives) {
   Rig r;
   cmd::SimulateFault f;
