@@ -84,6 +84,17 @@ if(DISHMOTION_BUILD_PYTHON AND NOT DISHMOTION_SANITIZE)
              COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/protocols)
     set_tests_properties(protocol_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
       "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    # The drives through LinuxCNC's HAL (docs/hardware.md): a HAL session on the simulated plant, halcmd. One
+    # HAL per machine: alone (RESOURCE_LOCK).
+    find_program(DISHMOTION_HALCMD halcmd)
+    if(DISHMOTION_HAVE_HAL AND DISHMOTION_HALCMD)
+      add_test(NAME hal_tests
+               COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/hal)
+      set_tests_properties(hal_tests PROPERTIES TIMEOUT 900 RESOURCE_LOCK hal ENVIRONMENT
+        "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    else()
+      message(WARNING "LinuxCNC's HAL (linuxcnc-uspace, linuxcnc-uspace-dev) not found: hal_tests not run (scripts/setup.sh installs it)")
+    endif()
     # The operator's page in headless Chromium (Selenium, chromium-driver): docs/service.md.
     add_test(NAME page_tests
              COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/page)
@@ -105,6 +116,8 @@ install(DIRECTORY include/dishmotion DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/generated/include/dishmotion/version.hpp
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/dishmotion)
 install(DIRECTORY presets/ DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/presets)
+install(DIRECTORY packaging/hal/ DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/hal)
+install(PROGRAMS scripts/hal-sim.sh DESTINATION ${CMAKE_INSTALL_DATADIR}/dishmotion/hal)
 install(TARGETS dishmotion EXPORT dishmotionTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

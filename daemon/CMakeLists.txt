@@ -43,7 +43,7 @@ dishmotion_warnings(dishmotion_api_client)
 target_compile_options(dishmotion_api_client PRIVATE -Wno-null-dereference -Wno-maybe-uninitialized)
 
 add_executable(dishmotiond dishmotiond.cpp fronts.cpp page.cpp ${www_sources})
-target_link_libraries(dishmotiond PRIVATE dishmotion::service Boost::headers CLI11::CLI11 fmt::fmt
+target_link_libraries(dishmotiond PRIVATE dishmotion::service dishmotion::hal Boost::headers CLI11::CLI11 fmt::fmt
                       tomlplusplus::tomlplusplus PkgConfig::MODBUS)
 dishmotion_warnings(dishmotiond)
 install(TARGETS dishmotiond RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -27,6 +27,7 @@
 
 #include "dishmotion/config/service_config.hpp"
 #include "dishmotion/core/error.hpp"
+#include "dishmotion/hal/hal_hardware.hpp"
 #include "dishmotion/service/api.hpp"
 #include "dishmotion/service/json_text.hpp"
 #include "dishmotion/service/service.hpp"
@@ -326,6 +327,9 @@ struct Options {
   double time_scale = 0, loop_rate = 100, telemetry_rate = 10;
   bool demo = false, allow_remote = false;
   bool require_token = false;  // every request needs the token, on loopback too (a shared machine)
+  std::string drives = "simulated";  // or "hal"
+  dishmotion::hal::HalOptions hal;
+  bool print_hal_sim = false;
 };
 
 // The service configuration file (docs/service.md; read by config/service_config.hpp) into the options and
@@ -354,6 +358,9 @@ void apply_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   take(f.modbus, o.modbus);
   take(f.require_token, o.require_token);
   take(f.allowed_clients, o.allowed_clients);
+  take(f.drives, o.drives);
+  take(f.hal_component, o.hal.component);
+  if (f.hal_heartbeat_periods) o.hal.heartbeat_periods = static_cast<int>(*f.hal_heartbeat_periods);
   if (f.site) {
     try {
       c.controller.site = dishmotion::presets::site(*f.site);
@@ -522,6 +529,9 @@ ds::ServiceConfig service_config(Options& o, const CLI::App& app) {
     if (!app.count("--rotctld")) o.rotctld = f.rotctld;
     if (!app.count("--modbus")) o.modbus = f.modbus;
     if (!app.count("--allow-client")) o.allowed_clients = f.allowed_clients;
+    if (!app.count("--drives")) o.drives = f.drives;
+    if (!app.count("--hal-component")) o.hal.component = f.hal.component;
+    if (!app.count("--hal-heartbeat-periods")) o.hal.heartbeat_periods = f.hal.heartbeat_periods;
   }
   if (o.preset != "medicina" && o.preset != "rpa")
     throw dishmotion::InputError(fmt::format("--preset {}: the presets are medicina and rpa", o.preset));
@@ -534,8 +544,28 @@ ds::ServiceConfig service_config(Options& o, const CLI::App& app) {
   c.controller.period = 1.0 / o.loop_rate;
   c.controller.telemetry_interval = 1.0 / o.telemetry_rate;
   c.state_dir = o.state_dir;
-  c.time_scale = o.time_scale > 0 ? o.time_scale : (o.demo ? 5.0 : 1.0);
+  if (o.drives != "simulated" && o.drives != "hal")
+    throw dishmotion::InputError(fmt::format("--drives {}: the drives are simulated or hal", o.drives));
+  const bool hal = o.drives == "hal";
+  // Real drives run on the wall clock: the demo's faster clock is the simulation's.
+  c.time_scale = o.time_scale > 0 ? o.time_scale : (o.demo && !hal ? 5.0 : 1.0);
+  if (hal) {
+    if (!(o.hal.heartbeat_periods >= 0 && o.hal.heartbeat_periods <= 10000))
+      throw dishmotion::InputError(
+          fmt::format("--hal-heartbeat-periods {} is outside [0, 10000]", o.hal.heartbeat_periods));
+    c.drives = [h = o.hal](const dishmotion::operations::Positioner& p, double) {
+      return dishmotion::hal::make_hal_hardware(p, h);
+    };
+  }
   return c;
+}
+
+// The HAL file of the configured positioner's simulated plant, its axes at the service's rest positions.
+void print_hal_sim(const ds::ServiceConfig& c, const Options& o) {
+  const dishmotion::operations::Positioner p = ds::service_positioner(c);
+  std::vector<ds::SwitchPositions> switches;
+  for (const auto& a : p.axes()) switches.push_back(ds::switch_positions(a, p.drive_of(a).actuator));
+  fmt::print("{}", dishmotion::hal::sim_hal_file(p, p.rest_at_secondary(), switches, o.hal, c.preset));
 }
 
 // The API's address from --listen: loopback unless --allow-remote says otherwise.
@@ -620,10 +650,21 @@ int main(int argc, char** argv) {
                  "play the Medicina MSCU over Modbus TCP on ADDRESS:PORT (the Medicina positioner; DISCOS)");
   app.add_option("--allow-client", o.allowed_clients,
                  "a client address the protocol fronts accept (repeatable; default: loopback clients)");
+  app.add_option("--drives", o.drives,
+                 "the drives: simulated, or hal (LinuxCNC's HAL, running: docs/hardware.md)");
+  app.add_option("--hal-component", o.hal.component, "the HAL component's name, its pins' prefix (drives hal)");
+  app.add_option("--hal-heartbeat-periods", o.hal.heartbeat_periods,
+                 "HAL's heartbeat-in unchanged this many periods: link_loss on every axis (0: not watched)");
+  app.add_flag("--print-hal-sim", o.print_hal_sim,
+               "print the HAL file of the preset's simulated plant (packaging/hal/sim-<preset>.hal) and exit");
   app.set_version_flag("--version", dishmotion::kVersion);
   CLI11_PARSE(app, argc, argv);
   try {
     ds::ServiceConfig c = service_config(o, app);
+    if (o.print_hal_sim) {
+      print_hal_sim(c, o);
+      return 0;
+    }
     const tcp::endpoint listen = listen_endpoint(o);
     // Signals go to one thread (sigwait), not to whichever thread runs.
     sigset_t set;
@@ -653,9 +694,11 @@ int main(int argc, char** argv) {
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
                ep.address().to_string(), ep.port(), token_path);
     fmt::print("  operator's page http://{}:{}/\n", ep.address().to_string(), ep.port());
-    fmt::print("  positioner {} ({} axes, simulated drives, loop {} Hz, clock x{})\n",
-               service.positioner().description().name, service.positioner().axes().size(), o.loop_rate,
-               c.time_scale);
+    fmt::print("  positioner {} ({} axes, {}, loop {} Hz, clock x{})\n",
+               service.positioner().description().name, service.positioner().axes().size(),
+               o.drives == "hal" ? fmt::format("drives on HAL as component '{}'", o.hal.component)
+                                 : std::string("simulated drives"),
+               o.loop_rate, c.time_scale);
     // The protocol fronts (off unless asked for), checked before the loop starts.
     const std::vector<std::string> fronts = start_fronts(service, o);
     for (const std::string& f : fronts) fmt::print("{}\n", f);

@@ -25,6 +25,7 @@ LAYERS = [
     ("config",),  # parsers only
     ("presets",),
     ("service",),  # the positioner service's library part, built on presets and operations
+    ("hal",),  # the drives through LinuxCNC's HAL, a back-end of the service's Hardware
     ("cli", "python", "daemon"),  # fronts
 ]
 

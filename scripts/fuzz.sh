@@ -32,10 +32,14 @@ for name in "${names[@]}"; do
   mkdir -p "$work" "$findings"
   cp -n fuzz/corpus/"$name"/* "$work"/ 2>/dev/null || true
   log=$build/$name.log
+  # The targets with a running service (api, mscu, rotctld): its threads allocate across inputs, so that
+  # libFuzzer's per-input leak check would scan the whole heap after nearly every input (60 inputs/s instead
+  # of thousands); leaks are still checked once, at exit (ASAN_OPTIONS detect_leaks=1).
+  per_input=(); case $name in api|mscu|rotctld) per_input=(-detect_leaks=0) ;; esac
   # -timeout: an input that takes 20 s is a hang (wall clock: generous, so that a loaded machine gives no false
   # finding; an input takes milliseconds); -rss_limit_mb: one that takes 2 GB is a finding too.
   if ! ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-       "$build"/fuzz/fuzz_"$name" "${limit[@]}" -timeout=20 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
+       "$build"/fuzz/fuzz_"$name" "${limit[@]}" "${per_input[@]}" -timeout=20 -rss_limit_mb=2048 -max_len="${FUZZ_MAX_LEN:-16384}" \
        -artifact_prefix="$findings/" -print_final_stats=1 "$work" > "$log" 2>&1; then
     echo "fuzz $name: FINDING (see $log and $findings/)"; tail -30 "$log"; exit 1
   fi

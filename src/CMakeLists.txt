@@ -110,3 +110,25 @@ target_link_libraries(dishmotion_service PUBLIC dishmotion Threads::Threads nloh
                       PRIVATE fmt::fmt SQLite::SQLite3 tomlplusplus::tomlplusplus)
 set_target_properties(dishmotion_service PROPERTIES POSITION_INDEPENDENT_CODE ON)
 dishmotion_warnings(dishmotion_service)
+
+# The drives through LinuxCNC's HAL (docs/hardware.md): a userspace HAL component. Built with HAL when
+# Debian's linuxcnc-uspace-dev is installed (hal.h, liblinuxcnchal); without it the library still builds and
+# make_hal_hardware says how to get it. The HAL file generator needs no HAL.
+find_path(HAL_INCLUDE_DIR hal.h PATH_SUFFIXES linuxcnc)
+find_library(HAL_LIBRARY linuxcnchal)
+add_library(dishmotion_hal STATIC hal/hal_hardware.cpp hal/sim_file.cpp)
+add_library(dishmotion::hal ALIAS dishmotion_hal)
+target_link_libraries(dishmotion_hal PUBLIC dishmotion_service PRIVATE fmt::fmt)
+set_target_properties(dishmotion_hal PROPERTIES POSITION_INDEPENDENT_CODE ON)
+if(HAL_INCLUDE_DIR AND HAL_LIBRARY)
+  target_include_directories(dishmotion_hal SYSTEM PRIVATE ${HAL_INCLUDE_DIR})
+  target_compile_definitions(dishmotion_hal PRIVATE DISHMOTION_HAVE_HAL=1)
+  target_link_libraries(dishmotion_hal PRIVATE ${HAL_LIBRARY})
+  set(DISHMOTION_HAVE_HAL ON PARENT_SCOPE)
+  message(STATUS "LinuxCNC HAL: ${HAL_LIBRARY} (dishmotiond --drives hal)")
+else()
+  target_compile_definitions(dishmotion_hal PRIVATE DISHMOTION_HAVE_HAL=0)
+  set(DISHMOTION_HAVE_HAL OFF PARENT_SCOPE)
+  message(STATUS "LinuxCNC HAL not found: dishmotiond --drives hal is not available (scripts/setup.sh installs it)")
+endif()
+dishmotion_warnings(dishmotion_hal)

@@ -2,6 +2,8 @@
 
 #include <arpa/inet.h>
 
+#include <cmath>
+
 #include "../core/text_file.hpp"
 #include "toml_reader.hpp"
 
@@ -21,7 +23,8 @@ constexpr StringKey kStrings[] = {{"preset", &ServiceFile::preset},
                                   {"subreflector_file", &ServiceFile::subreflector_file},
                                   {"receivers_file", &ServiceFile::receivers_file},
                                   {"drives_file", &ServiceFile::drives_file},
-                                  {"drive_backend", &ServiceFile::drive_backend},
+                                  {"drives", &ServiceFile::drives},
+                                  {"hal_component", &ServiceFile::hal_component},
                                   {"listen", &ServiceFile::listen},
                                   {"state_dir", &ServiceFile::state_dir},
                                   {"token_file", &ServiceFile::token_file},
@@ -38,8 +41,9 @@ constexpr NumberKey kNumbers[] = {{"loop_rate_hz", &ServiceFile::loop_rate_hz, 1
                                   {"retention_days", &ServiceFile::retention_days, 0.001, 3650},
                                   {"elevation_stale_s", &ServiceFile::elevation_stale_s, 0.1, 3600},
                                   {"following_error_mm", &ServiceFile::following_error_mm, 0.01, 100},
-                                  {"time_scale", &ServiceFile::time_scale, 1, 1000}};
-constexpr std::string_view kBackends[] = {"simulated"};
+                                  {"time_scale", &ServiceFile::time_scale, 1, 1000},
+                                  {"hal_heartbeat_periods", &ServiceFile::hal_heartbeat_periods, 0, 10000}};
+constexpr std::string_view kBackends[] = {"simulated", "hal"};
 
 bool ip_address(const std::string& a) {
   unsigned char buf[16];
@@ -89,13 +93,15 @@ ServiceFile parse_service_config(std::string_view text, std::string_view source)
       if (!ip_address(a))
         top.fail(line, fmt::format("allowed client '{}' is not an IP address (IPv4 or IPv6)", a));
   }
-  if (f.drive_backend) {
+  if (f.drives) {
     bool known = false;
-    for (std::string_view b : kBackends) known = known || *f.drive_backend == b;
+    for (std::string_view b : kBackends) known = known || *f.drives == b;
     if (!known)
-      top.fail(line_of("drive_backend"),
-               fmt::format("drive_backend = '{}': this build has the simulated drives only", *f.drive_backend));
+      top.fail(line_of("drives"), fmt::format("drives = '{}': the drives are simulated or hal", *f.drives));
   }
+  if (f.hal_heartbeat_periods && *f.hal_heartbeat_periods != std::floor(*f.hal_heartbeat_periods))
+    top.fail(line_of("hal_heartbeat_periods"),
+             fmt::format("hal_heartbeat_periods = {} must be a whole number", *f.hal_heartbeat_periods));
   if (f.preset && *f.preset != "medicina" && *f.preset != "rpa")
     top.fail(line_of("preset"), fmt::format("preset = '{}': the presets are medicina and rpa", *f.preset));
   top.finish(expected);

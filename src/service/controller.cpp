@@ -144,6 +144,7 @@ void Controller::set_summary(SummaryState st) {
   fmt::format_to_n(t, sizeof t - 1, "summary state {} -> {}", to_string(s_.summary), to_string(st)).out[0] =
       0;
   s_.summary = st;
+  hw_->faulted(st == SummaryState::kFault);
   emit(Event::Kind::kState, t);
 }
 

@@ -759,24 +759,26 @@ json sample_json(const Sample& q, const operations::Positioner& p) {
 
 // ---- the service --------------------------------------------------------------------------------------
 
+operations::Positioner service_positioner(const ServiceConfig& c) {
+  if (c.preset != "medicina" && c.preset != "rpa")
+    throw InputError(fmt::format("unknown preset '{}' (presets: medicina, rpa)", c.preset));
+  if (c.preset == "rpa") {
+    if (!c.files.positioner.empty() || !c.files.subreflector.empty() || !c.files.receivers.empty() ||
+        !c.files.drives.empty())
+      throw InputError("the rpa preset takes no positioner, subreflector, receivers or drives files");
+    return presets::rpa_positioner();
+  }
+  return presets::positioner(c.files);
+}
+
 Service::Service(ServiceConfig c) : c_(std::move(c)) {
   if (!(c_.time_scale >= 1.0 && c_.time_scale <= 1000.0))
     throw InputError(fmt::format("time scale {} is outside [1, 1000]", c_.time_scale));
   t0_real_ = wall_now();
   t0_sim_ = c_.start_time > 0 ? c_.start_time : t0_real_;
   sim_now_ = t0_sim_;
-  if (c_.preset != "medicina" && c_.preset != "rpa")
-    throw InputError(fmt::format("unknown preset '{}' (presets: medicina, rpa)", c_.preset));
-  if (c_.preset == "rpa") {
-    if (!c_.files.positioner.empty() || !c_.files.subreflector.empty() || !c_.files.receivers.empty() ||
-        !c_.files.drives.empty())
-      throw InputError("the rpa preset takes no positioner, subreflector, receivers or drives files");
-    if (c_.controller.site.name.empty()) c_.controller.site = presets::site("hcro");
-  } else if (c_.controller.site.name.empty()) {
-    c_.controller.site = presets::site("medicina");
-  }
-  operations::Positioner positioner =
-      c_.preset == "rpa" ? presets::rpa_positioner() : presets::positioner(c_.files);
+  operations::Positioner positioner = service_positioner(c_);
+  if (c_.controller.site.name.empty()) c_.controller.site = presets::site(c_.preset == "rpa" ? "hcro" : "medicina");
   if (c_.drives) {
     std::unique_ptr<Hardware> hw = c_.drives(positioner, t0_sim_);
     controller_ = std::make_unique<Controller>(std::move(positioner), c_.controller, t0_sim_, std::move(hw));

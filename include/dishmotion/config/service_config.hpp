@@ -17,7 +17,9 @@ namespace dishmotion::config {
 struct ServiceFile {
   std::optional<std::string> preset;  ///< "medicina" or "rpa"
   std::optional<std::string> positioner_file, subreflector_file, receivers_file, drives_file;
-  std::optional<std::string> drive_backend;  ///< "simulated"
+  std::optional<std::string> drives;         ///< the drives' back-end: "simulated" or "hal"
+  std::optional<std::string> hal_component;  ///< the HAL component's name (drives = "hal")
+  std::optional<double> hal_heartbeat_periods;  ///< [0, 10000]: HAL's heartbeat unchanged so long: link_loss
   std::optional<double> loop_rate_hz;        ///< [10, 1000]
   std::optional<double> telemetry_rate_hz;   ///< [0.1, 100]
   std::optional<std::string> listen, state_dir, token_file;

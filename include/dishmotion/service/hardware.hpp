@@ -49,6 +49,9 @@ class Hardware {
   virtual void error() = 0;
   /// A reset: clears what latched where its cause is gone (the readings then say what remains); inactive.
   virtual void recover() = 0;
+  /// The service's summary state entered (true) or left (false) FAULT, whatever the fault: for a back-end
+  /// that shows it (HAL's `<c>.fault`). The amplifiers are the lifecycle's calls, not this.
+  virtual void faulted(bool /*on*/) {}
   // ---- every period ----
   /// First: every axis's reading at time `now` [s] into out[0 … axes()−1] (a simulation advances to `now`;
   /// a second call with the same `now` reads again and changes nothing).

@@ -37,6 +37,10 @@ struct ServiceConfig {
   std::function<std::unique_ptr<Hardware>(const operations::Positioner&, double now)> drives;
 };
 
+/// The positioner a configuration names: the preset, or Medicina's with its files. Throws InputError for an
+/// unknown preset or files the preset does not take.
+operations::Positioner service_positioner(const ServiceConfig& c);
+
 /// A command request `{"command": NAME, "args": {…}}` → Command (SI). Throws InputError naming the argument,
 /// its value and what it must be.
 Command parse_command(const nlohmann::json& request, const operations::Positioner& p);

@@ -1,0 +1,284 @@
+"""The drives through LinuxCNC's HAL (docs/hardware.md), end to end: a real HAL session on the shipped simulated
+plant (scripts/hal-sim.sh packaging/hal/sim-*.hal: LinuxCNC's pid, limit2, integ, wcomp, watchdog and
+estop_latch), a real dishmotiond --drives hal on a free loopback port with a temporary state directory, driven
+over its HTTP API; HAL's side read and set with halcmd. Every process is stopped by its pid, also on failure.
+
+One HAL per machine (its shared memory has a fixed key): ctest runs this suite alone (RESOURCE_LOCK hal).
+The motion tests run on a copy of the Medicina positioner with four times its speeds, accelerations and jerks
+(the plumbing is what is tested here, in real time; the preset's own figures are tests/service's): a focus
+change takes about 20 s instead of 80."""
+
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "service"))
+from test_dishmotiond import Daemon, FC, POS, TOL_MM, axes_mm  # noqa: E402
+
+SOURCE = os.environ["DISHMOTION_SOURCE_DIR"]
+DAEMON = os.environ["DISHMOTIOND"]
+HAL_SIM = os.path.join(SOURCE, "scripts", "hal-sim.sh")
+SPEEDUP = 4
+
+
+def halcmd(*args, check=True):
+    r = subprocess.run([HAL_SIM, "halcmd", *args], capture_output=True, text=True, timeout=20)
+    if check:
+        assert r.returncode == 0, (args, r.stdout, r.stderr)
+    return r.stdout
+
+
+def getp(name):
+    """A pin's value ("TRUE"/"FALSE" or a number) through halcmd getp."""
+    return halcmd("getp", name).strip().splitlines()[-1].strip()
+
+
+def gets(name):
+    return halcmd("gets", name).strip().splitlines()[-1].strip()
+
+
+def wait_for(pred, timeout_s, what):
+    t = time.time()
+    while time.time() - t < timeout_s:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+class HalSession:
+    """scripts/hal-sim.sh on `hal_file`, in the foreground; ready once it prints "HAL ready"."""
+
+    def __init__(self, hal_file):
+        self.proc = subprocess.Popen([HAL_SIM, hal_file], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, start_new_session=True)
+        self.lines = []
+        ready = threading.Event()
+
+        def read():
+            for line in self.proc.stdout:
+                self.lines.append(line)
+                if line.strip() == "HAL ready":
+                    ready.set()
+
+        threading.Thread(target=read, daemon=True).start()
+        if not ready.wait(60):
+            self.stop()
+            raise AssertionError("HAL did not start: " + "".join(self.lines))
+
+    def stop(self):
+        if self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=40)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait()
+
+
+def fast_positioner(tmp):
+    """The Medicina positioner with SPEEDUP times its speeds, accelerations and jerks; a configuration file
+    naming it, and the HAL file of its simulated plant (dishmotiond --print-hal-sim)."""
+    with open(os.path.join(SOURCE, "presets", "medicina-positioner.toml")) as f:
+        text = f.read()
+    text = re.sub(r"speed_mm_s = \[0\.01, (\d+)\]", lambda m: f"speed_mm_s = [0.01, {int(m.group(1)) * SPEEDUP}]", text)
+    for key in ("acceleration_mm_s2", "jerk_mm_s3"):
+        text = re.sub(key + r" = (\d+)", lambda m, k=key: f"{k} = {int(m.group(1)) * SPEEDUP}", text)
+    positioner = tmp / "fast-positioner.toml"
+    positioner.write_text(text)
+    config = tmp / "service.toml"
+    config.write_text(f'preset = "medicina"\npositioner_file = "{positioner}"\ndrives = "hal"\n')
+    hal = tmp / "sim-fast.hal"
+    r = subprocess.run([DAEMON, "--config", str(config), "--print-hal-sim"], capture_output=True, text=True,
+                       timeout=30)
+    assert r.returncode == 0, r.stderr
+    hal.write_text(r.stdout)
+    return config, hal
+
+
+@pytest.fixture
+def medicina_hal(tmp_path):
+    config, hal_file = fast_positioner(tmp_path)
+    hal = HalSession(str(hal_file))
+    daemons = []
+
+    def start(*extra):
+        d = Daemon(tmp_path / f"d{len(daemons)}", scale=1, extra=("--config", str(config), *extra))
+        daemons.append(d)
+        return d
+
+    try:
+        yield hal, start
+    finally:
+        for d in daemons:
+            d.stop()
+        hal.stop()
+
+
+def enable(d):
+    d.command("set_elevation", elevation_deg=45.0)
+    d.command("enable")
+    return d.wait(lambda s: s["summary_state"] == "ENABLED", timeout_s=10, what="ENABLED")
+
+
+def names():
+    return list(POS.positions_for("KQW", 0.8).keys())
+
+
+def test_the_shipped_hal_files_are_what_the_presets_give():
+    for preset in ("medicina", "rpa"):
+        r = subprocess.run([DAEMON, "--preset", preset, "--print-hal-sim"], capture_output=True, text=True,
+                           timeout=30)
+        assert r.returncode == 0, r.stderr
+        with open(os.path.join(SOURCE, "packaging", "hal", f"sim-{preset}.hal")) as f:
+            assert f.read() == r.stdout, f"packaging/hal/sim-{preset}.hal is not dishmotiond --print-hal-sim's"
+
+
+def test_without_a_running_hal_it_exits_2_and_says_how_to_start_one(tmp_path):
+    r = subprocess.run([DAEMON, "--drives", "hal", "--state-dir", str(tmp_path / "s"), "--listen", "127.0.0.1:0"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "HAL is not running" in r.stderr and "hal-sim.sh" in r.stderr, r.stderr
+
+
+def test_the_positioner_through_hal_setup_tracking_and_a_focus_change(medicina_hal):
+    hal, start = medicina_hal
+    d = start()
+    pins = halcmd("show", "pin", "dishmotion")
+    for n in names():
+        for pin in ("motor-pos-cmd", "motor-vel-cmd", "amp-enable-out", "motor-pos-fb", "amp-fault-in",
+                    "pos-lim-sw-in", "neg-lim-sw-in", "current-in", "temperature-in"):
+            assert f"dishmotion.{n}.{pin}" in pins, (n, pin)
+    s = d.get("/api/v1/status")
+    assert all(a["current_a"] is None and a["winding_temperature_c"] is None for a in s["axes"]), s["axes"]
+    enable(d)
+    for n in names():
+        assert getp(f"dishmotion.{n}.amp-enable-out") == "TRUE", n
+    d.command("setup", receiver="KQW")
+    s = d.wait(lambda s: s["motion_state"] == "READY", timeout_s=60, what="READY at KQW")
+    want = POS.positions_for("KQW", math.radians(45.0))
+    for n in names():
+        fb = float(getp(f"dishmotion.{n}.motor-pos-fb"))  # [mm], HAL's own reading
+        assert abs(fb - want[n] * 1e3) <= TOL_MM, (n, fb, want[n] * 1e3)
+    # Elevation tracking 10° → 80°.
+    d.command("elevation_tracking", on=True)
+    d.wait(lambda s: s["motion_state"] == "TRACKING", timeout_s=10, what="TRACKING")
+    for el in (10.0, 80.0):
+        d.command("set_elevation", elevation_deg=el)
+        want = POS.positions_for("KQW", math.radians(el))
+        d.wait(lambda s: all(abs(v - want[n] * 1e3) <= TOL_MM for n, v in axes_mm(s).items()), timeout_s=60,
+               what=f"on KQW's positions at {el}°")
+    # A focus change to XXP and back: the interlocks in every recorded sample, demands and HAL's feedback.
+    d.command("set_elevation", elevation_deg=45.0)
+    d.command("focus_change", to="primary", receiver="XXP")
+    d.wait(lambda s: s["motion_state"] == "READY" and s["receiver"] == "XXP", timeout_s=120, what="at XXP")
+    d.command("set_elevation", elevation_deg=45.0)
+    d.command("focus_change", to="secondary", receiver="KQW")
+    d.wait(lambda s: s["motion_state"] in ("READY", "TRACKING") and s["receiver"] == "KQW", timeout_s=120,
+           what="back at KQW")
+    time.sleep(0.3)
+    by_time = {}
+    for t, axis, demand, actual in d.db().execute("SELECT time, axis, demand, actual FROM telemetry"):
+        by_time.setdefault(t, {})[axis] = (demand, actual)
+    went_down = False
+    for t, ax in by_time.items():
+        for k in (0, 1):
+            zp, ay = ax["ZP"][k] * 1e3, ax["AY"][k] * 1e3
+            if zp < FC["zp_retracted_mm"] - FC["interlock_tolerance_mm"] * k:
+                went_down = True
+                assert ay >= FC["ay_clear_mm"] - FC["interlock_tolerance_mm"] * k - 1e-9, (t, k, zp, ay)
+    assert went_down
+    s = d.get("/api/v1/status")
+    assert s["faults"] == [] and s["guard_refusals"] == 0, s
+
+
+def test_faults_from_hal_pins(medicina_hal):
+    hal, start = medicina_hal
+    d = start()
+    enable(d)
+
+    def fault_is(kind):
+        return lambda s: s["summary_state"] == "FAULT" and kind in s["faults"]
+
+    def recover():
+        d.command("reset")
+        d.wait(lambda s: s["summary_state"] != "FAULT", timeout_s=10, what="reset")
+        enable(d)
+
+    # A drive's fault (amp-fault-in on AZ2): FAULT, every amplifier off.
+    halcmd("sets", "AZ2.amp-fault-in", "TRUE")
+    s = d.wait(fault_is("drive_fault"), timeout_s=5, what="drive_fault")
+    for n in names():
+        assert getp(f"dishmotion.{n}.amp-enable-out") == "FALSE", n
+    assert getp("dishmotion.fault") == "TRUE"
+    code, a = d.request("POST", "/api/v1/commands", {"command": "reset"})
+    d.wait(lambda s: s["axes"][names().index("AZ2")]["drive_status"] == "fault", timeout_s=5, what="still")
+    halcmd("sets", "AZ2.amp-fault-in", "FALSE")
+    recover()
+    # A pre-limit switch (the switch moved under AX): the pre-limit fault.
+    x = float(getp("dishmotion.AX.motor-pos-fb"))
+    halcmd("setp", "prelimit.AX.max", str(x - 0.5))
+    d.wait(fault_is("prelimit"), timeout_s=5, what="prelimit")
+    halcmd("setp", "prelimit.AX.max", "82")
+    recover()
+    # The e-stop chain opened: emergency stop; a reset refused (code state) until it is closed and reset.
+    halcmd("sets", "estop-chain", "FALSE")
+    d.wait(fault_is("emergency_stop"), timeout_s=5, what="emergency_stop")
+    code, a = d.request("POST", "/api/v1/commands", {"command": "reset"})
+    assert a["answer"] == "rejected" and a["code"] == "state", a
+    halcmd("sets", "estop-chain", "TRUE")
+    halcmd("sets", "estop-reset", "TRUE")
+    halcmd("sets", "estop-reset", "FALSE")
+    wait_for(lambda: getp("dishmotion.estop-in") == "TRUE", 5, "the e-stop chain closed")
+    recover()
+    # HAL's servo thread stopped while tracking: link_loss within the heartbeat's periods.
+    d.command("setup", receiver="KQW")
+    d.wait(lambda s: s["motion_state"] == "READY", timeout_s=60, what="READY")
+    d.command("elevation_tracking", on=True)
+    t0 = time.time()
+    halcmd("stop")
+    d.wait(fault_is("link_loss"), timeout_s=5, what="link_loss")
+    assert time.time() - t0 < 3.0
+    halcmd("start")
+
+
+def test_the_service_killed_hals_watchdog_drops_the_amplifiers(medicina_hal):
+    hal, start = medicina_hal
+    d = start()
+    enable(d)
+    assert gets("power") == "TRUE" and gets("AX.amp-on") == "TRUE"
+    os.kill(d.proc.pid, signal.SIGKILL)
+    d.proc.wait(timeout=10)
+    wait_for(lambda: gets("watchdog-ok") == "FALSE", 3, "HAL's watchdog to trip")
+    for n in names():
+        assert gets(f"{n}.amp-on") == "FALSE", n
+
+
+def test_the_xy_mount_through_hal(tmp_path):
+    hal = HalSession(os.path.join(SOURCE, "packaging", "hal", "sim-rpa.hal"))
+    d = None
+    try:
+        d = Daemon(tmp_path, scale=1, extra=("--preset", "rpa", "--drives", "hal"))
+        d.command("enable")
+        d.wait(lambda s: s["summary_state"] == "ENABLED", timeout_s=10, what="ENABLED")
+        for a in d.get("/api/v1/status")["axes"]:
+            assert getp(f"dishmotion.{a['name']}.amp-enable-out") == "TRUE"
+        d.command("point", az_deg=180.0, el_deg=60.0)
+        s = d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"], timeout_s=120, what="on the direction")
+        for a in s["axes"]:
+            fb = float(getp(f"dishmotion.{a['name']}.motor-pos-fb"))
+            assert abs(fb - a["demand_mm"]) <= 0.05, (a, fb)
+        d.command("park")
+        d.wait(lambda s: s["motion_state"] == "PARKED", timeout_s=120, what="PARKED")
+    finally:
+        if d:
+            d.stop()
+        hal.stop()
