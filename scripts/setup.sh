@@ -26,6 +26,7 @@ packages=(
   chromium chromium-driver python3-selenium  # tests: the operator's page in a real (headless) browser
   libtango-dev           # the Tango device server DishmotionDS (docs/tango.md; Tango 9.3, omniORB, ZeroMQ)
   python3-tango          # tests and examples: PyTango, the Tango clients' Python binding
+  linuxcnc-uspace linuxcnc-uspace-dev  # the drives through LinuxCNC's HAL (hal.h, liblinuxcnchal, halcmd; docs/hardware.md)
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
   clang-format

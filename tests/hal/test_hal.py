@@ -213,6 +213,9 @@ def test_faults_from_hal_pins(medicina_hal):
         d.wait(lambda s: s["summary_state"] != "FAULT", timeout_s=10, what="reset")
         enable(d)
 
+    # What needs a simulation is refused on real drives, with its code.
+    code, a = d.request("POST", "/api/v1/commands", {"command": "simulate_fault", "args": {"axis": "AX", "kind": "drive_fault"}})
+    assert a["answer"] == "rejected" and a["code"] == "argument" and "real" in a["reason"], a
     # A drive's fault (amp-fault-in on AZ2): FAULT, every amplifier off.
     halcmd("sets", "AZ2.amp-fault-in", "TRUE")
     s = d.wait(fault_is("drive_fault"), timeout_s=5, what="drive_fault")
