@@ -46,7 +46,8 @@ gtest_discover_tests(dishmotion_tests DISCOVERY_TIMEOUT 60)
 # which replace operator new themselves.
 if(NOT DISHMOTION_SANITIZE)
   add_executable(dishmotion_alloc_tests test_no_allocation.cpp)
-  target_link_libraries(dishmotion_alloc_tests PRIVATE dishmotion::dishmotion dishmotion::service GTest::gtest_main)
+  target_link_libraries(dishmotion_alloc_tests PRIVATE dishmotion::dishmotion dishmotion::service dishmotion::hal
+                        GTest::gtest_main)
   dishmotion_warnings(dishmotion_alloc_tests)
   # The replacement new/delete pair malloc/free on purpose.
   target_compile_options(dishmotion_alloc_tests PRIVATE -Wno-mismatched-new-delete)

@@ -4,9 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdlib>
 #include <new>
+#include <string>
+#include <thread>
 
+#include "dishmotion/hal/hal_hardware.hpp"
 #include "dishmotion/motion/profile.hpp"
 #include "dishmotion/motion/track_follower.hpp"
 #include "dishmotion/presets.hpp"
@@ -76,9 +80,10 @@ TEST(NoAllocation, MotionPlanningSamplingAndFollowing) {
 namespace {
 // Periods of a setup, of elevation tracking with the elevation changing, of a beam switch and of a fault
 // (`fault()` sets it) and its braking, on controller `c`; returns the allocations counted in them.
+// `paced`: each period at its time on the wall clock (real drives, whose plant moves in real time).
 template <class Fault>
 long loop_periods(dishmotion::service::Controller& c, const dishmotion::service::ControllerConfig& cfg,
-                  Fault&& fault) {
+                  Fault&& fault, bool paced = false) {
   using namespace dishmotion::service;
   double t = 1.8e9;
   std::uint64_t id = 1;
@@ -88,6 +93,7 @@ long loop_periods(dishmotion::service::Controller& c, const dishmotion::service:
   auto periods = [&](int n) {
     // The recorder's side drains the queues outside the count, as its own thread would.
     for (int k = 0; k < n; ++k) {
+      if (paced) std::this_thread::sleep_for(std::chrono::duration<double>(cfg.period));
       const long before = g_allocations.load();
       c.step(t);
       counted += g_allocations.load() - before;
@@ -98,7 +104,10 @@ long loop_periods(dishmotion::service::Controller& c, const dishmotion::service:
       }
     }
   };
-  auto send = [&](Command cmd) { EXPECT_TRUE(c.submit(cmd, id++, t).accepted) << to_string(cmd.kind()); };
+  auto send = [&](Command cmd) {
+    const Answer a = c.submit(cmd, id++, t);
+    EXPECT_TRUE(a.accepted) << to_string(cmd.kind()) << ": " << a.reason;
+  };
   cmd::SetElevation el;
   el.elevation = 0.8;
   send(el);
@@ -109,6 +118,8 @@ long loop_periods(dishmotion::service::Controller& c, const dishmotion::service:
   setup.receiver = "KQW";
   send(setup);
   periods(500);
+  // Real drives in real time at 1 kHz: the setup takes longer than 500 periods; until it is done.
+  for (int k = 0; paced && k < 500 && c.status().motion != MotionState::kReady; ++k) periods(10);
   cmd::ElevationTracking tr;
   tr.on = true;
   send(tr);
@@ -157,4 +168,24 @@ TEST(NoAllocation, ServiceControlLoopPeriodsOnAnotherBackEnd) {
   const long counted = loop_periods(c, cfg, [h](auto&) { h->drive_fault(2, true); });
   EXPECT_EQ(counted, 0) << "allocations in " << 10 + 500 + 200 + 600 + 300 << " control periods";
   EXPECT_GT(h->writes, 1000);
+}
+
+// On LinuxCNC's HAL (docs/hardware.md): the loop reads and writes HAL pins in shared memory, with nothing
+// allocated. Needs a running HAL session on packaging/hal/sim-medicina.hal: tests/hal/test_hal.py runs this test
+// inside one (DISHMOTION_HAL_SIM names scripts/hal-sim.sh); elsewhere it is skipped. 1 kHz, paced in real time.
+TEST(NoAllocation, ServiceControlLoopPeriodsOnHal) {
+  using namespace dishmotion::service;
+  const char* hal_sim = std::getenv("DISHMOTION_HAL_SIM");
+  if (hal_sim == nullptr || !dishmotion::hal::hal_built())
+    GTEST_SKIP() << "needs a running HAL session (tests/hal/test_hal.py runs this test inside one)";
+  ControllerConfig cfg;
+  cfg.period = 1e-3;
+  const dishmotion::operations::Positioner p = dishmotion::presets::medicina_positioner();
+  dishmotion::hal::HalOptions o;
+  o.component = "dishmotion";
+  Controller c(p, cfg, 1.8e9, dishmotion::hal::make_hal_hardware(p, o));
+  const std::string set = std::string(hal_sim) + " halcmd sets AZ2.amp-fault-in TRUE";
+  const long counted = loop_periods(
+      c, cfg, [&](auto&) { ASSERT_EQ(std::system(set.c_str()), 0); }, true);
+  EXPECT_EQ(counted, 0) << "allocations in " << 10 + 500 + 200 + 600 + 300 << " control periods on HAL";
 }

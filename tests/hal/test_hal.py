@@ -225,12 +225,14 @@ def test_faults_from_hal_pins(medicina_hal):
     code, a = d.request("POST", "/api/v1/commands", {"command": "reset"})
     d.wait(lambda s: s["axes"][names().index("AZ2")]["drive_status"] == "fault", timeout_s=5, what="still")
     halcmd("sets", "AZ2.amp-fault-in", "FALSE")
+    d.wait(lambda s: s["axes"][names().index("AZ2")]["drive_status"] != "fault", timeout_s=5, what="the fault gone")
     recover()
     # A pre-limit switch (the switch moved under AX): the pre-limit fault.
     x = float(getp("dishmotion.AX.motor-pos-fb"))
     halcmd("setp", "prelimit.AX.max", str(x - 0.5))
     d.wait(fault_is("prelimit"), timeout_s=5, what="prelimit")
     halcmd("setp", "prelimit.AX.max", "82")
+    d.wait(lambda s: all(a["limit_switches"] == [] for a in s["axes"]), timeout_s=5, what="the switch released")
     recover()
     # The e-stop chain opened: emergency stop; a reset refused (code state) until it is closed and reset.
     halcmd("sets", "estop-chain", "FALSE")
@@ -251,6 +253,18 @@ def test_faults_from_hal_pins(medicina_hal):
     d.wait(fault_is("link_loss"), timeout_s=5, what="link_loss")
     assert time.time() - t0 < 3.0
     halcmd("start")
+
+
+def test_the_loop_allocates_nothing_on_hal(tmp_path):
+    """tests/test_no_allocation.cpp's HAL case, inside a HAL session on the preset's plant."""
+    alloc = os.path.join(os.path.dirname(DAEMON), "..", "tests", "dishmotion_alloc_tests")
+    hal = HalSession(os.path.join(SOURCE, "packaging", "hal", "sim-medicina.hal"))
+    try:
+        r = subprocess.run([alloc, "--gtest_filter=NoAllocation.ServiceControlLoopPeriodsOnHal"],
+                           capture_output=True, text=True, timeout=120, env={**os.environ, "DISHMOTION_HAL_SIM": HAL_SIM})
+        assert r.returncode == 0 and "[  PASSED  ] 1 test" in r.stdout and "SKIPPED" not in r.stdout, r.stdout + r.stderr
+    finally:
+        hal.stop()
 
 
 def test_the_service_killed_hals_watchdog_drops_the_amplifiers(medicina_hal):
@@ -274,7 +288,7 @@ def test_the_xy_mount_through_hal(tmp_path):
         d.wait(lambda s: s["summary_state"] == "ENABLED", timeout_s=10, what="ENABLED")
         for a in d.get("/api/v1/status")["axes"]:
             assert getp(f"dishmotion.{a['name']}.amp-enable-out") == "TRUE"
-        d.command("point", az_deg=180.0, el_deg=60.0)
+        d.command("point", az_deg=180.0, el_deg=80.0)  # 10° from the start at the zenith
         s = d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"], timeout_s=120, what="on the direction")
         for a in s["axes"]:
             fb = float(getp(f"dishmotion.{a['name']}.motor-pos-fb"))
