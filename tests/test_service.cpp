@@ -888,6 +888,36 @@ TEST(Record, CheckpointsKeepTheLogBounded) {
   }
 }
 
+TEST(Record, AReaderHoldingAnOldSnapshotDoesNotLetTheLogGrowWithoutBound) {
+  // A reader that keeps a snapshot pins the log: no passive checkpoint can copy it whole, so it only grows
+  // under the commits. Once past the bound (kMaxLogFrames) and the reader gone, a checkpoint empties it.
+  const test::TempDir tmp("dm-wal-reader");
+  const std::string path = tmp.file("record.sqlite");
+  SqliteStore store(path);
+  auto commit = [&](int k) {
+    Transaction tx(store);
+    const std::uint64_t id = store.add_command(k, "set_offset", std::string(3000, 'x'), "test", "me");
+    store.answer_command(id, true, "", Refusal::kNone);
+    tx.commit();
+  };
+  commit(0);
+  sqlite3* reader = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(path.c_str(), &reader, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(reader, "BEGIN; SELECT count(*) FROM commands;", nullptr, nullptr, nullptr), SQLITE_OK);
+  const std::uintmax_t bound = static_cast<std::uintmax_t>(SqliteStore::kMaxLogFrames) * 4096;
+  int k = 1;
+  for (; std::filesystem::file_size(path + "-wal") <= bound + (8u << 20); ++k) {
+    commit(k);
+    if (k % 500 == 0) store.checkpoint();  // passive: the reader's snapshot holds the log
+  }
+  sqlite3_exec(reader, "COMMIT", nullptr, nullptr, nullptr);
+  sqlite3_close(reader);
+  commit(k);
+  store.checkpoint();
+  EXPECT_LT(std::filesystem::file_size(path + "-wal"), 1u << 20) << "after " << k << " commits";
+  EXPECT_EQ(store.command(static_cast<std::uint64_t>(k) + 1)["command"], "set_offset");
+}
+
 // What the operator's page shows of a fault or a warning: the axis and the text of the event that set it.
 TEST(Controller, FaultsAndWarningsKeepTheirAxisAndTheirEventsText) {
   Loop l;

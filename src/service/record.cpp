@@ -151,9 +151,18 @@ void SqliteStore::checkpoint() {
     sqlite3_exec(checkpointer_, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr);  // it reads no tables
   }
   int log = 0, copied = 0;
-  const int rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);
+  int rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);
   if (rc != SQLITE_OK && rc != SQLITE_BUSY)
     throw InputError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
+  // Under a sustained command storm, or while a reader holds an old snapshot, a passive checkpoint never
+  // copies the whole log, and the log would only grow (a fuzz run grew it to 4.8 GB): above the bound, a
+  // TRUNCATE checkpoint waits for the writer and the readers (the busy timeout, 100 ms; else the next time)
+  // and empties the log file.
+  if (log > kMaxLogFrames) {
+    rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_TRUNCATE, &log, &copied);
+    if (rc != SQLITE_OK && rc != SQLITE_BUSY)
+      throw InputError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
+  }
 }
 
 void SqliteStore::rollback() {

@@ -111,6 +111,8 @@ class SqliteStore final : public Store {
   void retain(double before) override;
   /// On a connection of its own: thread-safe against the other calls (SQLite serialises them).
   void checkpoint() override;
+  /// The log's bound [pages of 4 KiB: 64 MiB]: above it a checkpoint truncates the log (checkpoint()).
+  static constexpr int kMaxLogFrames = 16384;
   /// fdatasync of the WAL file (what synchronous=FULL does inside a commit).
   void sync() override;
 
