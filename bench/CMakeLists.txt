@@ -14,6 +14,13 @@ add_executable(dishmotion_bench_service bench_service.cpp)
 target_link_libraries(dishmotion_bench_service PRIVATE dishmotion::service fmt::fmt)
 dishmotion_warnings(dishmotion_bench_service)
 
+# The drives' read + write on LinuxCNC's HAL beside the simulated ones (scripts/bench.sh, inside a HAL session).
+if(DISHMOTION_HAVE_HAL)
+  add_executable(dishmotion_bench_hal bench_hal.cpp)
+  target_link_libraries(dishmotion_bench_hal PRIVATE dishmotion::hal dishmotion::service fmt::fmt)
+  dishmotion_warnings(dishmotion_bench_hal)
+endif()
+
 # CI compiles these at -O1 (DISHMOTION_QUICK_TEST_BUILD): the code under test keeps its own flags.
 if(DISHMOTION_QUICK_TEST_BUILD)
   target_compile_options(dishmotion_bench PRIVATE -O1)

@@ -3,7 +3,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cmake -S . -B build/release -DCMAKE_BUILD_TYPE=Release > /dev/null
-cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion dishmotion_bench_service dishmotiond DishmotionDS
+cmake --build build/release -j "$(nproc)" --target dishmotion_bench _dishmotion dishmotion_bench_service dishmotiond DishmotionDS \
+      $(test -f /usr/include/linuxcnc/hal.h && echo dishmotion_bench_hal)
 build/release/bench/dishmotion_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true "$@"
 # The Python module against a Python loop and the C++ loop (bench/bench_python.py).
 PYTHONPATH=build/release/python /usr/bin/python3 bench/bench_python.py --cpp-bench build/release/bench/dishmotion_bench
@@ -17,3 +18,17 @@ PYTHONPATH=build/release/python DISHMOTIOND=build/release/daemon/dishmotiond DIS
   /usr/bin/python3 bench/bench_page.py --seconds 30
 # The Tango device server: command round trip and event latency with three devices at 10 Hz (bench/bench_tango.py).
 /usr/bin/python3 bench/bench_tango.py build/release/daemon/dishmotiond build/release/daemon/DishmotionDS --count 1200 --seconds 30
+# The drives on LinuxCNC's HAL beside the simulated ones, inside a HAL session on the simulated plant (stopped by
+# its pid); skipped without HAL.
+if [ -x build/release/bench/dishmotion_bench_hal ]; then
+  fifo=$(mktemp -u)
+  mkfifo "$fifo"
+  scripts/hal-sim.sh packaging/hal/sim-medicina.hal > "$fifo" 2>&1 &
+  hal_pid=$!
+  trap 'kill "$hal_pid" 2>/dev/null; rm -f "$fifo"' EXIT
+  timeout 60 grep -q -m1 "HAL ready" "$fifo"
+  cat "$fifo" > /dev/null &
+  build/release/bench/dishmotion_bench_hal --periods 20000
+  kill "$hal_pid"
+  wait "$hal_pid" || true
+fi
