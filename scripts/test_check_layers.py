@@ -27,7 +27,7 @@ def test_an_include_up_the_order_fails_with_its_line(tmp_path):
 def test_the_library_may_not_include_a_front(tmp_path):
     r = tree(tmp_path, {"src/motion/profile.cpp": '#include "dishmotion/cli/commands.hpp"\n'})
     assert r.returncode == 1
-    assert "src/motion/profile.cpp:1: motion (layer 2) includes cli (layer 8), which is above it" in r.stdout
+    assert "src/motion/profile.cpp:1: motion (layer 2) includes cli (layer 9), which is above it" in r.stdout
 
 
 def test_includes_down_and_sideways_pass(tmp_path):

@@ -428,8 +428,8 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
     const cmd::Move* move = c.get<cmd::Move>();
     const Answer a = l.send(c);
     accepted += a.accepted;
-    if (a.accepted && c.kind() == CommandKind::kConfigure)
-      for (const auto& [i, lim] : c.get<cmd::Configure>()->limits) {
+    if (const auto* configure = c.get<cmd::Configure>(); a.accepted && configure != nullptr)
+      for (const auto& [i, lim] : configure->limits) {
         const auto I = static_cast<std::size_t>(i);
         const double v = last_speed[I];
         lim_now[I] = lim;
@@ -655,9 +655,9 @@ TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {
             std::string::npos);
   EXPECT_EQ(why(R"({"command": "move", "args": {"AX_mm": 1.5, "AZ1_mm": -2}})"), "accepted");
   const Command c = parse_command(nlohmann::json::parse(R"({"command": "move", "args": {"AX_mm": 1.5}})"), p);
-  ASSERT_NE(c.get<cmd::Move>(), nullptr);
-  ASSERT_EQ(c.get<cmd::Move>()->targets.size(), 1u);
-  EXPECT_DOUBLE_EQ(c.get<cmd::Move>()->targets[0].second, 1.5e-3);  // mm at the edge, m inside
+  const cmd::Move& move = std::get<cmd::Move>(c.args());
+  ASSERT_EQ(move.targets.size(), 1u);
+  EXPECT_DOUBLE_EQ(move.targets[0].second, 1.5e-3);  // mm at the edge, m inside
 }
 
 TEST(Controller, ProgramTrackFollowsItsPointsAndDeceleratesOnUnderrun) {

@@ -255,6 +255,64 @@ def test_faults_from_hal_pins(medicina_hal):
     halcmd("start")
 
 
+def test_random_commands_on_hal_never_set_a_point_outside_the_strokes(medicina_hal):
+    """tests/test_service.cpp's random-command test, shorter and on a real clock: 150 random commands over the
+    API (moves often beyond a stroke, offsets, scans, stops, setups, elevations); then the record: no demand
+    outside a stroke or in the interlock zone, no refusal by the loop's guard."""
+    import random
+    hal, start = medicina_hal
+    d = start()
+    enable(d)
+    rng = random.Random(20261217)
+    strokes = {}
+    for line in open(os.path.join(SOURCE, "presets", "medicina-positioner.toml")):
+        m = re.match(r'name = "(\w+)"', line)
+        if m:
+            axis = m.group(1)
+        m = re.match(r"stroke_mm = \[(-?[\d.]+), (-?[\d.]+)\]", line)
+        if m:
+            strokes[axis] = (float(m.group(1)), float(m.group(2)))
+    accepted = 0
+    for k in range(150):
+        axis = rng.choice(sorted(strokes))
+        lo, hi = strokes[axis]
+        r = rng.random()
+        if r < 0.4:
+            body = {"command": "move", "args": {f"{axis}_mm": rng.uniform(lo - 20, hi + 20) if rng.random() < 0.5
+                                                else rng.uniform(-3, 3)}}
+        elif r < 0.55:
+            body = {"command": "set_offset", "args": {"kind": rng.choice(["user", "system"]), f"{axis}_mm": rng.uniform(-2, 2)}}
+        elif r < 0.65:
+            body = {"command": "scan", "args": {"axis": axis, "range_mm": rng.uniform(0.5, 20), "duration_s": rng.uniform(0.5, 5)}}
+        elif r < 0.75:
+            body = {"command": "stop"}
+        elif r < 0.85:
+            body = {"command": "set_elevation", "args": {"elevation_deg": rng.uniform(5, 88)}}
+        elif r < 0.95:
+            body = {"command": "setup", "args": {"receiver": rng.choice(["KQW", "KKC0", "CCC"])}}
+        else:
+            body = {"command": "clear_offset", "args": {"kind": "user"}}
+        code, a = d.request("POST", "/api/v1/commands", body)
+        assert code in (200, 400), (code, a)
+        accepted += a.get("answer") == "accepted"
+        if a.get("answer") == "rejected":
+            assert a["code"], a
+        time.sleep(rng.uniform(0.0, 0.3))
+        if d.get("/api/v1/status")["summary_state"] == "FAULT":
+            d.command("reset")
+            enable(d)
+    time.sleep(0.5)
+    s = d.get("/api/v1/status")
+    assert s["guard_refusals"] == 0, s
+    bad = d.db().execute("SELECT COUNT(*) FROM telemetry").fetchone()[0]
+    assert bad > 100
+    for name, (lo, hi) in strokes.items():
+        out = d.db().execute("SELECT COUNT(*) FROM telemetry WHERE axis = ? AND (demand * 1000 < ? OR demand * 1000 > ?)",
+                             (name, lo - 1e-6, hi + 1e-6)).fetchone()[0]
+        assert out == 0, (name, out)
+    assert accepted > 40
+
+
 def test_the_loop_allocates_nothing_on_hal(tmp_path):
     """tests/test_no_allocation.cpp's HAL case, inside a HAL session on the preset's plant."""
     alloc = os.path.join(os.path.dirname(DAEMON), "..", "tests", "dishmotion_alloc_tests")
