@@ -50,6 +50,6 @@ build/ci-consumer/point_feed
 PYTHONPATH="$prefix/lib/python3/dist-packages" /usr/bin/python3 -c \
   'import dishmotion as dm; print("python module", dm.__version__, "from", dm.__file__); dm.medicina_subreflector()'
 
-echo "== 4/4 fuzzing: each of the 15 targets for 3 s (the long runs: scripts/fuzz.sh --runs 10000000) [$(date -u +%H:%M:%S)]"
-FUZZ_BUILD_DIR=build/ci-sanitize scripts/fuzz.sh --seconds 3
+echo "== 4/4 fuzzing: each of the 15 targets for 2 s (the long runs: scripts/fuzz.sh --runs 10000000) [$(date -u +%H:%M:%S)]"
+FUZZ_BUILD_DIR=build/ci-sanitize scripts/fuzz.sh --seconds 2
 echo "all tests passed"

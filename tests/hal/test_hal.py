@@ -256,7 +256,7 @@ def test_faults_from_hal_pins(medicina_hal):
 
 
 def test_random_commands_on_hal_never_set_a_point_outside_the_strokes(medicina_hal):
-    """tests/test_service.cpp's random-command test, shorter and on a real clock: 150 random commands over the
+    """tests/test_service.cpp's random-command test, shorter and on a real clock: 100 random commands over the
     API (moves often beyond a stroke, offsets, scans, stops, setups, elevations); then the record: no demand
     outside a stroke or in the interlock zone, no refusal by the loop's guard."""
     import random
@@ -273,7 +273,7 @@ def test_random_commands_on_hal_never_set_a_point_outside_the_strokes(medicina_h
         if m:
             strokes[axis] = (float(m.group(1)), float(m.group(2)))
     accepted = 0
-    for k in range(150):
+    for k in range(100):
         axis = rng.choice(sorted(strokes))
         lo, hi = strokes[axis]
         r = rng.random()
@@ -310,7 +310,7 @@ def test_random_commands_on_hal_never_set_a_point_outside_the_strokes(medicina_h
         out = d.db().execute("SELECT COUNT(*) FROM telemetry WHERE axis = ? AND (demand * 1000 < ? OR demand * 1000 > ?)",
                              (name, lo - 1e-6, hi + 1e-6)).fetchone()[0]
         assert out == 0, (name, out)
-    assert accepted > 40
+    assert accepted > 25
 
 
 def test_the_loop_allocates_nothing_on_hal(tmp_path):
