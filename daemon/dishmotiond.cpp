@@ -490,6 +490,7 @@ class Demo {
     return false;
   }
   bool send(const ds::Command& cmd, const Until& until, double seconds) {
+    if (g_stop.load()) return false;  // stopping: no further step
     const ds::Submitted a = s_.submit(cmd, "demo", "demo");
     fmt::print("{}\n", describe(cmd, a));
     std::fflush(stdout);

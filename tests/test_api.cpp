@@ -106,6 +106,19 @@ TEST(Api, EveryErrorHasTheOneShape) {
   EXPECT_EQ(a.call("GET", fmt::format("/api/v1/commands/{}", body["id"].get<int>())).second["code"], "state");
 }
 
+TEST(Api, OnceStoppingNoCommandIsAcceptedButTheServicesOwnStop) {
+  // A command the service accepts is one its loop will carry out: after SIGTERM's stop began, a client's
+  // command is refused with code state, and recorded so.
+  Api a;
+  a.s->stop();
+  const Submitted s = a.s->submit(cmd::Enable{}, "gtest", "me");
+  EXPECT_FALSE(s.answer.accepted);
+  EXPECT_EQ(s.answer.code, Refusal::kState) << s.answer.reason;
+  const json c = a.s->command(s.id);
+  EXPECT_EQ(c["answer"], "rejected") << c.dump();
+  EXPECT_EQ(c["code"], "state") << c.dump();
+}
+
 TEST(Api, ReadsAnswerTheServicesViews) {
   Api a;
   EXPECT_EQ(a.call("GET", "/api/v1/status").second["summary_state"], "STANDBY");

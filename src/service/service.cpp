@@ -1023,7 +1023,10 @@ Submitted Service::record_and_submit(const Command& cmd, const std::string& args
     std::lock_guard<std::mutex> lock(store_mutex_);
     Transaction tx(*store_);
     out.id = store_->add_command(t, name, args, front, who);
-    out.answer = controller_->submit(cmd, out.id, t);
+    // Once stopping (SIGTERM), only the service's own stop is taken: the loop will not carry out another.
+    out.answer = stopping_.load() && front != "service"
+                     ? Answer::refuse(Refusal::kState, "the service is stopping: every axis to rest, then exit")
+                     : controller_->submit(cmd, out.id, t);
     const Answer& a = out.answer;
     store_->answer_command(out.id, a.accepted, a.reason, a.code);
     // Done at once: set_elevation, and points appended to a running program track.
