@@ -112,7 +112,7 @@ class HalHardware final : public service::Hardware {
       // estop-in is a wiring error the integrator sees at once (the service starts in emergency stop).
       *pins_->estop_in = false;
       if (hal_ready(comp_) < 0) throw InputError(fmt::format("HAL: component '{}' could not be made ready", o.component));
-      if (o.link_signals) link(p);
+      if (o.link_signals) link();
       // The command follows the feedback until the axes are enabled (no jump when a position loop starts).
       for (int i = 0; i < n_; ++i) *pins_->axis[static_cast<std::size_t>(i)].pos_cmd = *pins_->axis[static_cast<std::size_t>(i)].pos_fb;
       last_heartbeat_ = *pins_->heartbeat_in;
@@ -199,7 +199,7 @@ class HalHardware final : public service::Hardware {
   }
   // Each pin to the signal named like it without the component's prefix, where that signal exists (HAL
   // refuses the others: no such signal, or an output pin on a signal that has a writer already).
-  void link(const operations::Positioner&) {
+  void link() {
     const std::size_t prefix = o_.component.size() + 1;
     const int level = rtapi_get_msg_level();
     rtapi_set_msg_level(RTAPI_MSG_NONE);  // a signal that does not exist is not an error here

@@ -21,7 +21,7 @@
 /// (`AX.motor-pos-cmd`, `estop-in`, …) when that signal exists, so a HAL file written before dishmotiond runs
 /// (packaging/hal/) wires it.
 #include <memory>
-#include <stdexcept>
+#include <vector>
 #include <string>
 
 #include "dishmotion/core/error.hpp"
