@@ -1,7 +1,7 @@
 #pragma once
 // A scripted back-end for the controller (service/hardware.hpp), written against the interface alone: a
 // perfect plant (each axis is where its last set point put it), counting every call it is given, with a
-// drive fault and a pre-limit switch the test sets and clears. No simulation(): to the controller these are
+// drive fault, a pre-limit and a final limit switch the test sets and clears. No simulation(): to the controller these are
 // real drives. Nothing it does in the loop's calls allocates.
 #include <array>
 #include <vector>
@@ -35,7 +35,8 @@ class ScriptedHardware final : public service::Hardware {
       r.position = x_[i];
       r.speed = v_[i];
       r.temperature = 293.15;
-      r.limits.prelimit_positive = static_cast<int>(i) == prelimit_axis;
+      r.limits.prelimit_positive = static_cast<int>(i) == prelimit_axis || static_cast<int>(i) == final_axis;
+      r.limits.final_positive = static_cast<int>(i) == final_axis;
       r.status = fault_latched && static_cast<int>(i) == fault_axis ? service::DriveStatus::kFault
                  : active                                            ? service::DriveStatus::kEnabled
                                                                      : service::DriveStatus::kDisabled;
@@ -78,7 +79,7 @@ class ScriptedHardware final : public service::Hardware {
   std::array<Call, 64> calls{};
   int ncalls = 0;
   bool active = false;
-  int fault_axis = -1, prelimit_axis = -1;
+  int fault_axis = -1, prelimit_axis = -1, final_axis = -1;  ///< the axis whose switch is pressed
   bool fault_cause = false, fault_latched = false;
 
  private:

@@ -8,6 +8,7 @@
 
 #include <unistd.h>
 
+#include <bit>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -127,12 +128,11 @@ TEST(Hardware, ADrivesOwnFaultLatchesAndIsResetOnlyOnceItsCauseIsGone) {
   r.run(0.3);
   ASSERT_TRUE(r.status().moving);
   r.hw->drive_fault(2, true);
-  r.run(0.01);
+  r.run(0.01);  // one period: the fault read, every amplifier off (stop category 0)
   EXPECT_EQ(r.status().summary, SummaryState::kFault);
-  EXPECT_NE(r.status().faults, 0u);
-  r.run(3.0);  // the others brought to rest, then the amplifiers off
+  EXPECT_NE(r.status().faults & (1U << static_cast<int>(FaultKind::kDriveFault)), 0u);
   EXPECT_FALSE(r.hw->active);
-  EXPECT_GE(r.hw->deactivations + r.hw->errors, 1);
+  EXPECT_EQ(r.hw->errors, 1);
   // The cause still there: a reset clears nothing the drive still reports.
   ASSERT_TRUE(r.send(CommandKind::kReset).accepted);
   r.run(0.05);
@@ -158,10 +158,48 @@ TEST(Hardware, APrelimitSwitchFromTheDrivesIsAFault) {
   r.elevation(45);
   ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
   r.run(0.05);
+  cmd::Move m;
+  m.targets = {{0, r.status().axis[0].demand + 5e-3}};
+  ASSERT_TRUE(r.send(m).accepted);
+  r.run(0.3);
+  ASSERT_TRUE(r.status().moving);
   r.hw->prelimit_axis = 4;
-  r.run(0.02);
+  r.run(0.01);
   EXPECT_EQ(r.status().summary, SummaryState::kFault);
   EXPECT_TRUE(r.status().axis[4].limits.prelimit_positive);
+  // Stop category 1: braked to rest under control, the amplifiers on until then, then off.
+  EXPECT_TRUE(r.hw->active);
+  EXPECT_NE(r.status().axis[0].demand_velocity, 0.0);
+  r.run(3.0);
+  EXPECT_EQ(r.status().axis[0].demand_velocity, 0.0);
+  EXPECT_FALSE(r.hw->active);
+  EXPECT_EQ(r.hw->errors, 0);
+  EXPECT_EQ(r.hw->deactivations, 1);
+}
+
+TEST(Hardware, AFinalLimitSwitchIsItsOwnFaultAndStopsEveryDriveAtOnce) {
+  Rig r;
+  r.elevation(45);
+  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
+  r.run(0.05);
+  cmd::Move m;
+  m.targets = {{0, r.status().axis[0].demand + 5e-3}};
+  ASSERT_TRUE(r.send(m).accepted);
+  r.run(0.3);
+  r.hw->final_axis = 4;
+  r.run(0.01);
+  EXPECT_EQ(r.status().summary, SummaryState::kFault);
+  EXPECT_NE(r.status().faults & kFaultLimitSwitch, 0u);
+  EXPECT_EQ(r.status().fault_note[std::countr_zero(kFaultLimitSwitch)].axis, 4);
+  EXPECT_FALSE(r.hw->active);  // stop category 0: in the period the switch is read
+  EXPECT_EQ(r.hw->errors, 1);
+  // Held off while the switch is pressed; the axis is moved off it by hand, then the reset is taken.
+  EXPECT_FALSE(r.send(CommandKind::kReset).accepted);
+  r.hw->final_axis = -1;
+  r.run(0.02);
+  ASSERT_TRUE(r.send(CommandKind::kReset).accepted);
+  r.run(0.02);
+  EXPECT_NE(r.status().summary, SummaryState::kFault);
 }
 
 TEST(Hardware, TheDrivesEmergencyStopChainLatchesAndHoldsOffTheReset) {

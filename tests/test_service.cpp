@@ -589,7 +589,7 @@ TEST(Controller, RandomCommandsAndFaultsNeverBreakTheLimitsOrTheInterlocks) {
   RecordProperty("faults_left", left);
 }
 
-TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
+TEST(Controller, EveryFaultKindStopsEveryAxisInItsCategoryAndLatches) {
   for (int f = 0; f < kFaultKinds; ++f) {
     Loop l;
     Status s = l.ready();
@@ -605,8 +605,42 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     ASSERT_TRUE(l.send(fault).accepted);
     ASSERT_TRUE(l.until([](const Status& st) { return st.summary == SummaryState::kFault; }, 30))
         << to_string(fault.fault);
+    // The period the fault is seen writes the drives' enables; the next period reads them back. Stop
+    // category 0 (kFaultsStopAtOnce): every amplifier off; category 1: the healthy ones on, braking AZ1 to
+    // rest from its speed under its deceleration limit.
+    l.run(l.config.period);
+    const Status first = l.c.status();
+    // (The simulated overtemperature trips its drive, as a drive's thermal protection does: a drive fault.)
+    const bool at_once = (first.faults & kFaultsStopAtOnce) != 0;
+    const bool expected_at_once =
+        fault.fault == FaultKind::kEmergencyStop || fault.fault == FaultKind::kDriveFault ||
+        fault.fault == FaultKind::kLinkLoss || fault.fault == FaultKind::kOvertemperature;
+    EXPECT_EQ(at_once, expected_at_once) << to_string(fault.fault);
+    for (int i = 0; i < first.axes; ++i) {
+      const AxisStatus& a = first.axis[static_cast<std::size_t>(i)];
+      if (at_once) {
+        EXPECT_NE(a.drive, DriveStatus::kEnabled) << to_string(fault.fault) << " axis " << i;
+      } else if (i != az1) {
+        EXPECT_EQ(a.drive, DriveStatus::kEnabled) << to_string(fault.fault) << " axis " << i;
+      }
+    }
+    if (!at_once) {
+      const double limit = l.positioner.axes()[static_cast<std::size_t>(az1)].limits.acceleration;
+      double v = first.axis[static_cast<std::size_t>(az1)].demand_velocity;
+      EXPECT_GT(std::abs(v), 1e-4) << to_string(fault.fault) << ": AZ1 was moving";
+      for (int k = 0; k < 200 && v != 0.0; ++k) {
+        l.run(l.config.period);
+        const double next = l.c.status().axis[static_cast<std::size_t>(az1)].demand_velocity;
+        EXPECT_LE(std::abs(next - v), limit * l.config.period * (1 + 1e-9)) << to_string(fault.fault);
+        v = next;
+      }
+      EXPECT_EQ(v, 0.0) << to_string(fault.fault) << ": AZ1 at rest within 2 s";
+    }
     l.run(10);
     const Status st = l.c.status();
+    for (int i = 0; i < st.axes; ++i)
+      EXPECT_NE(st.axis[static_cast<std::size_t>(i)].drive, DriveStatus::kEnabled)
+          << to_string(fault.fault) << ": at rest, every amplifier off";
     for (int i = 0; i < st.axes; ++i) {
       ASSERT_EQ(st.axis[static_cast<std::size_t>(i)].speed, 0.0) << to_string(fault.fault) << " axis " << i;
     }
@@ -626,6 +660,37 @@ TEST(Controller, EveryFaultKindBrakesEveryAxisAndLatches) {
     ASSERT_TRUE(l.until([](const Status& x) { return x.summary == SummaryState::kDisabled; }, 1))
         << to_string(fault.fault);
   }
+}
+
+TEST(Controller, AFaultThatStopsAtOnceCutsShortTheBrakingOfAnEarlierOne) {
+  Loop l;
+  Status s = l.ready();
+  const int az1 = l.positioner.axis_index("AZ1"), az2 = l.positioner.axis_index("AZ2");
+  cmd::Move m;
+  m.targets = {{az1, s.axis[static_cast<std::size_t>(az1)].demand + 0.02}};
+  ASSERT_TRUE(l.send(m).accepted);
+  l.run(0.5);
+  cmd::SimulateFault pre;
+  pre.fault = FaultKind::kPrelimit;  // category 1: braked to rest
+  pre.axis = az1;
+  ASSERT_TRUE(l.send(pre).accepted);
+  ASSERT_TRUE(l.until([](const Status& st) { return st.summary == SummaryState::kFault; }, 1));
+  l.run(l.config.period);
+  ASSERT_EQ(l.c.status().axis[static_cast<std::size_t>(az2)].drive, DriveStatus::kEnabled) << "braking";
+  ASSERT_NE(l.c.status().axis[static_cast<std::size_t>(az1)].demand_velocity, 0.0) << "braking";
+  cmd::SimulateFault drive;
+  drive.fault = FaultKind::kDriveFault;
+  drive.axis = az2;
+  ASSERT_TRUE(l.send(drive).accepted);
+  // A period applies the command; the next reads the drive's fault and cuts every amplifier; the one after
+  // reads them back.
+  ASSERT_TRUE(l.until(
+      [&](const Status& st) { return st.axis[static_cast<std::size_t>(az2)].drive == DriveStatus::kFault; },
+      3 * l.config.period));
+  l.run(l.config.period);
+  for (int i = 0; i < l.c.status().axes; ++i)
+    EXPECT_NE(l.c.status().axis[static_cast<std::size_t>(i)].drive, DriveStatus::kEnabled) << "axis " << i;
+  EXPECT_NE(l.c.status().faults & (1U << static_cast<int>(FaultKind::kDriveFault)), 0U);
 }
 
 TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {

@@ -237,15 +237,24 @@ void Controller::fault(std::uint32_t bit, int axis, double value, double limit, 
     note(s_.fault_note, bit, axis, what);
     emit(Event::Kind::kFault, what, 0, Completion::kNone, axis, value, limit);
   }
-  if (s_.summary == SummaryState::kFault) return;
+  const bool at_once = (bit & kFaultsStopAtOnce) != 0;
+  if (s_.summary == SummaryState::kFault) {
+    // Already braking to rest for an earlier fault: one that stops at once cuts the braking short.
+    if (at_once && braking_) stop_at_once();
+    return;
+  }
   interrupt_motion(Completion::kFailed, what);
   set_summary(SummaryState::kFault);
-  if (bit == (1U << static_cast<int>(FaultKind::kEmergencyStop))) {
-    hw_->error();  // at once: the brakes
-    profile_valid_ = false;
-  } else {
+  if (at_once)
+    stop_at_once();
+  else
     brake_all();
-  }
+}
+
+void Controller::stop_at_once() {
+  hw_->error();  // every amplifier off in this period: the brakes
+  braking_ = false;
+  profile_valid_ = false;
 }
 
 void Controller::enable(std::uint64_t id) {
@@ -412,13 +421,17 @@ void Controller::detect_faults() {
       fault(1U << static_cast<int>(FaultKind::kOvertemperature), i, a.temperature, max_t, t);
     }
     if (a.limits.any()) {
-      const bool neg = a.limits.prelimit_negative || a.limits.final_negative;
+      // A final switch is its own fault (it cuts the drive's power: kFaultsStopAtOnce); a pre-limit one the
+      // prelimit fault, braked to rest.
+      const bool final = a.limits.final_negative || a.limits.final_positive;
+      const bool neg = final ? a.limits.final_negative : a.limits.prelimit_negative;
       const Range& r = p_.axes()[I].stroke;
-      fmt::format_to_n(t, sizeof t - 1, "{}: {} limit switch at {:.3f} mm (stroke [{:.3f}, {:.3f}] mm)", name,
-                       neg ? "negative" : "positive", units::m_to_mm(a.actual), units::m_to_mm(r.lower),
-                       units::m_to_mm(r.upper))
+      fmt::format_to_n(t, sizeof t - 1, "{}: {} {}limit switch at {:.3f} mm (stroke [{:.3f}, {:.3f}] mm)", name,
+                       neg ? "negative" : "positive", final ? "final " : "pre-", units::m_to_mm(a.actual),
+                       units::m_to_mm(r.lower), units::m_to_mm(r.upper))
           .out[0] = 0;
-      fault(1U << static_cast<int>(FaultKind::kPrelimit), i, a.actual, neg ? r.lower : r.upper, t);
+      fault(final ? kFaultLimitSwitch : 1U << static_cast<int>(FaultKind::kPrelimit), i, a.actual,
+            neg ? r.lower : r.upper, t);
     }
     if (s_.summary == SummaryState::kEnabled && std::abs(a.error) > c_.following_error) {
       fmt::format_to_n(t, sizeof t - 1, "{}: following error {:.3f} mm beyond its limit {:.3f} mm", name,
@@ -655,10 +668,8 @@ void Controller::advance_motion() {
       demand_[I] = motion::State{s_.axis[I].demand, 0.0, 0.0};
       base_[I] = s_.axis[I].demand - user_[I] - system_[I];
     }
-    profile_valid_ = false;
-    braking_ = false;
     // No set point can be trusted now: the brakes, at once (as for an emergency stop).
-    hw_->error();
+    stop_at_once();
     demand_time_ = now_;
     return;
   }
@@ -765,12 +776,10 @@ void Controller::step(double now) {
     } catch (const std::exception& e) {
       // Nothing in the motion should throw (every input is checked before it reaches the loop); if something
       // does, the drives brake at once and the service latches FAULT rather than the thread dying.
-      hw_->error();
-      braking_ = false;
-      profile_valid_ = false;
       char t[200];
       fmt::format_to_n(t, sizeof t - 1, "internal error in the loop: drives braked: {}", e.what()).out[0] = 0;
       fault(kFaultInterlock, -1, 0, 0, t);
+      stop_at_once();  // after fault(), which would brake under control: this motion cannot be trusted
     }
   } else {
     // No motion and no set points: the drives are off (their brakes hold). The demand stays the last set

@@ -152,14 +152,13 @@ int RotctldSession::execute(int letter, const std::vector<std::string>& args, bo
     }
     case 'p': {
       values = true;
-      const json st = s_.status();
-      const json& pose = st["pose"];
-      if (!pose.is_object()) {
+      const MountDirection d = mount_direction(s_.snapshot().axis, s_.positioner());
+      if (!d.actual) {
         code = -hamlib::kNotAvailable;  // the lengths give no direction (a simulated fault)
         break;
       }
-      const double az = wrap360(pose["azimuth_deg"].get<double>());
-      const double el = pose["elevation_deg"].get<double>();
+      const double az = wrap360(units::rad_to_deg(d.actual->azimuth));
+      const double el = units::rad_to_deg(d.actual->elevation);
       out += fmt::format("{}{:.2f}{}{}{:.2f}{}", ext ? "Azimuth: " : "", az, sep,
                          ext ? "Elevation: " : "", el, sep);
       break;
@@ -191,13 +190,12 @@ int RotctldSession::execute(int letter, const std::vector<std::string>& args, bo
         code = -hamlib::kInvalid;
         break;
       }
-      const json pose = s_.status()["pose"];
-      if (!pose.is_object() || !pose.contains("demand_azimuth_deg")) {
+      const MountDirection d = mount_direction(s_.snapshot().axis, s_.positioner());
+      if (!d.actual || !d.demand) {
         code = -hamlib::kNotAvailable;
         break;
       }
-      double az = pose["demand_azimuth_deg"].get<double>(),
-             el = pose["demand_elevation_deg"].get<double>();
+      double az = units::rad_to_deg(d.demand->azimuth), el = units::rad_to_deg(d.demand->elevation);
       if (dir & (2 | 32 | 64)) el = 90.0;
       if (dir & (4 | 128 | 256)) el = min_el_deg_ + 1e-9;  // the limit itself, not a rounding below it
       if (dir & (8 | 32 | 128)) az -= 90.0;
@@ -213,15 +211,13 @@ int RotctldSession::execute(int letter, const std::vector<std::string>& args, bo
     case 's': {
       values = true;
       // Hamlib's ROT_STATUS_* names, in the order of their bits, each followed by a space.
-      const json st = s_.status();
+      const Status st = s_.snapshot();
       std::string flags;
-      const json& pose = st["pose"];
-      if (st["moving"].get<bool>() && pose.is_object() && pose.contains("demand_azimuth_deg")) {
+      const MountDirection d = mount_direction(st.axis, s_.positioner());
+      if (st.moving && d.actual && d.demand) {
         flags += "MOVING ";
-        const double daz =
-            wrap180(pose["demand_azimuth_deg"].get<double>() - pose["azimuth_deg"].get<double>());
-        const double del =
-            pose["demand_elevation_deg"].get<double>() - pose["elevation_deg"].get<double>();
+        const double daz = wrap180(units::rad_to_deg(d.demand->azimuth - d.actual->azimuth));
+        const double del = units::rad_to_deg(d.demand->elevation - d.actual->elevation);
         if (std::abs(daz) > 0.005)
           flags += daz < 0 ? "MOVING_AZ MOVING_LEFT " : "MOVING_AZ MOVING_RIGHT ";
         if (std::abs(del) > 0.005) flags += del > 0 ? "MOVING_EL MOVING_UP " : "MOVING_EL MOVING_DOWN ";

@@ -139,6 +139,7 @@ const BitNames& fault_names() {
       v.emplace_back(1U << k, std::string(to_string(static_cast<FaultKind>(k))));
     v.emplace_back(kFaultFollowingError, "following_error");
     v.emplace_back(kFaultInterlock, "interlock");
+    v.emplace_back(kFaultLimitSwitch, "final_limit_switch");
     return v;
   }();
   return names;
@@ -595,6 +596,27 @@ json limit_switches_json(const LimitSwitches& l) {
   return ls;
 }
 
+MountDirection mount_direction(const std::array<AxisStatus, kMaxAxes>& axis, const operations::Positioner& p,
+                               std::string* why) {
+  MountDirection d;
+  const xy::XyMount* m = p.xy_mount();
+  if (!m) {
+    if (why) *why = "not an XY mount";
+    return d;
+  }
+  auto sky = [&](double x, double y) -> std::optional<xy::XyMount::Sky> {
+    try {
+      return m->forward(x, y);
+    } catch (const Error& e) {
+      if (why) *why = e.what();
+      return std::nullopt;
+    }
+  };
+  d.actual = sky(axis[0].actual, axis[1].actual);
+  d.demand = sky(axis[0].demand, axis[1].demand);
+  return d;
+}
+
 // The pose the actual readings give: an XY mount's direction (and the demanded one), a subreflector's pose
 // (the forward model); null where it does not exist or converge.
 // `why`, when given, receives why the pose is null (empty when it is not).
@@ -604,23 +626,20 @@ json pose_json(const std::array<AxisStatus, kMaxAxes>& axis, const operations::P
   auto unknown = [&](const std::string& reason) {
     if (why) *why = reason;
   };
-  if (const xy::XyMount* m = p.xy_mount()) {
-    // An XY mount: the direction the actual lengths give (the forward kinematics), and the demanded one.
-    auto sky = [&](double x, double y) -> json {
-      try {
-        const xy::XyMount::Sky d = m->forward(x, y);
-        return {{"azimuth_deg", units::rad_to_deg(d.azimuth)},
-                {"elevation_deg", units::rad_to_deg(d.elevation)}};
-      } catch (const Error& e) {
-        unknown(e.what());  // a length outside its triangle (a simulated fault can put it there)
-        return nullptr;
-      }
+  if (p.xy_mount()) {
+    auto sky = [](const xy::XyMount::Sky& d) -> json {
+      return {{"azimuth_deg", units::rad_to_deg(d.azimuth)}, {"elevation_deg", units::rad_to_deg(d.elevation)}};
     };
-    pose = sky(axis[0].actual, axis[1].actual);
-    json demand = sky(axis[0].demand, axis[1].demand);
-    if (pose.is_object() && demand.is_object()) {
-      pose["demand_azimuth_deg"] = demand["azimuth_deg"];
-      pose["demand_elevation_deg"] = demand["elevation_deg"];
+    std::string reason;
+    const MountDirection d = mount_direction(axis, p, &reason);
+    if (d.actual) {
+      pose = sky(*d.actual);
+      if (d.demand) {
+        pose["demand_azimuth_deg"] = units::rad_to_deg(d.demand->azimuth);
+        pose["demand_elevation_deg"] = units::rad_to_deg(d.demand->elevation);
+      }
+    } else {
+      unknown(reason);
     }
   } else {
     // The mirror's pose from the actual readings (the forward model; null when it does not converge).

@@ -216,7 +216,12 @@ def test_faults_from_hal_pins(medicina_hal):
     # What needs a simulation is refused on real drives, with its code.
     code, a = d.request("POST", "/api/v1/commands", {"command": "simulate_fault", "args": {"axis": "AX", "kind": "drive_fault"}})
     assert a["answer"] == "rejected" and a["code"] == "argument" and "real" in a["reason"], a
-    # A drive's fault (amp-fault-in on AZ2): FAULT, every amplifier off.
+    # A drive's fault (amp-fault-in on AZ2) while AZ1 moves: FAULT, every amplifier off in that period (stop
+    # category 0), not once AZ1 has braked to rest (which takes longer than reading the pins back here).
+    x = axes_mm(d.get("/api/v1/status"))["AZ1"]
+    d.command("move", AZ1_mm=x + (30.0 if x < 0 else -30.0))
+    d.wait(lambda s: s["moving"] and abs(s["axes"][names().index("AZ1")]["speed_mm_s"]) > 5, timeout_s=5,
+           what="AZ1 moving")
     halcmd("sets", "AZ2.amp-fault-in", "TRUE")
     s = d.wait(fault_is("drive_fault"), timeout_s=5, what="drive_fault")
     for n in names():

@@ -104,6 +104,15 @@ struct Status {
 };
 inline constexpr std::uint32_t kFaultFollowingError = 1U << 8, kFaultInterlock = 1U << 9,
                                kFaultLimitSwitch = 1U << 10;
+/// The faults that stop the drives at once (IEC 60204-1 stop category 0): every amplifier off in the period
+/// the fault is seen, the brakes hold. They are the faults after which a set point no longer moves every axis
+/// as planned: the external e-stop chain, a drive reporting its own fault (its amplifier is off already), a
+/// lost link (set points no longer reach a drive), a final limit switch (wired to cut its drive's power).
+/// Every other fault is category 1: every axis brakes to rest under control, then every amplifier goes off.
+/// docs/service.md ("The loop") gives the reasons.
+inline constexpr std::uint32_t kFaultsStopAtOnce = 1U << static_cast<int>(FaultKind::kEmergencyStop) |
+                                                   1U << static_cast<int>(FaultKind::kDriveFault) |
+                                                   1U << static_cast<int>(FaultKind::kLinkLoss) | kFaultLimitSwitch;
 inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1,
                                kWarnTrackUnderrun = 1U << 2, kWarnTrackOutOfStroke = 1U << 3;
 
@@ -231,6 +240,7 @@ class Controller {
   void set_table(Motion* owner);
   void fault(std::uint32_t bit, int axis, double value, double limit, const char* what);
   void brake_all();
+  void stop_at_once();  ///< every amplifier off now (kFaultsStopAtOnce)
   void detect_faults();
   void advance_motion();
   // advance_motion's parts: the goals of a program track and of elevation tracking, a new profile when the

@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -59,6 +60,16 @@ struct [[nodiscard]] Submitted {
 /// warnings).
 nlohmann::json status_json(const Status& s, const operations::Positioner& p);
 nlohmann::json sample_json(const Sample& s, const operations::Positioner& p);
+
+/// An XY mount's direction from its axes' readings (the forward kinematics, xy::XyMount::forward), as the
+/// status's `pose` gives it: where the actual lengths point and where the demands do [rad]. Either is empty
+/// where it does not exist: not an XY mount, or a length outside its triangle (a simulated fault can put it
+/// there); `why`, when given, then receives the reason.
+struct MountDirection {
+  std::optional<xy::XyMount::Sky> actual, demand;
+};
+MountDirection mount_direction(const std::array<AxisStatus, kMaxAxes>& axis, const operations::Positioner& p,
+                               std::string* why = nullptr);
 
 /// Loop timing, for the benchmark and `status`: period lateness and compute time [s].
 struct LoopStats {
