@@ -39,6 +39,8 @@ int guarded(F&& body) {
       case ErrorKind::kInput:
       case ErrorKind::kConfig:
         return kUsage;
+      case ErrorKind::kStore:
+        return kInternal;
     }
     return kInternal;
   } catch (const std::exception& e) {

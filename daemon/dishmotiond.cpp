@@ -717,9 +717,10 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
     g_stop = true;
-    fmt::print("dishmotiond: signal {}: every axis to rest, record flushed\n", sig);
+    fmt::print("dishmotiond: signal {}: every axis to rest, then exit\n", sig);
     std::fflush(stdout);
-    service.stop();
+    const bool rest = service.stop();
+    fmt::print("dishmotiond: {}\n", rest ? "every axis at rest; exit" : "the axes did not come to rest within 10 s; exit");
     beast::error_code ec;
     {
       // Wake the acceptor with a connection to itself (loopback) so that it sees the flag.
@@ -729,9 +730,9 @@ int main(int argc, char** argv) {
     acceptor_thread.join();
     acceptor.close(ec);
     if (demo_thread.joinable()) demo_thread.join();
-    // Sessions still open are detached threads; exit without waiting for their clients.
+    // Sessions still open are detached threads; exit without waiting for their clients. 1: not at rest.
     std::fflush(stdout);
-    std::_Exit(0);
+    std::_Exit(rest ? 0 : 1);
   } catch (const dishmotion::ConfigError& e) {
     fmt::print(stderr, "dishmotiond: {}\n", e.what());  // the message names the file and the line
     return 2;

@@ -693,6 +693,90 @@ TEST(Controller, AFaultThatStopsAtOnceCutsShortTheBrakingOfAnEarlierOne) {
   EXPECT_NE(l.c.status().faults & (1U << static_cast<int>(FaultKind::kDriveFault)), 0U);
 }
 
+TEST(Controller, ACommandWhoseRecordFailsIsNeverCarriedOut) {
+  // Controller::Record: the answer made durable before the command takes effect; a record that fails drops
+  // the command (code store), whatever its kind: a motion, the elevation, a program track's points, the
+  // limits, a simulated e-stop.
+  Loop l;
+  Status s = l.ready();
+  const int az1 = l.positioner.axis_index("AZ1");
+  const double before = s.axis[static_cast<std::size_t>(az1)].demand;
+  int calls = 0;
+  const Controller::Record failing = [&](const Answer&) {
+    ++calls;
+    return std::string("record.sqlite: COMMIT: database or disk is full");
+  };
+  auto refused = [&](const Command& c) {
+    calls = 0;
+    const Answer a = l.c.submit(c, l.id++, l.t, failing);
+    EXPECT_FALSE(a.accepted) << to_string(c.kind());
+    EXPECT_EQ(a.code, Refusal::kStore) << to_string(c.kind());
+    EXPECT_NE(a.reason.find("disk is full"), std::string::npos) << a.reason;
+    EXPECT_EQ(calls, 1) << to_string(c.kind()) << ": recorded once";
+  };
+  cmd::Move m;
+  m.targets = {{az1, before + 0.01}};
+  refused(m);
+  cmd::SetElevation e;
+  e.elevation = units::deg_to_rad(20.0);
+  refused(e);
+  cmd::Configure slow;
+  slow.limits = {{az1, motion::Limits{1e-3, 1e-3, 0.0}}};
+  refused(slow);
+  cmd::SimulateFault estop;
+  estop.fault = FaultKind::kEmergencyStop;
+  refused(estop);
+  cmd::SetOffset off;
+  off.axes = {{az1, 1e-3}};
+  refused(off);
+  l.run(2.0);
+  const Status after = l.c.status();
+  EXPECT_EQ(after.axis[static_cast<std::size_t>(az1)].demand, before) << "the move never reached the loop";
+  EXPECT_EQ(after.axis[static_cast<std::size_t>(az1)].user_offset, 0.0);
+  EXPECT_NEAR(after.elevation, units::deg_to_rad(45.0), 1e-12) << "the elevation unchanged";
+  EXPECT_EQ(after.summary, SummaryState::kEnabled) << "no e-stop";
+  EXPECT_FALSE(after.moving);
+  // A refusal is recorded as well (once), and keeps its own code when the record holds.
+  calls = 0;
+  std::string seen;
+  const Answer r = l.c.submit(Command::of(CommandKind::kReset), l.id++, l.t, [&](const Answer& a) {
+    ++calls;
+    seen = a.reason;
+    return std::string();
+  });
+  EXPECT_EQ(r.code, Refusal::kState);
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(seen, r.reason);
+  // The same move with a record that holds: carried out, the limits and the elevation as before.
+  calls = 0;
+  const Answer ok = l.c.submit(m, l.id++, l.t, [&](const Answer& a) {
+    ++calls;
+    EXPECT_TRUE(a.accepted);
+    EXPECT_EQ(l.c.status().axis[static_cast<std::size_t>(az1)].demand, before) << "recorded before it runs";
+    return std::string();
+  });
+  ASSERT_TRUE(ok.accepted) << ok.reason;
+  EXPECT_EQ(calls, 1);
+  ASSERT_TRUE(l.until([](const Status& st) { return st.motion == MotionState::kReady && !st.moving; }, 30));
+  EXPECT_NEAR(l.c.status().axis[static_cast<std::size_t>(az1)].demand, before + 0.01, 1e-9);
+}
+
+TEST(Controller, AFailingRecordIsAWarningWithAnEventAtEachEnd) {
+  Loop l;
+  l.run(0.05);
+  l.c.store_failing(true);
+  l.run(0.05);
+  EXPECT_NE(l.c.status().warnings & kWarnStore, 0U);
+  l.c.store_failing(false);
+  l.run(0.05);
+  EXPECT_EQ(l.c.status().warnings & kWarnStore, 0U);
+  int warnings = 0;
+  for (const Event& e : l.events)
+    if (e.kind == Event::Kind::kWarning && std::string_view(e.text).find("record") != std::string_view::npos)
+      ++warnings;
+  EXPECT_EQ(warnings, 2);
+}
+
 TEST(CommandJson, BadArgumentsAreNamedWithTheirValue) {
   const operations::Positioner p = presets::medicina_positioner();
   auto why = [&](const char* text) {

@@ -25,7 +25,8 @@ void rethrow_for_element(std::size_t index, const Error& e) {
     throw LimitError(msg, l->quantity(), l->value(), l->lower(), l->upper());
   if (const auto* c = dynamic_cast<const ConfigError*>(&e)) throw ConfigError(msg, c->source(), c->line());
   if (dynamic_cast<const SingularityError*>(&e)) throw SingularityError(msg);
-  throw InputError(msg);  // every error is one of the four kinds above; InputError is the last
+  if (dynamic_cast<const StoreError*>(&e)) throw StoreError(msg);
+  throw InputError(msg);  // every error is one of the kinds above; InputError is the last
 }
 
 }  // namespace dishmotion

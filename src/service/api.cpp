@@ -185,6 +185,8 @@ ApiReply route(Service& service, const ApiRequest& req) {
     if (req.method != "GET" && req.method != "HEAD")
       return error(405, "method", fmt::format("{} {} is not an API call", req.method, path));
     return read_view(service, path, parse_query(req.target));
+  } catch (const StoreError& e) {
+    return error(503, "store", e.what());  // the record cannot be read now (docs/service.md, "Record")
   } catch (const Error& e) {
     return error(400, "argument", e.what());
   } catch (const std::exception& e) {

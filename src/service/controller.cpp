@@ -324,6 +324,7 @@ void Controller::start(Motion* motion) {
 }
 
 void Controller::apply(const Message& m) {
+  s_.applied = m.id;
   switch (m.type) {
     case Message::Type::kEnable:
       enable(m.id);
@@ -763,6 +764,15 @@ void Controller::step(double now) {
   }
   s_.elevation_stale = stale;
   s_.warnings = (s_.warnings & ~kWarnElevationStale) | (stale ? kWarnElevationStale : 0U);
+  // The record (the command side's word): an event when it starts failing and when it is written again.
+  const bool store = store_failing_.load(std::memory_order_relaxed);
+  if (store != ((s_.warnings & kWarnStore) != 0)) {
+    const char* t = store ? "the record cannot be written: commands are refused (code store)"
+                          : "the record is written again: commands are taken";
+    if (store) note(s_.warning_note, kWarnStore, -1, t);
+    emit(Event::Kind::kWarning, t, 0, Completion::kNone, -1, 0, 0);
+    s_.warnings ^= kWarnStore;
+  }
   // Commands.
   Message m;
   for (int k = 0; k < 64 && to_loop_->pop(m); ++k) apply(m);

@@ -294,11 +294,7 @@ Answer Controller::prepare_configure(const cmd::Configure& cmd, Message& msg) {
                                         name, units::m_to_mm(l.acceleration), units::m_to_mm(h.acceleration)));
     msg.limits[static_cast<std::size_t>(i)] = motion::Limits{l.velocity, l.acceleration, h.jerk};
   }
-  // The command side keeps its copy for checks (configure is refused while moving, so no race with the
-  // loop that matters: the loop takes the new limits with the message).
-  for (int i = 0; i < n_; ++i)
-    cmd_limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
-  return Answer::accept();
+  return Answer::accept();  // the command side's copy (cmd_limits_) follows once queued (submit)
 }
 
 Answer Controller::prepare_fault(const cmd::SimulateFault& cmd, Message& msg) {
@@ -306,14 +302,14 @@ Answer Controller::prepare_fault(const cmd::SimulateFault& cmd, Message& msg) {
   msg.axis = cmd.axis;
   msg.fault = cmd.fault;
   msg.on = cmd.on;
-  if (cmd.fault == FaultKind::kEmergencyStop) estop_.store(cmd.on);
-  return Answer::accept();
+  return Answer::accept();  // a simulated e-stop's input (estop_) follows once queued (submit)
 }
 
-Answer Controller::set_elevation(const cmd::SetElevation& cmd, double now) {
+Answer Controller::set_elevation(const cmd::SetElevation& cmd, double now, const Commit& commit) {
   if (!(cmd.elevation >= 0 && cmd.elevation <= units::kPi / 2))
     return Answer::refuse(Refusal::kArgument,
                           fmt::format("elevation {:.4f}° is outside [0, 90]°", units::rad_to_deg(cmd.elevation)));
+  if (const Answer r = commit(Answer::done()); !r.accepted) return r;
   elevation_.store(cmd.elevation);
   elevation_time_.store(now);
   return Answer::done();
@@ -360,7 +356,22 @@ Answer Controller::prepare_motion(const Command& cmd, const Status& s, std::uint
   return Answer::accept();
 }
 
-Answer Controller::submit(const Command& command, std::uint64_t id, double now) {
+Answer Controller::submit(const Command& command, std::uint64_t id, double now, const Record& record) {
+  auto durable = [&](const Answer& a) {
+    if (!record) return a;
+    std::string why = record(a);
+    return why.empty() ? a : Answer::refuse(Refusal::kStore, std::move(why));
+  };
+  bool recorded = false;
+  const Answer a = decide(command, id, now, [&](const Answer& acceptance) {
+    recorded = true;
+    return durable(acceptance);
+  });
+  // A refusal (by the checks, or a full queue found before the record): recorded as well.
+  return recorded ? a : durable(a);
+}
+
+Answer Controller::decide(const Command& command, std::uint64_t id, double now, const Commit& commit) {
   // Free what the loop is done with.
   Motion* old = nullptr;
   while (retired_.pop(old)) delete old;
@@ -376,10 +387,11 @@ Answer Controller::submit(const Command& command, std::uint64_t id, double now) 
       return Answer::refuse(Refusal::kArgument, fmt::format("track: {}", e.what()));
     }
     if (!a.accepted) return a;
-    return submit_program_track(track, s, id, now, true);
+    return submit_program_track(track, s, id, now, true, commit);
   }
-  if (const auto* c = command.get<cmd::ProgramTrack>()) return submit_program_track(*c, s, id, now, false);
-  if (const auto* c = command.get<cmd::SetElevation>()) return set_elevation(*c, now);
+  if (const auto* c = command.get<cmd::ProgramTrack>())
+    return submit_program_track(*c, s, id, now, false, commit);
+  if (const auto* c = command.get<cmd::SetElevation>()) return set_elevation(*c, now, commit);
   // The others: a message for the loop, filled by the command's handler.
   Message msg;
   msg.id = id;
@@ -419,10 +431,21 @@ Answer Controller::submit(const Command& command, std::uint64_t id, double now) 
       },
       command.args());
   if (!a.accepted) return a;
-  if (!to_loop_->push(msg)) {
-    delete msg.motion;
+  // Room in the queue first (this side is its only producer: the room stays until the push), then the
+  // record, then the loop.
+  std::unique_ptr<Motion> owned(msg.motion);
+  if (to_loop_->size() >= to_loop_->capacity())
     return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
+  if (const Answer r = commit(a); !r.accepted) return r;
+  if (!to_loop_->push(msg))
+    return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
+  (void)owned.release();  // the loop's now
+  if (msg.type == Message::Type::kConfigure) {
+    // The command side keeps its copy for checks (configure is refused while moving, so no race with the
+    // loop that matters: the loop takes the new limits with the message).
+    for (int i = 0; i < n_; ++i) cmd_limits_[static_cast<std::size_t>(i)] = msg.limits[static_cast<std::size_t>(i)];
   }
+  if (msg.type == Message::Type::kFault && msg.fault == FaultKind::kEmergencyStop) estop_.store(msg.on);
   if (msg.type == Message::Type::kMotion) {
     last_motion_id_ = id;
     last_plan_ = std::move(pending_plan);
@@ -438,7 +461,7 @@ Answer Controller::submit(const Command& command, std::uint64_t id, double now) 
 }
 
 Answer Controller::submit_program_track(const cmd::ProgramTrack& cmd, const Status& s, std::uint64_t id, double now,
-                                        bool restart) {
+                                        bool restart, const Commit& commit) {
   // `restart`: a new track even while one runs (an XY mount's track command supersedes the running one).
   Message msg;
   msg.id = id;
@@ -498,6 +521,11 @@ Answer Controller::submit_program_track(const cmd::ProgramTrack& cmd, const Stat
     prev = &q;
     last = q.time;
   }
+  // Room for the points (checked above) and, for a new track, in the loop's queue; then the record; then
+  // the points and the loop (this side is the only producer of both queues: the room stays).
+  if (!running && to_loop_->size() >= to_loop_->capacity())
+    return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
+  if (const Answer r = commit(running ? Answer::done() : Answer::accept()); !r.accepted) return r;
   if (!running) track_id_ = id;
   for (TrackPoint q : cmd.points) {
     q.track = track_id_;
@@ -513,11 +541,10 @@ Answer Controller::submit_program_track(const cmd::ProgramTrack& cmd, const Stat
   m->end_state = MotionState::kReady;
   m->clear_table = true;
   msg.type = Message::Type::kMotion;
-  msg.motion = m.release();
-  if (!to_loop_->push(msg)) {
-    delete msg.motion;
+  msg.motion = m.get();
+  if (!to_loop_->push(msg))
     return Answer::refuse(Refusal::kQueueFull, "the loop's command queue is full (1024 commands): try again");
-  }
+  (void)m.release();  // the loop's now
   last_motion_id_ = id;
   return Answer::accept();
 }

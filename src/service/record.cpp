@@ -52,42 +52,70 @@ SqliteStore::SqliteStore(const std::string& path) : path_(path) {
     const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
     sqlite3_close(db_);
     db_ = nullptr;
-    throw InputError(fmt::format("{}: cannot open the record: {}", path, why));
+    throw StoreError(fmt::format("{}: cannot open the record: {}", path, why));
   }
-  sqlite3_busy_timeout(db_, 2000);
-  exec("PRAGMA journal_mode=WAL");
-  exec("PRAGMA synchronous=FULL");
-  // No checkpoint inside a commit (it would copy the WAL into the file and fsync it within a command's
-  // answer): checkpoint() runs them on a connection of its own, beside the writer.
-  exec("PRAGMA wal_autocheckpoint=0");
-  exec("PRAGMA journal_size_limit=33554432");  // the log truncated back to 32 MiB when it restarts
-  // A bounded page cache (1 MiB; SQLite's default is 2 MiB a connection): the resident memory reaches its
-  // plateau within minutes. The writes append; the reads (events, telemetry) are by an index.
-  exec("PRAGMA cache_size=-1024");
-  exec(
-      "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
-      "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
-      "reason TEXT, completion TEXT, completion_reason TEXT, code TEXT)");
-  exec(
-      "CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
-      "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
-      "text TEXT NOT NULL, code TEXT)");
-  exec(
-      "CREATE TABLE IF NOT EXISTS telemetry (time REAL NOT NULL, axis TEXT NOT NULL, demand REAL, actual "
-      "REAL, error REAL, speed REAL, current REAL, torque REAL, temperature REAL, user_offset REAL, "
-      "system_offset REAL, limit_switches INTEGER, drive_status TEXT, summary_state TEXT, motion_state TEXT, "
-      "elevation REAL)");
-  // A record written before refusal codes: the column added (empty for its old rows).
-  for (const char* table : {"commands", "events"}) {
-    bool has = false;
-    const std::string info = fmt::format("PRAGMA table_info({})", table);
-    Stmt c(prepare(info.c_str()));
-    while (sqlite3_step(c.get()) == SQLITE_ROW) has = has || text(c.get(), 1) == "code";
-    c.reset();
-    if (!has) exec(fmt::format("ALTER TABLE {} ADD COLUMN code TEXT", table).c_str());
+  try {
+    sqlite3_busy_timeout(db_, 2000);
+    exec("PRAGMA journal_mode=WAL");
+    exec("PRAGMA synchronous=FULL");
+    // No checkpoint inside a commit (it would copy the WAL into the file and fsync it within a command's
+    // answer): checkpoint() runs them on a connection of its own, beside the writer.
+    exec("PRAGMA wal_autocheckpoint=0");
+    exec("PRAGMA journal_size_limit=33554432");  // the log truncated back to 32 MiB when it restarts
+    // A bounded page cache (1 MiB; SQLite's default is 2 MiB a connection): the resident memory reaches its
+    // plateau within minutes. The writes append; the reads (events, telemetry) are by an index.
+    exec("PRAGMA cache_size=-1024");
+    exec(
+        "CREATE TABLE IF NOT EXISTS commands (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
+        "command TEXT NOT NULL, args TEXT NOT NULL, front TEXT NOT NULL, who TEXT NOT NULL, answer TEXT, "
+        "reason TEXT, completion TEXT, completion_reason TEXT, code TEXT)");
+    exec(
+        "CREATE TABLE IF NOT EXISTS events (id INTEGER PRIMARY KEY, time REAL NOT NULL, "
+        "kind TEXT NOT NULL, command INTEGER, completion TEXT, axis TEXT, value REAL, limit_value REAL, "
+        "text TEXT NOT NULL, code TEXT)");
+    exec(
+        "CREATE TABLE IF NOT EXISTS telemetry (time REAL NOT NULL, axis TEXT NOT NULL, demand REAL, actual "
+        "REAL, error REAL, speed REAL, current REAL, torque REAL, temperature REAL, user_offset REAL, "
+        "system_offset REAL, limit_switches INTEGER, drive_status TEXT, summary_state TEXT, motion_state TEXT, "
+        "elevation REAL)");
+    // A record written before refusal codes: the column added (empty for its old rows).
+    for (const char* table : {"commands", "events"}) {
+      bool has = false;
+      const std::string info = fmt::format("PRAGMA table_info({})", table);
+      Stmt c(prepare(info.c_str()));
+      while (sqlite3_step(c.get()) == SQLITE_ROW) has = has || text(c.get(), 1) == "code";
+      c.reset();
+      if (!has) exec(fmt::format("ALTER TABLE {} ADD COLUMN code TEXT", table).c_str());
+    }
+    exec("CREATE INDEX IF NOT EXISTS telemetry_time ON telemetry(time)");
+    exec("CREATE INDEX IF NOT EXISTS events_time ON events(time)");
+    // Checked before it is used, never half-used: its pages whole (quick_check reads every page once:
+    // seconds for a record of a gigabyte), and writable here (a change of the header in a transaction of
+    // its own, which a full or read-only disk refuses).
+    {
+      Stmt c(prepare("PRAGMA quick_check"));
+      std::string verdict;
+      while (sqlite3_step(c.get()) == SQLITE_ROW)
+        if (verdict.size() < 300) verdict += (verdict.empty() ? "" : "; ") + text(c.get(), 0);
+      c.reset();
+      if (verdict != "ok") throw StoreError(fmt::format("{}: the record is damaged: {}", path_, verdict));
+    }
+    try {
+      exec("BEGIN IMMEDIATE");
+      exec("PRAGMA user_version=1");
+      exec("COMMIT");
+    } catch (const StoreError& e) {
+      sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+      throw StoreError(fmt::format("{}: the record cannot be written: {}", path_, e.what()));
+    }
+  } catch (...) {
+    // The destructor does not run for a constructor that throws: close here.
+    for (auto& [sql, st] : cache_) sqlite3_finalize(st);
+    cache_.clear();
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw;
   }
-  exec("CREATE INDEX IF NOT EXISTS telemetry_time ON telemetry(time)");
-  exec("CREATE INDEX IF NOT EXISTS events_time ON events(time)");
 }
 
 SqliteStore::~SqliteStore() {
@@ -129,7 +157,7 @@ void SqliteStore::sync() {
   if (wal_fd_ < 0) wal_fd_ = ::open((path_ + "-wal").c_str(), O_RDONLY | O_CLOEXEC);
   if (wal_fd_ < 0) return;  // no log yet: nothing was written through it
   if (::fdatasync(wal_fd_) != 0)
-    throw InputError(
+    throw StoreError(
         fmt::format("{}-wal: fdatasync failed: the last telemetry batch may not be durable", path_));
 }
 
@@ -145,7 +173,7 @@ void SqliteStore::checkpoint() {
       const std::string why = checkpointer_ ? sqlite3_errmsg(checkpointer_) : "out of memory";
       sqlite3_close(checkpointer_);
       checkpointer_ = nullptr;
-      throw InputError(fmt::format("{}: cannot open the record for its checkpoints: {}", path_, why));
+      throw StoreError(fmt::format("{}: cannot open the record for its checkpoints: {}", path_, why));
     }
     sqlite3_busy_timeout(checkpointer_, 100);
     sqlite3_exec(checkpointer_, "PRAGMA cache_size=-256", nullptr, nullptr, nullptr);  // it reads no tables
@@ -153,7 +181,7 @@ void SqliteStore::checkpoint() {
   int log = 0, copied = 0;
   int rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_PASSIVE, &log, &copied);
   if (rc != SQLITE_OK && rc != SQLITE_BUSY)
-    throw InputError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
+    throw StoreError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
   // Under a sustained command storm, or while a reader holds an old snapshot, a passive checkpoint never
   // copies the whole log, and the log would only grow (a fuzz run grew it to 4.8 GB): above the bound, a
   // TRUNCATE checkpoint waits for the writer and the readers (the busy timeout, 100 ms; else the next time)
@@ -161,7 +189,7 @@ void SqliteStore::checkpoint() {
   if (log > kMaxLogFrames) {
     rc = sqlite3_wal_checkpoint_v2(checkpointer_, nullptr, SQLITE_CHECKPOINT_TRUNCATE, &log, &copied);
     if (rc != SQLITE_OK && rc != SQLITE_BUSY)
-      throw InputError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
+      throw StoreError(fmt::format("{}: checkpoint: {}", path_, sqlite3_errmsg(checkpointer_)));
   }
 }
 
@@ -178,7 +206,7 @@ void SqliteStore::exec(const char* sql) {
   if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
     const std::string why = err ? err : "?";
     sqlite3_free(err);
-    throw InputError(fmt::format("{}: {}: {}", path_, sql, why));
+    throw StoreError(fmt::format("{}: {}: {}", path_, sql, why));
   }
 }
 
@@ -187,7 +215,7 @@ sqlite3_stmt* SqliteStore::prepare(const char* sql) {
   if (it != cache_.end()) return it->second;
   sqlite3_stmt* s = nullptr;
   if (sqlite3_prepare_v3(db_, sql, -1, SQLITE_PREPARE_PERSISTENT, &s, nullptr) != SQLITE_OK)
-    throw InputError(fmt::format("{}: {}: {}", path_, sql, sqlite3_errmsg(db_)));
+    throw StoreError(fmt::format("{}: {}: {}", path_, sql, sqlite3_errmsg(db_)));
   cache_.emplace(sql, s);
   return s;
 }
@@ -201,7 +229,7 @@ std::uint64_t SqliteStore::add_command(double time, const std::string& command, 
   bind_text(s.get(), 4, front);
   bind_text(s.get(), 5, who);
   if (sqlite3_step(s.get()) != SQLITE_DONE)
-    throw InputError(fmt::format("{}: cannot record the command: {}", path_, sqlite3_errmsg(db_)));
+    throw StoreError(fmt::format("{}: cannot record the command: {}", path_, sqlite3_errmsg(db_)));
   return static_cast<std::uint64_t>(sqlite3_last_insert_rowid(db_));
 }
 
@@ -215,7 +243,7 @@ void SqliteStore::answer_command(std::uint64_t id, bool accepted, const std::str
     bind_text(s.get(), 3, std::string(to_string(code)));
   sqlite3_bind_int64(s.get(), 4, static_cast<sqlite3_int64>(id));
   if (sqlite3_step(s.get()) != SQLITE_DONE)
-    throw InputError(fmt::format("{}: cannot record the answer: {}", path_, sqlite3_errmsg(db_)));
+    throw StoreError(fmt::format("{}: cannot record the answer: {}", path_, sqlite3_errmsg(db_)));
 }
 
 void SqliteStore::complete_command(std::uint64_t id, Completion c, const std::string& reason) {
@@ -246,7 +274,7 @@ std::uint64_t SqliteStore::add_event(const Event& e, const std::string& axis) {
   else
     bind_text(s.get(), 9, std::string(to_string(e.refusal)));
   if (sqlite3_step(s.get()) != SQLITE_DONE)
-    throw InputError(fmt::format("{}: cannot record the event: {}", path_, sqlite3_errmsg(db_)));
+    throw StoreError(fmt::format("{}: cannot record the event: {}", path_, sqlite3_errmsg(db_)));
   return static_cast<std::uint64_t>(sqlite3_last_insert_rowid(db_));
 }
 

@@ -148,7 +148,8 @@ const BitNames& warning_names() {
   static const BitNames names = {{kWarnElevationStale, "elevation_stale"},
                                  {kWarnQueueFull, "record_queue_full"},
                                  {kWarnTrackUnderrun, "program_track_underrun"},
-                                 {kWarnTrackOutOfStroke, "tracking_out_of_stroke"}};
+                                 {kWarnTrackOutOfStroke, "tracking_out_of_stroke"},
+                                 {kWarnStore, "store"}};
   return names;
 }
 
@@ -815,7 +816,7 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
 }
 
 Service::~Service() {
-  stop();
+  (void)stop();
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
 }
 
@@ -911,23 +912,43 @@ void Service::drain() {
     // One transaction for everything of this batch, the events and the telemetry, committed under the
     // store's lock without waiting for the disk; then made durable (one fdatasync of the log) outside the
     // lock, so that a command's commit never waits for a batch's fsync, and only then published.
+    // The store failing (a full disk): the events still go to the stream (without an id), what the batch
+    // held is lost to the record, and the status warns (kWarnStore) until a commit succeeds again.
+    std::vector<std::pair<Event, std::string>> events;
+    while (controller_->next_event(e))
+      events.emplace_back(e, e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "");
+    Sample q;
+    while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
     std::lock_guard<std::mutex> lock(store_mutex_);
-    Transaction tx(*store_, false);
-    while (controller_->next_event(e)) {
-      const std::string axis = e.axis >= 0 ? axis_names_[static_cast<std::size_t>(e.axis)] : "";
-      const std::uint64_t id = store_->add_event(e, axis);
-      if (e.kind == Event::Kind::kCompletion && e.command)
-        store_->complete_command(e.command, e.completion, e.text);
-      json j = event_json(id, e, axis);
+    std::vector<std::uint64_t> ids;
+    try {
+      Transaction tx(*store_, false);
+      for (const auto& [ev, axis] : events) {
+        ids.push_back(store_->add_event(ev, axis));
+        if (ev.kind == Event::Kind::kCompletion && ev.command)
+          store_->complete_command(ev.command, ev.completion, ev.text);
+      }
+      store_->add_samples(batch, axis_names_);
+      tx.commit();
+      controller_->store_failing(false);
+    } catch (const StoreError& ex) {
+      ids.clear();
+      controller_->store_failing(true);
+      if (!store_failed_said_.exchange(true)) fmt::print(stderr, "dishmotiond: record: {}\n", ex.what());
+    }
+    for (std::size_t k = 0; k < events.size(); ++k) {
+      json j = event_json(k < ids.size() ? ids[k] : 0, events[k].first, events[k].second);
+      if (k >= ids.size()) j["id"] = nullptr;
       j["type"] = "event";
       out.push_back(json_text(j));
     }
-    Sample q;
-    while (batch.size() < 10000 && controller_->next_sample(q)) batch.push_back(q);
-    store_->add_samples(batch, axis_names_);
-    tx.commit();
   }
-  store_->sync();
+  try {
+    store_->sync();
+  } catch (const StoreError& ex) {
+    controller_->store_failing(true);
+    if (!store_failed_said_.exchange(true)) fmt::print(stderr, "dishmotiond: record: {}\n", ex.what());
+  }
   bool listened;
   {
     std::lock_guard<std::mutex> lock(listeners_mutex_);
@@ -961,8 +982,8 @@ void Service::recorder() {
   }
 }
 
-void Service::stop() {
-  if (!running_.load() || stopping_.exchange(true)) return;
+bool Service::stop() {
+  if (!running_.load() || stopping_.exchange(true)) return false;
   // Every axis to rest: a stop command, then wait (on the service's clock) until nothing moves.
   (void)submit(cmd::Stop{}, "service", "shutdown");
   // Until the demands are at rest and the axes have followed them, for 0.2 s of the service's clock (one
@@ -983,7 +1004,11 @@ void Service::stop() {
     if (rest_since < 0) rest_since = s.time;
     return s.time - rest_since >= kRestFor;
   };
-  for (int i = 0; i < 2000 && !at_rest(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  bool rest = at_rest();
+  for (int i = 0; i < 2000 && !rest; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    rest = at_rest();
+  }
   running_ = false;
   if (loop_thread_.joinable()) loop_thread_.join();
   if (recorder_thread_.joinable()) recorder_thread_.join();
@@ -991,6 +1016,7 @@ void Service::stop() {
   controller_->sample_next();
   controller_->step(now() + c_.controller.period);
   drain();
+  return rest;
 }
 
 json Service::submit(const json& request, const std::string& front, const std::string& who,
@@ -1006,6 +1032,8 @@ json Service::submit(const json& request, const std::string& front, const std::s
   const Submitted s =
       record_and_submit(*cmd, request.contains("args") ? json_text(request["args"]) : "{}", front, who);
   json out = {{"id", s.id}, {"answer", s.answer.accepted ? "accepted" : "rejected"}};
+  // Not carried out because the record cannot be written: the service is unavailable, not the request bad.
+  if (!s.answer.accepted && s.answer.code == Refusal::kStore) http_status = 503;
   if (!s.answer.accepted) {
     out["code"] = to_string(s.answer.code);
     out["reason"] = s.answer.reason;
@@ -1031,38 +1059,85 @@ Submitted Service::record_and_submit(const Command& cmd, const std::string& args
           std::chrono::duration<float>(std::chrono::steady_clock::now() - t0).count();
     }
   } timed{*this, t0};
+  // The state the previous accepted command leaves, before this one is checked: the loop takes a command at
+  // its next period; one that comes sooner (enable then move, rotctld's "S K") waits for it, a few periods of
+  // real time at most (the loop may be late, or stopping). A command alone does not wait.
+  if (running_.load() && controller_->status().applied < last_queued_) {
+    const auto deadline = std::chrono::steady_clock::now() +
+                          std::chrono::duration<double>(4 * c_.controller.period / c_.time_scale + 5e-3);
+    while (controller_->status().applied < last_queued_ && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
+  }
   const double t = now();
   const std::string name(to_string(cmd.kind()));
-  // The command and its answer in one transaction, committed (synchronous=FULL) before the answer goes out.
-  // The loop may take the command before the commit; if the process dies in between, the command is lost
-  // with the process that would have run it, and its client never saw an answer.
+  // The command and its answer in one transaction, committed (synchronous=FULL) before anything of the
+  // command takes effect (Controller::Record), and before the answer goes out. If the process dies between
+  // the commit and the queueing, the command is recorded as accepted and was not carried out: the record
+  // shows it without a completion.
+  // The store failing (a full or read-only disk): the command is refused with code store and never carried
+  // out, the status warns (kWarnStore) until a commit succeeds again. The one exception is the service's own
+  // stop (SIGTERM and the like): it goes to the loop whatever the disk does, said on stderr.
+  const bool own_stop = front == "service";
   std::string rejection;  // the event of a rejected command, published once committed
   Submitted out;
   {
     std::lock_guard<std::mutex> lock(store_mutex_);
-    Transaction tx(*store_);
-    out.id = store_->add_command(t, name, args, front, who);
-    // Once stopping (SIGTERM), only the service's own stop is taken: the loop will not carry out another.
-    out.answer = stopping_.load() && front != "service"
-                     ? Answer::refuse(Refusal::kState, "the service is stopping: every axis to rest, then exit")
-                     : controller_->submit(cmd, out.id, t);
-    const Answer& a = out.answer;
-    store_->answer_command(out.id, a.accepted, a.reason, a.code);
-    // Done at once: set_elevation, and points appended to a running program track.
-    if (a.accepted && a.complete) store_->complete_command(out.id, Completion::kDone, "");
-    if (!a.accepted) {
-      // An event as well, so that the operator sees what a client (a protocol front above all) was refused.
-      Event e;
-      e.kind = Event::Kind::kRejection;
-      e.refusal = a.code;
-      e.time = t;
-      e.command = out.id;
-      fmt::format_to_n(e.text, sizeof e.text - 1, "{} from {} ({}) rejected: {}", name, front, who, a.reason);
-      json j = event_json(store_->add_event(e, ""), e, "");
-      j["type"] = "event";
-      rejection = json_text(j);
+    std::optional<Transaction> tx;
+    std::string failure;
+    auto failed = [&](const StoreError& e) {
+      tx.reset();  // rolled back
+      rejection.clear();
+      failure = e.what();
+      controller_->store_failing(true);
+      if (own_stop)
+        fmt::print(stderr, "dishmotiond: {} from the service carried out unrecorded: {}\n", name, failure);
+    };
+    try {
+      tx.emplace(*store_);
+      out.id = store_->add_command(t, name, args, front, who);
+    } catch (const StoreError& e) {
+      failed(e);
+      out.id = ++unrecorded_id_;
     }
-    tx.commit();
+    auto refusal = [&]() -> std::string {
+      return own_stop ? "" : "not carried out: the record cannot be written: " + failure;
+    };
+    auto record = [&](const Answer& a) -> std::string {
+      if (!failure.empty()) return refusal();
+      try {
+        store_->answer_command(out.id, a.accepted, a.reason, a.code);
+        // Done at once: set_elevation, and points appended to a running program track.
+        if (a.accepted && a.complete) store_->complete_command(out.id, Completion::kDone, "");
+        if (!a.accepted) {
+          // An event as well, so that the operator sees what a client (a protocol front above all) was refused.
+          Event e;
+          e.kind = Event::Kind::kRejection;
+          e.refusal = a.code;
+          e.time = t;
+          e.command = out.id;
+          fmt::format_to_n(e.text, sizeof e.text - 1, "{} from {} ({}) rejected: {}", name, front, who, a.reason);
+          json j = event_json(store_->add_event(e, ""), e, "");
+          j["type"] = "event";
+          rejection = json_text(j);
+        }
+        tx->commit();
+        controller_->store_failing(false);
+        return "";
+      } catch (const StoreError& e) {
+        failed(e);
+        return refusal();
+      }
+    };
+    // Once stopping (SIGTERM), only the service's own stop is taken: the loop will not carry out another.
+    if (stopping_.load() && !own_stop) {
+      const Answer refused =
+          Answer::refuse(Refusal::kState, "the service is stopping: every axis to rest, then exit");
+      const std::string why = record(refused);
+      out.answer = why.empty() ? refused : Answer::refuse(Refusal::kStore, why);
+    } else {
+      out.answer = controller_->submit(cmd, out.id, t, record);
+      if (out.answer.accepted && !out.answer.complete) last_queued_ = out.id;  // queued for the loop
+    }
   }
   if (!rejection.empty()) {
     std::lock_guard<std::mutex> lock(listeners_mutex_);

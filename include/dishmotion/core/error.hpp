@@ -19,6 +19,7 @@ enum class ErrorKind {
   kLimit,        ///< a pose or a stroke outside its limits, or a target that cannot be reached
   kConfig,       ///< a configuration file that cannot be parsed or is incomplete or inconsistent
   kSingularity,  ///< a configuration at which the requested quantity does not exist
+  kStore,        ///< a record (the service's SQLite file) that could not be read or written
 };
 
 /// Base of every error the library throws; only its typed subclasses are thrown (the constructor is
@@ -63,6 +64,13 @@ class LimitError : public Error {
 class SingularityError : public Error {
  public:
   explicit SingularityError(const std::string& message) : Error(ErrorKind::kSingularity, message) {}
+};
+
+/// A record that could not be written or read (a full or read-only disk, a damaged file): the operation did
+/// not happen. The message names the file and SQLite's reason.
+class StoreError : public Error {
+ public:
+  explicit StoreError(const std::string& message) : Error(ErrorKind::kStore, message) {}
 };
 
 /// A configuration that is malformed, incomplete or inconsistent; `line()` is 0 when no line applies.

@@ -17,6 +17,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -75,7 +76,7 @@ struct Note {
   std::int8_t axis = -1;
   char text[120] = {};
 };
-inline constexpr int kFaultBits = 11, kWarningBits = 4;
+inline constexpr int kFaultBits = 11, kWarningBits = 5;
 
 /// What the loop publishes each period (fixed size: copied without allocation).
 struct Status {
@@ -96,6 +97,7 @@ struct Status {
   std::array<Note, kFaultBits> fault_note{};      ///< per fault bit, while it is set
   std::array<Note, kWarningBits> warning_note{};  ///< per warning bit, while it is set
   std::uint64_t active_command = 0;
+  std::uint64_t applied = 0;  ///< the id of the last command the loop has taken from its queue
   std::uint64_t periods = 0, overruns = 0;
   /// Set points the loop's last guard refused (each a FAULT): a defect of the command side, 0 in a sound run.
   std::uint64_t guard_refusals = 0;
@@ -114,7 +116,8 @@ inline constexpr std::uint32_t kFaultsStopAtOnce = 1U << static_cast<int>(FaultK
                                                    1U << static_cast<int>(FaultKind::kDriveFault) |
                                                    1U << static_cast<int>(FaultKind::kLinkLoss) | kFaultLimitSwitch;
 inline constexpr std::uint32_t kWarnElevationStale = 1U << 0, kWarnQueueFull = 1U << 1,
-                               kWarnTrackUnderrun = 1U << 2, kWarnTrackOutOfStroke = 1U << 3;
+                               kWarnTrackUnderrun = 1U << 2, kWarnTrackOutOfStroke = 1U << 3,
+                               kWarnStore = 1U << 4;  ///< the record cannot be written (store_failing)
 
 /// A telemetry sample (spec §5).
 struct Sample {
@@ -161,8 +164,18 @@ class Controller {
   bool simulated() const { return sim_ != nullptr; }
 
   // ---- command side ----
-  /// Checks and plans `cmd` (id `id`, at time `now`) and, when accepted, queues it for the loop.
-  Answer submit(const Command& cmd, std::uint64_t id, double now);
+  /// What makes a command's answer durable (the record's transaction): called once per submit() with the
+  /// controller's answer, before anything of an accepted command takes effect (reaches the loop, the track's
+  /// points or the elevation). Empty when it holds; otherwise why not, and the command is then dropped (it
+  /// never runs) and refused with code store and that reason.
+  using Record = std::function<std::string(const Answer&)>;
+  /// Whether the record is failing (the command side's store found it so): the loop shows warning kWarnStore
+  /// while it is, with an event when it starts and when it ends. Nothing else changes: the loop goes on
+  /// holding or moving the axes as commanded.
+  void store_failing(bool failing) { store_failing_.store(failing, std::memory_order_relaxed); }
+  /// Checks and plans `cmd` (id `id`, at time `now`), has its answer recorded (`record`, when given), and,
+  /// when accepted and recorded, queues it for the loop.
+  Answer submit(const Command& cmd, std::uint64_t id, double now, const Record& record = {});
 
   // ---- loop side ----
   /// One control period at time `now`.
@@ -194,8 +207,11 @@ class Controller {
   // The command side's handlers, one per family (submit dispatches): each checks its command and fills the
   // loop's message; nothing is queued until submit has them all.
   using Contribution = std::array<std::array<double, kMaxAxes>, kVirtualAxes>;
+  /// submit() before its record: `commit` makes an acceptance durable just before it takes effect (its
+  /// answer, when refused, is returned instead); refusals are left to submit() to record.
+  using Commit = std::function<Answer(const Answer&)>;
   Answer check_reset(const Status& s) const;
-  Answer set_elevation(const cmd::SetElevation& c, double now);
+  Answer set_elevation(const cmd::SetElevation& c, double now, const Commit& commit);
   // The offsets: the message starts from the queued ones; set or clear changes it (and the virtual axes'
   // contributions); check_offsets applies the safety rules to the result.
   void queued_offsets_into(Message& msg) const;
@@ -206,8 +222,9 @@ class Controller {
   Answer prepare_fault(const cmd::SimulateFault& c, Message& msg);
   Answer prepare_motion(const Command& cmd, const Status& s, std::uint64_t id, double now, Message& msg,
                         std::vector<std::array<double, kMaxAxes>>& pending_plan) const;
+  Answer decide(const Command& cmd, std::uint64_t id, double now, const Commit& commit);
   Answer submit_program_track(const cmd::ProgramTrack& c, const Status& s, std::uint64_t id, double now,
-                              bool restart);
+                              bool restart, const Commit& commit);
   Answer plan_sky_track(const cmd::Track& c, cmd::ProgramTrack& track, double now) const;
   /// Null when refused: then `refusal` says why.
   std::unique_ptr<Motion> plan(const Command& cmd, const Status& s, std::uint64_t id, double now,
@@ -284,6 +301,7 @@ class Controller {
   SpscQueue<Event> events_{8192};
   SpscQueue<Sample> samples_{4096};
   std::atomic<bool> estop_{false};
+  std::atomic<bool> store_failing_{false};
   std::vector<double> max_temperature_;  ///< of each axis's motor winding [K]
   /// Command side: the axis offsets each virtual-axis offset was converted to, [user, system][virtual][axis].
   std::array<std::array<std::array<double, kMaxAxes>, kVirtualAxes>, 2> virtual_contribution_{};

@@ -90,8 +90,10 @@ class Service {
   Service& operator=(const Service&) = delete;
 
   void start();
-  /// Every axis to rest (within its limits, on the service's clock), the record flushed, threads joined.
-  void stop();
+  /// Every axis to rest (within its limits, on the service's clock), the record flushed (where the disk
+  /// allows), threads joined. True when every axis came to rest within 10 s of real time (false too when the
+  /// service was not running or is stopped already).
+  bool stop();
   /// The service's clock [s since 1970].
   double now() const;
 
@@ -142,6 +144,11 @@ class Service {
   std::unique_ptr<SqliteStore> store_;
   std::mutex store_mutex_;            // the record: API threads and the recorder, never the loop
   mutable std::mutex command_mutex_;  // one command at a time through the command side
+  // The ids of the service's own commands carried out while the record could not be written (far above
+  // any id the record gives).
+  std::uint64_t unrecorded_id_ = std::uint64_t{1} << 62;
+  std::uint64_t last_queued_ = 0;  // the id of the last command queued for the loop (command side)
+  std::atomic<bool> store_failed_said_{false};  // the recorder's failure said once on stderr
   std::mutex listeners_mutex_;
   std::map<int, std::function<void(const std::string&)>> listeners_;
   int next_listener_ = 1;
