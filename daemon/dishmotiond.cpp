@@ -682,14 +682,23 @@ int main(int argc, char** argv) {
     pthread_sigmask(SIG_BLOCK, &set, nullptr);
     signal(SIGPIPE, SIG_IGN);
 
+    // The port first: a port in use exits (2) before anything is created on disk.
+    boost::asio::io_context io;
+    tcp::acceptor acceptor(io);
+    try {
+      acceptor.open(listen.protocol());
+      acceptor.set_option(tcp::acceptor::reuse_address(true));
+      acceptor.bind(listen);
+      acceptor.listen();
+    } catch (const boost::system::system_error& e) {
+      throw dishmotion::InputError(fmt::format("cannot listen on {}:{}: {}", listen.address().to_string(),
+                                               listen.port(), e.code().message()));
+    }
     ds::Service service(c);
     const std::string token_path =
         o.token_file.empty() ? (std::filesystem::path(o.state_dir) / "token").string() : o.token_file;
     Server server{service, read_or_create_token(token_path, o.token_file.empty()),
                   listen.address().is_loopback() && !o.require_token};
-
-    boost::asio::io_context io;
-    tcp::acceptor acceptor(io, listen);
     const auto ep = acceptor.local_endpoint();
     fmt::print("dishmotiond listening on {}:{}\n", ep.address().to_string(), ep.port());
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",

@@ -3,10 +3,13 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <sqlite3.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <array>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <memory>
@@ -48,6 +51,15 @@ nlohmann::json event_json(std::uint64_t id, const Event& e, const std::string& a
 }
 
 SqliteStore::SqliteStore(const std::string& path) : path_(path) {
+  // Readable by its owner alone (it holds who commanded what): the file made 0600 before SQLite opens it,
+  // whose log and shared-memory files then take the same mode.
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
+  if (fd < 0 || ::fchmod(fd, 0600) != 0) {
+    const std::string why = std::strerror(errno);
+    if (fd >= 0) ::close(fd);
+    throw StoreError(fmt::format("{}: cannot open the record: {}", path, why));
+  }
+  ::close(fd);
   if (sqlite3_open(path.c_str(), &db_) != SQLITE_OK) {
     const std::string why = db_ ? sqlite3_errmsg(db_) : "out of memory";
     sqlite3_close(db_);

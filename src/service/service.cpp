@@ -807,7 +807,9 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
   }
   if (c_.time_scale != 1.0 && !controller_->simulated())
     throw InputError("a time scale other than 1 needs simulated drives");
+  // The state directory its owner's alone (the token, the record): 0700, made so when it exists already.
   std::filesystem::create_directories(c_.state_dir);
+  std::filesystem::permissions(c_.state_dir, std::filesystem::perms::owner_all, std::filesystem::perm_options::replace);
   lock_state_dir();
   store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
   for (const auto& a : controller_->positioner().axes()) axis_names_.push_back(a.name);

@@ -385,6 +385,31 @@ def test_one_service_per_state_directory(tmp_path):
     assert d3.proc.returncode == 0
 
 
+def test_the_state_is_its_owners_alone_and_nothing_is_created_before_the_port(tmp_path):
+    # The state directory 0700, the record and every file beside it 0600 (issue 21), also for a directory
+    # that existed with a wider mode.
+    (tmp_path / "state").mkdir(mode=0o755)
+    os.chmod(tmp_path / "state", 0o755)
+    d = Daemon(tmp_path)
+    try:
+        d.command("set_elevation", elevation_deg=45.0)  # a commit: the log and shared-memory files exist
+        assert os.stat(d.state).st_mode & 0o777 == 0o700
+        files = sorted(os.listdir(d.state))
+        assert {"record.sqlite", "record.sqlite-wal", "token", "lock"} <= set(files), files
+        for f in files:
+            assert os.stat(os.path.join(d.state, f)).st_mode & 0o777 == 0o600, f
+        # A port in use: exit 2 naming the address, and no state directory made for it.
+        port = d.url.rsplit(":", 1)[1]
+        other = tmp_path / "other"
+        r = subprocess.run([DAEMON, "--listen", f"127.0.0.1:{port}", "--state-dir", str(other)],
+                           capture_output=True, text=True, timeout=30)
+        assert r.returncode == 2, r
+        assert f"cannot listen on 127.0.0.1:{port}" in r.stderr, r.stderr
+        assert not other.exists()
+    finally:
+        d.stop()
+
+
 def test_a_token_file_with_crlf_line_endings_is_read_without_its_cr(tmp_path):
     token = tmp_path / "token.txt"
     token.write_bytes(b"0123456789abcdef0123456789abcdef\r\n")
