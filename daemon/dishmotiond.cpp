@@ -33,6 +33,7 @@
 #include "dishmotion/service/service.hpp"
 #include "dishmotion/sky/time.hpp"
 #include "dishmotion/version.hpp"
+#include "connections.hpp"
 #include "fronts.hpp"
 #include "page.hpp"
 
@@ -46,10 +47,13 @@ namespace ds = dishmotion::service;
 namespace {
 
 constexpr std::size_t kMaxBody = 1 << 20;  // 1 MiB: a program track of ~10 000 points
-constexpr int kMaxConnections = 64;
+constexpr int kMaxConnections = 64, kMaxStreams = 16;
 constexpr std::size_t kMaxStreamQueue = 256;  // messages queued for a slow WebSocket client, then dropped
+constexpr std::size_t kMaxClientMessage = 4096;  // a WebSocket message from a client (this API needs none)
+// The deadlines of a connection's steps [s] (connections.hpp): a whole request (headers and body, or the
+// wait for the next one on a kept-alive connection), its answer (the service's work), each write.
+constexpr double kRequestSeconds = 10, kAnswerSeconds = 120, kWriteSeconds = 10, kForever = 1e9;
 
-std::atomic<int> g_connections{0};
 std::atomic<bool> g_stop{false};
 
 std::string read_or_create_token(const std::string& path, bool create) {
@@ -90,6 +94,8 @@ struct Server {
   ds::Service& service;
   std::string token;
   bool reads_open = true;  // reads need no token: on loopback, unless --require-token
+  dishmotiond::Connections connections{kMaxConnections, kMaxStreams};
+  using Phase = dishmotiond::Connections::Phase;
 
   // The headers of every answer: the page's Content-Security-Policy (page.hpp), no MIME sniffing, no
   // referrer, no framing.
@@ -192,8 +198,9 @@ struct Server {
     return res;
   }
 
-  void stream(tcp::socket socket, http::request<http::string_body> req) {
-    websocket::stream<tcp::socket> ws(std::move(socket));
+  void stream(tcp::socket& socket, http::request<http::string_body> req, std::uint64_t conn) {
+    websocket::stream<tcp::socket&> ws(socket);
+    ws.read_message_max(kMaxClientMessage);  // larger: the stream is closed (too big)
     // The subprotocol "dishmotion" when the client offered it (the page does, with its token beside it).
     const auto offered = req.find(http::field::sec_websocket_protocol);
     const bool named =
@@ -227,6 +234,7 @@ struct Server {
     ws.text(true);
     {
       const std::string hello = ds::json_text(json{{"type", "status"}, {"status", service.status()}});
+      connections.arm(conn, Phase::kStream, kWriteSeconds);
       ws.write(boost::asio::buffer(hello), ec);
     }
     while (!ec && !g_stop.load()) {
@@ -236,31 +244,36 @@ struct Server {
       std::deque<std::string> out;
       out.swap(queue);
       lock.unlock();
+      // Each batch written within its deadline: a client that does not read is dropped.
+      connections.arm(conn, Phase::kStream, kWriteSeconds);
       for (const std::string& s : out) {
         ws.write(boost::asio::buffer(s), ec);
         if (ec) break;
       }
+      connections.arm(conn, Phase::kStream, kForever);
     }
     service.unsubscribe(id);
     beast::error_code ignore;
-    ws.next_layer().shutdown(tcp::socket::shutdown_both, ignore);
+    socket.shutdown(tcp::socket::shutdown_both, ignore);
     reader.join();
   }
 
-  void session(tcp::socket socket) {
-    struct Count {
-      Count() { ++g_connections; }
-      ~Count() { --g_connections; }
-    } count;
+  // One connection, `conn` in the table (connections.hpp), until the client closes it, a deadline passes,
+  // or its place is taken for a newcomer while it waits.
+  void session(tcp::socket socket, std::uint64_t conn) {
+    struct Leave {
+      dishmotiond::Connections& c;
+      std::uint64_t id;
+      ~Leave() { c.leave(id); }  // before the socket closes (a parameter: destroyed after this)
+    } leave{connections, conn};
     beast::error_code ec;
     const std::string who = socket.remote_endpoint(ec).address().to_string();
-    // A client that sends nothing for 60 s is dropped (bounded: no thread waits for ever).
-    timeval tv{60, 0};
-    setsockopt(socket.native_handle(), SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     // Each answer is one small write: no Nagle delay behind the client's delayed ACK.
     socket.set_option(tcp::no_delay(true), ec);
     beast::flat_buffer buffer(64 * 1024);
     for (;;) {
+      // The whole request within its deadline (a client that sends nothing, or dribbles, is dropped).
+      if (!connections.arm(conn, Phase::kWaiting, kRequestSeconds)) break;
       http::request_parser<http::string_body> parser;
       parser.body_limit(kMaxBody);
       parser.header_limit(16 * 1024);
@@ -277,6 +290,7 @@ struct Server {
         std::array<char, 65536> sink;
         while (left > 0 && !ec)
           left -= socket.read_some(boost::asio::buffer(sink.data(), std::min(left, sink.size())), ec);
+        connections.arm(conn, Phase::kBusy, kWriteSeconds);
         http::request<http::string_body> dummy;
         http::response<http::string_body> res = reply(
             dummy, http::status::payload_too_large,
@@ -288,7 +302,20 @@ struct Server {
         break;
       }
       if (!ec) http::read(socket, buffer, parser, ec);
+      if (ec == http::error::body_limit) {
+        // A chunked body beyond the limit (no length to tell it at once): 413 as for a stated one.
+        connections.arm(conn, Phase::kBusy, kWriteSeconds);
+        http::request<http::string_body> dummy;
+        http::response<http::string_body> res = reply(
+            dummy, http::status::payload_too_large,
+            ds::error_json("too_large", fmt::format("the body is larger than the limit {} bytes", kMaxBody)));
+        res.keep_alive(false);
+        beast::error_code ignore;
+        http::write(socket, res, ignore);
+        break;
+      }
       if (ec) {
+        connections.arm(conn, Phase::kBusy, kWriteSeconds);
         // Malformed: answer once and close (the parser cannot resynchronise).
         http::request<http::string_body> dummy;
         http::response<http::string_body> res = reply(
@@ -300,18 +327,26 @@ struct Server {
       }
       http::request<http::string_body> req = parser.release();
       if (websocket::is_upgrade(req) && std::string(req.target()).rfind("/api/v1/stream", 0) == 0) {
-        const Refusal no = stream_refusal(req);
+        Refusal no = stream_refusal(req);
+        std::string code = no.status == http::status::forbidden ? "origin" : "token";
         if (no.status == http::status::ok) {
-          stream(std::move(socket), std::move(req));
-          return;
+          if (connections.arm(conn, Phase::kStream, kWriteSeconds)) {
+            stream(socket, std::move(req), conn);
+            return;
+          }
+          no = {http::status::service_unavailable,
+                fmt::format("{} streams are open already (the most there may be): try again", kMaxStreams)};
+          code = "busy";
         }
-        http::response<http::string_body> res =
-            reply(req, no.status, ds::error_json(no.status == http::status::forbidden ? "origin" : "token", no.reason));
+        connections.arm(conn, Phase::kBusy, kWriteSeconds);
+        http::response<http::string_body> res = reply(req, no.status, ds::error_json(code, no.reason));
         res.keep_alive(false);
         http::write(socket, res, ec);
         break;
       }
+      if (!connections.arm(conn, Phase::kBusy, kAnswerSeconds)) break;
       http::response<http::string_body> res = handle(req, who);
+      connections.arm(conn, Phase::kBusy, kWriteSeconds);
       http::write(socket, res, ec);
       if (ec || !res.keep_alive()) break;
     }
@@ -603,8 +638,9 @@ std::vector<std::string> start_fronts(ds::Service& service, const Options& o) {
   return fronts;
 }
 
-// Each connection on a thread of its own, at most kMaxConnections (then closed: the client retries), until
-// g_stop.
+// Each connection on a thread of its own, with a place in the table (connections.hpp: at most
+// kMaxConnections, a newcomer taking the place of the longest waiting), until g_stop. With every place busy
+// answering, a newcomer is answered 503 at once (a write that cannot block) and closed.
 void accept_connections(tcp::acceptor& acceptor, boost::asio::io_context& io, Server& server) {
   for (;;) {
     beast::error_code ec;
@@ -612,13 +648,21 @@ void accept_connections(tcp::acceptor& acceptor, boost::asio::io_context& io, Se
     acceptor.accept(socket, ec);
     if (g_stop.load()) break;
     if (ec) continue;
-    if (g_connections.load() >= kMaxConnections) {
-      socket.close(ec);  // bounded: the client retries
+    const std::uint64_t conn = server.connections.admit(socket.native_handle());
+    if (conn == 0) {
+      const std::string body = ds::json_text(ds::error_json(
+          "busy", fmt::format("every one of the {} connections is answering a request: try again", kMaxConnections)));
+      const std::string res = fmt::format(
+          "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nContent-Length: {}\r\n"
+          "Connection: close\r\n\r\n{}",
+          body.size(), body);
+      (void)::send(socket.native_handle(), res.data(), res.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+      socket.close(ec);
       continue;
     }
-    std::thread([&server, s = std::move(socket)]() mutable {
+    std::thread([&server, conn, s = std::move(socket)]() mutable {
       try {
-        server.session(std::move(s));
+        server.session(std::move(s), conn);
       } catch (const std::exception&) {
       }
     }).detach();

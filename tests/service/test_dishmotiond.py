@@ -135,8 +135,9 @@ def test_setup_reaches_the_receivers_positions_in_the_plans_time(service):
     t_cmd = db.execute("SELECT time FROM commands WHERE id = ?", (a["id"],)).fetchone()[0]
     t_done = db.execute("SELECT time FROM events WHERE command = ? AND kind = 'completion'", (a["id"],)).fetchone()[0]
     took = t_done - t_cmd
-    # The plan's time, give or take the settle time (and a control period to take the command).
-    assert abs(took - plan.total_time) <= SETTLE + 0.02, (took, plan.total_time)
+    # The plan's time, give or take the settle time, and the time to take the command: its time is read
+    # before its commit, which the loop waits for (a few ms of real time, 50 times that on this clock).
+    assert -SETTLE - 0.02 <= took - plan.total_time <= SETTLE + 0.25, (took, plan.total_time)
     c = d.get(f"/api/v1/commands/{a['id']}")
     assert c["completion"] == "done" and c["answer"] == "accepted" and c["args"] == {"receiver": "KQW"}
 

@@ -71,7 +71,8 @@ def test_a_full_disk_refuses_commands_with_503_and_carries_out_none(tmp_path):
         d = Daemon(disk, scale=20)
         try:
             ready(d)
-            home = axes_mm(d.get("/api/v1/status"))["AZ1"]
+            s = d.get("/api/v1/status")
+            home, held = axes_mm(s)["AZ1"], demands(s)["AZ1"]
             filler = fill(disk)
             # Until the log must grow (SQLite reuses its pages after a checkpoint), moves may still be taken;
             # each one then is recorded and carried out. Then every one is refused, 503 code store.
@@ -93,7 +94,7 @@ def test_a_full_disk_refuses_commands_with_503_and_carries_out_none(tmp_path):
             # None of the refused ones runs: the demand is the last accepted target's (or where it was).
             time.sleep(0.5)
             s = d.wait(lambda s: not s["moving"], what="at rest")
-            want = accepted[-1][1] if accepted else home
+            want = accepted[-1][1] if accepted else held
             assert abs(demands(s)["AZ1"] - want) < 1e-6, (demands(s)["AZ1"], want, refused)
             assert "store" in s["warnings"], s["warnings"]
             detail = next(w for w in s["warning_details"] if w["name"] == "store")
