@@ -9,12 +9,15 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <map>
 #include <memory>
 #include <thread>
+#include <vector>
 
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/service/mscu.hpp"
@@ -210,13 +213,14 @@ int modbus_answer(ds::Mscu& mscu, const std::uint8_t* query, int rc, int header,
   const int address = (at(1) << 8) | at(2);
   const int count = (at(3) << 8) | at(4);
   if (function == MODBUS_FC_READ_HOLDING_REGISTERS) {
-    if (count < 1 || count > MODBUS_MAX_READ_REGISTERS) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
+    if (rc < header + 5 || count < 1 || count > MODBUS_MAX_READ_REGISTERS) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
     std::array<std::uint16_t, MODBUS_MAX_READ_REGISTERS> v{};
     const int exception = mscu.read(address, count, v.data());
     if (exception == 0) std::copy_n(v.data(), count, map->tab_registers + (address - ds::Mscu::kFirst));
     return exception;
   }
   if (function == MODBUS_FC_WRITE_MULTIPLE_REGISTERS) {
+    if (rc < header + 6) return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
     const int bytes = at(5);
     if (count < 1 || count > MODBUS_MAX_WRITE_REGISTERS || bytes != 2 * count || rc < header + 6 + bytes)
       return MODBUS_EXCEPTION_ILLEGAL_DATA_VALUE;
@@ -228,7 +232,11 @@ int modbus_answer(ds::Mscu& mscu, const std::uint8_t* query, int rc, int header,
   return MODBUS_EXCEPTION_ILLEGAL_FUNCTION;
 }
 
-// The Modbus front's thread: select() over the listener and its clients, one request at a time.
+// The MSCU's Modbus TCP server: one thread, select() over its clients. Each client's frames are assembled here
+// from what arrives (the MBAP header's length says where a frame ends), never by a blocking read: a client
+// that dribbles its bytes holds no other, and a frame not whole within kFrameSeconds of its first byte drops
+// its client. A whole frame is answered by libmodbus from the mapping (modbus_reply, modbus_reply_exception),
+// so that whatever it holds (an unknown function, trailing bytes) the next frame starts where it says.
 class ModbusServer {
  public:
   ModbusServer(modbus_t* ctx, int server, modbus_mapping_t* map, std::shared_ptr<ds::Mscu> mscu, AllowList allow)
@@ -240,7 +248,8 @@ class ModbusServer {
   void run() {
     for (;;) {
       fd_set ready = all_;
-      if (select(top_ + 1, &ready, nullptr, nullptr, nullptr) < 0) {
+      timeval tv{0, 100000};  // the frames' deadlines are checked at least every 100 ms
+      if (select(top_ + 1, &ready, nullptr, nullptr, &tv) < 0) {
         if (errno == EINTR) continue;
         return;
       }
@@ -249,21 +258,29 @@ class ModbusServer {
         if (fd == server_)
           accept_one();
         else
-          serve(fd);
+          receive(fd);
       }
+      expire();
     }
   }
 
  private:
+  using Clock = std::chrono::steady_clock;
+  static constexpr double kFrameSeconds = 0.5;  // a frame's bytes, from its first to its last
+  static constexpr std::size_t kHeader = 7;     // MBAP: transaction, protocol (0), length, unit
+  struct Client {
+    std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> frame{};
+    std::size_t n = 0;         // bytes of the frame so far
+    Clock::time_point since;  // its first byte
+  };
+
   void accept_one() {
     sockaddr_storage peer{};
     socklen_t plen = sizeof peer;
     const int c = accept(server_, reinterpret_cast<sockaddr*>(&peer), &plen);
     if (c < 0) return;
     const boost::asio::ip::address a = peer_address(peer);
-    int open = 0;
-    for (int k = 0; k <= top_; ++k) open += (k != server_ && FD_ISSET(k, &all_)) ? 1 : 0;
-    if (!allow_.allows(a) || open >= kMaxClients || c >= FD_SETSIZE) {
+    if (!allow_.allows(a) || static_cast<int>(clients_.size()) >= kMaxClients || c >= FD_SETSIZE) {
       if (!allow_.allows(a))
         fmt::print(stderr, "dishmotiond: modbus: {} is not an allowed client ({}); closed\n", a.to_string(),
                    allow_.describe());
@@ -271,31 +288,52 @@ class ModbusServer {
       return;
     }
     set_send_timeout(c);
-    // A request must arrive whole once it has begun: 0.5 s between its bytes at most (libmodbus's byte
-    // timeout, in serve), so that a partial frame holds the other clients no longer than that.
+    clients_[c] = Client{};
     FD_SET(c, &all_);
     top_ = std::max(top_, c);
   }
   void drop(int fd) {
     close(fd);
     FD_CLR(fd, &all_);
+    clients_.erase(fd);
   }
-  void serve(int fd) {
-    modbus_set_socket(ctx_, fd);
-    modbus_set_byte_timeout(ctx_, 0, 500000);
-    const int rc = modbus_receive(ctx_, query_.data());
-    if (rc < 0) {
-      // The client closed, or sent what is not a Modbus TCP frame, or stopped within one (libmodbus cannot
-      // resynchronise): the connection is closed.
-      drop(fd);
-      return;
+  void expire() {
+    const auto now = Clock::now();
+    std::vector<int> late;
+    for (const auto& [fd, c] : clients_)
+      if (c.n > 0 && std::chrono::duration<double>(now - c.since).count() > kFrameSeconds) late.push_back(fd);
+    for (const int fd : late) drop(fd);
+  }
+  // What has arrived from `fd`, without blocking: the frames it completes are answered (at most 16 a
+  // wake-up, so that one client's pipeline does not hold the others).
+  void receive(int fd) {
+    Client& c = clients_[fd];
+    for (int frames = 0; frames < 16;) {
+      std::size_t need = kHeader;
+      if (c.n >= kHeader) need = 6 + (static_cast<std::size_t>(c.frame[4]) << 8 | c.frame[5]);
+      const ssize_t r = ::recv(fd, c.frame.data() + c.n, need - c.n, MSG_DONTWAIT);
+      if (r == 0 || (r < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) return drop(fd);
+      if (r < 0) return;  // nothing more now
+      if (c.n == 0) c.since = Clock::now();
+      c.n += static_cast<std::size_t>(r);
+      if (c.n == kHeader) {
+        // Not Modbus TCP (protocol 0, a unit and a function at least, within the largest frame): the stream
+        // cannot be resynchronised; the connection is closed.
+        const std::size_t length = static_cast<std::size_t>(c.frame[4]) << 8 | c.frame[5];
+        if (c.frame[2] != 0 || c.frame[3] != 0 || length < 2 || 6 + length > c.frame.size()) return drop(fd);
+      }
+      if (c.n < kHeader || c.n < 6 + (static_cast<std::size_t>(c.frame[4]) << 8 | c.frame[5])) continue;
+      const int length = static_cast<int>(c.n);
+      c.n = 0;
+      ++frames;
+      modbus_set_socket(ctx_, fd);
+      const int exception = modbus_answer(*mscu_, c.frame.data(), length, modbus_get_header_length(ctx_), map_);
+      // libmodbus answers from the mapping (a read: the registers just refreshed; a write: echoed).
+      const int sent = exception != 0
+                           ? modbus_reply_exception(ctx_, c.frame.data(), static_cast<unsigned>(exception))
+                           : modbus_reply(ctx_, c.frame.data(), length, map_);
+      if (sent < 0) return drop(fd);
     }
-    if (rc == 0) return;  // not for this unit
-    const int exception = modbus_answer(*mscu_, query_.data(), rc, modbus_get_header_length(ctx_), map_);
-    // libmodbus answers from the mapping (a read: the registers just refreshed; a write: echoed).
-    const int sent = exception != 0 ? modbus_reply_exception(ctx_, query_.data(), static_cast<unsigned>(exception))
-                                    : modbus_reply(ctx_, query_.data(), rc, map_);
-    if (sent < 0) drop(fd);
   }
 
   modbus_t* ctx_;
@@ -305,7 +343,7 @@ class ModbusServer {
   AllowList allow_;
   fd_set all_{};
   int top_ = 0;
-  std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> query_{};
+  std::map<int, Client> clients_;
 };
 
 }  // namespace

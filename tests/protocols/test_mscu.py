@@ -7,6 +7,7 @@ import math
 import socket
 import struct
 import subprocess
+import threading
 import time
 
 import pytest
@@ -300,3 +301,58 @@ def test_malformed_requests_are_refused_and_the_service_goes_on(mscu):
     assert mscu.proc.poll() is None
     loop1 = mscu.loop()
     assert loop1["periods"] > loop0["periods"]
+
+
+def test_a_dribbling_client_holds_no_other_and_every_reply_keeps_its_frame(mscu):
+    """Issue 21: a byte every 0.45 s held every other client (libmodbus's byte timeout is between bytes, not
+    per frame), and an unknown function with trailing bytes threw off later replies on its connection."""
+    port = mscu.fronts["modbus"]
+    frame = b"\x00\x01\x00\x00\x00\x06\x01\x03\x02\xc0\x00\x3c"  # read 60 registers at 704
+    slow = connect(port)
+    stop = threading.Event()
+
+    def dribble():
+        for b in frame * 3:
+            if stop.wait(0.45):
+                return
+            try:
+                slow.send(bytes([b]))
+            except OSError:
+                return
+
+    dribbler = threading.Thread(target=dribble, daemon=True)
+    dribbler.start()
+    try:
+        c = ModbusTcpClient("127.0.0.1", port=port, timeout=3)
+        assert c.connect()
+        took = []
+        end = time.time() + 2.5
+        while time.time() < end:
+            t = time.perf_counter()
+            assert not c.read_holding_registers(STATUS_REG, 60, slave=1).isError()
+            took.append(time.perf_counter() - t)
+            time.sleep(0.01)
+        c.close()
+        assert max(took) < 0.1, sorted(took)[-5:]  # was up to 19 s
+        # The dribbler is dropped: its frame not whole within 0.5 s of its first byte.
+        slow.settimeout(3)
+        try:
+            assert slow.recv(4096) == b""
+        except ConnectionResetError:
+            pass
+    finally:
+        stop.set()
+        dribbler.join(timeout=5)
+        slow.close()
+    # An unknown function with trailing bytes, then a read, on one connection: each answered in its frame.
+    with connect(port) as s:
+        s.settimeout(3)
+        s.sendall(b"\x00\x07\x00\x00\x00\x05\x01\x55\xaa\xbb\xcc" + frame)
+        got = b""
+        while len(got) < 9 + 129:
+            part = s.recv(4096)
+            assert part, got
+            got += part
+    assert got[:9] == b"\x00\x07\x00\x00\x00\x03\x01\xd5\x01", got[:9]  # illegal function, its id
+    assert got[9:18] == b"\x00\x01\x00\x00\x00\x7b\x01\x03\x78", got[9:18]  # 120 bytes of registers
+    assert len(got) == 9 + 129
