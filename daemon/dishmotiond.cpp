@@ -4,6 +4,7 @@
 // Everything it answers comes from dishmotion::service::Service.
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <signal.h>
 #include <cstring>
 #include <sys/stat.h>
@@ -13,6 +14,7 @@
 #include <boost/beast/websocket.hpp>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <atomic>
 #include <cctype>
 #include <condition_variable>
@@ -96,6 +98,18 @@ struct Server {
   bool reads_open = true;  // reads need no token: on loopback, unless --require-token
   dishmotiond::Connections connections{kMaxConnections, kMaxStreams};
   using Phase = dishmotiond::Connections::Phase;
+  std::vector<std::string> hosts{};  // the Host header's admitted values (host_check); empty: any
+
+  // The Host a request names must be this service's (its address, localhost on loopback, the configured
+  // names): a page of another site whose name was rebound to this address (DNS rebinding) is refused. A
+  // request without Host (HTTP/1.0 clients) is admitted.
+  bool host_allowed(const http::request<http::string_body>& req) const {
+    const auto h = req.find(http::field::host);
+    if (h == req.end() || hosts.empty()) return true;
+    std::string v(h->value());
+    for (char& ch : v) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    return std::find(hosts.begin(), hosts.end(), v) != hosts.end();
+  }
 
   // The headers of every answer: the page's Content-Security-Policy (page.hpp), no MIME sniffing, no
   // referrer, no framing.
@@ -326,6 +340,16 @@ struct Server {
         break;
       }
       http::request<http::string_body> req = parser.release();
+      if (!host_allowed(req)) {
+        connections.arm(conn, Phase::kBusy, kWriteSeconds);
+        http::response<http::string_body> res = reply(
+            req, http::status::forbidden,
+            ds::error_json("host", fmt::format("Host '{}' is not this service's ({}; --host-name adds names)",
+                                               std::string(req[http::field::host]), fmt::join(hosts, ", "))));
+        res.keep_alive(false);
+        http::write(socket, res, ec);
+        break;
+      }
       if (websocket::is_upgrade(req) && std::string(req.target()).rfind("/api/v1/stream", 0) == 0) {
         Refusal no = stream_refusal(req);
         std::string code = no.status == http::status::forbidden ? "origin" : "token";
@@ -359,6 +383,7 @@ struct Options {
                       preset = "medicina";
   std::string rotctld, modbus;               // the protocol fronts' ADDRESS:PORT (empty: off)
   std::vector<std::string> allowed_clients;  // their clients (empty: loopback ones)
+  std::vector<std::string> host_names;       // the names the API is reached by (the Host header)
   double time_scale = 0, loop_rate = 100, telemetry_rate = 10;
   bool demo = false, allow_remote = false;
   bool require_token = false;  // every request needs the token, on loopback too (a shared machine)
@@ -393,6 +418,7 @@ void apply_config(const std::string& path, Options& o, ds::ServiceConfig& c) {
   take(f.modbus, o.modbus);
   take(f.require_token, o.require_token);
   take(f.allowed_clients, o.allowed_clients);
+  take(f.host_names, o.host_names);
   take(f.drives, o.drives);
   take(f.hal_component, o.hal.component);
   if (f.hal_heartbeat_periods) o.hal.heartbeat_periods = static_cast<int>(*f.hal_heartbeat_periods);
@@ -565,6 +591,7 @@ ds::ServiceConfig service_config(Options& o, const CLI::App& app) {
     if (!app.count("--rotctld")) o.rotctld = f.rotctld;
     if (!app.count("--modbus")) o.modbus = f.modbus;
     if (!app.count("--allow-client")) o.allowed_clients = f.allowed_clients;
+    if (!app.count("--host-name")) o.host_names = f.host_names;
     if (!app.count("--drives")) o.drives = f.drives;
     if (!app.count("--hal-component")) o.hal.component = f.hal.component;
     if (!app.count("--hal-heartbeat-periods")) o.hal.heartbeat_periods = f.hal.heartbeat_periods;
@@ -693,6 +720,8 @@ int main(int argc, char** argv) {
                  "serve Hamlib's rotctld protocol on ADDRESS:PORT (an XY mount; 4533 is rotctld's port)");
   app.add_option("--modbus", o.modbus,
                  "play the Medicina MSCU over Modbus TCP on ADDRESS:PORT (the Medicina positioner; DISCOS)");
+  app.add_option("--host-name", o.host_names,
+                 "a name the API is reached by (repeatable): its Host header is admitted beside the address");
   app.add_option("--allow-client", o.allowed_clients,
                  "a client address the protocol fronts accept (repeatable; default: loopback clients)");
   app.add_option("--drives", o.drives,
@@ -744,6 +773,20 @@ int main(int argc, char** argv) {
     Server server{service, read_or_create_token(token_path, o.token_file.empty()),
                   listen.address().is_loopback() && !o.require_token};
     const auto ep = acceptor.local_endpoint();
+    {
+      // The Host values admitted (host_allowed): the address and port, localhost's names on loopback, and
+      // each configured name with the port (and without, as a proxy in front may send it).
+      const std::string port = std::to_string(ep.port());
+      const std::string a = ep.address().to_string();
+      server.hosts.push_back((ep.address().is_v6() ? "[" + a + "]" : a) + ":" + port);
+      if (ep.address().is_loopback())
+        for (const char* n : {"localhost", "127.0.0.1", "[::1]"}) server.hosts.push_back(std::string(n) + ":" + port);
+      for (std::string n : o.host_names) {
+        for (char& ch : n) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+        server.hosts.push_back(n + ":" + port);
+        server.hosts.push_back(n);
+      }
+    }
     fmt::print("dishmotiond listening on {}:{}\n", ep.address().to_string(), ep.port());
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
                ep.address().to_string(), ep.port(), token_path);

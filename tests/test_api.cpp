@@ -180,12 +180,13 @@ TEST(Api, CountParametersAreTakenOnTheirLimitsAndRefusedBeyond) {
 TEST(ServiceConfigFile, EveryKeyIsReadWithItsUnit) {
   const config::ServiceFile f = config::parse_service_config(
       "preset = \"rpa\"\nloop_rate_hz = 200\nfollowing_error_mm = 2.5\nallowed_clients = [\"10.0.0.1\", \"::1\"]\n"
-      "require_token = true\nsite = \"rpa\"\n",
+      "require_token = true\nsite = \"rpa\"\nhost_names = [\"dish.example.org\"]\n",
       "svc.toml");
   EXPECT_EQ(f.preset, "rpa");
   EXPECT_EQ(f.loop_rate_hz, 200.0);
   EXPECT_EQ(f.following_error_mm, 2.5);
   EXPECT_EQ(f.allowed_clients->size(), 2U);
+  EXPECT_EQ(f.host_names->at(0), "dish.example.org");
   EXPECT_EQ(f.require_token, true);
   EXPECT_EQ(f.line.at("site"), 6);
   EXPECT_FALSE(f.telemetry_rate_hz);  // absent stays absent: the flags and defaults fill it
@@ -206,6 +207,7 @@ TEST(ServiceConfigFile, ErrorsNameTheFileTheLineTheValueAndTheLimit) {
       {"require_token = 1\n", 1, "true or false"},
       {"allowed_clients = [\"10.0.0.1\", \"example.org\"]\n", 1, "'example.org' is not an IP address"},
       {"drives = \"ethercat\"\n", 1, "drives = 'ethercat'"},
+      {"\nhost_names = [\"dish.example.org\", \"evil/x\"]\n", 2, "'evil/x' is not a DNS name"},
       {"hal_heartbeat_periods = 2.5\n", 1, "whole number"},
       {"preset = \"effelsberg\"\n", 1, "the presets are medicina and rpa"},
       {"listen = 8470\n", 1, "must be a string"},

@@ -1,5 +1,7 @@
 #include "dishmotion/config/service_config.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <arpa/inet.h>
 
 #include <cmath>
@@ -92,6 +94,19 @@ ServiceFile parse_service_config(std::string_view text, std::string_view source)
     for (const std::string& a : *f.allowed_clients)
       if (!ip_address(a))
         top.fail(line, fmt::format("allowed client '{}' is not an IP address (IPv4 or IPv6)", a));
+  }
+  expected.push_back("host_names");
+  if (top.has("host_names")) {
+    const int line = line_of("host_names");
+    f.host_names = top.strings("host_names");
+    f.line["host_names"] = line;
+    for (const std::string& n : *f.host_names) {
+      const bool name = !n.empty() && n.size() <= 253 &&
+                        std::all_of(n.begin(), n.end(), [](char ch) {
+                          return std::isalnum(static_cast<unsigned char>(ch)) || ch == '-' || ch == '.';
+                        });
+      if (!name) top.fail(line, fmt::format("host name '{}' is not a DNS name (letters, digits, '-', '.')", n));
+    }
   }
   if (f.drives) {
     bool known = false;

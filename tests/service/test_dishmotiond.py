@@ -8,6 +8,7 @@ import math
 import os
 import re
 import signal
+import socket
 import sqlite3
 import subprocess
 import time
@@ -407,6 +408,39 @@ def test_the_state_is_its_owners_alone_and_nothing_is_created_before_the_port(tm
         assert r.returncode == 2, r
         assert f"cannot listen on 127.0.0.1:{port}" in r.stderr, r.stderr
         assert not other.exists()
+    finally:
+        d.stop()
+
+
+def test_a_foreign_host_is_refused(tmp_path):
+    # DNS rebinding (issue 21): a page of another site whose name now points here names its own Host.
+    d = Daemon(tmp_path, extra=("--host-name", "Dish.Example.org"))
+    try:
+        port = d.url.rsplit(":", 1)[1]
+
+        def get(host):
+            req = urllib.request.Request(d.url + "/api/v1/status")
+            req.add_header("Host", host)
+            try:
+                with urllib.request.urlopen(req, timeout=10) as r:
+                    return r.status, None
+            except urllib.error.HTTPError as e:
+                return e.code, json.loads(e.read().decode())
+
+        for ok in (f"127.0.0.1:{port}", f"localhost:{port}", f"dish.example.org:{port}", "dish.example.org"):
+            assert get(ok)[0] == 200, ok
+        for bad in ("evil.example", f"evil.example:{port}", f"127.0.0.1:{int(port) + 1}", "dish.example.org.evil"):
+            code, body = get(bad)
+            assert code == 403 and body["code"] == "host", (bad, code, body)
+        code, body = get("evil.example")
+        assert "evil.example" in body["reason"] and f"127.0.0.1:{port}" in body["reason"], body
+        # The stream too, even when its Origin agrees with the foreign Host.
+        s = socket.create_connection(("127.0.0.1", int(port)), timeout=10)
+        s.sendall(b"GET /api/v1/stream HTTP/1.1\r\nHost: evil.example\r\nOrigin: http://evil.example\r\n"
+                  b"Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\n"
+                  b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n\r\n")
+        assert s.recv(4096).startswith(b"HTTP/1.1 403"), "the stream admitted a foreign Host"
+        s.close()
     finally:
         d.stop()
 

@@ -30,6 +30,7 @@ struct ServiceFile {
   std::optional<std::string> site;           ///< a preset site's name (checked by the caller: presets)
   std::optional<std::string> rotctld, modbus;  ///< the protocol fronts' ADDRESS:PORT
   std::optional<std::vector<std::string>> allowed_clients;  ///< IP addresses (v4 or v6)
+  std::optional<std::vector<std::string>> host_names;  ///< the names the API is reached by (the Host header)
   std::optional<bool> require_token;
   std::string source;              ///< the file's name, for the caller's own errors
   std::map<std::string, int> line;  ///< the line of each key read (for the caller's own errors)
