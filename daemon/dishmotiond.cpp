@@ -633,17 +633,7 @@ void print_hal_sim(const ds::ServiceConfig& c, const Options& o) {
 
 // The API's address from --listen: loopback unless --allow-remote says otherwise.
 tcp::endpoint listen_endpoint(const Options& o) {
-  const auto colon = o.listen.rfind(':');
-  if (colon == std::string::npos)
-    throw dishmotion::InputError(fmt::format("--listen {}: must be ADDRESS:PORT", o.listen));
-  const auto address = boost::asio::ip::make_address(o.listen.substr(0, colon));
-  const int port = std::stoi(o.listen.substr(colon + 1));
-  if (port < 0 || port > 65535)
-    throw dishmotion::InputError(fmt::format("--listen port {} is outside [0, 65535]", port));
-  if (!address.is_loopback() && !o.allow_remote)
-    throw dishmotion::InputError(
-        fmt::format("--listen {}: not a loopback address; add --allow-remote to mean it", o.listen));
-  return {address, static_cast<unsigned short>(port)};
+  return dishmotiond::parse_endpoint(o.listen, "--listen", o.allow_remote);
 }
 
 // The protocol fronts (off unless asked for), started before the loop: a line for each.
@@ -773,12 +763,14 @@ int main(int argc, char** argv) {
     Server server{service, read_or_create_token(token_path, o.token_file.empty()),
                   listen.address().is_loopback() && !o.require_token};
     const auto ep = acceptor.local_endpoint();
+    // The address as a URL names it: an IPv6 one in brackets.
+    const std::string host =
+        ep.address().is_v6() ? "[" + ep.address().to_string() + "]" : ep.address().to_string();
     {
       // The Host values admitted (host_allowed): the address and port, localhost's names on loopback, and
       // each configured name with the port (and without, as a proxy in front may send it).
       const std::string port = std::to_string(ep.port());
-      const std::string a = ep.address().to_string();
-      server.hosts.push_back((ep.address().is_v6() ? "[" + a + "]" : a) + ":" + port);
+      server.hosts.push_back(host + ":" + port);
       if (ep.address().is_loopback())
         for (const char* n : {"localhost", "127.0.0.1", "[::1]"}) server.hosts.push_back(std::string(n) + ":" + port);
       for (std::string n : o.host_names) {
@@ -787,10 +779,10 @@ int main(int argc, char** argv) {
         server.hosts.push_back(n);
       }
     }
-    fmt::print("dishmotiond listening on {}:{}\n", ep.address().to_string(), ep.port());
+    fmt::print("dishmotiond listening on {}:{}\n", host, ep.port());
     fmt::print("  API http://{0}:{1}/api/v1/status  stream ws://{0}:{1}/api/v1/stream  token {2}\n",
-               ep.address().to_string(), ep.port(), token_path);
-    fmt::print("  operator's page http://{}:{}/\n", ep.address().to_string(), ep.port());
+               host, ep.port(), token_path);
+    fmt::print("  operator's page http://{}:{}/\n", host, ep.port());
     fmt::print("  positioner {} ({} axes, {}, loop {} Hz, clock x{})\n",
                service.positioner().description().name, service.positioner().axes().size(),
                o.drives == "hal" ? fmt::format("drives on HAL as component '{}'", o.hal.component)

@@ -80,11 +80,17 @@ tcp::endpoint parse_endpoint(const std::string& text, const std::string& what, b
   const auto colon = text.rfind(':');
   if (colon == std::string::npos)
     throw dishmotion::InputError(fmt::format("{} {}: must be ADDRESS:PORT", what, text));
+  // An IPv6 address in brackets ("[::1]:8470"), an IPv4 one, or localhost (127.0.0.1); no other name is
+  // resolved (an address says exactly where the service listens).
+  std::string host = text.substr(0, colon);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  if (host == "localhost") host = "127.0.0.1";
   boost::system::error_code ec;
-  const auto address = boost::asio::ip::make_address(text.substr(0, colon), ec);
-  if (ec)
-    throw dishmotion::InputError(
-        fmt::format("{} {}: '{}' is not an IP address", what, text, text.substr(0, colon)));
+  const auto address = boost::asio::ip::make_address(host, ec);
+  if (ec || (address.is_v6() && text.front() != '['))
+    throw dishmotion::InputError(fmt::format(
+        "{} {}: '{}' is not an IP address (IPv4, [IPv6] in brackets, or localhost; names are not resolved)", what,
+        text, text.substr(0, colon)));
   int port = -1;
   try {
     std::size_t used = 0;

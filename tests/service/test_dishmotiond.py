@@ -445,6 +445,26 @@ def test_a_foreign_host_is_refused(tmp_path):
         d.stop()
 
 
+def test_listen_takes_ipv6_and_localhost_and_names_what_it_refuses(tmp_path):
+    for listen, shown in (("[::1]:0", "[::1]:"), ("localhost:0", "127.0.0.1:")):
+        p = subprocess.Popen([DAEMON, "--listen", listen, "--state-dir", str(tmp_path / "s")],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            line = p.stdout.readline()
+            assert line.startswith("dishmotiond listening on " + shown), (listen, line, p.stderr.read())
+            url = "http://" + line.split()[-1] + "/api/v1/status"
+            with urllib.request.urlopen(url, timeout=10) as r:
+                assert json.loads(r.read())["summary_state"] == "STANDBY"
+        finally:
+            p.send_signal(signal.SIGTERM)
+            assert p.wait(timeout=30) == 0
+    for bad in ("example.org:0", "::1:0", "[::1]", "127.0.0.1:port"):
+        r = subprocess.run([DAEMON, "--listen", bad, "--state-dir", str(tmp_path / "bad")], capture_output=True,
+                           text=True, timeout=30)
+        assert r.returncode == 2 and bad in r.stderr, (bad, r.stderr)
+        assert not (tmp_path / "bad").exists()
+
+
 def test_a_token_file_with_crlf_line_endings_is_read_without_its_cr(tmp_path):
     token = tmp_path / "token.txt"
     token.write_bytes(b"0123456789abcdef0123456789abcdef\r\n")
