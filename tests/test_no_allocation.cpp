@@ -183,6 +183,9 @@ TEST(NoAllocation, ServiceControlLoopPeriodsOnHal) {
   const dishmotion::operations::Positioner p = dishmotion::presets::medicina_positioner();
   dishmotion::hal::HalOptions o;
   o.component = "dishmotion";
+  // 0.5 s of a silent heartbeat before link_loss (not 10 ms): on a loaded 2-core CI machine neither HAL's
+  // servo thread nor this loop runs in real time, and a link_loss would end the motions this test counts in.
+  o.heartbeat_periods = 500;
   Controller c(p, cfg, 1.8e9, dishmotion::hal::make_hal_hardware(p, o));
   const std::string set = std::string(hal_sim) + " halcmd sets AZ2.amp-fault-in TRUE";
   const long counted = loop_periods(

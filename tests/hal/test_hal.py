@@ -95,7 +95,11 @@ def fast_positioner(tmp):
     positioner = tmp / "fast-positioner.toml"
     positioner.write_text(text)
     config = tmp / "service.toml"
-    config.write_text(f'preset = "medicina"\npositioner_file = "{positioner}"\ndrives = "hal"\n')
+    # The heartbeat watched over 50 periods (0.5 s), not the default 10: on a loaded CI machine HAL's servo
+    # thread (not real time here) may stall for a tenth of a second; the link-loss check still sees a stopped
+    # thread within them.
+    config.write_text(f'preset = "medicina"\npositioner_file = "{positioner}"\ndrives = "hal"\n'
+                      'hal_heartbeat_periods = 50\n')
     hal = tmp / "sim-fast.hal"
     r = subprocess.run([DAEMON, "--config", str(config), "--print-hal-sim"], capture_output=True, text=True,
                        timeout=30)
@@ -346,7 +350,7 @@ def test_the_xy_mount_through_hal(tmp_path):
     hal = HalSession(os.path.join(SOURCE, "packaging", "hal", "sim-rpa.hal"))
     d = None
     try:
-        d = Daemon(tmp_path, scale=1, extra=("--preset", "rpa", "--drives", "hal"))
+        d = Daemon(tmp_path, scale=1, extra=("--preset", "rpa", "--drives", "hal", "--hal-heartbeat-periods", "50"))
         d.command("enable")
         d.wait(lambda s: s["summary_state"] == "ENABLED", timeout_s=10, what="ENABLED")
         for a in d.get("/api/v1/status")["axes"]:

@@ -72,7 +72,7 @@ def test_idle_slow_and_never_reading_clients_leave_the_status_and_stop_reachable
             held.append(s)
         # Meanwhile an operator: status reads and stops, each on a new connection.
         reads = [timed_get(d, "/api/v1/status") for _ in range(100)]
-        stops = [timed_stop(d) for _ in range(10)]
+        stops = [timed_stop(d) for _ in range(100)]
         assert p99(reads) <= 0.1, sorted(reads)[-5:]
         assert p99(stops) <= 0.1, sorted(stops)[-5:]
         # The dribblers and the non-readers are dropped by their deadlines (10 s): their sockets see the end.
