@@ -61,6 +61,17 @@ struct Rig {
     e.elevation = units::deg_to_rad(deg);
     ASSERT_TRUE(send(e).accepted);
   }
+  /// Enabled at 45°, AX moving (5 mm out, 0.3 s into the move): the start of the fault tests.
+  void moving() {
+    elevation(45);
+    ASSERT_TRUE(send(CommandKind::kEnable).accepted);
+    run(0.05);
+    cmd::Move m;
+    m.targets = {{0, status().axis[0].demand + 5e-3}};
+    ASSERT_TRUE(send(m).accepted);
+    run(0.3);
+    ASSERT_TRUE(status().moving);
+  }
 };
 
 }  // namespace
@@ -119,14 +130,7 @@ TEST(Hardware, EnableSetupAndDisableGoThroughTheLifecycle) {
 
 TEST(Hardware, ADrivesOwnFaultLatchesAndIsResetOnlyOnceItsCauseIsGone) {
   Rig r;
-  r.elevation(45);
-  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
-  r.run(0.05);
-  cmd::Move m;
-  m.targets = {{0, r.status().axis[0].demand + 5e-3}};
-  ASSERT_TRUE(r.send(m).accepted);
-  r.run(0.3);
-  ASSERT_TRUE(r.status().moving);
+  r.moving();
   r.hw->drive_fault(2, true);
   r.run(0.01);  // one period: the fault read, every amplifier off (stop category 0)
   EXPECT_EQ(r.status().summary, SummaryState::kFault);
@@ -155,14 +159,7 @@ TEST(Hardware, ADrivesOwnFaultLatchesAndIsResetOnlyOnceItsCauseIsGone) {
 
 TEST(Hardware, APrelimitSwitchFromTheDrivesIsAFault) {
   Rig r;
-  r.elevation(45);
-  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
-  r.run(0.05);
-  cmd::Move m;
-  m.targets = {{0, r.status().axis[0].demand + 5e-3}};
-  ASSERT_TRUE(r.send(m).accepted);
-  r.run(0.3);
-  ASSERT_TRUE(r.status().moving);
+  r.moving();
   r.hw->prelimit_axis = 4;
   r.run(0.01);
   EXPECT_EQ(r.status().summary, SummaryState::kFault);
@@ -179,13 +176,7 @@ TEST(Hardware, APrelimitSwitchFromTheDrivesIsAFault) {
 
 TEST(Hardware, AFinalLimitSwitchIsItsOwnFaultAndStopsEveryDriveAtOnce) {
   Rig r;
-  r.elevation(45);
-  ASSERT_TRUE(r.send(CommandKind::kEnable).accepted);
-  r.run(0.05);
-  cmd::Move m;
-  m.targets = {{0, r.status().axis[0].demand + 5e-3}};
-  ASSERT_TRUE(r.send(m).accepted);
-  r.run(0.3);
+  r.moving();
   r.hw->final_axis = 4;
   r.run(0.01);
   EXPECT_EQ(r.status().summary, SummaryState::kFault);

@@ -95,11 +95,13 @@ def fast_positioner(tmp):
     positioner = tmp / "fast-positioner.toml"
     positioner.write_text(text)
     config = tmp / "service.toml"
-    # The heartbeat watched over 50 periods (0.5 s), not the default 10: on a loaded CI machine HAL's servo
-    # thread (not real time here) may stall for a tenth of a second; the link-loss check still sees a stopped
-    # thread within them.
+    # On a loaded CI machine HAL's servo thread (not real time here: rtapi_app runs as an unprivileged user)
+    # may stall for a tenth of a second, the simulated plant with it: the heartbeat watched over 50 periods
+    # (0.5 s, not the default 10) and a following error of 20 mm allowed (not 5; at this positioner's four
+    # times the preset's speeds a 0.1 s stall lags ZP by 5 mm). The link-loss check still sees a stopped
+    # thread within the periods; the positions are checked against the receivers' tolerance once settled.
     config.write_text(f'preset = "medicina"\npositioner_file = "{positioner}"\ndrives = "hal"\n'
-                      'hal_heartbeat_periods = 50\n')
+                      'hal_heartbeat_periods = 50\nfollowing_error_mm = 20\n')
     hal = tmp / "sim-fast.hal"
     r = subprocess.run([DAEMON, "--config", str(config), "--print-hal-sim"], capture_output=True, text=True,
                        timeout=30)
