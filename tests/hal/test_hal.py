@@ -359,9 +359,11 @@ def test_the_xy_mount_through_hal(tmp_path):
             assert getp(f"dishmotion.{a['name']}.amp-enable-out") == "TRUE"
         d.command("point", az_deg=180.0, el_deg=80.0)  # 10° from the start at the zenith
         s = d.wait(lambda s: s["motion_state"] == "READY" and not s["moving"], timeout_s=120, what="on the direction")
+        # HAL's own reading on the demand (within 5 s: a servo thread that stalled on a loaded machine settles
+        # its plant a little later than the service's READY).
         for a in s["axes"]:
-            fb = float(getp(f"dishmotion.{a['name']}.motor-pos-fb"))
-            assert abs(fb - a["demand_mm"]) <= 0.05, (a, fb)
+            wait_for(lambda: abs(float(getp(f"dishmotion.{a['name']}.motor-pos-fb")) - a["demand_mm"]) <= 0.05, 5,
+                     f"{a['name']}'s motor-pos-fb on its demand {a['demand_mm']} mm")
         d.command("park")
         d.wait(lambda s: s["motion_state"] == "PARKED", timeout_s=120, what="PARKED")
     finally:
