@@ -90,7 +90,9 @@ if(DISHMOTION_BUILD_PYTHON AND NOT DISHMOTION_SANITIZE)
     if(DISHMOTION_HAVE_HAL AND DISHMOTION_HALCMD)
       add_test(NAME hal_tests
                COMMAND ${DISHMOTION_PYTHON3} -m pytest -q -p no:cacheprovider ${PROJECT_SOURCE_DIR}/tests/hal)
-      set_tests_properties(hal_tests PROPERTIES TIMEOUT 900 RESOURCE_LOCK hal ENVIRONMENT
+      # RUN_SERIAL: alone, so that HAL's servo thread (not real time here) and the service's loop are not
+      # starved by the other tests on a 2-core machine (the simulated plant stalls, then misses its demand).
+      set_tests_properties(hal_tests PROPERTIES TIMEOUT 900 RESOURCE_LOCK hal RUN_SERIAL TRUE ENVIRONMENT
         "PYTHONPATH=${CMAKE_BINARY_DIR}/python;DISHMOTIOND=$<TARGET_FILE:dishmotiond>;DISHMOTION_CLI=$<TARGET_FILE:dishmotion_cli>;DISHMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
     else()
       message(WARNING "LinuxCNC's HAL (linuxcnc-uspace, linuxcnc-uspace-dev) not found: hal_tests not run (scripts/setup.sh installs it)")
