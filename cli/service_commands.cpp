@@ -351,25 +351,39 @@ void add_service_commands(CLI::App& app, Action& action) {
         if (c > p) axes.push_back(e->axes.substr(p, c - p));
         p = c + 1;
       }
-      const json rows = store.telemetry(t_from, t_to, axes, 10000000);
-      if (e->json_out || e->csv.empty()) {
-        std::cout << rows.dump() << "\n";
+      // Page by page (the record's bounded reads): the memory of a page, whatever the span.
+      service::TelemetryQuery q;
+      q.from = t_from;
+      q.to = t_to;
+      q.axes = axes;
+      std::ofstream file;
+      const bool to_file = !(e->json_out || e->csv.empty());
+      if (to_file) {
+        file.open(e->csv);
+        if (!file) throw InputError(fmt::format("{}: cannot write", e->csv));
+        file << service::telemetry_csv_header();
+      } else {
+        std::cout << "[";
+      }
+      std::size_t n = 0;
+      do {
+        const service::TelemetryPage page = store.telemetry(q);
+        for (const json& r : page.rows) {
+          if (to_file)
+            file << service::telemetry_csv_row(r);
+          else
+            std::cout << (n ? "," : "") << r.dump();
+          ++n;
+        }
+        q.after = page.next;
+      } while (!q.after.empty());
+      if (!to_file) {
+        std::cout << "]\n";
         return int{kOk};
       }
-      std::ofstream out(e->csv);
-      if (!out) throw InputError(fmt::format("{}: cannot write", e->csv));
-      out << "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,torque_nm,winding_temperature_c,"
-             "summary_state,motion_state,elevation_deg\n";
-      for (const json& r : rows)
-        out << fmt::format(
-            "{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{},{},{}\n", r["time"].get<double>(),
-            r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
-            r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
-            r["torque_nm"].get<double>(), r["winding_temperature_c"].get<double>(),
-            r["summary_state"].get<std::string>(), r["motion_state"].get<std::string>(),
-            r["elevation_deg"].is_null() ? std::string()
-                                         : fmt::format("{:.6f}", r["elevation_deg"].get<double>()));
-      std::cout << fmt::format("{} rows to {}\n", rows.size(), e->csv);
+      file.close();
+      if (!file) throw InputError(fmt::format("{}: the write failed", e->csv));
+      std::cout << fmt::format("{} rows to {}\n", n, e->csv);
       return int{kOk};
     };
   });

@@ -206,6 +206,7 @@ struct Server {
     secure(res);
     res.set(http::field::content_type, out.content_type);
     res.set(http::field::cache_control, "no-store");
+    if (!out.link.empty()) res.set(http::field::link, out.link);
     res.keep_alive(req.keep_alive());
     res.body() = out.body;
     res.prepare_payload();

@@ -12,6 +12,8 @@ PYTHONPATH=build/release/python /usr/bin/python3 bench/bench_python.py --cpp-ben
 build/release/bench/dishmotion_bench_service --seconds 30
 /usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30
 /usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30 --loop-rate-hz 1000
+# The same, quiet and then with 200 idle connections and four full-record telemetry readers (issue 21).
+/usr/bin/python3 bench/bench_api.py build/release/daemon/dishmotiond --seconds 30 --hostile
 /usr/bin/python3 bench/bench_protocols.py build/release/daemon/dishmotiond --count 3000
 # The operator's page in headless Chromium under the stream (bench/bench_page.py).
 PYTHONPATH=build/release/python DISHMOTIOND=build/release/daemon/dishmotiond DISHMOTION_CLI=build/release/cli/dishmotion \

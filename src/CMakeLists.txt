@@ -101,6 +101,7 @@ add_library(dishmotion_service STATIC
   service/controller_commands.cpp
   service/controller_plans.cpp
   service/record.cpp
+  service/background.cpp
   service/service.cpp
   service/rotctld.cpp
   service/mscu.cpp

@@ -8,10 +8,12 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cmath>
 #include <deque>
 #include <filesystem>
 #include <random>
+#include <thread>
 
 #include "dishmotion/presets.hpp"
 #include "dishmotion/service/controller.hpp"
@@ -1162,53 +1164,175 @@ TEST(ServiceViews, TheSkyMapAgreesWithTheMountsInverseAndTheSwitchesLieBeyondThe
 }
 
 // The history the page plots over long spans: decimated in the record, one row per axis per interval.
-TEST(Record, TelemetryDecimatedKeepsOneRowPerAxisPerIntervalAndTheLastEventsAreTheLast) {
-  const test::TempDir tmp("dm-decimate");
-  const std::string path = tmp.file("record.sqlite");
+namespace {
+TelemetryQuery whole(double from, double to, int limit, std::string after = "") {
+  TelemetryQuery q;
+  q.from = from;
+  q.to = to;
+  q.limit = limit;
+  q.after = std::move(after);
+  return q;
+}
+
+// Every page of a telemetry read, followed to its end: the rows and the pages' sizes.
+std::vector<nlohmann::json> all_pages(Store& store, TelemetryQuery q, std::vector<std::size_t>* sizes = nullptr) {
+  std::vector<nlohmann::json> rows;
+  for (int pages = 0; pages < 100000; ++pages) {
+    const TelemetryPage page = store.telemetry(q);
+    if (sizes) sizes->push_back(page.rows.size());
+    for (const auto& r : page.rows) rows.push_back(r);
+    if (page.next.empty()) return rows;
+    EXPECT_EQ(page.rows.size(), static_cast<std::size_t>(q.limit)) << "only a full page has a next one";
+    q.after = page.next;
+  }
+  ADD_FAILURE() << "the pages never ended";
+  return rows;
+}
+}  // namespace
+
+// Pages over irregular samples (gaps, several rows at one time) against a reference computed from the samples
+// written: every row once, in order; the decimation the first sample at or after each kept time plus the
+// interval; any page size and axis filter.
+TEST(Record, TelemetryPagesFollowedToTheEndGiveEveryRowOnceAndTheDecimationOfTheWholeRange) {
+  const test::TempDir tmp("dm-pages");
+  SqliteStore store(tmp.file("record.sqlite"));
+  std::mt19937 rng(20261218);
+  std::uniform_real_distribution<double> gap(0.0, 1.0);
+  std::vector<double> times;
+  double t = 1000.0;
+  for (int k = 0; k < 1500; ++k) {
+    // Mostly 0.1 s, sometimes a gap of seconds, sometimes two samples at the same time.
+    const double u = gap(rng);
+    t += u < 0.05 ? 5.0 * gap(rng) : (u < 0.08 ? 0.0 : 0.1);
+    times.push_back(t);
+  }
+  const std::vector<std::string> names = {"AX", "AY", "AZ"};
   {
-    SqliteStore store(path);
     std::vector<Sample> v;
-    for (int k = 0; k < 600; ++k) {  // 60 s at 10 Hz, two axes
+    for (std::size_t k = 0; k < times.size(); ++k) {
       Sample q;
-      q.time = 1000.0 + 0.1 * k;
-      q.axes = 2;
-      q.axis[0].actual = 1e-3 * k;
+      q.time = times[k];
+      q.axes = 3;
+      for (int i = 0; i < 3; ++i) q.axis[static_cast<std::size_t>(i)].actual = 1e-3 * static_cast<double>(k) + i;
       v.push_back(q);
     }
-    {
-      Transaction tx(store);
-      store.add_samples(v, {"A", "B"});
-      for (int k = 0; k < 30; ++k) {
-        Event e;
-        e.time = 1000.0 + k;
-        fmt::format_to_n(e.text, sizeof e.text - 1, "event {}", k).out[0] = 0;
-        store.add_event(e, "");
-      }
-      tx.commit();
-    }
-    EXPECT_EQ(store.telemetry(1000, 1100, {}, 1000000).size(), 1200u);
-    for (const double interval : {1.0, 2.5, 7.0}) {
-      const nlohmann::json rows = store.telemetry(1000, 1100, {"A"}, 1000000, interval);
-      ASSERT_FALSE(rows.empty());
-      EXPECT_NEAR(static_cast<double>(rows.size()), std::ceil(60.0 / interval), 1.0) << interval;
-      for (std::size_t i = 1; i < rows.size(); ++i) {
-        EXPECT_EQ(rows[i]["axis"], "A");
-        EXPECT_GE(rows[i]["time"].get<double>() - rows[i - 1]["time"].get<double>(), interval - 1e-9);
-        EXPECT_LT(rows[i]["time"].get<double>() - rows[i - 1]["time"].get<double>(), interval + 0.1 + 1e-9);
-      }
-      // Each row is a recorded one, not an average.
-      for (const auto& r : rows)
-        EXPECT_NEAR(r["actual_mm"].get<double>(), std::round((r["time"].get<double>() - 1000.0) / 0.1), 1e-6);
-    }
-    // The limit counts the rows returned.
-    EXPECT_EQ(store.telemetry(1000, 1100, {}, 10, 1.0).size(), 10u);
-    // The last events: the newest, oldest first.
-    const std::uint64_t last = store.last_event_id();
-    const nlohmann::json tail = store.events_since(last - 5, 5);
-    ASSERT_EQ(tail.size(), 5u);
-    EXPECT_EQ(tail[0]["text"], "event 25");
-    EXPECT_EQ(tail[4]["text"], "event 29");
+    Transaction tx(store);
+    store.add_samples(v, names);
+    tx.commit();
   }
+  // The reference: sample k's row of axis i has actual = k + 1000 i mm.
+  auto key = [](const nlohmann::json& r) {
+    return std::pair<double, double>(r["time"].get<double>(), r["actual_mm"].get<double>());
+  };
+  std::uniform_int_distribution<int> limit(1, 40), pick(0, 6);
+  for (int trial = 0; trial < 300; ++trial) {
+    TelemetryQuery q;
+    q.from = times[static_cast<std::size_t>(pick(rng)) * 100] + (trial % 3 == 0 ? 0.0 : 0.05);
+    q.to = q.from + 20.0 + 10.0 * pick(rng);
+    q.limit = limit(rng);
+    q.interval = trial % 2 ? 0.0 : std::vector<double>{0.1, 0.25, 1.0, 3.7}[static_cast<std::size_t>(trial % 4)];
+    const int mask = 1 + pick(rng) % 7;  // a non-empty subset of the axes, or all (mask 7: the filter empty)
+    if (mask != 7)
+      for (int i = 0; i < 3; ++i)
+        if (mask & (1 << i)) q.axes.push_back(names[static_cast<std::size_t>(i)]);
+    std::vector<std::pair<double, double>> want;
+    double next = q.from;
+    for (std::size_t k = 0; k < times.size();) {
+      if (times[k] < next) {
+        ++k;
+        continue;
+      }
+      if (times[k] > q.to) break;
+      // A sample is a time: every row written at it, then (decimated) the next at or after it plus the
+      // interval.
+      const double ts = times[k];
+      for (; k < times.size() && times[k] == ts; ++k)
+        for (int i = 0; i < 3; ++i)
+          if (mask & (1 << i)) want.emplace_back(ts, static_cast<double>(k) + 1000.0 * i);
+      if (q.interval > 0) next = ts + q.interval;
+    }
+    std::vector<std::size_t> sizes;
+    const auto rows = all_pages(store, q, &sizes);
+    ASSERT_EQ(rows.size(), want.size()) << "trial " << trial << " limit " << q.limit << " interval "
+                                        << q.interval;
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      ASSERT_EQ(key(rows[k]).first, want[k].first) << trial << " row " << k;
+      ASSERT_NEAR(key(rows[k]).second, want[k].second, 1e-9) << trial << " row " << k;
+    }
+    for (const std::size_t n : sizes) EXPECT_LE(n, static_cast<std::size_t>(q.limit));
+  }
+  // The page's own bounds: a limit outside [1, kMaxRows] and a cursor not of this API are errors, not clamps.
+  for (const int bad : {0, -1, TelemetryQuery::kMaxRows + 1})
+    EXPECT_THROW(store.telemetry(whole(1000, 2000, bad)), InputError) << bad;
+  for (const char* bad : {"x", "1000@", "@5", "1000@5x", "nan@1", "1e999@1", "1000.5"})
+    EXPECT_THROW(store.telemetry(whole(1000, 2000, 10, bad)), InputError) << bad;
+  const TelemetryPage most = store.telemetry(whole(0, 1e10, TelemetryQuery::kMaxRows));
+  // The largest page: full, with a next one, when the record holds more.
+  const std::size_t rows_in_record = 3 * times.size(), largest = TelemetryQuery::kMaxRows;
+  EXPECT_EQ(most.rows.size(), std::min(rows_in_record, largest));
+  EXPECT_EQ(most.next.empty(), rows_in_record <= largest);
+}
+
+// The reads are on connections of their own: during a write transaction they see what is committed, at once
+// (not the writer's uncommitted rows, and without waiting for it), from several threads.
+TEST(Record, ReadsSeeTheCommittedRecordBesideAnOpenWriteAndEachOther) {
+  const test::TempDir tmp("dm-readers");
+  SqliteStore store(tmp.file("record.sqlite"));
+  auto samples = [](double t0, int n) {
+    std::vector<Sample> v;
+    for (int k = 0; k < n; ++k) {
+      Sample q;
+      q.time = t0 + 0.1 * k;
+      q.axes = 1;
+      v.push_back(q);
+    }
+    return v;
+  };
+  {
+    Transaction tx(store);
+    store.add_samples(samples(1000, 100), {"A"});
+    tx.commit();
+  }
+  Transaction open(store);
+  store.add_samples(samples(2000, 50), {"A"});
+  Event e;
+  e.time = 2000;
+  store.add_event(e, "");
+  std::vector<std::thread> readers;
+  std::atomic<int> right{0};
+  for (int k = 0; k < 2 * SqliteStore::kReaders; ++k)
+    readers.emplace_back([&] {
+      for (int n = 0; n < 20; ++n)
+        if (store.telemetry(whole(0, 1e10, 1000)).rows.size() == 100u &&
+            store.events_since(0, 100).empty() && store.last_event_id() == 0)
+          ++right;
+    });
+  for (auto& r : readers) r.join();
+  EXPECT_EQ(right.load(), 2 * SqliteStore::kReaders * 20);
+  open.commit();
+  EXPECT_EQ(store.telemetry(whole(0, 1e10, 1000)).rows.size(), 150u);
+  EXPECT_EQ(store.events_since(0, 100).size(), 1u);
+}
+
+TEST(Record, TheLastEventsAreTheLast) {
+  const test::TempDir tmp("dm-last-events");
+  SqliteStore store(tmp.file("record.sqlite"));
+  {
+    Transaction tx(store);
+    for (int k = 0; k < 30; ++k) {
+      Event e;
+      e.time = 1000.0 + k;
+      fmt::format_to_n(e.text, sizeof e.text - 1, "event {}", k).out[0] = 0;
+      store.add_event(e, "");
+    }
+    tx.commit();
+  }
+  // The newest, oldest first.
+  const std::uint64_t last = store.last_event_id();
+  const nlohmann::json tail = store.events_since(last - 5, 5);
+  ASSERT_EQ(tail.size(), 5u);
+  EXPECT_EQ(tail[0]["text"], "event 25");
+  EXPECT_EQ(tail[4]["text"], "event 29");
 }
 
 // A move's states come from the loop when it starts, not from the command side's view (which has not seen the

@@ -575,10 +575,16 @@
     }
     const interval = Math.max(0, (to - from) / 2000);  // at most ~2000 points per axis
     note.textContent = "loading…";
-    let rowsIn;
+    // The record answers in pages (2 000 rows at most): followed by their cursor to the range's end.
+    const rowsIn = [];
     history.url = `/api/v1/telemetry?from=${from}&to=${to}&format=json&interval_s=${interval.toFixed(3)}`;
     try {
-      rowsIn = await get(history.url);
+      let page = await get(history.url);
+      for (;;) {
+        for (const r of page.rows) rowsIn.push(r);
+        if (page.next === null || rowsIn.length > 200000) break;
+        page = await get(`${history.url}&after=${encodeURIComponent(page.next)}`);
+      }
     } catch (e) {
       note.textContent = e.message;
       return;

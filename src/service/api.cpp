@@ -64,7 +64,7 @@ std::uint64_t count_param(const std::map<std::string, std::string>& q, const cha
 
 namespace {
 
-ApiReply reply(int status, const json& body) { return ApiReply{status, "application/json", json_text(body) + "\n"}; }
+ApiReply reply(int status, const json& body) { return ApiReply{status, "application/json", json_text(body) + "\n", {}}; }
 ApiReply error(int status, std::string_view code, std::string_view reason) {
   return reply(status, error_json(code, reason));
 }
@@ -91,43 +91,80 @@ ApiReply loop_view(Service& service) {
                      {"window", "the last 65536 periods"}});
 }
 
-ApiReply telemetry_view(Service& service, const std::map<std::string, std::string>& q) {
-  const double to = parse_time(q, "to", service.now());
-  const double from = parse_time(q, "from", to - 60);
-  std::vector<std::string> axes;
+// The target of the next page: this request's, its `after` replaced by the cursor (percent-encoded: a
+// cursor holds '+' and '@').
+std::string next_target(std::string_view target, const std::string& cursor) {
+  const std::size_t q = target.find('?');
+  std::string out(target.substr(0, q));
+  char sep = '?';
+  if (q != std::string_view::npos)
+    for (std::size_t p = q + 1; p <= target.size();) {
+      const std::size_t amp = std::min(target.find('&', p), target.size());
+      const std::string_view kv = target.substr(p, amp - p);
+      if (!kv.empty() && !kv.starts_with("after=") && kv != "after") {
+        out += sep;
+        out += kv;
+        sep = '&';
+      }
+      p = amp + 1;
+    }
+  out += sep;
+  out += "after=";
+  for (const char c : cursor) {
+    if (std::isalnum(static_cast<unsigned char>(c)) || c == '.' || c == '-' || c == '_')
+      out += c;
+    else
+      out += fmt::format("%{:02X}", static_cast<unsigned char>(c));
+  }
+  return out;
+}
+
+ApiReply telemetry_view(Service& service, std::string_view target, const std::map<std::string, std::string>& q) {
+  TelemetryQuery query;
+  query.to = parse_time(q, "to", service.now());
+  query.from = parse_time(q, "from", query.to - 60);
   if (q.count("axes")) {
     const std::string& s = q.at("axes");
     for (std::size_t p = 0; p <= s.size();) {
       const std::size_t c = std::min(s.find(',', p), s.size());
-      if (c > p) axes.push_back(s.substr(p, c - p));
+      if (c > p) query.axes.push_back(s.substr(p, c - p));
       p = c + 1;
     }
   }
-  double interval = 0;
   if (q.count("interval_s")) {
     std::size_t used = 0;
     const std::string& v = q.at("interval_s");
     try {
-      interval = std::stod(v, &used);
+      query.interval = std::stod(v, &used);
     } catch (const std::exception&) {
       used = 0;
     }
     if (used == 0 || used != v.size())
       return error(400, "argument", fmt::format("interval_s = '{}' is not a number", v));
   }
-  const json rows = service.telemetry(from, to, axes, 200000, interval);
-  if (!(q.count("format") && q.at("format") == "csv")) return reply(200, rows);
-  std::string csv =
-      "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,winding_temperature_c,motion_state\n";
-  for (const json& r : rows)
-    csv += fmt::format("{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.3f},{}\n", r["time"].get<double>(),
-                       r["axis"].get<std::string>(), r["demand_mm"].get<double>(), r["actual_mm"].get<double>(),
-                       r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(), r["current_a"].get<double>(),
-                       r["winding_temperature_c"].get<double>(), r["motion_state"].get<std::string>());
-  return ApiReply{200, "text/csv", std::move(csv)};
+  query.limit = static_cast<int>(
+      count_param(q, "limit", TelemetryQuery::kMaxRows, 1, static_cast<std::uint64_t>(TelemetryQuery::kMaxRows)));
+  if (q.count("after")) query.after = q.at("after");
+  ApiReply out;
+  service.in_background([&] {
+  TelemetryPage page = service.telemetry(query);
+  // The next page (RFC 8288, as the JSON's `next`): absent when this page ends the range.
+  if (!page.next.empty()) out.link = fmt::format("<{}>; rel=\"next\"", next_target(target, page.next));
+  if (q.count("format") && q.at("format") == "csv") {
+    out.content_type = "text/csv";
+    out.body = telemetry_csv_header();
+    for (const json& r : page.rows) out.body += telemetry_csv_row(r);
+    return;
+  }
+  out.body =
+      json_text(json{{"rows", std::move(page.rows)}, {"next", page.next.empty() ? json(nullptr) : json(page.next)}}) +
+      "\n";
+  });
+  return out;
 }
 
-ApiReply read_view(Service& service, std::string_view path, const std::map<std::string, std::string>& q) {
+ApiReply read_view(Service& service, std::string_view path, std::string_view target,
+                   const std::map<std::string, std::string>& q) {
   if (path == "/api/v1/status") return reply(200, service.status());
   if (path == "/api/v1/axes") return reply(200, service.axes());
   if (path == "/api/v1/config") return reply(200, service.config());
@@ -146,10 +183,16 @@ ApiReply read_view(Service& service, std::string_view path, const std::map<std::
     return reply(200, r);
   }
   if (path == "/api/v1/events") {
-    if (q.count("last"))
-      return reply(200, service.last_events(static_cast<int>(count_param(q, "last", 0, 1, 10000))));
+    ApiReply out;
+    if (q.count("last")) {
+      const int n = static_cast<int>(count_param(q, "last", 0, 1, 10000));
+      service.in_background([&] { out = reply(200, service.last_events(n)); });
+      return out;
+    }
     const std::uint64_t since = count_param(q, "since", 0, 0, std::numeric_limits<std::int64_t>::max());
-    return reply(200, service.events(since, static_cast<int>(count_param(q, "limit", 1000, 1, 10000))));
+    const int limit = static_cast<int>(count_param(q, "limit", 1000, 1, 10000));
+    service.in_background([&] { out = reply(200, service.events(since, limit)); });
+    return out;
   }
   if (path.starts_with("/api/v1/commands/")) {
     const std::string id(path.substr(17));
@@ -158,7 +201,7 @@ ApiReply read_view(Service& service, std::string_view path, const std::map<std::
     if (c.is_null()) return error(404, "not_found", fmt::format("no command {}", id));
     return reply(200, c);
   }
-  if (path == "/api/v1/telemetry") return telemetry_view(service, q);
+  if (path == "/api/v1/telemetry") return telemetry_view(service, target, q);
   return error(404, "not_found",
                fmt::format("no such resource {} (see / for the operator's page, /api/v1/status, /api/v1/axes, "
                            "/api/v1/config, /api/v1/sky, /api/v1/events, /api/v1/telemetry, /api/v1/commands, "
@@ -184,7 +227,7 @@ ApiReply route(Service& service, const ApiRequest& req) {
     }
     if (req.method != "GET" && req.method != "HEAD")
       return error(405, "method", fmt::format("{} {} is not an API call", req.method, path));
-    return read_view(service, path, parse_query(req.target));
+    return read_view(service, path, req.target, parse_query(req.target));
   } catch (const StoreError& e) {
     return error(503, "store", e.what());  // the record cannot be read now (docs/service.md, "Record")
   } catch (const Error& e) {

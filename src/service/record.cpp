@@ -8,6 +8,8 @@
 
 #include <array>
 #include <cerrno>
+#include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -51,6 +53,14 @@ nlohmann::json event_json(std::uint64_t id, const Event& e, const std::string& a
 }
 
 SqliteStore::SqliteStore(const std::string& path) : path_(path) {
+  // SQLite's allocation statistics off: with them every allocation of every connection takes one global
+  // mutex, and the record's readers and the command path's commits would contend on it (a reader preempted
+  // while holding it delays a command). Process-wide, before SQLite's first use (afterwards a no-op).
+  static const bool memstatus_off = [] {
+    sqlite3_config(SQLITE_CONFIG_MEMSTATUS, 0);
+    return true;
+  }();
+  (void)memstatus_off;
   // Readable by its owner alone (it holds who commanded what): the file made 0600 before SQLite opens it,
   // whose log and shared-memory files then take the same mode.
   const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
@@ -320,12 +330,92 @@ void SqliteStore::add_samples(const std::vector<Sample>& samples, const std::vec
   if (own) exec("COMMIT");
 }
 
+// ---- the reads: a pool of read connections ----------------------------------------------------------------
+
+struct SqliteStore::Reader {
+  sqlite3* db = nullptr;
+  std::string path;
+  std::map<std::string, sqlite3_stmt*, std::less<>> cache;
+  ~Reader() {
+    for (auto& [sql, st] : cache) sqlite3_finalize(st);
+    sqlite3_close(db);
+  }
+  sqlite3_stmt* prepare(const char* sql) {
+    const auto it = cache.find(sql);
+    if (it != cache.end()) return it->second;
+    sqlite3_stmt* s = nullptr;
+    if (sqlite3_prepare_v3(db, sql, -1, SQLITE_PREPARE_PERSISTENT, &s, nullptr) != SQLITE_OK)
+      throw StoreError(fmt::format("{}: {}: {}", path, sql, sqlite3_errmsg(db)));
+    cache.emplace(sql, s);
+    return s;
+  }
+  /// sqlite3_step, a failure thrown (a read that ends early is an error, never a short answer).
+  int step(sqlite3_stmt* s) {
+    const int rc = sqlite3_step(s);
+    if (rc != SQLITE_ROW && rc != SQLITE_DONE)
+      throw StoreError(fmt::format("{}: read: {}", path, sqlite3_errmsg(db)));
+    return rc;
+  }
+};
+
+/// A read connection for the length of one read, given back by the destructor.
+class SqliteStore::Lease {
+ public:
+  Lease(SqliteStore& s, std::unique_ptr<Reader> r) : s_(&s), r_(std::move(r)) {}
+  Lease(Lease&& o) noexcept : s_(o.s_), r_(std::move(o.r_)) {}
+  Lease& operator=(Lease&&) = delete;
+  ~Lease() {
+    if (!r_) return;
+    std::lock_guard<std::mutex> lock(s_->readers_mutex_);
+    s_->idle_readers_.push_back(std::move(r_));
+    s_->reader_free_.notify_one();
+  }
+  Reader* operator->() const { return r_.get(); }
+  sqlite3_stmt* prepare(const char* sql) { return r_->prepare(sql); }
+  int step(sqlite3_stmt* st) { return r_->step(st); }
+
+ private:
+  SqliteStore* s_;
+  std::unique_ptr<Reader> r_;
+};
+
+SqliteStore::Lease SqliteStore::lease() {
+  std::unique_lock<std::mutex> lock(readers_mutex_);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(kReaderWait);
+  while (idle_readers_.empty() && readers_open_ >= kReaders)
+    if (reader_free_.wait_until(lock, deadline) == std::cv_status::timeout && idle_readers_.empty())
+      throw StoreError(fmt::format("{}: every one of the {} read connections was busy for {} s", path_,
+                                   kReaders, kReaderWait));
+  if (!idle_readers_.empty()) {
+    std::unique_ptr<Reader> r = std::move(idle_readers_.back());
+    idle_readers_.pop_back();
+    return Lease(*this, std::move(r));
+  }
+  ++readers_open_;
+  lock.unlock();
+  auto r = std::make_unique<Reader>();
+  r->path = path_;
+  // Read-only: a read can never write the record, whatever its SQL.
+  if (sqlite3_open_v2(path_.c_str(), &r->db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    const std::string why = r->db ? sqlite3_errmsg(r->db) : "out of memory";
+    r.reset();
+    std::lock_guard<std::mutex> relock(readers_mutex_);
+    --readers_open_;
+    reader_free_.notify_one();
+    throw StoreError(fmt::format("{}: cannot open the record for reading: {}", path_, why));
+  }
+  sqlite3_busy_timeout(r->db, 2000);
+  sqlite3_exec(r->db, "PRAGMA cache_size=-1024", nullptr, nullptr, nullptr);  // 1 MiB, as the writer's
+  return Lease(*this, std::move(r));
+}
+
 nlohmann::json SqliteStore::command(std::uint64_t id) {
+  Lease r = lease();
   Stmt s(
-      prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason, "
+      r.prepare("SELECT id, time, command, args, front, who, answer, reason, completion, completion_reason, "
               "code FROM commands WHERE id = ?"));
   sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
-  if (sqlite3_step(s.get()) != SQLITE_ROW) return nullptr;
+  if (r.step(s.get()) != SQLITE_ROW) return nullptr;
   nlohmann::json j = {{"id", sqlite3_column_int64(s.get(), 0)},
                       {"time", sqlite3_column_double(s.get(), 1)},
                       {"command", text(s.get(), 2)},
@@ -342,19 +432,21 @@ nlohmann::json SqliteStore::command(std::uint64_t id) {
 }
 
 std::uint64_t SqliteStore::last_event_id() {
-  Stmt s(prepare("SELECT MAX(id) FROM events"));
-  if (sqlite3_step(s.get()) != SQLITE_ROW || sqlite3_column_type(s.get(), 0) == SQLITE_NULL) return 0;
+  Lease r = lease();
+  Stmt s(r.prepare("SELECT MAX(id) FROM events"));
+  if (r.step(s.get()) != SQLITE_ROW || sqlite3_column_type(s.get(), 0) == SQLITE_NULL) return 0;
   return static_cast<std::uint64_t>(sqlite3_column_int64(s.get(), 0));
 }
 
 nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
+  Lease r = lease();
   Stmt s(
-      prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text, code FROM events "
+      r.prepare("SELECT id, time, kind, command, completion, axis, value, limit_value, text, code FROM events "
               "WHERE id > ? ORDER BY id LIMIT ?"));
   sqlite3_bind_int64(s.get(), 1, static_cast<sqlite3_int64>(id));
   sqlite3_bind_int(s.get(), 2, limit);
   nlohmann::json out = nlohmann::json::array();
-  while (sqlite3_step(s.get()) == SQLITE_ROW) {
+  while (r.step(s.get()) == SQLITE_ROW) {
     nlohmann::json j = {{"id", sqlite3_column_int64(s.get(), 0)},
                         {"time", sqlite3_column_double(s.get(), 1)},
                         {"kind", text(s.get(), 2)},
@@ -372,69 +464,167 @@ nlohmann::json SqliteStore::events_since(std::uint64_t id, int limit) {
   return out;
 }
 
-nlohmann::json SqliteStore::telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
-                                      double interval) {
-  Stmt s(
-      prepare("SELECT time, axis, demand, actual, error, speed, current, torque, temperature, user_offset, "
-              "system_offset, limit_switches, drive_status, summary_state, motion_state, elevation FROM "
-              "telemetry WHERE time >= ? AND time <= ? ORDER BY time, rowid LIMIT ?"));
-  sqlite3_bind_double(s.get(), 1, from);
-  sqlite3_bind_double(s.get(), 2, to);
-  // Decimated: every row is read (the limit counts the rows returned).
-  sqlite3_bind_int(s.get(), 3, interval > 0 ? std::numeric_limits<int>::max() : limit);
-  nlohmann::json out = nlohmann::json::array();
-  std::map<std::string, double> next;  // per axis: the earliest time of the next row kept
-  while (static_cast<int>(out.size()) < limit && sqlite3_step(s.get()) == SQLITE_ROW) {
-    const std::string axis = text(s.get(), 1);
-    if (!axes.empty() && std::find(axes.begin(), axes.end(), axis) == axes.end()) continue;
-    if (interval > 0) {
-      const double t = sqlite3_column_double(s.get(), 0);
-      const auto it = next.find(axis);
-      if (it != next.end() && t < it->second) continue;
-      next[axis] = t + interval;
-    }
-    auto mm = [&](int c) { return units::m_to_mm(sqlite3_column_double(s.get(), c)); };
-    out.push_back(
-        {{"time", sqlite3_column_double(s.get(), 0)},
-         {"axis", axis},
-         {"demand_mm", mm(2)},
-         {"actual_mm", mm(3)},
-         {"error_mm", mm(4)},
-         {"speed_mm_s", mm(5)},
-         {"current_a", sqlite3_column_double(s.get(), 6)},
-         {"torque_nm", sqlite3_column_double(s.get(), 7)},
-         {"winding_temperature_c", units::kelvin_to_celsius(sqlite3_column_double(s.get(), 8))},
-         {"user_offset_mm", mm(9)},
-         {"system_offset_mm", mm(10)},
-         {"limit_switches", sqlite3_column_int(s.get(), 11)},
-         {"drive_status", text(s.get(), 12)},
-         {"summary_state", text(s.get(), 13)},
-         {"motion_state", text(s.get(), 14)},
-         {"elevation_deg", sqlite3_column_type(s.get(), 15) == SQLITE_NULL
-                               ? nlohmann::json(nullptr)
-                               : nlohmann::json(units::rad_to_deg(sqlite3_column_double(s.get(), 15)))}});
+namespace {
+// A row of the SELECT below (rowid first) as JSON, in the API's units.
+nlohmann::json telemetry_row(sqlite3_stmt* s) {
+  auto mm = [&](int c) { return units::m_to_mm(sqlite3_column_double(s, c)); };
+  return {{"time", sqlite3_column_double(s, 1)},
+          {"axis", text(s, 2)},
+          {"demand_mm", mm(3)},
+          {"actual_mm", mm(4)},
+          {"error_mm", mm(5)},
+          {"speed_mm_s", mm(6)},
+          {"current_a", sqlite3_column_double(s, 7)},
+          {"torque_nm", sqlite3_column_double(s, 8)},
+          {"winding_temperature_c", units::kelvin_to_celsius(sqlite3_column_double(s, 9))},
+          {"user_offset_mm", mm(10)},
+          {"system_offset_mm", mm(11)},
+          {"limit_switches", sqlite3_column_int(s, 12)},
+          {"drive_status", text(s, 13)},
+          {"summary_state", text(s, 14)},
+          {"motion_state", text(s, 15)},
+          {"elevation_deg", sqlite3_column_type(s, 16) == SQLITE_NULL
+                                ? nlohmann::json(nullptr)
+                                : nlohmann::json(units::rad_to_deg(sqlite3_column_double(s, 16)))}};
+}
+
+// A page's cursor: "TIME@ROWID", the last row returned (TIME printed to round-trip exactly): the next page
+// starts after it in (time, rowid) order.
+struct Cursor {
+  double time = 0;
+  std::int64_t rowid = std::numeric_limits<std::int64_t>::min();
+};
+std::string to_string(const Cursor& c) { return fmt::format("{}@{}", c.time, c.rowid); }
+Cursor parse_cursor(const std::string& s) {
+  Cursor c;
+  const std::size_t at = s.find('@');
+  const char* end = s.data() + s.size();
+  bool ok = at != std::string::npos && at > 0;
+  if (ok) {
+    const auto t = std::from_chars(s.data(), s.data() + at, c.time);
+    const auto r = std::from_chars(s.data() + at + 1, end, c.rowid);
+    ok = t.ec == std::errc() && t.ptr == s.data() + at && r.ec == std::errc() && r.ptr == end &&
+         std::isfinite(c.time);
   }
-  return out;
+  if (!ok)
+    throw InputError(fmt::format("after = '{}' is not a cursor of this API (TIME@ROWID, the `next` of a page)",
+                                 s.substr(0, 80)));
+  return c;
+}
+}  // namespace
+
+TelemetryPage SqliteStore::telemetry(const TelemetryQuery& q) {
+  if (q.limit < 1 || q.limit > TelemetryQuery::kMaxRows)
+    throw InputError(fmt::format("limit = {} is outside [1, {}] rows", q.limit, TelemetryQuery::kMaxRows));
+  if (!(q.interval >= 0) || !std::isfinite(q.interval))
+    throw InputError(fmt::format("interval_s = {} is not a duration", q.interval));
+  // The axes as ",AX,AY," for instr(): the filter in the SQL, so that a page is `limit` rows of them.
+  std::string axes;
+  for (const std::string& a : q.axes) axes += "," + a;
+  if (!axes.empty()) axes += ",";
+  const bool resumed = !q.after.empty();
+  const Cursor from = resumed ? parse_cursor(q.after) : Cursor{q.from};
+  Lease r = lease();
+  TelemetryPage page;
+  // The rows after a cursor at one time, or (no cursor) from a time on, in (time, rowid) order. The lower
+  // bound on time is the cursor's own, so that the index seeks to it (a page costs its rows, not the span
+  // before it).
+  Stmt s(r.prepare(
+      "SELECT rowid, time, axis, demand, actual, error, speed, current, torque, temperature, user_offset, "
+      "system_offset, limit_switches, drive_status, summary_state, motion_state, elevation FROM telemetry "
+      "WHERE time >= ?1 AND time <= ?2 AND (time > ?1 OR rowid > ?3) AND (?4 = '' OR instr(?4, ',' || axis "
+      "|| ',') > 0) ORDER BY time, rowid LIMIT ?5"));
+  auto run = [&](Cursor c, double to, int n) {
+    sqlite3_reset(s.get());
+    sqlite3_bind_double(s.get(), 1, std::max(c.time, q.from));
+    sqlite3_bind_double(s.get(), 2, to);
+    sqlite3_bind_int64(s.get(), 3, c.time < q.from ? std::numeric_limits<std::int64_t>::min() : c.rowid);
+    bind_text(s.get(), 4, axes);
+    sqlite3_bind_int(s.get(), 5, n);
+  };
+  Cursor last = from;
+  if (q.interval <= 0) {
+    // Every row: one more than the page asked for tells whether a next page exists.
+    run(from, q.to, q.limit + 1);
+    while (r.step(s.get()) == SQLITE_ROW) {
+      if (static_cast<int>(page.rows.size()) == q.limit) {
+        page.next = to_string(last);
+        break;
+      }
+      page.rows.push_back(telemetry_row(s.get()));
+      last = {sqlite3_column_double(s.get(), 1), sqlite3_column_int64(s.get(), 0)};
+    }
+    return page;
+  }
+  // Decimated: the rows of one sample (one time), then a seek to the first sample at or after that time
+  // plus the interval. A cursor inside a sample (a page ended in it) finishes that sample first.
+  double sample = resumed ? from.time : std::numeric_limits<double>::quiet_NaN();
+  Cursor c = from;
+  if (!resumed) c = Cursor{q.from};  // the first sample at or after `from`
+  while (true) {
+    if (std::isnan(sample)) {
+      // The seek: the first row from c on.
+      run(c, q.to, 1);
+      if (r.step(s.get()) != SQLITE_ROW) return page;  // the range is done
+      sample = sqlite3_column_double(s.get(), 1);
+      c = Cursor{sample};
+    }
+    // The sample's rows after c.
+    run(c, sample, q.limit + 1 - static_cast<int>(page.rows.size()));
+    while (r.step(s.get()) == SQLITE_ROW) {
+      if (static_cast<int>(page.rows.size()) == q.limit) {
+        page.next = to_string(last);
+        return page;
+      }
+      page.rows.push_back(telemetry_row(s.get()));
+      last = {sample, sqlite3_column_int64(s.get(), 0)};
+    }
+    if (static_cast<int>(page.rows.size()) == q.limit) {
+      // The page is full at the end of a sample: a next page only if a sample follows.
+      run(Cursor{sample + q.interval}, q.to, 1);
+      if (r.step(s.get()) == SQLITE_ROW) page.next = to_string(last);
+      return page;
+    }
+    c = Cursor{sample + q.interval};
+    sample = std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
+std::string telemetry_csv_header() {
+  return "time,axis,demand_mm,actual_mm,error_mm,speed_mm_s,current_a,torque_nm,winding_temperature_c,"
+         "summary_state,motion_state,elevation_deg\n";
+}
+
+std::string telemetry_csv_row(const nlohmann::json& r) {
+  return fmt::format("{:.3f},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.4f},{:.4f},{:.3f},{},{},{}\n",
+                     r["time"].get<double>(), r["axis"].get<std::string>(), r["demand_mm"].get<double>(),
+                     r["actual_mm"].get<double>(), r["error_mm"].get<double>(), r["speed_mm_s"].get<double>(),
+                     r["current_a"].get<double>(), r["torque_nm"].get<double>(),
+                     r["winding_temperature_c"].get<double>(), r["summary_state"].get<std::string>(),
+                     r["motion_state"].get<std::string>(),
+                     r["elevation_deg"].is_null() ? std::string()
+                                                  : fmt::format("{:.6f}", r["elevation_deg"].get<double>()));
 }
 
 nlohmann::json SqliteStore::position_at(double time) {
+  Lease r = lease();
   // The sample times just before (or at) and just after `time`.
-  Stmt a(prepare("SELECT MAX(time) FROM telemetry WHERE time <= ?"));
+  Stmt a(r.prepare("SELECT MAX(time) FROM telemetry WHERE time <= ?"));
   sqlite3_bind_double(a.get(), 1, time);
-  Stmt b(prepare("SELECT MIN(time) FROM telemetry WHERE time >= ?"));
+  Stmt b(r.prepare("SELECT MIN(time) FROM telemetry WHERE time >= ?"));
   sqlite3_bind_double(b.get(), 1, time);
-  if (sqlite3_step(a.get()) != SQLITE_ROW || sqlite3_column_type(a.get(), 0) == SQLITE_NULL ||
-      sqlite3_step(b.get()) != SQLITE_ROW || sqlite3_column_type(b.get(), 0) == SQLITE_NULL)
+  if (r.step(a.get()) != SQLITE_ROW || sqlite3_column_type(a.get(), 0) == SQLITE_NULL ||
+      r.step(b.get()) != SQLITE_ROW || sqlite3_column_type(b.get(), 0) == SQLITE_NULL)
     return nullptr;
   const double t0 = sqlite3_column_double(a.get(), 0), t1 = sqlite3_column_double(b.get(), 0);
   const double f = t1 > t0 ? (time - t0) / (t1 - t0) : 0.0;
   Stmt q(
-      prepare("SELECT time, axis, demand, actual FROM telemetry WHERE time = ? OR time = ? ORDER BY rowid"));
+      r.prepare("SELECT time, axis, demand, actual FROM telemetry WHERE time = ? OR time = ? ORDER BY rowid"));
   sqlite3_bind_double(q.get(), 1, t0);
   sqlite3_bind_double(q.get(), 2, t1);
   std::map<std::string, std::array<double, 4>> v;  // demand0, actual0, demand1, actual1
   std::vector<std::string> order;
-  while (sqlite3_step(q.get()) == SQLITE_ROW) {
+  while (r.step(q.get()) == SQLITE_ROW) {
     const std::string axis = text(q.get(), 1);
     if (!v.count(axis)) order.push_back(axis);
     auto& x = v[axis];
@@ -454,6 +644,15 @@ nlohmann::json SqliteStore::position_at(double time) {
                     {"actual_mm", units::m_to_mm(x[1] + f * (x[3] - x[1]))}});
   }
   return {{"time", time}, {"from_samples", {t0, t1}}, {"axes", axes}};
+}
+
+std::map<std::string, double> SqliteStore::last_positions() {
+  Lease r = lease();
+  Stmt s(r.prepare("SELECT axis, actual FROM telemetry WHERE time = (SELECT MAX(time) FROM telemetry)"));
+  std::map<std::string, double> out;
+  while (r.step(s.get()) == SQLITE_ROW)
+    if (sqlite3_column_type(s.get(), 1) != SQLITE_NULL) out[text(s.get(), 0)] = sqlite3_column_double(s.get(), 1);
+  return out;
 }
 
 void SqliteStore::retain(double before) {

@@ -791,6 +791,30 @@ operations::Positioner service_positioner(const ServiceConfig& c) {
   return presets::positioner(c.files);
 }
 
+namespace {
+// Where simulated drives start: each axis at its last recorded position (last_positions()), or at rest
+// below the secondary when the record has none for it or it lies outside the axis's stroke now (the
+// configuration changed), said on stderr.
+std::vector<double> simulated_start(const operations::Positioner& p, const std::map<std::string, double>& last) {
+  std::vector<double> start = p.rest_at_secondary();
+  for (std::size_t i = 0; i < p.axes().size(); ++i) {
+    const operations::Axis& a = p.axes()[i];
+    const auto it = last.find(a.name);
+    if (it == last.end()) continue;
+    if (std::isfinite(it->second) && it->second >= a.stroke.lower && it->second <= a.stroke.upper) {
+      start[i] = it->second;
+    } else {
+      fmt::print(stderr,
+                 "dishmotiond: {}: the record's last position {:.3f} mm is outside the stroke [{:.3f}, {:.3f}] mm: "
+                 "the simulated axis starts at {:.3f} mm\n",
+                 a.name, units::m_to_mm(it->second), units::m_to_mm(a.stroke.lower), units::m_to_mm(a.stroke.upper),
+                 units::m_to_mm(start[i]));
+    }
+  }
+  return start;
+}
+}  // namespace
+
 Service::Service(ServiceConfig c) : c_(std::move(c)) {
   if (!(c_.time_scale >= 1.0 && c_.time_scale <= 1000.0))
     throw InputError(fmt::format("time scale {} is outside [1, 1000]", c_.time_scale));
@@ -799,19 +823,28 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
   sim_now_ = t0_sim_;
   operations::Positioner positioner = service_positioner(c_);
   if (c_.controller.site.name.empty()) c_.controller.site = presets::site(c_.preset == "rpa" ? "hcro" : "medicina");
-  if (c_.drives) {
-    std::unique_ptr<Hardware> hw = c_.drives(positioner, t0_sim_);
-    controller_ = std::make_unique<Controller>(std::move(positioner), c_.controller, t0_sim_, std::move(hw));
-  } else {
-    controller_ = std::make_unique<Controller>(std::move(positioner), c_.controller, t0_sim_);
-  }
-  if (c_.time_scale != 1.0 && !controller_->simulated())
+  // Everything of the configuration checked before anything is made on the disk.
+  std::unique_ptr<Hardware> hw = c_.drives ? c_.drives(positioner, t0_sim_) : nullptr;
+  if (c_.time_scale != 1.0 && hw && !hw->simulation())
     throw InputError("a time scale other than 1 needs simulated drives");
   // The state directory its owner's alone (the token, the record): 0700, made so when it exists already.
   std::filesystem::create_directories(c_.state_dir);
   std::filesystem::permissions(c_.state_dir, std::filesystem::perms::owner_all, std::filesystem::perm_options::replace);
   lock_state_dir();
-  store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
+  try {
+    store_ = std::make_unique<SqliteStore>((std::filesystem::path(c_.state_dir) / "record.sqlite").string());
+    // Simulated drives resume where the record left them, as real ones are found where they stopped.
+    if (!hw)
+      hw = std::make_unique<SimulatedHardware>(positioner, simulated_start(positioner, store_->last_positions()),
+                                               c_.controller.ambient, t0_sim_);
+    controller_ = std::make_unique<Controller>(std::move(positioner), c_.controller, t0_sim_, std::move(hw));
+  } catch (...) {
+    // The destructor does not run for a constructor that throws: the lock released here.
+    store_.reset();
+    ::close(lock_fd_);
+    lock_fd_ = -1;
+    throw;
+  }
   for (const auto& a : controller_->positioner().axes()) axis_names_.push_back(a.name);
   late_.reset(new float[kTimingRing]);
   compute_.reset(new float[kTimingRing]);
@@ -819,6 +852,7 @@ Service::Service(ServiceConfig c) : c_(std::move(c)) {
 
 Service::~Service() {
   (void)stop();
+  background_.reset();
   if (lock_fd_ >= 0) ::close(lock_fd_);  // releases the lock
 }
 
@@ -1254,35 +1288,33 @@ json Service::sky() const {
           {"keyholes", keyholes}};
 }
 
-json Service::command(std::uint64_t id) {
-  std::lock_guard<std::mutex> lock(store_mutex_);
-  return store_->command(id);
-}
+json Service::command(std::uint64_t id) { return store_->command(id); }
 
 json Service::events(std::uint64_t since, int limit) {
-  std::lock_guard<std::mutex> lock(store_mutex_);
-  return store_->events_since(since, std::clamp(limit, 1, 10000));
+  if (limit < 1 || limit > 10000) throw InputError(fmt::format("limit = {} is outside [1, 10000]", limit));
+  return store_->events_since(since, limit);
 }
 
 json Service::last_events(int n) {
-  n = std::clamp(n, 1, 10000);
-  std::lock_guard<std::mutex> lock(store_mutex_);
+  if (n < 1 || n > 10000) throw InputError(fmt::format("last = {} is outside [1, 10000]", n));
   const std::uint64_t last = store_->last_event_id();
   return store_->events_since(last > static_cast<std::uint64_t>(n) ? last - static_cast<std::uint64_t>(n) : 0,
                               n);
 }
 
-json Service::telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
-                        double interval) {
-  std::lock_guard<std::mutex> lock(store_mutex_);
-  if (!(interval >= 0 && interval <= 86400))
-    throw InputError(fmt::format("interval_s = {} is outside [0, 86400] s", interval));
-  return store_->telemetry(from, to, axes, std::clamp(limit, 1, 1000000), interval);
+TelemetryPage Service::telemetry(const TelemetryQuery& query) {
+  if (!(query.interval >= 0 && query.interval <= 86400))
+    throw InputError(fmt::format("interval_s = {} is outside [0, 86400] s", query.interval));
+  return store_->telemetry(query);
 }
 
-json Service::position_at(double time) {
-  std::lock_guard<std::mutex> lock(store_mutex_);
-  return store_->position_at(time);
+json Service::position_at(double time) { return store_->position_at(time); }
+
+void Service::in_background(const std::function<void()>& work) {
+  // Two: a core's worth of reads on this 2-core target, and fewer than the record's read connections (the
+  // other reads, a command by id, a position, never wait for one).
+  std::call_once(background_started_, [this] { background_ = std::make_unique<Background>(2); });
+  background_->run(work);
 }
 
 LoopStats Service::loop_stats() const {

@@ -14,6 +14,7 @@ import threading
 import subprocess
 import sys
 import time
+import urllib.parse
 import urllib.error
 import urllib.request
 
@@ -271,7 +272,12 @@ def test_history_plots_the_record(page):
     # The record's rows for the request the page made (its range, its decimation).
     url = b.js("return window.dishmotionPage.history.url")
     assert "interval_s=" in url, url
-    rows = d.get(url)
+    rows, page = [], d.get(url)
+    while True:  # the record's pages, followed to the end of the range
+        rows += page["rows"]
+        if page["next"] is None:
+            break
+        page = d.get(url + "&after=" + urllib.parse.quote(page["next"]))
     times = sorted({r["time"] for r in rows})
     assert len(data[0]) == len(times) and len(times) > 100, (len(data[0]), len(times))
     assert abs(data[0][-1] - times[-1]) < 1e-6

@@ -532,6 +532,11 @@ def test_the_ctl_client_and_the_telemetry_export(service, tmp_path):
     lines = out.read_text().splitlines()
     assert lines[0].startswith("time,axis,demand_mm") and len(lines) > 10
     assert {l.split(",")[1] for l in lines[1:]} == {"AZ1", "ZP"}
+    # Every recorded row of those axes up to the last exported, once (the record read back by SQL).
+    last = max(float(l.split(",")[0]) for l in lines[1:])
+    n = d.db().execute("SELECT COUNT(*) FROM telemetry WHERE axis IN ('AZ1', 'ZP') AND time <= ?",
+                       (last + 5e-4,)).fetchone()[0]
+    assert len(lines) - 1 == n, (len(lines) - 1, n)
 
 
 def test_the_stream_sends_samples_at_the_telemetry_rate_and_every_event(service):
@@ -752,5 +757,65 @@ def test_the_medicina_demo_completes_every_step_and_shows_the_receiver_back(tmp_
         back = text.split('"to":"secondary"')[-1].split("> park")[0]
         assert "TRANSFER_TO_SECONDARY" in back and "receiver KQW" in back.split("TRANSFER_TO_SECONDARY")[-1], text
         assert "state ENABLED/PARKED" in text, text
+    finally:
+        d.stop()
+
+
+def test_telemetry_pages_follow_their_link_to_every_row_once(service):
+    d = service
+    time.sleep(1.0)  # 50 s of the service's clock: 500 samples
+    rows, csv_rows = [], []
+    for fmt, out in (("json", rows), ("csv", csv_rows)):
+        url, pages = f"{d.url}/api/v1/telemetry?from=0&to=4102444800&axes=AX,ZP&limit=37&format={fmt}", 0
+        while url:
+            with urllib.request.urlopen(url, timeout=30) as r:
+                link, body = r.headers.get("Link"), r.read().decode()
+            if fmt == "json":
+                page = json.loads(body)
+                out += [(x["time"], x["axis"]) for x in page["rows"]]
+                assert (page["next"] is None) == (link is None), (page["next"], link)
+            else:
+                lines = body.splitlines()
+                assert lines[0].startswith("time,axis,demand_mm")
+                out += [(float(x.split(",")[0]), x.split(",")[1]) for x in lines[1:]]
+            url = None
+            if link:
+                m = re.fullmatch(r'<(/api/v1/telemetry\?[^>]*)>; rel="next"', link)
+                assert m, link
+                url = d.url + m.group(1)
+            pages += 1
+            assert pages < 1000
+        assert pages > 10
+    # Every row of those axes up to the last one read, once, in the record's order (read back by SQL).
+    want = d.db().execute("SELECT time, axis FROM telemetry WHERE axis IN ('AX', 'ZP') AND time <= ? ORDER BY time, rowid",
+                          (rows[-1][0],)).fetchall()
+    assert rows == [tuple(w) for w in want]
+    assert [(round(t, 3), a) for t, a in csv_rows[:len(rows)]] == [(round(t, 3), a) for t, a in rows]
+    # The page's bounds are the API's: refused beyond, named with the value.
+    for bad in ("limit=0", "limit=2001", "after=nonsense"):
+        code, a = d.request("GET", f"/api/v1/telemetry?{bad}", token=False)
+        assert code == 400 and a["code"] == "argument" and bad.split("=")[1] in a["reason"], (bad, a)
+
+
+def test_after_a_restart_the_simulated_axes_resume_where_the_record_left_them(tmp_path):
+    d = Daemon(tmp_path)
+    try:
+        at = axes_mm(ready(d))  # the KQW positions: every axis away from where a new service starts
+    finally:
+        d.stop()
+    last = {a: v * 1e3 for a, v in d.db().execute(
+        "SELECT axis, actual FROM telemetry WHERE time = (SELECT MAX(time) FROM telemetry)")}
+    fresh = Daemon(tmp_path / "other")
+    try:
+        rest = axes_mm(fresh.get("/api/v1/status"))
+    finally:
+        fresh.stop()
+    assert max(abs(at[n] - rest[n]) for n in at) > 10, (at, rest)  # the restart has something to show
+    d = Daemon(tmp_path)
+    try:
+        s = d.get("/api/v1/status")
+        for n, v in axes_mm(s).items():
+            assert abs(v - last[n]) < 1e-6, (n, v, last[n])
+        assert s["summary_state"] == "STANDBY"
     finally:
         d.stop()

@@ -35,6 +35,7 @@ struct ApiReply {
   int status = 200;
   std::string content_type = "application/json";
   std::string body;
+  std::string link;  ///< a `Link` header's value (the next page of a telemetry read), empty for none
 };
 
 /// One API request (paths under /api/v1/; the page's files and the stream are the daemon's).

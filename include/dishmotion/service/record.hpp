@@ -9,8 +9,11 @@
 /// Times are seconds since 1970-01-01 UTC (REAL); positions are stored in SI (m, m/s, A, N·m, K); the API
 /// and the export convert at the edge.
 #include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -22,6 +25,23 @@ struct sqlite3;
 struct sqlite3_stmt;
 
 namespace dishmotion::service {
+
+/// One page of a telemetry read (Store::telemetry): a bounded number of rows, and where the next page starts.
+struct TelemetryQuery {
+  double from = 0, to = 0;         ///< [s since 1970], both included
+  std::vector<std::string> axes;   ///< the axes named (every axis when empty)
+  /// The largest page (~0.7 MB of JSON). Larger pages delayed the loop: one 3.5 MB page written to a loopback
+  /// socket held the CPU long enough to make the control loop late by milliseconds (docs/service.md, Queries).
+  static constexpr int kMaxRows = 2000;
+  int limit = kMaxRows;            ///< rows in this page, 1 … kMaxRows
+  double interval = 0;             ///< [s] > 0: decimated (one row per axis per interval, below)
+  std::string after;               ///< the previous page's `next` ("" for the first page)
+};
+struct TelemetryPage {
+  nlohmann::json rows = nlohmann::json::array();
+  /// The cursor of the next page (the same query with `after` = this); empty when this page ends the range.
+  std::string next;
+};
 
 class Store {
  public:
@@ -42,19 +62,27 @@ class Store {
   virtual std::uint64_t add_event(const Event& e, const std::string& axis_name) = 0;
   virtual void add_samples(const std::vector<Sample>& samples,
                            const std::vector<std::string>& axis_names) = 0;
+  // The reads. Committed data only; thread-safe, beside the writes and each other, without the caller's
+  // lock (SqliteStore: each on a read connection of its own, which WAL never makes wait for the writer nor
+  // the writer for it).
   /// Null when there is no such command.
   virtual nlohmann::json command(std::uint64_t id) = 0;
+  /// The events after `id`, oldest first, at most `limit` (the next page: since = the last one's id).
   virtual nlohmann::json events_since(std::uint64_t id, int limit) = 0;
   /// The id of the latest event (0: none).
   virtual std::uint64_t last_event_id() = 0;
-  /// Rows (time, axis, …) over [from, to], for the axes named (all when empty), at most `limit`; with
-  /// `interval` > 0 [s], at most one row per axis per interval (the first at or after it: a decimation for
-  /// plots of long spans).
-  virtual nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
-                                   double interval = 0.0) = 0;
+  /// One page of rows (time, axis, …) over [from, to] for the axes named, in the order recorded. With
+  /// `interval` > 0 [s], decimated for plots of long spans: the first sample at or after `from`, then the
+  /// first at or after each kept sample's time plus `interval` (every row of a sample kept: one per axis).
+  /// The cost of a page is that of its rows (an index seek per decimated sample), whatever the span.
+  /// InputError for a limit outside [1, kMaxRows] or a malformed cursor.
+  virtual TelemetryPage telemetry(const TelemetryQuery& query) = 0;
   /// Every axis's actual and demand positions at `time`, interpolated linearly between the two recorded
   /// samples around it; null when the record does not hold samples on both sides.
   virtual nlohmann::json position_at(double time) = 0;
+  /// The actual positions [m] of the latest sample, by axis name (empty when the record holds none): where
+  /// simulated drives resume after a restart.
+  virtual std::map<std::string, double> last_positions() = 0;
   /// Deletes telemetry and events older than `before`.
   virtual void retain(double before) = 0;
   /// Moves what is durable in the log into the main file (SQLite's WAL checkpoint), outside any command's
@@ -105,9 +133,9 @@ class SqliteStore final : public Store {
   nlohmann::json command(std::uint64_t id) override;
   nlohmann::json events_since(std::uint64_t id, int limit) override;
   std::uint64_t last_event_id() override;
-  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit,
-                           double interval = 0.0) override;
+  TelemetryPage telemetry(const TelemetryQuery& query) override;
   nlohmann::json position_at(double time) override;
+  std::map<std::string, double> last_positions() override;
   void retain(double before) override;
   /// On a connection of its own: thread-safe against the other calls (SQLite serialises them).
   void checkpoint() override;
@@ -115,10 +143,20 @@ class SqliteStore final : public Store {
   static constexpr int kMaxLogFrames = 16384;
   /// fdatasync of the WAL file (what synchronous=FULL does inside a commit).
   void sync() override;
+  /// Read connections open at most at once; a read beyond them waits for one (StoreError after kReaderWait).
+  static constexpr int kReaders = 4;
+  static constexpr double kReaderWait = 10.0;  ///< [s]
 
  private:
+  struct Reader;
+  class Lease;
+  Lease lease();
   void exec(const char* sql);
   sqlite3_stmt* prepare(const char* sql);
+  std::mutex readers_mutex_;
+  std::condition_variable reader_free_;
+  std::vector<std::unique_ptr<Reader>> idle_readers_;
+  int readers_open_ = 0;
   sqlite3* db_ = nullptr;
   sqlite3* checkpointer_ = nullptr;  ///< the checkpoints' connection (the recorder's thread)
   bool durable_ = true;              ///< of the open transaction
@@ -131,5 +169,10 @@ class SqliteStore final : public Store {
 
 /// Event → JSON (units at the edge: mm where the value is a length).
 nlohmann::json event_json(std::uint64_t id, const Event& e, const std::string& axis_name);
+
+/// Telemetry rows (Store::telemetry's JSON) as CSV, the one format of the API and of the CLI's export: the
+/// header line, and one line per row.
+std::string telemetry_csv_header();
+std::string telemetry_csv_row(const nlohmann::json& row);
 
 }  // namespace dishmotion::service

@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "dishmotion/presets.hpp"
+#include "dishmotion/service/background.hpp"
 #include "dishmotion/service/controller.hpp"
 #include "dishmotion/service/record.hpp"
 
@@ -112,13 +113,20 @@ class Service {
   /// An XY mount's sky (for a sky plot): the directions reachable within the strokes on a 2° grid, the
   /// elevation limit and the keyholes. Null for a subreflector.
   nlohmann::json sky() const;
+  // The record's reads: on read connections of their own (Store), never waiting for a command's commit
+  // or the recorder, nor making them wait.
   nlohmann::json command(std::uint64_t id);
+  /// The events after `since` (1 … 10 000 of them), oldest first.
   nlohmann::json events(std::uint64_t since, int limit = 1000);
   /// The last `n` events (1 … 10 000), oldest first.
   nlohmann::json last_events(int n);
-  /// The record's telemetry (Store::telemetry); `interval` [s] > 0 decimates.
-  nlohmann::json telemetry(double from, double to, const std::vector<std::string>& axes, int limit = 200000,
-                           double interval = 0.0);
+  /// One page of the record's telemetry (Store::telemetry; InputError for a limit or an interval outside
+  /// its range, [1, 10 000] rows and [0, 86 400] s, or a malformed cursor).
+  TelemetryPage telemetry(const TelemetryQuery& query);
+  /// Runs `work` on the service's background readers (Background: the lowest priority) and waits for it:
+  /// the bulk reads and their encoding (the API's telemetry and events), so that no client's read delays
+  /// the loop, the recorder or a command.
+  void in_background(const std::function<void()>& work);
   /// The recorded positions at `time` (past): null when the record does not cover it.
   nlohmann::json position_at(double time);
   LoopStats loop_stats() const;
@@ -164,6 +172,9 @@ class Service {
   static constexpr std::size_t kCommandRing = 4096;
   std::array<float, kCommandRing> command_time_{};  // under command_mutex_
   std::uint64_t commands_timed_ = 0;
+  // Last: stopped (its threads joined) before anything they read is destroyed.
+  std::once_flag background_started_;
+  std::unique_ptr<Background> background_;
 };
 
 }  // namespace dishmotion::service
