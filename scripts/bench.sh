@@ -20,6 +20,8 @@ PYTHONPATH=build/release/python DISHMOTIOND=build/release/daemon/dishmotiond DIS
   /usr/bin/python3 bench/bench_page.py --seconds 30
 # The Tango device server: command round trip and event latency with three devices at 10 Hz (bench/bench_tango.py).
 /usr/bin/python3 bench/bench_tango.py build/release/daemon/dishmotiond build/release/daemon/DishmotionDS --count 1200 --seconds 30
+# Arrays on a real Tango system (database, Starter, access control): 4, 8 and 16 antennas (bench/bench_tango_array.py).
+DISHMOTION_BUILD=build/release /usr/bin/python3 bench/bench_tango_array.py --antennas 4,8,16 --rounds 40 --seconds 20
 # The drives on LinuxCNC's HAL beside the simulated ones, inside a HAL session on the simulated plant (stopped by
 # its pid); skipped without HAL.
 if [ -x build/release/bench/dishmotion_bench_hal ]; then

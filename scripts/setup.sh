@@ -26,6 +26,7 @@ packages=(
   chromium chromium-driver python3-selenium  # tests: the operator's page in a real (headless) browser
   libtango-dev           # the Tango device server DishmotionDS (docs/tango.md; Tango 9.3, omniORB, ZeroMQ)
   python3-tango          # tests and examples: PyTango, the Tango clients' Python binding
+  mariadb-server tango-db tango-starter tango-accesscontrol  # a real Tango system: MySQL, DataBaseds, Starter, access control (scripts/tango-array.py runs its own)
   linuxcnc-uspace linuxcnc-uspace-dev  # the drives through LinuxCNC's HAL (hal.h, liblinuxcnchal, halcmd; docs/hardware.md)
   gnuplot-nox            # figures (xy figures)
   fonts-dejavu-core      # the font the figures use
@@ -51,8 +52,21 @@ else
   if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
   echo "setup: installing ${missing[*]}"
   export DEBIAN_FRONTEND=noninteractive
+  # tango-db would configure a system-wide database through dbconfig-common (a running MariaDB, a password):
+  # not wanted, the tests and the demo run their own (scripts/tango-array.py). And no package's service is
+  # started by the install (MariaDB's, DataBaseds's, the Starter's): a policy-rc.d for its duration, unless
+  # the machine has one of its own.
+  echo "tango-db tango-db/dbconfig-install boolean false" | $SUDO debconf-set-selections
+  policy=""
+  if [ ! -e /usr/sbin/policy-rc.d ]; then
+    policy=/usr/sbin/policy-rc.d
+    printf '#!/bin/sh\n# scripts/setup.sh: no service started while it installs\nexit 101\n' | $SUDO tee $policy > /dev/null
+    $SUDO chmod 755 $policy
+    trap '$SUDO rm -f "$policy"' EXIT
+  fi
   $SUDO apt-get update -q
   $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+  if [ -n "$policy" ]; then $SUDO rm -f "$policy"; trap - EXIT; fi
 fi
 
 # The operator's page's plots: uPlot from the npm registry, the version and its checksum pinned by
