@@ -140,6 +140,14 @@ def iiop_port(ior):
     raise Failed(f"no IIOP profile in the IOR {ior[:40]}…")
 
 
+def alive(pid):
+    """Running (a zombie, dead but not reaped by its parent, is not)."""
+    try:
+        return "\nState:\tZ" not in Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+
+
 class Array:
     def __init__(self, state, antennas, tango_port, time_scale, operators):
         self.state, self.antennas, self.tango_port, self.time_scale = state, antennas, tango_port, time_scale
@@ -342,23 +350,47 @@ class Array:
         admin = tango.DeviceProxy(f"tango://{self.tango_host}/dserver/{SERVER}")
         wait_for(lambda: admin.state() == tango.DevState.ON, START_TIMEOUT_S, "DishmotionDS exported", proc, log)
 
+    def servers_of_this_array(self):
+        """The pids of the DishmotionDS processes of this array: the Starter runs its servers detached (their
+        parent is init), so they are found by their program and this array's TANGO_HOST in their environment
+        (/proc/PID/exe and environ), whatever the database has recorded yet."""
+        mark = f"TANGO_HOST={self.tango_host}".encode()
+        found = []
+        for d in Path("/proc").iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                if (d / "exe").resolve().name == "DishmotionDS" and mark in (d / "environ").read_bytes().split(b"\0"):
+                    found.append(int(d.name))
+            except OSError:
+                pass
+        return found
+
     def stop_server(self):
-        """The Starter first (so that it restarts nothing), then the server it started, by the pid the
-        database has for it (this one or one the Starter restarted)."""
+        """The Starter first (so that it restarts nothing), then the servers it started: by the pid the
+        database has (this one or one the Starter restarted) and any other of this array's (one not yet
+        exported)."""
         for what, proc in self.started:
             if what == "Starter" and proc.poll() is None:
                 os.kill(proc.pid, signal.SIGTERM)
                 proc.wait(timeout=30)
+        pids = set(self.servers_of_this_array())
         try:
             pid = self.server_pid()
         except tango.DevFailed:
             pid = None
         if pid:
-            os.kill(pid, signal.SIGTERM)
-            end = time.monotonic() + 30
-            while Path(f"/proc/{pid}").exists() and time.monotonic() < end:
-                time.sleep(0.05)
-            if Path(f"/proc/{pid}").exists():
+            pids.add(pid)
+        for pid in pids:
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                continue
+        end = time.monotonic() + 30
+        while any(alive(p) for p in pids) and time.monotonic() < end:
+            time.sleep(0.05)
+        for pid in pids:
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)
 
     def up(self):

@@ -2,7 +2,7 @@
 # Builds and runs every test of dishmotion, as CI does:
 #   1. a Release build with warnings as errors, its unit tests (ctest) and a short benchmark smoke run;
 #   2. the tests again, built by clang, under AddressSanitizer and UndefinedBehaviorSanitizer (the service's loop, commands and
-#      record included; the daemon's HTTP front and the CLI's client are left out, to keep CI within its time);
+#      record included; the daemon's HTTP front and the command-line tool are left out, to keep CI within its time);
 #   3. an install, a small program built against the installed package with find_package(dishmotion), and the
 #      installed Python module imported from the install prefix;
 #   4. every parser and every service input (command bodies, the API router, the MSCU, rotctld) under
@@ -32,9 +32,13 @@ echo "== 2/4 AddressSanitizer + UndefinedBehaviorSanitizer (clang, with the fuzz
 # -O1 -g1 (line tables for the reports): half the compile time of -O2 -g on this 2-core machine. clang, and
 # the libFuzzer instrumentation, so that one build serves the tests here and the fuzzing of step 4 (the
 # library is compiled once for both); a second compiler's warnings, as errors, come with it.
+# The command-line tool is left out here (a fifth of this build's compile time; its flags and outputs are
+# tested in step 1, the library parsers it calls here and by the fuzzers), and the seeded random tests run a
+# quarter of their cases (DISHMOTION_RANDOM_CASES: the same code paths, several times slower under ASan).
 cmake -S . -B build/ci-sanitize "${gen[@]}" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
       -DDISHMOTION_WERROR=ON -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
-      -DDISHMOTION_SANITIZE=ON -DDISHMOTION_FUZZ=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF -DDISHMOTION_BUILD_DAEMON=OFF
+      -DDISHMOTION_SANITIZE=ON -DDISHMOTION_FUZZ=ON -DDISHMOTION_BUILD_BENCHMARKS=OFF -DDISHMOTION_BUILD_DAEMON=OFF \
+      -DDISHMOTION_BUILD_CLI=OFF -DDISHMOTION_RANDOM_CASES=25000
 cmake --build build/ci-sanitize -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build/ci-sanitize --output-on-failure -j "$jobs"
