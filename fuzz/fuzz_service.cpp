@@ -59,11 +59,11 @@ namespace {
       ds::ServiceConfig c;
       c.preset = preset;
       c.state_dir = dir;
-      // The simulated clock 10 times real time (a command's answer comes from the loop within a millisecond
-      // rather than ten, so a long run reaches 10⁶ inputs in hours) and a sample every 10 s of it: the record
-      // stays small over millions of inputs (a telemetry query's cost grows with it), and the commands still
-      // move the simulated axes.
-      c.time_scale = 10.0;
+      // The simulated clock 100 times real time (a command's answer comes from the loop within a tenth of a
+      // millisecond rather than ten, so that a long run reaches 10⁶ inputs in an hour or two) and a sample
+      // every 10 s of it (the longest interval allowed): the record grows by 10 rows a second of the run, and
+      // the commands still move the simulated axes.
+      c.time_scale = 100.0;
       c.controller.telemetry_interval = 10.0;
       s = std::make_unique<ds::Service>(c);
       s->start();

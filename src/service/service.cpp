@@ -892,15 +892,17 @@ void Service::loop() {
   // late by itself), SCHED_FIFO when the process may (root or CAP_SYS_NICE; otherwise the loop runs at normal
   // priority and says so once), and the end of each wait spent spinning rather than sleeping (300 µs, or a
   // quarter of the period: this machine's sleeps overshoot by ~100 µs), the loop's data read into the cache
-  // at the start of the spin.
+  // at the start of the spin. On the simulated clock (time scale above 1) none of that: the loop only sleeps
+  // (a spin there bought no precision anyone reads and cost 30 % of a core at 10 times real time).
   prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL);
   sched_param sp{};
   sp.sched_priority = 80;
-  if (c_.time_scale == 1.0 && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
+  const bool real_time = c_.time_scale == 1.0;
+  if (real_time && pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
     fmt::print(stderr, "dishmotiond: the loop runs without real-time priority (SCHED_FIFO not permitted)\n");
   const double period = c_.controller.period;
   const auto kSpin = std::chrono::duration_cast<clock::duration>(
-      std::chrono::duration<double>(std::min(300e-6, period / 4)));
+      std::chrono::duration<double>(real_time ? std::min(300e-6, period / 4) : 0.0));
   const auto real_period = std::chrono::duration<double>(period / c_.time_scale);
   auto next = clock::now();
   std::uint64_t k = 0;
@@ -910,7 +912,9 @@ void Service::loop() {
     // by this VM's hypervisor (p99 lateness 2 ms, against 34 µs at 1 kHz, whose sleeps are short).
     for (auto now = clock::now(); now < next - kSpin; now = clock::now())
       std::this_thread::sleep_until(std::min(next - kSpin, now + std::chrono::milliseconds(1)));
-    controller_->warm();  // the period's data into the cache while spinning (compute is timed from `next`)
+    // The period's data into the cache while spinning (compute is timed from `next`); on the simulated clock
+    // there is no spin to hide it in, and no deadline it would help.
+    if (real_time) controller_->warm();
     while (clock::now() < next) {
     }
     const auto woke = clock::now();
