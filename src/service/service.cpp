@@ -933,7 +933,7 @@ void Service::loop() {
       // Overrun: this period's work ended after the next one was due. Skip no period on the simulated clock
       // (time stays consistent); in real time the loop catches up from now.
       overruns_.fetch_add(1, std::memory_order_relaxed);
-      if (c_.time_scale == 1.0) {
+      if (real_time) {
         const auto now = clock::now();
         while (next < now) {
           next += std::chrono::duration_cast<clock::duration>(real_period);
