@@ -270,6 +270,26 @@ void BM_Retarget7Axes_Arbitrary(benchmark::State& s) { retarget_arbitrary(s, fal
 void BM_Retarget7Axes_Arbitrary_RandomLimits(benchmark::State& s) { retarget_arbitrary(s, true); }
 BENCHMARK(BM_Retarget7Axes_Arbitrary);
 BENCHMARK(BM_Retarget7Axes_Arbitrary_RandomLimits);
+// The same with the lanes compiled for a lower instruction set than the processor's best (the default
+// above): SSE2 (any x86-64) and AVX2. Skipped where the processor lacks it.
+void retarget_arbitrary_isa(benchmark::State& state, detail::LanesIsa isa) {
+  const detail::LanesIsa saved = detail::lanes_isa();
+  if (detail::use_lanes_isa(isa) != isa) {
+    detail::use_lanes_isa(saved);
+    state.SkipWithError("instruction set not supported here");
+    return;
+  }
+  retarget_arbitrary(state, state.range(0) != 0);
+  detail::use_lanes_isa(saved);
+}
+void BM_Retarget7Axes_Arbitrary_SSE2(benchmark::State& s) {
+  retarget_arbitrary_isa(s, detail::LanesIsa::baseline);
+}
+void BM_Retarget7Axes_Arbitrary_AVX2(benchmark::State& s) {
+  retarget_arbitrary_isa(s, detail::LanesIsa::avx2);
+}
+BENCHMARK(BM_Retarget7Axes_Arbitrary_SSE2)->ArgName("random_limits")->Arg(0)->Arg(1);
+BENCHMARK(BM_Retarget7Axes_Arbitrary_AVX2)->ArgName("random_limits")->Arg(0)->Arg(1);
 const bool retarget_registered = [] {
   bench::compare("BM_Retarget7Axes_Arbitrary", "BM_Plan7Axes_RestToRest");
   bench::compare("BM_Retarget7Axes_Arbitrary_RandomLimits", "BM_Plan7Axes_RestToRest");

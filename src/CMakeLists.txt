@@ -75,6 +75,15 @@ add_library(dishmotion
   presets/presets.cpp
   ${embedded_sources})
 add_library(dishmotion::dishmotion ALIAS dishmotion)
+# Retarget's lanes (motion/retarget.cpp explains): loops with square roots and selects that GCC vectorises
+# only when a square root need not set errno nor a select keep floating-point exceptions, and only when
+# if-conversion may merge the many paths of the closed forms' checks into one (the default is 4).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(motion/retarget.cpp PROPERTIES COMPILE_OPTIONS
+    "-fno-math-errno;-fno-trapping-math;--param=max-tree-if-conversion-phi-args=64")
+elseif(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+  set_source_files_properties(motion/retarget.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+endif()
 # Only the vector sin/cos loops (core/vector_trig.cpp explains); GCC uses glibc's libmvec there.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   set_source_files_properties(core/vector_trig.cpp PROPERTIES COMPILE_OPTIONS "-ffast-math;-fopenmp-simd")

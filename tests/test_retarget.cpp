@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "dishmotion/core/error.hpp"
 #include "dishmotion/motion/profile.hpp"
@@ -268,4 +269,78 @@ TEST(Retarget, ClosedFormsAgreeWithRootFinding) {
   RecordProperty("root_finding", counts[4]);
   for (int m = 1; m <= 4; ++m) EXPECT_GT(counts[m], cases / 100) << "method " << m;
   EXPECT_GT(counts[1] + counts[2] + counts[3], cases * 9 / 10);
+}
+
+namespace {
+// The instruction set of Retarget's lanes for one test, the one in use restored after it.
+struct LanesIsaGuard {
+  detail::LanesIsa saved = detail::lanes_isa();
+  ~LanesIsaGuard() { detail::use_lanes_isa(saved); }
+};
+}  // namespace
+
+TEST(Retarget, EveryInstructionSetAgreesWithTheAxisByAxisPath) {
+  // Retarget plans its axes in vectorised lanes (the closed forms' first steps, compiled for SSE2, AVX2 and
+  // AVX-512) and the rest one by one; a single StateProfile takes the one-by-one path only. Under every
+  // instruction set this processor has: the unsynchronised plan of each axis takes the single profile's time
+  // (to 1e-12), and the synchronised one arrives together, within the limits (sampled), with the same common
+  // time under every instruction set. Wide cases: the Medicina limits and random ones (V 2–50 mm/s, V/A
+  // 0.05–2 s, A/J 0.01–1 s), states anywhere the limits allow, targets at rest or moving, and states that
+  // must pass V (compared on the times only: check() holds every sample within V).
+  LanesIsaGuard guard;
+  const detail::LanesIsa all[] = {detail::LanesIsa::baseline, detail::LanesIsa::avx2, detail::LanesIsa::avx512};
+  std::vector<double> baseline_durations;
+  int isas = 0;
+  for (const detail::LanesIsa isa : all) {
+    if (detail::use_lanes_isa(isa) != isa) continue;  // not on this processor
+    ASSERT_EQ(detail::lanes_isa(), isa);
+    ++isas;
+    std::mt19937_64 rng(404);
+    std::uniform_real_distribution<double> u(-1.0, 1.0), w(0.0, 1.0);
+    auto logu = [&](double lo, double hi) { return lo * std::pow(hi / lo, w(rng)); };
+    std::vector<double> durations;
+    for (int c = 0; c < 8000; ++c) {
+      State from[7];
+      double target[7], vf[7];
+      Limits l[7];
+      const bool overshoot = c % 5 == 4;
+      for (int k = 0; k < 7; ++k) {
+        l[k] = Limits{0.014, 0.05, 0.5};
+        if (c % 2 == 1) {
+          l[k].velocity = logu(0.002, 0.05);
+          l[k].acceleration = l[k].velocity / logu(0.05, 2.0);
+          l[k].jerk = l[k].acceleration / logu(0.01, 1.0);
+        }
+        from[k] = overshoot ? State{0.1 * u(rng), l[k].velocity * u(rng), l[k].acceleration * u(rng)}
+                            : random_state(rng, l[k], false);
+        target[k] = 0.1 * u(rng);
+        vf[k] = w(rng) < 0.5 ? 0.0 : 0.9 * l[k].velocity * u(rng);
+      }
+      const Retarget alone(7, from, target, vf, l, false), together(7, from, target, vf, l);
+      double slowest = 0.0;
+      for (int k = 0; k < 7; ++k) {
+        const double single = StateProfile(from[k], target[k], vf[k], l[k]).duration();
+        ASSERT_NEAR(alone.axis(k).duration(), single, 1e-12 * single + 1e-15) << "case " << c << " axis " << k;
+        slowest = std::max(slowest, single);
+      }
+      ASSERT_GE(together.duration(), slowest * (1 - 1e-12)) << "case " << c;
+      durations.push_back(together.duration());
+      for (int k = 0; k < 7; ++k) {
+        ASSERT_NEAR(together.axis(k).duration(), together.duration(), 1e-9 * together.duration())
+            << "case " << c << " axis " << k;
+        if (!overshoot) {
+          ASSERT_NO_FATAL_FAILURE(check(together.axis(k), from[k], target[k], vf[k], l[k]))
+              << "case " << c << " axis " << k;
+        }
+      }
+    }
+    if (baseline_durations.empty()) {
+      baseline_durations = durations;
+    } else {
+      for (std::size_t c = 0; c < durations.size(); ++c)
+        ASSERT_NEAR(durations[c], baseline_durations[c], 1e-12 * baseline_durations[c]) << "case " << c;
+    }
+  }
+  RecordProperty("instruction_sets", isas);
+  EXPECT_GE(isas, 1);
 }

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -17,7 +18,7 @@ namespace detail {
 // No default member initializers (nor in Closed and Problem): the planner keeps eight of each on its stack
 // and sets every field it reads; value-initialise (`Change c{}`) for zeros.
 struct Change {
-  int d;
+  double d;  // ±1
   double ap, t1, th, t3;
   double time, distance;
 };
@@ -25,6 +26,14 @@ struct Change {
 }  // namespace detail
 namespace {
 using detail::Change;
+
+// min, max and clamp by value, with std::min's, std::max's and std::clamp's results (NaN included): the
+// standard ones return references, which keep GCC from turning them into selects in the lanes' loops below.
+[[gnu::always_inline]] inline double mn(double a, double b) { return b < a ? b : a; }
+[[gnu::always_inline]] inline double mx(double a, double b) { return a < b ? b : a; }
+[[gnu::always_inline]] inline double clampv(double v, double lo, double hi) {
+  return v < lo ? lo : (hi < v ? hi : v);
+}
 
 // iA = 1/A, iJ = 1/J (0 for an infinite jerk): the planner's inner loop multiplies, never divides.
 inline Change change(double v, double a, double w, double A, double J, double iA, double iJ) {
@@ -59,6 +68,24 @@ inline Change change(double v, double a, double w, double A, double J, double iA
   c.time = t1 + th + t3;
   c.distance = d * s;
   return c;
+}
+
+// The stop from (vc, 0) to rest, time-optimal: its time (its distance is vc·t/2).
+[[gnu::always_inline]] inline double stop_time(double vc, double A, double J, double iA, double iJ) {
+  const double w = std::abs(vc);
+  if (std::isinf(J)) return w * iA;
+  const double ap = std::sqrt(J * w);
+  return ap <= A ? 2 * ap * iJ : w * iA + A * iJ;
+}
+
+// The two velocity changes through the cruise velocity vc with no cruise, (v, a) → (vc, 0) → rest: the
+// first change, and the time and distance of both.
+[[gnu::always_inline]] inline void two_changes(double v, double a, double vc, double A, double J, double iA,
+                                               double iJ, Change& c1, double& time, double& distance) {
+  c1 = change(v, a, vc, A, J, iA, iJ);
+  const double t3 = stop_time(vc, A, J, iA, iJ);
+  time = c1.time + t3;
+  distance = c1.distance + 0.5 * vc * t3;
 }
 
 // f(x) = 0 on the bracket [lo, hi] (f(lo), f(hi) of opposite signs, or one zero), by Halley's method with the
@@ -111,8 +138,7 @@ struct Closed {
   double sgn;          // +1: the positive branch; −1: its mirror image
   double v, a;         // the state, mirrored
   double delta, vmax;  // distance and the velocity limit towards it, mirrored
-  double xb, m, C, tau0;
-  bool valid;  // the branch's piece exists (x_b below the velocity limit)
+  double xb, m, C, tau0;  // the piece exists where x_b ≤ vmax and the jerk is finite (piece_valid)
 };
 }  // namespace detail
 
@@ -156,30 +182,27 @@ struct detail::Problem {
   // and 0.75·sign(vc)/ap3, or 0 and sign(vc)/A.
   void eval(double vc, double& time, double& distance, double& dtime, double& ddistance, double& d2time,
             double& d2distance) const {
-    const Change c1 = change(v, a, vc, A, J, iA, iJ);
+    Change c1;
+    two_changes(v, a, vc, A, J, iA, iJ, c1, time, distance);
+    // The stop's derivatives (stop_time's cases).
     const double w = std::abs(vc), sg = vc >= 0 ? 1.0 : -1.0;
-    double t3, dt3, dd3, d2t3 = 0.0, d2d3 = sg * iA;
+    double dt3, dd3, d2t3 = 0.0, d2d3 = sg * iA;
     if (std::isinf(J)) {
-      t3 = w * iA;
       dt3 = sg * iA;
       dd3 = w * iA;
     } else {
       const double ap = std::sqrt(J * w);
       if (ap <= A) {
-        t3 = 2 * ap * iJ;
         const double i3 = ap > 0 ? 1.0 / ap : 1e300;
         dt3 = sg * i3;
-        dd3 = 0.75 * t3;
+        dd3 = 1.5 * ap * iJ;  // 0.75·t3
         d2t3 = -0.5 * J * i3 * i3 * i3;
         d2d3 = 0.75 * sg * i3;
       } else {
-        t3 = w * iA + A * iJ;
         dt3 = sg * iA;
         dd3 = w * iA + 0.5 * A * iJ;
       }
     }
-    time = c1.time + t3;
-    distance = c1.distance + 0.5 * vc * t3;
     last = c1;
     last_vc = vc;
     last_time = time;
@@ -314,74 +337,104 @@ double illinois(F&& f, double lo, double flo, double hi, double fhi, double tol)
   return x;
 }
 
-// Written in place (p.closed): a struct returned and copied costs store-forwarding stalls here.
-[[gnu::always_inline]] inline void closed_piece(detail::Problem& p) {
-  detail::Closed& c = p.closed;
-  c.sgn = p.delta >= 0 ? 1.0 : -1.0;
-  c.v = c.sgn * p.v;
-  c.a = c.sgn * p.a;
-  c.delta = c.sgn * p.delta;
-  c.vmax = c.sgn > 0 ? p.vhi : -p.vlo;
-  const double A = p.A, iJ = p.iJ, iA = p.iA, v = c.v, a = c.a;
+// The closed forms below take the limits as plain values (`Lim`) and write their results through references,
+// with no throw and no loop of unknown length: the same functions serve one axis (the Problem's fields) and
+// the eight lanes of Retarget's vectorised loops (retarget_lanes below), where GCC turns them into selects.
+struct Lim {
+  double A, J, iA, iJ;  // iJ = 0 for an infinite jerk
+};
+[[gnu::always_inline]] inline Lim lim(const detail::Problem& p) { return {p.A, p.J, p.iA, p.iJ}; }
+
+// The closed piece of the branch towards delta, from the relative state (v, a) and velocity limits.
+[[gnu::always_inline]] inline void closed_piece(const Lim& l, double v0, double a0, double delta, double vhi,
+                                                double vlo, detail::Closed& c) {
+  c.sgn = delta >= 0 ? 1.0 : -1.0;
+  c.v = c.sgn * v0;
+  c.a = c.sgn * a0;
+  c.delta = c.sgn * delta;
+  c.vmax = c.sgn > 0 ? vhi : -vlo;
+  const double A = l.A, iJ = l.iJ, iA = l.iA, v = c.v, a = c.a;
   const double A2J = A * A * iJ, t1 = (A - a) * iJ, t3 = A * iJ;
   c.m = v + A2J - 0.5 * a * a * iJ;
-  c.xb = std::max(c.m, A2J);
-  c.valid = c.xb <= c.vmax && !std::isinf(p.J);
+  c.xb = mx(c.m, A2J);
   const double v1 = v + 0.5 * (A * A - a * a) * iJ;
-  const double K1 = t1 * (v + t1 * (0.5 * a + p.J * t1 * detail::kSixth)), K3 = A * t3 * t3 * detail::kThird;
+  const double K1 = t1 * (v + t1 * (0.5 * a + l.J * t1 * detail::kSixth)), K3 = A * t3 * t3 * detail::kThird;
   c.C = K1 + K3 + t3 * v1 - 0.5 * (c.m * c.m + c.m * A2J) * iA;
   c.tau0 = t1 + 2 * t3 - c.m * iA;
 }
 
+// Whether the branch's closed piece exists (x_b below the velocity limit, a finite jerk). Not a member of
+// Closed: a bool kept in the lanes' loops stops GCC vectorising them.
+[[gnu::always_inline]] inline bool piece_valid(const Lim& l, const detail::Closed& c) {
+  return c.xb <= c.vmax && !std::isinf(l.J);
+}
+
+// Written in place (p.closed): a struct returned and copied costs store-forwarding stalls here.
+[[gnu::always_inline]] inline void closed_piece(detail::Problem& p) {
+  closed_piece(lim(p), p.v, p.a, p.delta, p.vhi, p.vlo, p.closed);
+}
+
 // The two velocity changes through x on the piece, as change() gives them (in the problem's own signs).
-inline void closed_changes(const detail::Problem& p, const detail::Closed& c, double x, Change& c1,
-                           Change& c3) {
-  const double t3 = p.A * p.iJ;
+[[gnu::always_inline]] inline void closed_changes(const Lim& l, const detail::Closed& c, double x, Change& c1,
+                                                  Change& c3) {
+  const double t3 = l.A * l.iJ;
   c1.d = c.sgn > 0 ? 1 : -1;
-  c1.ap = p.A;
-  c1.t1 = (p.A - c.a) * p.iJ;
-  c1.th = std::max(0.0, (x - c.m) * p.iA);
+  c1.ap = l.A;
+  c1.t1 = (l.A - c.a) * l.iJ;
+  c1.th = mx(0.0, (x - c.m) * l.iA);
   c1.t3 = t3;
   c3.d = -c1.d;
-  c3.ap = p.A;
+  c3.ap = l.A;
   c3.t1 = t3;
-  c3.th = std::max(0.0, (x - p.A * t3) * p.iA);
+  c3.th = mx(0.0, (x - l.A * t3) * l.iA);
   c3.t3 = t3;
   c1.time = c1.distance = c3.time = c3.distance = 0.0;  // not needed to build
 }
 
 // Time-optimal on the piece: true and (x, cruise) when the answer lies there.
-[[gnu::always_inline]] inline bool closed_time_optimal(const detail::Problem& p, const detail::Closed& c,
-                                                       double& x, double& cruise) {
-  if (!c.valid) return false;
-  const double k = p.A * p.iJ;
-  const double dmax = c.vmax * (c.vmax * p.iA + k) + c.C;  // D at the velocity limit
+[[gnu::always_inline]] inline bool closed_time_optimal(const Lim& l, const detail::Closed& c, double& x,
+                                                       double& cruise) {
+  if (!piece_valid(l, c)) return false;
+  const double k = l.A * l.iJ;
+  const double dmax = c.vmax * (c.vmax * l.iA + k) + c.C;  // D at the velocity limit
   if (dmax <= c.delta) {  // cruising at the limit for the rest of the distance
     x = c.vmax;
     cruise = (c.delta - dmax) / c.vmax;
     return true;
   }
-  if (c.xb * (c.xb * p.iA + k) + c.C > c.delta) return false;  // below x_b: the general solve
+  if (c.xb * (c.xb * l.iA + k) + c.C > c.delta) return false;  // below x_b: the general solve
   // x²/A + k·x + C − Δ = 0, the positive root (D increases on the piece).
-  x = 0.5 * p.A * (std::sqrt(k * k + 4 * (c.delta - c.C) * p.iA) - k);
-  x = std::clamp(x, c.xb, c.vmax);
+  x = 0.5 * l.A * (std::sqrt(k * k + 4 * (c.delta - c.C) * l.iA) - k);
+  x = clampv(x, c.xb, c.vmax);
   cruise = 0.0;
   return true;
+}
+
+// The same as a plan: the cruise vc in the problem's signs, its time, and the duration from the start (t0:
+// the forced braking's).
+[[gnu::always_inline]] inline bool optimal_closed(const Lim& l, const detail::Closed& c, double t0, double& vc,
+                                                  double& cruise, double& tmin) {
+  double x = 0.0;
+  cruise = 0.0;
+  const bool ok = closed_time_optimal(l, c, x, cruise);
+  vc = c.sgn * x;
+  tmin = t0 + 2 * x * l.iA + c.tau0 + cruise;
+  return ok;
 }
 
 // Stretched to arrive at T on the piece: −x²/A + (k + T − τ0)·x + C − Δ = 0, the smaller root (where the
 // concave left side crosses zero upwards towards the time-optimal x_opt). True when it lies in [x_b, x_opt].
 // Otherwise x (NaN without a real root) is below x_b: the root of the piece's quadratic continued there, an
 // estimate of the solution (in the tests' random cases within a few tenths of a percent, mostly above).
-inline bool closed_stretched(const detail::Problem& p, const detail::Closed& c, double xopt, double T,
-                             double& x, double& cruise) {
+[[gnu::always_inline]] inline bool closed_stretched(const Lim& l, const detail::Closed& c, double xopt,
+                                                    double T, double& x, double& cruise) {
   x = std::numeric_limits<double>::quiet_NaN();
-  if (std::isinf(p.J)) return false;
-  const double B = p.A * p.iJ + T - c.tau0, disc = B * B - 4 * (c.delta - c.C) * p.iA;
+  if (std::isinf(l.J)) return false;
+  const double B = l.A * l.iJ + T - c.tau0, disc = B * B - 4 * (c.delta - c.C) * l.iA;
   if (!(disc >= 0)) return false;
-  x = 0.5 * p.A * (B - std::sqrt(disc));
-  if (!(c.valid && x >= c.xb && x <= xopt)) return false;
-  cruise = T - (2 * x * p.iA + c.tau0);
+  x = 0.5 * l.A * (B - std::sqrt(disc));
+  if (!(piece_valid(l, c) && x >= c.xb && x <= xopt)) return false;
+  cruise = T - (2 * x * l.iA + c.tau0);
   return cruise >= -1e-12;
 }
 
@@ -399,14 +452,14 @@ inline bool closed_stretched(const detail::Problem& p, const detail::Closed& c, 
 // solution the cruise hardly depends on the peaks (a peak traded against its hold is second order), so a
 // solve from a close estimate lands close to the bang-bang cruise. Every condition is checked: false (x then
 // the root, an estimate for another solve) sends the case on.
-inline bool fixed_peaks_stretched(const detail::Problem& p, const detail::Closed& c, int d1, double x1,
-                                  double x3, double xopt, double T, double& x, double& cruise, Change& ch1,
-                                  Change& ch3) {
-  const double J = p.J, iJ = p.iJ, d = d1, u0 = d * c.v, a0 = d * c.a;
+[[gnu::always_inline]] inline bool fixed_peaks_stretched(const Lim& l, const detail::Closed& c, double d,
+                                                         double x1, double x3, double xopt, double T,
+                                                         double& x, double& cruise, Change& ch1, Change& ch3) {
+  const double J = l.J, iJ = l.iJ, u0 = d * c.v, a0 = d * c.a;
   x = std::numeric_limits<double>::quiet_NaN();
   if (!(x3 > 0) || std::isinf(J)) return false;
-  const double P3 = std::min(p.A, std::sqrt(J * x3));
-  const double P1 = std::min(p.A, std::sqrt(std::max(0.0, J * d * (x1 - c.v) + 0.5 * a0 * a0)));
+  const double P3 = mn(l.A, std::sqrt(J * x3));
+  const double P1 = mn(l.A, std::sqrt(mx(0.0, J * d * (x1 - c.v) + 0.5 * a0 * a0)));
   if (!(P1 > 0) || P1 < a0) return false;
   // The equation multiplied through by S = P1·P3 > 0 (same roots, no division before the root itself).
   const double S = P1 * P3;
@@ -420,15 +473,11 @@ inline bool fixed_peaks_stretched(const detail::Problem& p, const detail::Closed
                gamma = c.delta * S - d * P3 * C1P1;
   const double disc = b * b - 4 * alpha * gamma;
   if (!(disc >= 0)) return false;
-  const double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  const double sq = std::sqrt(disc), q = -0.5 * (b + (b >= 0 ? sq : -sq));
   // Up to the cruise (α > 0, b < 0) the root sought is γ/q, the smaller; down to it, the one nearest the
   // estimate x1. The other belongs to the quadratic's far branch.
-  double near = gamma / q;
-  if (d < 0) {
-    const double r2 = q / alpha;
-    if (std::abs(r2 - x1) < std::abs(near - x1)) near = r2;
-  }
-  x = near;  // also the estimate for another solve when it fails
+  const double small = gamma / q, r2 = q / alpha;
+  x = d < 0 && std::abs(r2 - x1) < std::abs(small - x1) ? r2 : small;  // also the next solve's estimate
   // Both holds and the cruise ≥ 0 (the latter times S), within the velocity limit and the optimum.
   if (!(x > 0 && x <= xopt * (1 + 1e-12) && x <= c.vmax && d * x - m1 >= -1e-12 * P1 &&
         x - P3 * tb >= -1e-12 * P3 && T * S - x * (d * P3 + P1) - tauS >= -1e-12 * S))
@@ -436,18 +485,110 @@ inline bool fixed_peaks_stretched(const detail::Problem& p, const detail::Closed
   const double i1 = 1.0 / P1, i3 = 1.0 / P3;
   const double th1 = (d * x - m1) * i1, th3 = (x - P3 * tb) * i3;
   cruise = T - (x * (d * i1 + i3) + tauS * i1 * i3);
-  ch1.d = (c.sgn > 0 ? 1 : -1) * d1;
+  ch1.d = (c.sgn > 0 ? 1 : -1) * d;
   ch1.ap = P1;
   ch1.t1 = t1;
-  ch1.th = std::max(0.0, th1);
+  ch1.th = mx(0.0, th1);
   ch1.t3 = ta;
   ch3.d = c.sgn > 0 ? -1 : 1;
   ch3.ap = P3;
   ch3.t1 = tb;
-  ch3.th = std::max(0.0, th3);
+  ch3.th = mx(0.0, th3);
   ch3.t3 = tb;
   ch1.time = ch1.distance = ch3.time = ch3.distance = 0.0;  // not needed to build
   return true;
+}
+
+// The closed forms of a stretch (stretch() below has the rest): on the closed piece; else with fixed peaks
+// up to the cruise when the closed piece's root x_q lies at or above v_z, else down to it (a cruise below
+// v_z, where the acceleration can first be zero: in the tests' random cases this tells the two apart every
+// time), the peaks 1 % softer than the bang-bang's at the estimate. Down, each solve's root is the next one's
+// estimate, three solves at most; the other direction is tried when the first fails. none when all fail. vc,
+// T and x in the problem's own signs (T from the end of any braking).
+//
+// The first steps (the closed piece, then one solve in the first direction), which Retarget's lanes take on
+// all axes at once: no loop, so that GCC vectorises them. xq: the closed piece's root, for the rest.
+[[gnu::always_inline]] inline double down_start(double xq, double vz) { return xq > 0 && xq < vz ? xq : 0.5 * vz; }
+// The peaks' estimates, as the bang-bang's there (fixed_peaks_stretched's x1, x3): up, from the largest of
+// x_q, v_z and 0.1 % of the optimum, 1 % below; down from y, 1 % above (at most v_z) and below.
+[[gnu::always_inline]] inline double up_estimate(double xq, double vz, double xopt) {
+  return 0.99 * mx(mx(std::isnan(xq) ? 0.0 : xq, vz), 1e-3 * xopt);
+}
+[[gnu::always_inline]] inline bool up_step(const Lim& l, const detail::Closed& c, double xopt, double vz,
+                                           double xq, double T, double& x, double& cruise, Change* changes) {
+  const double est = up_estimate(xq, vz, xopt);
+  return fixed_peaks_stretched(l, c, 1, est, est, xopt, T, x, cruise, changes[0], changes[1]);
+}
+[[gnu::always_inline]] inline void down_estimates(double y, double vz, double& x1, double& x3) {
+  x1 = mn(vz, 1.01 * y);
+  x3 = 0.99 * y;
+}
+[[gnu::always_inline]] inline bool down_step(const Lim& l, const detail::Closed& c, double xopt, double vz,
+                                             double y, double T, double& x, double& cruise, Change* changes) {
+  double x1, x3;
+  down_estimates(y, vz, x1, x3);
+  return fixed_peaks_stretched(l, c, -1, x1, x3, xopt, T, x, cruise, changes[0], changes[1]);
+}
+// One solve, up or down as the first direction is (the two steps above in one, for the lanes: a loop with
+// both would compute both).
+[[gnu::always_inline]] inline detail::Method stretch_first(const Lim& l, const detail::Closed& c, double vc,
+                                                           double T, double& x, double& cruise,
+                                                           Change* changes, double& xq) {
+  using detail::Method;
+  const bool on_piece = closed_stretched(l, c, c.sgn * vc, T, x, cruise);
+  xq = x;
+  if (on_piece) {
+    x *= c.sgn;
+    return Method::closed;
+  }
+  const double xopt = c.sgn * vc, vz = c.v + 0.5 * c.a * std::abs(c.a) * l.iJ, y = down_start(xq, vz);
+  const bool up = xq >= vz;
+  if (!up && !(y > 0 && y < vz)) return Method::none;  // no solve down
+  const double est = up_estimate(xq, vz, xopt);
+  double d1, d3;
+  down_estimates(y, vz, d1, d3);
+  const double x1 = up ? est : d1, x3 = up ? est : d3;
+  if (!fixed_peaks_stretched(l, c, up ? 1.0 : -1.0, x1, x3, xopt, T, x, cruise, changes[0], changes[1]))
+    return Method::none;
+  x *= c.sgn;
+  return up ? Method::fixed_up : Method::fixed_down;
+}
+// The rest, after stretch_first() found none (xq its closed root, x its last root).
+inline detail::Method stretch_rest(const Lim& l, const detail::Closed& c, double vc, double T, double xq,
+                                   double& x, double& cruise, Change* changes) {
+  using detail::Method;
+  const double xopt = c.sgn * vc, vz = c.v + 0.5 * c.a * std::abs(c.a) * l.iJ, y0 = down_start(xq, vz);
+  // Down from y: `steps` solves at most, each from the last one's root.
+  auto down = [&](double y, int steps) {
+    for (int k = 0; k < steps && y > 0 && y < vz; ++k, y = x)
+      if (down_step(l, c, xopt, vz, y, T, x, cruise, changes)) return true;
+    return false;
+  };
+  if (xq >= vz) {  // up failed: down, three solves
+    if (down(y0, 3)) {
+      x *= c.sgn;
+      return Method::fixed_down;
+    }
+    return Method::none;
+  }
+  // Down failed (after one solve from y0, its root now in x, or none when y0 was outside (0, v_z)): two more
+  // solves down, then up.
+  if (y0 > 0 && y0 < vz && down(x, 2)) {
+    x *= c.sgn;
+    return Method::fixed_down;
+  }
+  if (up_step(l, c, xopt, vz, xq, T, x, cruise, changes)) {
+    x *= c.sgn;
+    return Method::fixed_up;
+  }
+  return Method::none;
+}
+
+inline detail::Method stretch_closed(const Lim& l, const detail::Closed& c, double vc, double T, double& x,
+                                     double& cruise, Change* changes) {
+  double xq;
+  const detail::Method first = stretch_first(l, c, vc, T, x, cruise, changes, xq);
+  return first != detail::Method::none ? first : stretch_rest(l, c, vc, T, xq, x, cruise, changes);
 }
 
 // Time-optimal cruise velocity and cruise time by root finding (every case).
@@ -540,12 +681,7 @@ void band_gap(const detail::Problem& p, double& xstar, double& tgap) {
 // the closed piece); `closed_forms` false: by root finding only (the tests compare the two).
 [[gnu::always_inline]] inline bool time_optimal(const detail::Problem& p, double& vc, double& cruise,
                                                 double& tmin, bool closed_forms) {
-  double x;
-  if (closed_forms && closed_time_optimal(p, p.closed, x, cruise)) {
-    vc = p.closed.sgn * x;
-    tmin = p.t0 + 2 * x * p.iA + p.closed.tau0 + cruise;
-    return true;
-  }
+  if (closed_forms && optimal_closed(lim(p), p.closed, p.t0, vc, cruise, tmin)) return true;
   if (p.delta == 0 && p.v == 0 && p.a == 0) {  // at rest on its target: nothing to plan
     vc = cruise = 0.0;
     tmin = p.t0;
@@ -589,9 +725,8 @@ bool stretched_general(const detail::Problem& p, double vc, double tmin, double 
   return cruise >= -1e-12 && std::abs(x * cruise - (p.delta - dx)) <= 1e-9;
 }
 
-// Written in place, for the same reason.
-[[gnu::always_inline]] inline void problem(detail::Problem& p, const State& from, double target,
-                                           double target_velocity, const Limits& l) {
+// An axis's input checked (InputError naming the value and its limit): the one check of both paths.
+inline void check_input(const State& from, double target, double target_velocity, const Limits& l) {
   check_limits(l);
   if (!std::isfinite(from.position) || !std::isfinite(from.velocity) || !std::isfinite(from.acceleration) ||
       !std::isfinite(target) || !std::isfinite(target_velocity))
@@ -603,75 +738,75 @@ bool stretched_general(const detail::Problem& p, double vc, double tmin, double 
   if (!(std::abs(target_velocity) < l.velocity))
     throw InputError(fmt::format("retarget: target velocity {} must be below the velocity limit {}",
                                  target_velocity, l.velocity));
+}
+
+// The axis in the frame of its target: relative velocity v and acceleration a (zero with an infinite jerk,
+// else within ±A: the check above lets 1e-9 more through), distance to go, the relative velocity limits.
+[[gnu::always_inline]] inline void target_frame(const State& from, double target, double target_velocity,
+                                                const Limits& l, double& v, double& a, double& delta,
+                                                double& vhi, double& vlo) {
+  v = from.velocity - target_velocity;
+  a = std::isinf(l.jerk) ? 0.0 : clampv(from.acceleration, -l.acceleration, l.acceleration);
+  delta = target - from.position;
+  vhi = l.velocity - target_velocity;
+  vlo = -l.velocity - target_velocity;
+}
+
+// Whether the state must pass a velocity limit (the forced braking, brake()): beyond one, or beyond it once
+// the acceleration is brought to zero.
+[[gnu::always_inline]] inline bool must_brake(double v, double a, double iJ, double vhi, double vlo) {
+  const double vz = v + 0.5 * a * std::abs(a) * iJ;
+  return v > vhi || v < vlo || vz > vhi || vz < vlo;
+}
+
+// The solves' tolerance (Problem::tol) from the distance to go, the velocity and 1/A.
+[[gnu::always_inline]] inline double tolerance(double delta, double v, double iA) {
+  return clampv(1e-10 * (std::abs(delta) + v * v * iA), 1e-19, kTolerance);
+}
+
+// Written in place, for the same reason.
+[[gnu::always_inline]] inline void problem(detail::Problem& p, const State& from, double target,
+                                           double target_velocity, const Limits& l) {
+  check_input(from, target, target_velocity, l);
   p.last_vc = std::numeric_limits<double>::quiet_NaN();
-  p.v = from.velocity - target_velocity;
-  p.a = std::isinf(l.jerk) ? 0.0 : std::clamp(from.acceleration, -l.acceleration, l.acceleration);
-  p.delta = target - from.position;
+  target_frame(from, target, target_velocity, l, p.v, p.a, p.delta, p.vhi, p.vlo);
   p.A = l.acceleration;
   p.J = l.jerk;
   p.iA = 1.0 / l.acceleration;
-  p.iJ = std::isinf(l.jerk) ? 0.0 : 1.0 / l.jerk;
-  p.vhi = l.velocity - target_velocity;
-  p.vlo = -l.velocity - target_velocity;
+  p.iJ = 1.0 / l.jerk;  // 0 for an infinite jerk
   p.v0 = p.v, p.a0 = p.a, p.t0 = p.x0 = 0.0, p.nb = 0;
   p.tau = std::numeric_limits<double>::quiet_NaN();
-  // A state that must pass a velocity limit is braked first (rare: out of line).
-  if (p.v > p.vhi || p.v < p.vlo) {
+  if (must_brake(p.v, p.a, p.iJ, p.vhi, p.vlo)) [[unlikely]]
     brake(p);
-  } else {
-    const double vz = p.v + 0.5 * p.a * std::abs(p.a) * p.iJ;
-    if (vz > p.vhi || vz < p.vlo) brake(p);
-  }
-  p.tol = std::clamp(1e-10 * (std::abs(p.delta) + p.v * p.v * p.iA), 1e-19, kTolerance);
-  closed_piece(p);  // for an infinite jerk too (its values then unused: `valid` false)
+  p.tol = tolerance(p.delta, p.v, p.iA);
+  closed_piece(p);  // for an infinite jerk too (its values then unused: piece_valid false)
 }
 
 }  // namespace
 
 namespace {
 // The cruise x (relative, the problem's signs) at which the axis arrives at T > tmin (vc, tmin its
-// time-optimal cruise and duration): D(x) + x·(T − t(x)) = Δ for x between 0 and vc. In closed form on the
-// closed piece, else with fixed peaks up to the cruise or down to it (a cruise below v_z, where the
-// acceleration can first be zero), else by root finding (`closed_forms` false: root finding only).
-// `changes` receives the two velocity changes for the fixed peaks.
+// time-optimal cruise and duration): D(x) + x·(T − t(x)) = Δ for x between 0 and vc. By the closed forms
+// (stretch_closed), else by root finding (`closed_forms` false: root finding only). `changes` receives the
+// two velocity changes for the fixed peaks.
 detail::Method stretch(const detail::Problem& p, double vc, double tmin, double T, bool closed_forms,
                        double& x, double& cruise, Change* changes) {
-  using detail::Method;
-  const detail::Closed& c = p.closed;
   T -= p.t0;  // the profile proper starts after the forced braking
   tmin -= p.t0;
   if (closed_forms) {
-    if (closed_stretched(p, c, c.sgn * vc, T, x, cruise)) {
-      x *= c.sgn;
-      return Method::closed;
-    }
-    // Up to the cruise when the closed piece's root x_q lies at or above v_z, else down to it (in the tests'
-    // random cases this tells the two apart every time; either failing, the other is tried).
-    const double xopt = c.sgn * vc, vz = c.v + 0.5 * c.a * std::abs(c.a) * p.iJ, xq = x;
-    auto up = [&] {
-      const double est = 0.99 * std::max({std::isnan(xq) ? 0.0 : xq, vz, 1e-3 * xopt});
-      return fixed_peaks_stretched(p, c, 1, est, est, xopt, T, x, cruise, changes[0], changes[1]);
-    };
-    auto down = [&] {
-      // Each solve's root is the next one's estimate (the peaks 1 % softer than the bang-bang's there).
-      double y = xq > 0 && xq < vz ? xq : 0.5 * vz;
-      for (int k = 0; k < 3 && y > 0 && y < vz; ++k, y = x)
-        if (fixed_peaks_stretched(p, c, -1, std::min(vz, 1.01 * y), 0.99 * y, xopt, T, x, cruise, changes[0],
-                                  changes[1]))
-          return true;
-      return false;
-    };
-    const bool first_up = xq >= vz;
-    if (first_up ? up() : down()) {
-      x *= c.sgn;
-      return first_up ? Method::fixed_up : Method::fixed_down;
-    }
-    if (first_up ? down() : up()) {
-      x *= c.sgn;
-      return first_up ? Method::fixed_down : Method::fixed_up;
-    }
+    const detail::Method m = stretch_closed(lim(p), p.closed, vc, T, x, cruise, changes);
+    if (m != detail::Method::none) return m;
   }
-  return stretched_general(p, vc, tmin, T, x, cruise) ? Method::root_finding : Method::none;
+  return stretched_general(p, vc, tmin, T, x, cruise) ? detail::Method::root_finding : detail::Method::none;
+}
+
+// The same for an axis whose first steps the lanes took (no braking, not the band): from their closed root
+// xq and last root x on.
+detail::Method stretch_after_lanes(const detail::Problem& p, double vc, double tmin, double T, double xq,
+                                   double& x, double& cruise, Change* changes) {
+  const detail::Method m = stretch_rest(lim(p), p.closed, vc, T, xq, x, cruise, changes);
+  if (m != detail::Method::none) return m;
+  return stretched_general(p, vc, tmin, T, x, cruise) ? detail::Method::root_finding : detail::Method::none;
 }
 }  // namespace
 
@@ -775,7 +910,7 @@ void StateProfile::build(const detail::Problem& p, double vc, double cruise_time
     c1 = changes[0];
     c3 = changes[1];
   } else if (closed) {
-    closed_changes(p, p.closed, p.closed.sgn * vc, c1, c3);
+    closed_changes(lim(p), p.closed, p.closed.sgn * vc, c1, c3);
   } else {
     c1 = vc == p.last_vc ? p.last : change(p.v, p.a, vc, p.A, p.J, p.iA, p.iJ);
     c3 = change(vc, 0.0, 0.0, p.A, p.J, p.iA, p.iJ);
@@ -899,32 +1034,214 @@ State StateProfile::at(double t) const {
           s.velocity + d * (s.acceleration + d * j / 2) + target_velocity_, s.acceleration + d * j};
 }
 
+namespace {
+// Retarget's axes in eight lanes (kMaxAxes), a structure of arrays. The common path runs on every lane at
+// once, in two loops that GCC vectorises (-O3; this file compiled with -fno-math-errno -fno-trapping-math and
+// a larger if-conversion limit: src/CMakeLists.txt), calling the same functions as one axis's path: the
+// time-optimal plan on the closed piece or cruising at the velocity limit, then the stretch's first steps (the
+// closed piece, one fixed-peaks solve). An axis the lanes do not settle (a forced braking, a short move off
+// the piece, the band, a stretch that needs a second solve or root finding) goes on one by one (problem(),
+// time_optimal(), stretch_after_lanes(), stretch_axis()), deciding every case as a single StateProfile does:
+// the lanes only take the first steps of that path, for all axes together. Lanes past the axes' count repeat
+// the first axis. In the loops, flags are numbers (1 or 0) and results are chosen by selects: a bool kept or
+// selected there stops the vectoriser.
+constexpr int kLanes = kMaxAxes;
+struct alignas(64) Lanes {
+  // In: the relative frame (target_frame) and the limits.
+  double v[kLanes], a[kLanes], delta[kLanes], vhi[kLanes], vlo[kLanes], A[kLanes], J[kLanes];
+  // The time-optimal pass: the problem's derived values, the plan, and `fast` 1 where it settled the plan
+  // (no braking; on the closed piece, `on_piece` 1, or cruising at the velocity limit), else 0 (the axis's
+  // path plans it).
+  double iA[kLanes], iJ[kLanes], tol[kLanes];
+  double sgn[kLanes], cv[kLanes], ca[kLanes], cdelta[kLanes], vmax[kLanes], xb[kLanes], m[kLanes], C[kLanes],
+      tau0[kLanes];
+  double vc[kLanes], cruise[kLanes], tmin[kLanes], on_piece[kLanes], fast[kLanes];
+  // The stretch pass to a common duration: the Method (as a number; none: the axis's path), the cruise and
+  // its time, the two velocity changes (fixed peaks).
+  double method[kLanes], x[kLanes], xcruise[kLanes], xq[kLanes];  // x: the last root where none
+  double c1d[kLanes], c1ap[kLanes], c1t1[kLanes], c1th[kLanes], c1t3[kLanes];
+  double c3d[kLanes], c3ap[kLanes], c3t1[kLanes], c3th[kLanes], c3t3[kLanes];
+};
+
+[[gnu::always_inline]] inline detail::Closed closed_lane(const Lanes& L, int i) {
+  return {L.sgn[i], L.cv[i], L.ca[i], L.cdelta[i], L.vmax[i], L.xb[i], L.m[i], L.C[i], L.tau0[i]};
+}
+
+[[gnu::always_inline]] inline void optimal_lanes_body(Lanes& L) {
+  for (int i = 0; i < kLanes; ++i) {
+    const Lim l{L.A[i], L.J[i], 1.0 / L.A[i], 1.0 / L.J[i]};
+    const double v = L.v[i], a = L.a[i], delta = L.delta[i], vhi = L.vhi[i], vlo = L.vlo[i];
+    detail::Closed c;
+    closed_piece(l, v, a, delta, vhi, vlo, c);
+    double vc, cruise, tmin;
+    // Flags as numbers 1 or 0, multiplied: a select between bools stops GCC vectorising the loop.
+    const double on_piece = optimal_closed(l, c, 0.0, vc, cruise, tmin) ? 1.0 : 0.0;
+    // Off the piece, a move long enough to cruise at the velocity limit towards the target, as
+    // time_optimal_general() first tries (one evaluation of the two changes at the limit).
+    const double lv = delta >= 0 ? vhi : vlo;
+    Change c1;
+    double tl, dl;
+    two_changes(v, a, lv, l.A, l.J, l.iA, l.iJ, c1, tl, dl);
+    const double f = dl - delta, at_limit = (delta >= 0 ? -f : f) >= 0 ? 1.0 : 0.0;  // D(lv) at most Δ
+    const double lcruise = delta >= 0 ? -f / lv : f / -lv;
+    const double unbraked = must_brake(v, a, l.iJ, vhi, vlo) ? 0.0 : 1.0;
+    L.iA[i] = l.iA;
+    L.iJ[i] = l.iJ;
+    L.tol[i] = tolerance(delta, v, l.iA);
+    L.sgn[i] = c.sgn, L.cv[i] = c.v, L.ca[i] = c.a, L.cdelta[i] = c.delta, L.vmax[i] = c.vmax;
+    L.xb[i] = c.xb, L.m[i] = c.m, L.C[i] = c.C, L.tau0[i] = c.tau0;
+    L.vc[i] = on_piece != 0 ? vc : lv;
+    L.cruise[i] = on_piece != 0 ? cruise : lcruise;
+    L.tmin[i] = on_piece != 0 ? tmin : tl + lcruise;
+    L.on_piece[i] = on_piece * unbraked;
+    L.fast[i] = (on_piece != 0 ? 1.0 : at_limit) * unbraked;
+  }
+}
+
+[[gnu::always_inline]] inline void stretch_lanes_body(Lanes& L, double T) {
+  for (int i = 0; i < kLanes; ++i) {
+    const Lim l{L.A[i], L.J[i], L.iA[i], L.iJ[i]};
+    const detail::Closed c = closed_lane(L, i);
+    double x = 0.0, cruise = 0.0;
+    Change ch[2] = {};
+    double xq = 0.0;
+    const detail::Method m = L.fast[i] != 0 && L.tmin[i] < T - 1e-12
+                                 ? stretch_first(l, c, L.vc[i], T, x, cruise, ch, xq)
+                                 : detail::Method::none;
+    L.method[i] = static_cast<double>(m);
+    L.x[i] = x, L.xcruise[i] = cruise, L.xq[i] = xq;
+    L.c1d[i] = ch[0].d, L.c1ap[i] = ch[0].ap, L.c1t1[i] = ch[0].t1, L.c1th[i] = ch[0].th, L.c1t3[i] = ch[0].t3;
+    L.c3d[i] = ch[1].d, L.c3ap[i] = ch[1].ap, L.c3t1[i] = ch[1].t1, L.c3th[i] = ch[1].th, L.c3t3[i] = ch[1].t3;
+  }
+}
+
+// The loops compiled for AVX2 with FMA and for AVX-512, chosen at run time by what the processor supports
+// (the functions above are inlined into each). On any other processor (SSE2 only; not x86-64) every axis
+// goes one by one: the same loops with two lanes a register took longer than that (README, "Performance").
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define DISHMOTION_RETARGET_X86 1
+[[gnu::target("avx2,fma")]] void optimal_lanes_avx2(Lanes& L) { optimal_lanes_body(L); }
+[[gnu::target("avx2,fma")]] void stretch_lanes_avx2(Lanes& L, double T) { stretch_lanes_body(L, T); }
+[[gnu::target("avx512f,avx512dq,avx512vl,avx2,fma")]] void optimal_lanes_avx512(Lanes& L) {
+  optimal_lanes_body(L);
+}
+[[gnu::target("avx512f,avx512dq,avx512vl,avx2,fma")]] void stretch_lanes_avx512(Lanes& L, double T) {
+  stretch_lanes_body(L, T);
+}
+#endif
+
+detail::LanesIsa best_lanes_isa() {
+#ifdef DISHMOTION_RETARGET_X86
+  __builtin_cpu_init();
+  const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (avx2 && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+      __builtin_cpu_supports("avx512vl"))
+    return detail::LanesIsa::avx512;
+  if (avx2) return detail::LanesIsa::avx2;
+#endif
+  return detail::LanesIsa::baseline;
+}
+const detail::LanesIsa kBestLanesIsa = best_lanes_isa();
+std::atomic<detail::LanesIsa> lanes_isa_in_use{kBestLanesIsa};
+
+// The time-optimal pass; false when there are no lanes (every axis then goes one by one).
+bool optimal_lanes(Lanes& L) {
+#ifdef DISHMOTION_RETARGET_X86
+  switch (lanes_isa_in_use.load(std::memory_order_relaxed)) {
+    case detail::LanesIsa::avx512:
+      optimal_lanes_avx512(L);
+      return true;
+    case detail::LanesIsa::avx2:
+      optimal_lanes_avx2(L);
+      return true;
+    case detail::LanesIsa::baseline:
+      break;
+  }
+#endif
+  (void)L;
+  return false;
+}
+void stretch_lanes(Lanes& L, double T) {
+#ifdef DISHMOTION_RETARGET_X86
+  switch (lanes_isa_in_use.load(std::memory_order_relaxed)) {
+    case detail::LanesIsa::avx512:
+      return stretch_lanes_avx512(L, T);
+    case detail::LanesIsa::avx2:
+      return stretch_lanes_avx2(L, T);
+    case detail::LanesIsa::baseline:
+      break;
+  }
+#endif
+  (void)L, (void)T;
+}
+
+// A lane settled by the time-optimal pass as one axis's Problem, for the stretch and the build: what
+// problem() gives for a state that needs no braking.
+void problem_from_lane(const Lanes& L, int i, detail::Problem& p) {
+  p.v = p.v0 = L.v[i];
+  p.a = p.a0 = L.a[i];
+  p.delta = L.delta[i];
+  p.A = L.A[i], p.J = L.J[i], p.iA = L.iA[i], p.iJ = L.iJ[i];
+  p.vhi = L.vhi[i], p.vlo = L.vlo[i];
+  p.closed = closed_lane(L, i);
+  p.tol = L.tol[i];
+  p.tau = p.last_vc = std::numeric_limits<double>::quiet_NaN();
+  p.nb = 0;
+  p.t0 = p.x0 = 0.0;
+}
+}  // namespace
+
+detail::LanesIsa detail::lanes_isa() { return lanes_isa_in_use.load(std::memory_order_relaxed); }
+detail::LanesIsa detail::use_lanes_isa(LanesIsa isa) {
+  const LanesIsa chosen = static_cast<int>(isa) <= static_cast<int>(kBestLanesIsa) ? isa : kBestLanesIsa;
+  lanes_isa_in_use.store(chosen, std::memory_order_relaxed);
+  return chosen;
+}
+
 Retarget::Retarget(int axes, const State* from, const double* target, const double* target_velocity,
                    const Limits* limits, bool synchronize) {
   if (axes < 1 || axes > kMaxAxes)
     throw InputError(fmt::format("retarget: {} axes: must be 1 to {}", axes, kMaxAxes));
   n_ = axes;
-  // Each axis's time-optimal cruise and time first (no profile built), then one profile per axis: its
-  // time-optimal one, or the one stretched to the common time.
+  // The inputs checked and put in lanes; the time-optimal pass on every lane; then the lanes it did not
+  // settle planned one by one, with no profile built yet.
+  Lanes L;
+  for (int i = 0; i < kLanes; ++i) {
+    const int k = i < n_ ? i : 0;
+    const double tv = target_velocity ? target_velocity[k] : 0.0;
+    if (i < n_) {
+      try {
+        check_input(from[k], target[k], tv, limits[k]);
+      } catch (const InputError& e) {
+        throw InputError(fmt::format("axis {}: {}", i, e.what()));
+      }
+      p_[static_cast<std::size_t>(i)].init(from[k], target[k], tv, limits[k]);
+    }
+    target_frame(from[k], target[k], tv, limits[k], L.v[i], L.a[i], L.delta[i], L.vhi[i], L.vlo[i]);
+    L.A[i] = limits[k].acceleration;
+    L.J[i] = limits[k].jerk;
+  }
+  const bool lanes = optimal_lanes(L);
   std::array<detail::Problem, kMaxAxes> pr;
   std::array<double, kMaxAxes> vc{}, cruise{}, tmin{};
   std::array<bool, kMaxAxes> closed{};
   for (int i = 0; i < n_; ++i) {
     const auto I = static_cast<std::size_t>(i);
-    const double tv = target_velocity ? target_velocity[i] : 0.0;
-    try {
+    if (lanes && L.fast[i] != 0) {
+      problem_from_lane(L, i, pr[I]);
+      vc[I] = L.vc[i], cruise[I] = L.cruise[i], tmin[I] = L.tmin[i], closed[I] = L.on_piece[i] != 0;
+    } else {
+      const double tv = target_velocity ? target_velocity[i] : 0.0;
       problem(pr[I], from[i], target[i], tv, limits[i]);
-    } catch (const InputError& e) {
-      throw InputError(fmt::format("axis {}: {}", i, e.what()));
+      closed[I] = time_optimal(pr[I], vc[I], cruise[I], tmin[I], true);
+      L.fast[i] = 0.0;
     }
-    closed[I] = time_optimal(pr[I], vc[I], cruise[I], tmin[I], true);
     duration_ = std::max(duration_, tmin[I]);
-    p_[I].init(from[i], target[i], tv, limits[i]);
   }
-  // The stretched cruises, all solved before any profile is built (short, independent loop bodies: the
-  // processor overlaps the axes' square roots and divisions), then the profiles. An axis in the band has
-  // no profile between its optimum and its gap's end (stretch_axis): the common time is moved past it, which
-  // can move it into another's (each gap is passed once: at most n rounds).
+  // The stretched cruises: the stretch pass on every lane, then the axes it did not settle one by one, all
+  // before any profile is built. An axis in the band has no profile between its optimum and its gap's end
+  // (stretch_axis): the common time is moved past it, which can move it into another's (each gap is passed
+  // once: at most n rounds).
   using detail::Method;
   std::array<Method, kMaxAxes> method;
   std::array<std::array<Change, 2>, kMaxAxes> changes;
@@ -932,10 +1249,24 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
   std::array<bool, kMaxAxes> stretched{};
   for (int round = 0; round <= n_; ++round) {
     bool moved = false;
+    if (synchronize && lanes) stretch_lanes(L, duration_);
     for (int i = 0; i < n_; ++i) {
       const auto I = static_cast<std::size_t>(i);
       stretched[I] = synchronize && tmin[I] < duration_ - 1e-12;
       if (!stretched[I]) continue;
+      method[I] = lanes ? static_cast<Method>(static_cast<int>(L.method[i])) : Method::none;
+      if (method[I] != Method::none) {
+        x[I] = L.x[i], xcruise[I] = L.xcruise[i];
+        changes[I][0] = Change{L.c1d[i], L.c1ap[i], L.c1t1[i], L.c1th[i], L.c1t3[i], 0.0, 0.0};
+        changes[I][1] = Change{L.c3d[i], L.c3ap[i], L.c3t1[i], L.c3th[i], L.c3t3[i], 0.0, 0.0};
+        continue;
+      }
+      if (L.fast[i] != 0 && L.tmin[i] < duration_ - 1e-12) {  // the lanes took its first steps
+        x[I] = L.x[i];
+        method[I] = stretch_after_lanes(pr[I], vc[I], tmin[I], duration_, L.xq[i], x[I], xcruise[I],
+                                        changes[I].data());
+        continue;
+      }
       double gap;
       method[I] = stretch_axis(pr[I], vc[I], tmin[I], duration_, true, x[I], xcruise[I], changes[I].data(),
                                gap);

@@ -50,6 +50,13 @@
 /// inside a bracket; the band's τ by regula falsi (Illinois). The target is met to 1e-13 m, or to 1e-10 of
 /// the move's scale (|Δ| + v²/A) for short moves, then exactly.
 ///
+/// Several axes (Retarget) are planned in eight lanes at once where the closed forms settle them: the
+/// time-optimal plan on the closed piece or cruising at the velocity limit, and the stretch's closed piece or
+/// first fixed-peaks solve, in loops the compiler vectorises, built for SSE2, AVX2 and AVX-512 and chosen at
+/// run time by what the processor supports (`detail::lanes_isa`). The other axes go on one by one, through the
+/// same functions and the same decisions as a single StateProfile (`test_retarget.cpp` checks both, under
+/// every instruction set the processor has).
+///
 /// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
 /// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (step 1). Profiles are plain values
 /// (no heap). Times for seven axes: README, "Performance" (bench_motion.cpp). Units are the caller's (SI:
@@ -80,6 +87,12 @@ struct AxisPlan {
 /// the closed forms where they apply (`closed_forms`) or by root finding alone.
 AxisPlan plan_axis(const State& from, double target, double target_velocity, const Limits& limits,
                    double duration, bool closed_forms);
+/// The instruction set Retarget's vectorised pass runs with (retarget.cpp): the best the processor supports
+/// unless the tests chose another. `use_lanes_isa` takes the one asked for, or the best supported if that is
+/// lower, and returns it.
+enum class LanesIsa { baseline, avx2, avx512 };
+LanesIsa lanes_isa();
+LanesIsa use_lanes_isa(LanesIsa isa);
 }  // namespace detail
 
 /// One axis's profile: up to seven segments of constant jerk, then the target's constant velocity.
