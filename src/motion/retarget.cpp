@@ -244,52 +244,75 @@ constexpr double kTolerance = 1e-13;  // [m] of distance: the target is met to t
 // instant). The profile proper then starts from the braked state; when that state must pass the other limit
 // (a jerk limit too small for the acceleration: A²/2J beyond the velocity range), it is braked again, at most
 // kMaxBrakeSegments/2 times. With an infinite jerk the acceleration steps to ∓A.
-[[gnu::noinline]] void brake(detail::Problem& p) {
-  const bool inf = std::isinf(p.J);
-  for (int phase = 0;; ++phase) {
-    const double vz = p.v + 0.5 * p.a * std::abs(p.a) * p.iJ;
-    double s, lim;  // s: the sign of the braking jerk; lim: the limit being passed
-    if (p.v > p.vhi || vz > p.vhi) {
-      s = -1, lim = p.vhi;
-    } else if (p.v < p.vlo || vz < p.vlo) {
-      s = 1, lim = p.vlo;
+// Which velocity limit a relative state (v, a) must pass: the braking jerk's sign s (−1 for the upper
+// limit, +1 for the lower) and the limit `lim`; 0 when it keeps both (v and v_z within them).
+[[gnu::always_inline]] inline double brake_side(double v, double a, double iJ, double vhi, double vlo,
+                                                double& lim) {
+  // v > vhi or v_z > vhi as max(v − vhi, v_z − vhi) > 0 (the same for finite values): in numbers, so that
+  // GCC can select on it in the lanes' loops (the bools of the two calls there, merged, stop the vectoriser).
+  const double vz = v + 0.5 * a * std::abs(a) * iJ;
+  const double over = mx(v - vhi, vz - vhi), under = mx(vlo - v, vlo - vz);
+  lim = over > 0 ? vhi : (under > 0 ? vlo : 0.0);
+  return over > 0 ? -1.0 : (under > 0 ? 1.0 : 0.0);
+}
+
+// One phase of the forced braking from (v, a) back to the limit `lim` (s from brake_side): the jerk phase
+// tj, the hold th at s·A, the distance covered in the mirror where the limit is the upper one (−s·dist in the
+// problem's signs), and the acceleration at the end.
+[[gnu::always_inline]] inline void brake_phase(double v, double a, double s, double lim, double A, double J,
+                                               double iA, double iJ, double& tj, double& th, double& dist,
+                                               double& a_end) {
+  const bool inf = std::isinf(J);
+  // In the mirror where the limit passed is the upper one: velocity u, acceleration b, limit L.
+  const double u = -s * v, b = -s * a, L = -s * lim;
+  double ub = b;  // acceleration at the end of the jerk phase
+  tj = 0.0;
+  if (inf) {
+    th = (u - L) * iA;
+    ub = -A;
+  } else {
+    const double uA = u + 0.5 * (b * b - A * A) * iJ;  // velocity when the acceleration reaches −A
+    if (uA <= L) {  // back at the limit before: the later root of u + b·t − J·t²/2 = L
+      tj = (b + std::sqrt(mx(0.0, b * b + 2 * J * (u - L)))) * iJ;
+      th = 0.0;
     } else {
-      return;
+      tj = (b + A) * iJ;
+      th = (uA - L) * iA;
     }
+    ub = b - J * tj;
+  }
+  const double u1 = u + tj * (b - 0.5 * J * (inf ? 0.0 : tj));
+  dist = tj * (u + tj * (0.5 * b - (inf ? 0.0 : J) * tj * detail::kSixth)) + th * (u1 - 0.5 * A * th);
+  a_end = inf ? 0.0 : (th > 0 ? s * A : -s * ub);
+}
+
+// A braking phase added to the problem: its two segments, and the state and distance left after it.
+inline void push_brake_phase(detail::Problem& p, double s, double lim, double tj, double th, double dist,
+                             double a_end) {
+  const auto k = static_cast<std::size_t>(p.nb);
+  p.bdur[k] = tj, p.bjerk[k] = std::isinf(p.J) ? 0.0 : s * p.J, p.bacc[k] = p.a;
+  p.bdur[k + 1] = th, p.bjerk[k + 1] = 0.0, p.bacc[k + 1] = s * p.A;
+  p.nb += 2;
+  p.t0 += tj + th;
+  p.x0 += -s * dist;
+  p.delta -= -s * dist;
+  p.v = lim;
+  p.a = a_end;
+}
+
+[[gnu::noinline]] void brake(detail::Problem& p) {
+  for (int phase = 0;; ++phase) {
+    double lim;
+    const double s = brake_side(p.v, p.a, p.iJ, p.vhi, p.vlo, lim);
+    if (s == 0) return;
     if (2 * phase + 2 > detail::kMaxBrakeSegments)
       throw InputError(fmt::format(
           "retarget: from velocity {} and acceleration {} (relative to the target) the axis passes its "
           "velocity limits more than {} times: jerk limit {} too small for acceleration limit {}",
           p.v0, p.a0, detail::kMaxBrakeSegments / 2, p.J, p.A));
-    // In the mirror where the limit passed is the upper one: velocity u, acceleration b, limit L.
-    const double u = -s * p.v, b = -s * p.a, L = -s * lim, A = p.A, J = p.J;
-    double tj = 0.0, th, ub = b;  // jerk phase, hold at −A, acceleration at the end of the jerk phase
-    if (inf) {
-      th = (u - L) * p.iA;
-      ub = -A;
-    } else {
-      const double uA = u + 0.5 * (b * b - A * A) * p.iJ;  // velocity when the acceleration reaches −A
-      if (uA <= L) {  // back at the limit before: the later root of u + b·t − J·t²/2 = L
-        tj = (b + std::sqrt(std::max(0.0, b * b + 2 * J * (u - L)))) * p.iJ;
-        th = 0.0;
-      } else {
-        tj = (b + A) * p.iJ;
-        th = (uA - L) * p.iA;
-      }
-      ub = b - J * tj;
-    }
-    const double u1 = u + tj * (b - 0.5 * J * (inf ? 0.0 : tj));
-    const double dist = tj * (u + tj * (0.5 * b - (inf ? 0.0 : J) * tj * detail::kSixth)) +
-                        th * (u1 - 0.5 * A * th);
-    const auto k = static_cast<std::size_t>(p.nb);
-    p.bdur[k] = tj, p.bjerk[k] = inf ? 0.0 : s * J, p.bacc[k] = p.a;
-    p.bdur[k + 1] = th, p.bjerk[k + 1] = 0.0, p.bacc[k + 1] = s * A;
-    p.nb += 2;
-    p.t0 += tj + th;
-    p.x0 += -s * dist;
-    p.delta -= -s * dist;
-    p.v = lim;
-    p.a = inf ? 0.0 : (th > 0 ? s * A : -s * ub);
+    double tj, th, dist, a_end;
+    brake_phase(p.v, p.a, s, lim, p.A, p.J, p.iA, p.iJ, tj, th, dist, a_end);
+    push_brake_phase(p, s, lim, tj, th, dist, a_end);
   }
 }
 
@@ -755,8 +778,8 @@ inline void check_input(const State& from, double target, double target_velocity
 // Whether the state must pass a velocity limit (the forced braking, brake()): beyond one, or beyond it once
 // the acceleration is brought to zero.
 [[gnu::always_inline]] inline bool must_brake(double v, double a, double iJ, double vhi, double vlo) {
-  const double vz = v + 0.5 * a * std::abs(a) * iJ;
-  return v > vhi || v < vlo || vz > vhi || vz < vlo;
+  double lim;
+  return brake_side(v, a, iJ, vhi, vlo, lim) != 0;
 }
 
 // The solves' tolerance (Problem::tol) from the distance to go, the velocity and 1/A.
@@ -804,6 +827,8 @@ detail::Method stretch(const detail::Problem& p, double vc, double tmin, double 
 // xq and last root x on.
 detail::Method stretch_after_lanes(const detail::Problem& p, double vc, double tmin, double T, double xq,
                                    double& x, double& cruise, Change* changes) {
+  T -= p.t0;  // as in stretch()
+  tmin -= p.t0;
   const detail::Method m = stretch_rest(lim(p), p.closed, vc, T, xq, x, cruise, changes);
   if (m != detail::Method::none) return m;
   return stretched_general(p, vc, tmin, T, x, cruise) ? detail::Method::root_finding : detail::Method::none;
@@ -1038,9 +1063,10 @@ namespace {
 // Retarget's axes in eight lanes (kMaxAxes), a structure of arrays. The common path runs on every lane at
 // once, in two loops that GCC vectorises (-O3; this file compiled with -fno-math-errno -fno-trapping-math and
 // a larger if-conversion limit: src/CMakeLists.txt), calling the same functions as one axis's path: the
-// time-optimal plan on the closed piece or cruising at the velocity limit, then the stretch's first steps (the
-// closed piece, one fixed-peaks solve). An axis the lanes do not settle (a forced braking, a short move off
-// the piece, the band, a stretch that needs a second solve or root finding) goes on one by one (problem(),
+// time-optimal plan on the closed piece or cruising at the velocity limit, after one phase of the forced
+// braking where the state needs it, then the stretch's first steps (the closed piece, one fixed-peaks solve).
+// An axis the lanes do not settle (braked past both limits, a short move off the piece, the band, a stretch
+// that needs a second solve or root finding) goes on one by one (problem(),
 // time_optimal(), stretch_after_lanes(), stretch_axis()), deciding every case as a single StateProfile does:
 // the lanes only take the first steps of that path, for all axes together. Lanes past the axes' count repeat
 // the first axis. In the loops, flags are numbers (1 or 0) and results are chosen by selects: a bool kept or
@@ -1053,6 +1079,8 @@ struct alignas(64) Lanes {
   // (no braking; on the closed piece, `on_piece` 1, or cruising at the velocity limit), else 0 (the axis's
   // path plans it).
   double iA[kLanes], iJ[kLanes], tol[kLanes];
+  // The forced braking's phase (brake_side's s, 0 for none, and limit; brake_phase's results) and its time.
+  double bs[kLanes], blim[kLanes], btj[kLanes], bth[kLanes], bdist[kLanes], ba[kLanes], t0[kLanes];
   double sgn[kLanes], cv[kLanes], ca[kLanes], cdelta[kLanes], vmax[kLanes], xb[kLanes], m[kLanes], C[kLanes],
       tau0[kLanes];
   double vc[kLanes], cruise[kLanes], tmin[kLanes], on_piece[kLanes], fast[kLanes];
@@ -1067,15 +1095,29 @@ struct alignas(64) Lanes {
   return {L.sgn[i], L.cv[i], L.ca[i], L.cdelta[i], L.vmax[i], L.xb[i], L.m[i], L.C[i], L.tau0[i]};
 }
 
+// `Brake`: with the forced braking's phase; without it (a square root less on every lane), a lane that needs
+// it is left to the one-by-one path.
+template <bool Brake>
 [[gnu::always_inline]] inline void optimal_lanes_body(Lanes& L) {
   for (int i = 0; i < kLanes; ++i) {
     const Lim l{L.A[i], L.J[i], 1.0 / L.A[i], 1.0 / L.J[i]};
-    const double v = L.v[i], a = L.a[i], delta = L.delta[i], vhi = L.vhi[i], vlo = L.vlo[i];
+    const double v0 = L.v[i], a0 = L.a[i], vhi = L.vhi[i], vlo = L.vlo[i];
+    // One phase of the forced braking where the state must pass a limit (computed everywhere, taken where
+    // s ≠ 0); a state that must pass the other limit after it goes one by one.
+    double lim, lim2, tj, th, bd, a_end;
+    const double s = Brake ? brake_side(v0, a0, l.iJ, vhi, vlo, lim) : 0.0;
+    if (Brake) {
+      brake_phase(v0, a0, s != 0 ? s : -1.0, s != 0 ? lim : vhi, l.A, l.J, l.iA, l.iJ, tj, th, bd, a_end);
+    } else {
+      lim = tj = th = bd = a_end = 0.0;
+    }
+    const double v = s != 0 ? lim : v0, a = s != 0 ? a_end : a0;
+    const double delta = s != 0 ? L.delta[i] - (-s * bd) : L.delta[i], t0 = s != 0 ? tj + th : 0.0;
     detail::Closed c;
     closed_piece(l, v, a, delta, vhi, vlo, c);
     double vc, cruise, tmin;
     // Flags as numbers 1 or 0, multiplied: a select between bools stops GCC vectorising the loop.
-    const double on_piece = optimal_closed(l, c, 0.0, vc, cruise, tmin) ? 1.0 : 0.0;
+    const double on_piece = optimal_closed(l, c, t0, vc, cruise, tmin) ? 1.0 : 0.0;
     // Off the piece, a move long enough to cruise at the velocity limit towards the target, as
     // time_optimal_general() first tries (one evaluation of the two changes at the limit).
     const double lv = delta >= 0 ? vhi : vlo;
@@ -1084,17 +1126,19 @@ struct alignas(64) Lanes {
     two_changes(v, a, lv, l.A, l.J, l.iA, l.iJ, c1, tl, dl);
     const double f = dl - delta, at_limit = (delta >= 0 ? -f : f) >= 0 ? 1.0 : 0.0;  // D(lv) at most Δ
     const double lcruise = delta >= 0 ? -f / lv : f / -lv;
-    const double unbraked = must_brake(v, a, l.iJ, vhi, vlo) ? 0.0 : 1.0;
+    const double once = brake_side(v, a, l.iJ, vhi, vlo, lim2) != 0 ? 0.0 : 1.0;
     L.iA[i] = l.iA;
     L.iJ[i] = l.iJ;
     L.tol[i] = tolerance(delta, v, l.iA);
+    L.bs[i] = s, L.blim[i] = lim, L.btj[i] = tj, L.bth[i] = th, L.bdist[i] = bd, L.ba[i] = a_end;
+    L.t0[i] = t0;
     L.sgn[i] = c.sgn, L.cv[i] = c.v, L.ca[i] = c.a, L.cdelta[i] = c.delta, L.vmax[i] = c.vmax;
     L.xb[i] = c.xb, L.m[i] = c.m, L.C[i] = c.C, L.tau0[i] = c.tau0;
     L.vc[i] = on_piece != 0 ? vc : lv;
     L.cruise[i] = on_piece != 0 ? cruise : lcruise;
-    L.tmin[i] = on_piece != 0 ? tmin : tl + lcruise;
-    L.on_piece[i] = on_piece * unbraked;
-    L.fast[i] = (on_piece != 0 ? 1.0 : at_limit) * unbraked;
+    L.tmin[i] = on_piece != 0 ? tmin : t0 + tl + lcruise;
+    L.on_piece[i] = on_piece * once;
+    L.fast[i] = (on_piece != 0 ? 1.0 : at_limit) * once;
   }
 }
 
@@ -1106,7 +1150,7 @@ struct alignas(64) Lanes {
     Change ch[2] = {};
     double xq = 0.0;
     const detail::Method m = L.fast[i] != 0 && L.tmin[i] < T - 1e-12
-                                 ? stretch_first(l, c, L.vc[i], T, x, cruise, ch, xq)
+                                 ? stretch_first(l, c, L.vc[i], T - L.t0[i], x, cruise, ch, xq)
                                  : detail::Method::none;
     L.method[i] = static_cast<double>(m);
     L.x[i] = x, L.xcruise[i] = cruise, L.xq[i] = xq;
@@ -1120,10 +1164,12 @@ struct alignas(64) Lanes {
 // goes one by one: the same loops with two lanes a register took longer than that (README, "Performance").
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define DISHMOTION_RETARGET_X86 1
-[[gnu::target("avx2,fma")]] void optimal_lanes_avx2(Lanes& L) { optimal_lanes_body(L); }
+[[gnu::target("avx2,fma")]] void optimal_lanes_avx2(Lanes& L, bool brake) {
+  brake ? optimal_lanes_body<true>(L) : optimal_lanes_body<false>(L);
+}
 [[gnu::target("avx2,fma")]] void stretch_lanes_avx2(Lanes& L, double T) { stretch_lanes_body(L, T); }
-[[gnu::target("avx512f,avx512dq,avx512vl,avx2,fma")]] void optimal_lanes_avx512(Lanes& L) {
-  optimal_lanes_body(L);
+[[gnu::target("avx512f,avx512dq,avx512vl,avx2,fma")]] void optimal_lanes_avx512(Lanes& L, bool brake) {
+  brake ? optimal_lanes_body<true>(L) : optimal_lanes_body<false>(L);
 }
 [[gnu::target("avx512f,avx512dq,avx512vl,avx2,fma")]] void stretch_lanes_avx512(Lanes& L, double T) {
   stretch_lanes_body(L, T);
@@ -1144,21 +1190,22 @@ detail::LanesIsa best_lanes_isa() {
 const detail::LanesIsa kBestLanesIsa = best_lanes_isa();
 std::atomic<detail::LanesIsa> lanes_isa_in_use{kBestLanesIsa};
 
-// The time-optimal pass; false when there are no lanes (every axis then goes one by one).
-bool optimal_lanes(Lanes& L) {
+// The time-optimal pass, with the braking when `brake` (a hint: see Retarget's constructor); false when
+// there are no lanes (every axis then goes one by one).
+bool optimal_lanes(Lanes& L, bool brake) {
 #ifdef DISHMOTION_RETARGET_X86
   switch (lanes_isa_in_use.load(std::memory_order_relaxed)) {
     case detail::LanesIsa::avx512:
-      optimal_lanes_avx512(L);
+      optimal_lanes_avx512(L, brake);
       return true;
     case detail::LanesIsa::avx2:
-      optimal_lanes_avx2(L);
+      optimal_lanes_avx2(L, brake);
       return true;
     case detail::LanesIsa::baseline:
       break;
   }
 #endif
-  (void)L;
+  (void)L, (void)brake;
   return false;
 }
 void stretch_lanes(Lanes& L, double T) {
@@ -1176,18 +1223,19 @@ void stretch_lanes(Lanes& L, double T) {
 }
 
 // A lane settled by the time-optimal pass as one axis's Problem, for the stretch and the build: what
-// problem() gives for a state that needs no braking.
+// problem() gives for a state that needs one braking phase at most.
 void problem_from_lane(const Lanes& L, int i, detail::Problem& p) {
   p.v = p.v0 = L.v[i];
   p.a = p.a0 = L.a[i];
   p.delta = L.delta[i];
   p.A = L.A[i], p.J = L.J[i], p.iA = L.iA[i], p.iJ = L.iJ[i];
   p.vhi = L.vhi[i], p.vlo = L.vlo[i];
+  p.nb = 0;
+  p.t0 = p.x0 = 0.0;
+  if (L.bs[i] != 0) push_brake_phase(p, L.bs[i], L.blim[i], L.btj[i], L.bth[i], L.bdist[i], L.ba[i]);
   p.closed = closed_lane(L, i);
   p.tol = L.tol[i];
   p.tau = p.last_vc = std::numeric_limits<double>::quiet_NaN();
-  p.nb = 0;
-  p.t0 = p.x0 = 0.0;
 }
 }  // namespace
 
@@ -1206,6 +1254,7 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
   // The inputs checked and put in lanes; the time-optimal pass on every lane; then the lanes it did not
   // settle planned one by one, with no profile built yet.
   Lanes L;
+  bool brake_hint = false;
   for (int i = 0; i < kLanes; ++i) {
     const int k = i < n_ ? i : 0;
     const double tv = target_velocity ? target_velocity[k] : 0.0;
@@ -1220,8 +1269,13 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
     target_frame(from[k], target[k], tv, limits[k], L.v[i], L.a[i], L.delta[i], L.vhi[i], L.vlo[i]);
     L.A[i] = limits[k].acceleration;
     L.J[i] = limits[k].jerk;
+    // Whether an axis may need the forced braking, without the division by J: only which variant of the
+    // lanes' pass runs. The lanes decide it (brake_side); one the hint missed goes one by one.
+    const double v = L.v[i], a2 = 0.5 * L.a[i] * std::abs(L.a[i]), J = L.J[i];
+    brake_hint = brake_hint || v > L.vhi[i] || v < L.vlo[i] || a2 >= J * (L.vhi[i] - v) ||
+                 -a2 >= J * (v - L.vlo[i]);
   }
-  const bool lanes = optimal_lanes(L);
+  const bool lanes = optimal_lanes(L, brake_hint);
   std::array<detail::Problem, kMaxAxes> pr;
   std::array<double, kMaxAxes> vc{}, cruise{}, tmin{};
   std::array<bool, kMaxAxes> closed{};

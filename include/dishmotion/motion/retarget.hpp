@@ -51,7 +51,8 @@
 /// the move's scale (|Δ| + v²/A) for short moves, then exactly.
 ///
 /// Several axes (Retarget) are planned in eight lanes at once where the closed forms settle them: the
-/// time-optimal plan on the closed piece or cruising at the velocity limit, and the stretch's closed piece or
+/// time-optimal plan (after one phase of the forced braking where needed) on the closed piece or cruising at
+/// the velocity limit, and the stretch's closed piece or
 /// first fixed-peaks solve, in loops the compiler vectorises, built for SSE2, AVX2 and AVX-512 and chosen at
 /// run time by what the processor supports (`detail::lanes_isa`). The other axes go on one by one, through the
 /// same functions and the same decisions as a single StateProfile (`test_retarget.cpp` checks both, under
