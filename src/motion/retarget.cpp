@@ -1076,8 +1076,8 @@ struct alignas(64) Lanes {
   // In: the relative frame (target_frame) and the limits.
   double v[kLanes], a[kLanes], delta[kLanes], vhi[kLanes], vlo[kLanes], A[kLanes], J[kLanes];
   // The time-optimal pass: the problem's derived values, the plan, and `fast` 1 where it settled the plan
-  // (no braking; on the closed piece, `on_piece` 1, or cruising at the velocity limit), else 0 (the axis's
-  // path plans it).
+  // (after one braking phase at most; on the closed piece, `on_piece` 1, or cruising at the velocity limit),
+  // else 0 (the axis's path plans it).
   double iA[kLanes], iJ[kLanes], tol[kLanes];
   // The forced braking's phase (brake_side's s, 0 for none, and limit; brake_phase's results) and its time.
   double bs[kLanes], blim[kLanes], btj[kLanes], bth[kLanes], bdist[kLanes], ba[kLanes], t0[kLanes];
