@@ -748,6 +748,9 @@ bool stretched_general(const detail::Problem& p, double vc, double tmin, double 
   return cruise >= -1e-12 && std::abs(x * cruise - (p.delta - dx)) <= 1e-9;
 }
 
+// Whether an axis whose optimum takes tmin is stretched to the duration T (else it keeps its optimum).
+[[gnu::always_inline]] inline bool needs_stretch(double tmin, double T) { return tmin < T - 1e-12; }
+
 // An axis's input checked (InputError naming the value and its limit): the one check of both paths.
 inline void check_input(const State& from, double target, double target_velocity, const Limits& l) {
   check_limits(l);
@@ -788,9 +791,9 @@ inline void check_input(const State& from, double target, double target_velocity
 }
 
 // Written in place, for the same reason.
-[[gnu::always_inline]] inline void problem(detail::Problem& p, const State& from, double target,
-                                           double target_velocity, const Limits& l) {
-  check_input(from, target, target_velocity, l);
+// The problem of an input already checked (check_input).
+[[gnu::always_inline]] inline void checked_problem(detail::Problem& p, const State& from, double target,
+                                                   double target_velocity, const Limits& l) {
   p.last_vc = std::numeric_limits<double>::quiet_NaN();
   target_frame(from, target, target_velocity, l, p.v, p.a, p.delta, p.vhi, p.vlo);
   p.A = l.acceleration;
@@ -803,6 +806,12 @@ inline void check_input(const State& from, double target, double target_velocity
     brake(p);
   p.tol = tolerance(p.delta, p.v, p.iA);
   closed_piece(p);  // for an infinite jerk too (its values then unused: piece_valid false)
+}
+
+[[gnu::always_inline]] inline void problem(detail::Problem& p, const State& from, double target,
+                                           double target_velocity, const Limits& l) {
+  check_input(from, target, target_velocity, l);
+  checked_problem(p, from, target, target_velocity, l);
 }
 
 }  // namespace
@@ -865,7 +874,7 @@ detail::AxisPlan detail::plan_axis(const State& from, double target, double targ
   r.method = time_optimal(p, vc, cruise, tmin, closed_forms) ? Method::closed : Method::root_finding;
   r.cruise_velocity = vc;
   r.duration = tmin;
-  if (duration > tmin + 1e-12) {
+  if (needs_stretch(tmin, duration)) {
     Change changes[2];
     double x, gap;
     r.method = stretch_axis(p, vc, tmin, duration, closed_forms, x, cruise, changes, gap);
@@ -992,7 +1001,7 @@ StateProfile StateProfile::stop(const State& from, const Limits& l) {
 
 void StateProfile::retime(double duration) {
   const double tmin = this->duration();
-  if (!(duration > tmin + 1e-12) || !std::isfinite(duration)) return;
+  if (!needs_stretch(tmin, duration) || !std::isfinite(duration)) return;
   detail::Problem p;
   problem(p, from_, target_, target_velocity_, limits_);
   if (band_) {  // the band's τ again (stretch_axis needs to know the optimum was the band's)
@@ -1149,7 +1158,7 @@ template <bool Brake>
     double x = 0.0, cruise = 0.0;
     Change ch[2] = {};
     double xq = 0.0;
-    const detail::Method m = L.fast[i] != 0 && L.tmin[i] < T - 1e-12
+    const detail::Method m = L.fast[i] != 0 && needs_stretch(L.tmin[i], T)
                                  ? stretch_first(l, c, L.vc[i], T - L.t0[i], x, cruise, ch, xq)
                                  : detail::Method::none;
     L.method[i] = static_cast<double>(m);
@@ -1286,7 +1295,7 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
       vc[I] = L.vc[i], cruise[I] = L.cruise[i], tmin[I] = L.tmin[i], closed[I] = L.on_piece[i] != 0;
     } else {
       const double tv = target_velocity ? target_velocity[i] : 0.0;
-      problem(pr[I], from[i], target[i], tv, limits[i]);
+      checked_problem(pr[I], from[i], target[i], tv, limits[i]);  // checked above
       closed[I] = time_optimal(pr[I], vc[I], cruise[I], tmin[I], true);
       L.fast[i] = 0.0;
     }
@@ -1306,7 +1315,7 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
     if (synchronize && lanes) stretch_lanes(L, duration_);
     for (int i = 0; i < n_; ++i) {
       const auto I = static_cast<std::size_t>(i);
-      stretched[I] = synchronize && tmin[I] < duration_ - 1e-12;
+      stretched[I] = synchronize && needs_stretch(tmin[I], duration_);
       if (!stretched[I]) continue;
       method[I] = lanes ? static_cast<Method>(static_cast<int>(L.method[i])) : Method::none;
       if (method[I] != Method::none) {
@@ -1315,7 +1324,7 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
         changes[I][1] = Change{L.c3d[i], L.c3ap[i], L.c3t1[i], L.c3th[i], L.c3t3[i], 0.0, 0.0};
         continue;
       }
-      if (L.fast[i] != 0 && L.tmin[i] < duration_ - 1e-12) {  // the lanes took its first steps
+      if (L.fast[i] != 0) {  // the lanes took its first steps (stretched: as the lanes decided)
         x[I] = L.x[i];
         method[I] = stretch_after_lanes(pr[I], vc[I], tmin[I], duration_, L.xq[i], x[I], xcruise[I],
                                         changes[I].data());
