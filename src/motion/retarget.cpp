@@ -481,26 +481,36 @@ struct Lim {
   const double J = l.J, iJ = l.iJ, u0 = d * c.v, a0 = d * c.a;
   x = std::numeric_limits<double>::quiet_NaN();
   if (!(x3 > 0) || std::isinf(J)) return false;
-  const double P3 = mn(l.A, std::sqrt(J * x3));
   const double P1 = mn(l.A, std::sqrt(mx(0.0, J * d * (x1 - c.v) + 0.5 * a0 * a0)));
   if (!(P1 > 0) || P1 < a0) return false;
-  // The equation multiplied through by S = P1·P3 > 0 (same roots, no division before the root itself).
-  const double S = P1 * P3;
-  const double t1 = (P1 - a0) * iJ, ta = P1 * iJ, tb = P3 * iJ;
+  // The first change's terms (P1 only).
+  const double t1 = (P1 - a0) * iJ, ta = P1 * iJ;
   const double v1 = u0 + 0.5 * (P1 * P1 - a0 * a0) * iJ, m1 = v1 + 0.5 * P1 * ta;
   const double K1 = t1 * (u0 + t1 * (0.5 * a0 + J * t1 * detail::kSixth)), K3 = P1 * ta * ta * detail::kThird;
   const double C1P1 = P1 * (K1 + K3 + ta * v1) - 0.5 * (m1 * m1 + m1 * P1 * ta);  // C1·P1
-  const double tauS = (t1 + ta + tb) * S - m1 * P3;                               // τ·S
-  // α·x² + b·x + γ = 0 (times S), the roots as q/α and γ/q (no cancellation).
-  const double alpha = 0.5 * (d * P3 + P1), b = tauS - (0.5 * (ta + tb) + T) * S,
-               gamma = c.delta * S - d * P3 * C1P1;
-  const double disc = b * b - 4 * alpha * gamma;
-  if (!(disc >= 0)) return false;
-  const double sq = std::sqrt(disc), q = -0.5 * (b + (b >= 0 ? sq : -sq));
-  // Up to the cruise (α > 0, b < 0) the root sought is γ/q, the smaller; down to it, the one nearest the
-  // estimate x1. The other belongs to the quadratic's far branch.
-  const double small = gamma / q, r2 = q / alpha;
-  x = d < 0 && std::abs(r2 - x1) < std::abs(small - x1) ? r2 : small;  // also the next solve's estimate
+  // The root for the stop's peak P3: the equation multiplied through by S = P1·P3 > 0 (same roots, no
+  // division before the root itself); α·x² + b·x + γ = 0 (times S), the roots as q/α and γ/q (no
+  // cancellation). Up to the cruise (α > 0, b < 0) the root sought is γ/q, the smaller; down to it, the one
+  // nearest the estimate x1. The other belongs to the quadratic's far branch. NaN without a real root.
+  auto root = [&](double P3, double& S, double& tb, double& tauS) {
+    S = P1 * P3;
+    tb = P3 * iJ;
+    tauS = (t1 + ta + tb) * S - m1 * P3;  // τ·S
+    const double alpha = 0.5 * (d * P3 + P1), b = tauS - (0.5 * (ta + tb) + T) * S,
+                 gamma = c.delta * S - d * P3 * C1P1;
+    const double disc = b * b - 4 * alpha * gamma;
+    const double sq = std::sqrt(disc), q = -0.5 * (b + (b >= 0 ? sq : -sq));
+    const double small = gamma / q, r2 = q / alpha;
+    return d < 0 && std::abs(r2 - x1) < std::abs(small - x1) ? r2 : small;
+  };
+  double S, tb, tauS;
+  const double P3e = mn(l.A, std::sqrt(J * x3));
+  x = root(P3e, S, tb, tauS);
+  // Down to the cruise, a root below the stop's estimate (its hold negative: the estimate x3 was too high)
+  // is solved once more with the stop's peak from that root, 1 % softer, the first change's kept: in the
+  // tests' random cases that settles most of them, and leaves every other root as it was.
+  const double P3 = d < 0 && x > 0 && x < P3e * tb ? mn(l.A, std::sqrt(0.99 * J * x)) : P3e;
+  x = root(P3, S, tb, tauS);  // also the next solve's estimate
   // Both holds and the cruise ≥ 0 (the latter times S), within the velocity limit and the optimum.
   if (!(x > 0 && x <= xopt * (1 + 1e-12) && x <= c.vmax && d * x - m1 >= -1e-12 * P1 &&
         x - P3 * tb >= -1e-12 * P3 && T * S - x * (d * P3 + P1) - tauS >= -1e-12 * S))
@@ -525,9 +535,10 @@ struct Lim {
 // The closed forms of a stretch (stretch() below has the rest): on the closed piece; else with fixed peaks
 // up to the cruise when the closed piece's root x_q lies at or above v_z, else down to it (a cruise below
 // v_z, where the acceleration can first be zero: in the tests' random cases this tells the two apart every
-// time), the peaks 1 % softer than the bang-bang's at the estimate. Down, each solve's root is the next one's
-// estimate, three solves at most; the other direction is tried when the first fails. none when all fail. vc,
-// T and x in the problem's own signs (T from the end of any braking).
+// time), the peaks 1 % softer than the bang-bang's at the estimate. Each solve's root is the next one's
+// estimate, three solves at most in a direction (down, a solve also corrects its stop's peak once:
+// fixed_peaks_stretched); the other direction is tried when the first fails. none when all fail. vc, T and x
+// in the problem's own signs (T from the end of any braking).
 //
 // The first steps (the closed piece, then one solve in the first direction), which Retarget's lanes take on
 // all axes at once: no loop, so that GCC vectorises them. xq: the closed piece's root, for the rest.
@@ -581,13 +592,23 @@ inline detail::Method stretch_rest(const Lim& l, const detail::Closed& c, double
                                    double& x, double& cruise, Change* changes) {
   using detail::Method;
   const double xopt = c.sgn * vc, vz = c.v + 0.5 * c.a * std::abs(c.a) * l.iJ, y0 = down_start(xq, vz);
-  // Down from y: `steps` solves at most, each from the last one's root.
+  // Down from y: `steps` solves at most, each from the last one's root; up the same, from estimates at or
+  // above v_z.
   auto down = [&](double y, int steps) {
     for (int k = 0; k < steps && y > 0 && y < vz; ++k, y = x)
       if (down_step(l, c, xopt, vz, y, T, x, cruise, changes)) return true;
     return false;
   };
-  if (xq >= vz) {  // up failed: down, three solves
+  auto up = [&](double y, int steps) {
+    for (int k = 0; k < steps && y > 0; ++k, y = x)
+      if (up_step(l, c, xopt, vz, y, T, x, cruise, changes)) return true;
+    return false;
+  };
+  if (xq >= vz) {  // up failed (its root now in x): two more solves up, then down, three
+    if (up(x, 2)) {
+      x *= c.sgn;
+      return Method::fixed_up;
+    }
     if (down(y0, 3)) {
       x *= c.sgn;
       return Method::fixed_down;
@@ -1077,7 +1098,9 @@ namespace {
 // An axis the lanes do not settle (braked past both limits, a short move off the piece, the band, a stretch
 // that needs a second solve or root finding) goes on one by one (problem(),
 // time_optimal(), stretch_after_lanes(), stretch_axis()), deciding every case as a single StateProfile does:
-// the lanes only take the first steps of that path, for all axes together. Lanes past the axes' count repeat
+// the lanes only take the first steps of that path, for all axes together. A short move's time-optimal plan,
+// found one by one, goes back into its lane for the stretch pass (not the band's, nor after two braking
+// phases: there the lane's problem is not the axis's). Lanes past the axes' count repeat
 // the first axis. In the loops, flags are numbers (1 or 0) and results are chosen by selects: a bool kept or
 // selected there stops the vectoriser.
 constexpr int kLanes = kMaxAxes;
@@ -1086,13 +1109,17 @@ struct alignas(64) Lanes {
   double v[kLanes], a[kLanes], delta[kLanes], vhi[kLanes], vlo[kLanes], A[kLanes], J[kLanes];
   // The time-optimal pass: the problem's derived values, the plan, and `fast` 1 where it settled the plan
   // (after one braking phase at most; on the closed piece, `on_piece` 1, or cruising at the velocity limit),
-  // else 0 (the axis's path plans it).
+  // else 0 (the axis's path plans it). `framed` 1 where the lane's problem is the axis's (one braking phase at
+  // most, and none in the pass without it): there `planned` is set 1 once the lane holds the axis's
+  // time-optimal plan, from this pass (`fast`) or from the axis's own path (vc, tmin written back; not the
+  // band's), for the stretch pass.
   double iA[kLanes], iJ[kLanes], tol[kLanes];
   // The forced braking's phase (brake_side's s, 0 for none, and limit; brake_phase's results) and its time.
   double bs[kLanes], blim[kLanes], btj[kLanes], bth[kLanes], bdist[kLanes], ba[kLanes], t0[kLanes];
   double sgn[kLanes], cv[kLanes], ca[kLanes], cdelta[kLanes], vmax[kLanes], xb[kLanes], m[kLanes], C[kLanes],
       tau0[kLanes];
-  double vc[kLanes], cruise[kLanes], tmin[kLanes], on_piece[kLanes], fast[kLanes];
+  double vc[kLanes], cruise[kLanes], tmin[kLanes], on_piece[kLanes], fast[kLanes], framed[kLanes],
+      planned[kLanes];
   // The stretch pass to a common duration: the Method (as a number; none: the axis's path), the cruise and
   // its time, the two velocity changes (fixed peaks).
   double method[kLanes], x[kLanes], xcruise[kLanes], xq[kLanes];  // x: the last root where none
@@ -1147,7 +1174,8 @@ template <bool Brake>
     L.cruise[i] = on_piece != 0 ? cruise : lcruise;
     L.tmin[i] = on_piece != 0 ? tmin : t0 + tl + lcruise;
     L.on_piece[i] = on_piece * once;
-    L.fast[i] = (on_piece != 0 ? 1.0 : at_limit) * once;
+    L.fast[i] = L.planned[i] = (on_piece != 0 ? 1.0 : at_limit) * once;
+    L.framed[i] = once;
   }
 }
 
@@ -1158,7 +1186,7 @@ template <bool Brake>
     double x = 0.0, cruise = 0.0;
     Change ch[2] = {};
     double xq = 0.0;
-    const detail::Method m = L.fast[i] != 0 && needs_stretch(L.tmin[i], T)
+    const detail::Method m = L.planned[i] != 0 && needs_stretch(L.tmin[i], T)
                                  ? stretch_first(l, c, L.vc[i], T - L.t0[i], x, cruise, ch, xq)
                                  : detail::Method::none;
     L.method[i] = static_cast<double>(m);
@@ -1297,7 +1325,9 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
       const double tv = target_velocity ? target_velocity[i] : 0.0;
       checked_problem(pr[I], from[i], target[i], tv, limits[i]);  // checked above
       closed[I] = time_optimal(pr[I], vc[I], cruise[I], tmin[I], true);
-      L.fast[i] = 0.0;
+      // Its plan into the lanes for the stretch pass, where the lane's problem is this one.
+      L.planned[i] = lanes && L.framed[i] != 0 && std::isnan(pr[I].tau) ? 1.0 : 0.0;
+      L.vc[i] = vc[I], L.tmin[i] = tmin[I];
     }
     duration_ = std::max(duration_, tmin[I]);
   }
@@ -1324,7 +1354,7 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
         changes[I][1] = Change{L.c3d[i], L.c3ap[i], L.c3t1[i], L.c3th[i], L.c3t3[i], 0.0, 0.0};
         continue;
       }
-      if (L.fast[i] != 0) {  // the lanes took its first steps (stretched: as the lanes decided)
+      if (lanes && L.planned[i] != 0) {  // the lanes took its first steps (stretched: as they decided)
         x[I] = L.x[i];
         method[I] = stretch_after_lanes(pr[I], vc[I], tmin[I], duration_, L.xq[i], x[I], xcruise[I],
                                         changes[I].data());

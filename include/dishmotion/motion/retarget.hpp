@@ -43,9 +43,9 @@
 /// stretched one of about 40 % are closed forms. A stretched cruise too slow for that is solved with the
 /// peak accelerations fixed, again a quadratic, from peaks just below the bang-bang's at an estimate of the
 /// solution: a profile a little softer than the bang-bang's, within the limits, arriving at T (its cruise
-/// differs from the bang-bang's by at most 0.02 % of the velocity limit, 0.8 % when the first change slows
+/// differs from the bang-bang's by at most 0.02 % of the velocity limit, 1 % when the first change slows
 /// the axis, in the tests' 100 000 random cases).
-/// The rest (about 1 %, and every infinite-jerk case) is root finding: Newton's method with D's analytic
+/// The rest (about 2 %, and every infinite-jerk case) is root finding: Newton's method with D's analytic
 /// derivative for the time-optimal plan, Halley's with the second derivative for the stretched one, kept
 /// inside a bracket; the band's τ by regula falsi (Illinois). The target is met to 1e-13 m, or to 1e-10 of
 /// the move's scale (|Δ| + v²/A) for short moves, then exactly.
