@@ -6,6 +6,9 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "dishmotion/core/error.hpp"
 
@@ -33,6 +36,17 @@ using detail::Change;
 [[gnu::always_inline]] inline double mx(double a, double b) { return a < b ? b : a; }
 [[gnu::always_inline]] inline double clampv(double v, double lo, double hi) {
   return v < lo ? lo : (hi < v ? hi : v);
+}
+// max(0, d), NaN → 0, without a branch. GCC compiles both std::max(0.0, d) and mx(0.0, d) in scalar code to a
+// compare and a jump, which mispredicts on a profile's durations (zero or not, axis by axis: Retarget took
+// about 2 % longer); SSE2's maxsd gives its second operand, 0, for a NaN. Not for the lanes' loops (an
+// intrinsic there stops the vectoriser).
+[[gnu::always_inline]] inline double nonnegative(double d) {
+#if defined(__SSE2__)
+  return _mm_cvtsd_f64(_mm_max_sd(_mm_set_sd(d), _mm_setzero_pd()));
+#else
+  return mx(0.0, d);
+#endif
 }
 
 // iA = 1/A, iJ = 1/J (0 for an infinite jerk): the planner's inner loop multiplies, never divides.
@@ -945,7 +959,7 @@ template <int N>
   if (p.nb > 0) [[unlikely]]
     k = emit_braking(p, x, v, t);
   for (int i = 0; i < N; ++i, ++k) {
-    const double d = std::max(0.0, dur[i]);  // NaN → 0 too
+    const double d = nonnegative(dur[i]);  // NaN → 0 too
     t_[k] = t;
     j_[k] = jerk[i];
     s_[k] = Start{x, v, acc[i]};
