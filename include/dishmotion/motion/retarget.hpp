@@ -52,11 +52,11 @@
 ///
 /// Several axes (Retarget) are planned in eight lanes at once where the closed forms settle them: the
 /// time-optimal plan (after one phase of the forced braking where needed) on the closed piece or cruising at
-/// the velocity limit, and the stretch's closed piece or
-/// first fixed-peaks solve, in loops the compiler vectorises, built for SSE2, AVX2 and AVX-512 and chosen at
-/// run time by what the processor supports (`detail::lanes_isa`). The other axes go on one by one, through the
-/// same functions and the same decisions as a single StateProfile (`test_retarget.cpp` checks both, under
-/// every instruction set the processor has).
+/// the velocity limit, and the stretch's closed piece or first fixed-peaks solve (also for an axis whose
+/// time-optimal plan was found one by one), in loops the compiler vectorises, built for AVX2 and AVX-512 and
+/// chosen at run time by what the processor supports (`detail::lanes_isa`; without AVX2, one axis at a time).
+/// The other axes go on one by one, through the same functions and the same decisions as a single
+/// StateProfile (`test_retarget.cpp` checks both, under every instruction set the processor has).
 ///
 /// A state whose acceleration is beyond its limit (|a_0| > A) or target velocity at or beyond it
 /// (|v_f| ≥ V) is an InputError; a velocity beyond the limit is allowed (step 1). Profiles are plain values
