@@ -523,8 +523,9 @@ struct Lim {
   // Down to the cruise, a root below the stop's estimate (its hold negative: the estimate x3 was too high)
   // is solved once more with the stop's peak from that root, 1 % softer, the first change's kept: in the
   // tests' random cases that settles most of them, and leaves every other root as it was.
-  const double P3 = d < 0 && x > 0 && x < P3e * tb ? mn(l.A, std::sqrt(0.99 * J * x)) : P3e;
-  x = root(P3, S, tb, tauS);  // also the next solve's estimate
+  const bool again = d < 0 && x > 0 && x < P3e * tb;
+  const double P3 = again ? mn(l.A, std::sqrt(0.99 * J * x)) : P3e;
+  if (again) x = root(P3, S, tb, tauS);  // x: also the next solve's estimate
   // Both holds and the cruise ≥ 0 (the latter times S), within the velocity limit and the optimum.
   if (!(x > 0 && x <= xopt * (1 + 1e-12) && x <= c.vmax && d * x - m1 >= -1e-12 * P1 &&
         x - P3 * tb >= -1e-12 * P3 && T * S - x * (d * P3 + P1) - tauS >= -1e-12 * S))
