@@ -1274,8 +1274,8 @@ void stretch_lanes(Lanes& L, double T) {
   (void)L, (void)T;
 }
 
-// A lane settled by the time-optimal pass as one axis's Problem, for the stretch and the build: what
-// problem() gives for a state that needs one braking phase at most.
+// A lane's problem (framed: one braking phase at most) as one axis's Problem, for the time-optimal root
+// finding, the stretch and the build: what problem() gives for such a state.
 void problem_from_lane(const Lanes& L, int i, detail::Problem& p) {
   p.v = p.v0 = L.v[i];
   p.a = p.a0 = L.a[i];
@@ -1337,8 +1337,13 @@ Retarget::Retarget(int axes, const State* from, const double* target, const doub
       problem_from_lane(L, i, pr[I]);
       vc[I] = L.vc[i], cruise[I] = L.cruise[i], tmin[I] = L.tmin[i], closed[I] = L.on_piece[i] != 0;
     } else {
-      const double tv = target_velocity ? target_velocity[i] : 0.0;
-      checked_problem(pr[I], from[i], target[i], tv, limits[i]);  // checked above
+      // Its problem from the lane where the lane's is the axis's (not made twice), else made anew.
+      if (lanes && L.framed[i] != 0) {
+        problem_from_lane(L, i, pr[I]);
+      } else {
+        const double tv = target_velocity ? target_velocity[i] : 0.0;
+        checked_problem(pr[I], from[i], target[i], tv, limits[i]);  // checked above
+      }
       closed[I] = time_optimal(pr[I], vc[I], cruise[I], tmin[I], true);
       // Its plan into the lanes for the stretch pass, where the lane's problem is this one.
       L.planned[i] = lanes && L.framed[i] != 0 && std::isnan(pr[I].tau) ? 1.0 : 0.0;
